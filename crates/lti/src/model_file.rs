@@ -1,0 +1,401 @@
+//! The model file `hankel-model/1`: a state-space model as JSON.
+//!
+//! ```json
+//! {
+//!   "format": "hankel-model/1",
+//!   "dt": 0.0001,
+//!   "a": [[...], ...], "b": [[...]], "c": [[...]], "d": [[...]],
+//!   "k": [[...]],
+//!   "inputs": ["u"], "outputs": ["y"],
+//!   "provenance": { "command": "...", "version": "...", "data": [{"file": "...", "sha256": "..."}] }
+//! }
+//! ```
+//!
+//! Matrices are row-major nested arrays. `dt` is in seconds; absent or `null` means continuous
+//! time. `k` (Kalman gain, n×p), `noise_covariance` (`{"q": n×n, "r": p×p, "s": n×p}`), `x0`
+//! (initial state), `label`, names and provenance are optional, so a hand-written file with only
+//! `a, b, c, d` (and `dt`) loads. `format` may be omitted in a hand-written file but, when present,
+//! must be `hankel-model/1`. Every error names the key and what is wrong with it.
+
+use crate::error::{Error, Result};
+use crate::statespace::{StateSpace, mat_to_rows};
+use faer::Mat;
+use serde_json::{Map, Value, json};
+
+/// The format tag written into every model file.
+pub const FORMAT: &str = "hankel-model/1";
+
+const KNOWN_KEYS: &[&str] = &[
+    "format",
+    "dt",
+    "a",
+    "b",
+    "c",
+    "d",
+    "k",
+    "noise_covariance",
+    "x0",
+    "inputs",
+    "outputs",
+    "label",
+    "provenance",
+];
+
+/// Noise covariances of the innovation form `x⁺ = Ax + Bu + w`, `y = Cx + Du + v`:
+/// `E[w wᵀ] = Q`, `E[v vᵀ] = R`, `E[w vᵀ] = S`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NoiseCovariance {
+    /// Process noise covariance `Q` (n×n).
+    pub q: Mat<f64>,
+    /// Measurement noise covariance `R` (p×p).
+    pub r: Mat<f64>,
+    /// Cross covariance `S` (n×p).
+    pub s: Mat<f64>,
+}
+
+/// A model as stored in a file: the state-space model plus what identification adds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Model {
+    /// The state-space model.
+    pub system: StateSpace,
+    /// Kalman gain `K` (n×p) of the innovation form, when known.
+    pub kalman_gain: Option<Mat<f64>>,
+    /// Noise covariances, when known.
+    pub noise_covariance: Option<NoiseCovariance>,
+    /// Initial state, when estimated.
+    pub x0: Option<Vec<f64>>,
+    /// Input names (`u1, u2, ...` when the file has none).
+    pub inputs: Vec<String>,
+    /// Output names (`y1, y2, ...` when the file has none).
+    pub outputs: Vec<String>,
+    /// A short human label (used in plot legends and CSV column names).
+    pub label: Option<String>,
+    /// Free-form provenance: command, version, data files and their SHA-256, settings.
+    pub provenance: Value,
+}
+
+impl Model {
+    /// Wraps a state-space model with default names and no extras.
+    pub fn new(system: StateSpace) -> Self {
+        let inputs = default_names("u", system.n_inputs());
+        let outputs = default_names("y", system.n_outputs());
+        Self {
+            system,
+            kalman_gain: None,
+            noise_covariance: None,
+            x0: None,
+            inputs,
+            outputs,
+            label: None,
+            provenance: Value::Null,
+        }
+    }
+
+    /// Parses a model file's text. Errors name the key (or JSON line and column) and the problem.
+    pub fn from_json_str(text: &str) -> Result<Self> {
+        let value: Value = serde_json::from_str(text).map_err(|e| {
+            Error::ModelFile(format!("invalid JSON at line {}, column {}: {e}", e.line(), e.column()))
+        })?;
+        let Value::Object(obj) = value else {
+            return Err(Error::ModelFile("expected a JSON object at the top level".into()));
+        };
+        Self::from_object(&obj)
+    }
+
+    fn from_object(obj: &Map<String, Value>) -> Result<Self> {
+        if let Some(k) = obj.keys().find(|k| !KNOWN_KEYS.contains(&k.as_str())) {
+            return Err(Error::ModelFile(format!(
+                "unknown key `{k}` (known keys: {})",
+                KNOWN_KEYS.join(", ")
+            )));
+        }
+        match obj.get("format") {
+            None => {}
+            Some(Value::String(s)) if s == FORMAT => {}
+            Some(other) => {
+                return Err(Error::ModelFile(format!("key `format`: expected \"{FORMAT}\", got {other}")));
+            }
+        }
+        let dt = match obj.get("dt") {
+            None | Some(Value::Null) => None,
+            Some(v) => match v.as_f64() {
+                Some(t) if t.is_finite() && t > 0.0 => Some(t),
+                _ => {
+                    return Err(Error::ModelFile(format!(
+                        "key `dt`: expected a positive number of seconds or null, got {v}"
+                    )));
+                }
+            },
+        };
+        let a = required_matrix(obj, "a")?;
+        let n = a.len();
+        if let Some((i, r)) = a.iter().enumerate().find(|(_, r)| r.len() != n) {
+            return Err(Error::ModelFile(format!(
+                "key `a`: must be square ({n}×{n}), but row {} has {} entries",
+                i + 1,
+                r.len()
+            )));
+        }
+        let b = required_matrix(obj, "b")?;
+        let c = required_matrix(obj, "c")?;
+        let d = required_matrix(obj, "d")?;
+        // Sizes: n from a; m from b (or from d when n = 0); p from c (or from d when n = 0).
+        let m = if n > 0 { b.first().map_or(0, Vec::len) } else { d.first().map_or(0, Vec::len) };
+        let p = if n > 0 { c.len() } else { d.len() };
+        let a = to_mat("a", &a, n, n, "the state matrix is n×n")?;
+        let b = to_mat("b", &b, n, m, "n×m: one row per state of `a`")?;
+        let c = to_mat("c", &c, p, n, "p×n: one column per state of `a`")?;
+        let d = to_mat("d", &d, p, m, "p×m: one row per row of `c`, one column per column of `b`")?;
+        let system = StateSpace::new(a, b, c, d, dt).map_err(|e| Error::ModelFile(e.to_string()))?;
+
+        let kalman_gain = match obj.get("k") {
+            None | Some(Value::Null) => None,
+            Some(_) => {
+                let k = required_matrix(obj, "k")?;
+                Some(to_mat("k", &k, n, p, "the Kalman gain is n×p")?)
+            }
+        };
+        let noise_covariance = match obj.get("noise_covariance") {
+            None | Some(Value::Null) => None,
+            Some(Value::Object(nc)) => {
+                let get = |key: &str, r: usize, cdim: usize, why: &str| -> Result<Mat<f64>> {
+                    let full = format!("noise_covariance.{key}");
+                    let rows = matrix_value(nc.get(key), &full)?;
+                    to_mat(&full, &rows, r, cdim, why)
+                };
+                Some(NoiseCovariance {
+                    q: get("q", n, n, "Q is n×n")?,
+                    r: get("r", p, p, "R is p×p")?,
+                    s: get("s", n, p, "S is n×p")?,
+                })
+            }
+            Some(v) => {
+                return Err(Error::ModelFile(format!(
+                    "key `noise_covariance`: expected an object with q, r, s, got {v}"
+                )));
+            }
+        };
+        let x0 = match obj.get("x0") {
+            None | Some(Value::Null) => None,
+            Some(v) => {
+                let x = number_array(v, "x0")?;
+                if x.len() != n {
+                    return Err(Error::ModelFile(format!(
+                        "key `x0`: expected {n} entries (one per state), got {}",
+                        x.len()
+                    )));
+                }
+                Some(x)
+            }
+        };
+        let inputs = names(obj, "inputs", m, "u")?;
+        let outputs = names(obj, "outputs", p, "y")?;
+        let label = match obj.get("label") {
+            None | Some(Value::Null) => None,
+            Some(Value::String(s)) => Some(s.clone()),
+            Some(v) => return Err(Error::ModelFile(format!("key `label`: expected a string, got {v}"))),
+        };
+        let provenance = obj.get("provenance").cloned().unwrap_or(Value::Null);
+        Ok(Self { system, kalman_gain, noise_covariance, x0, inputs, outputs, label, provenance })
+    }
+
+    /// The model as pretty-printed JSON in the `hankel-model/1` format (numbers round-trip exactly).
+    pub fn to_json_string(&self) -> String {
+        let s = &self.system;
+        let mut obj = Map::new();
+        obj.insert("format".into(), json!(FORMAT));
+        obj.insert("dt".into(), json!(s.dt()));
+        if let Some(label) = &self.label {
+            obj.insert("label".into(), json!(label));
+        }
+        obj.insert("a".into(), json!(mat_to_rows(s.a())));
+        obj.insert("b".into(), json!(mat_to_rows(s.b())));
+        obj.insert("c".into(), json!(mat_to_rows(s.c())));
+        obj.insert("d".into(), json!(mat_to_rows(s.d())));
+        if let Some(k) = &self.kalman_gain {
+            obj.insert("k".into(), json!(mat_to_rows(k)));
+        }
+        if let Some(nc) = &self.noise_covariance {
+            obj.insert(
+                "noise_covariance".into(),
+                json!({"q": mat_to_rows(&nc.q), "r": mat_to_rows(&nc.r), "s": mat_to_rows(&nc.s)}),
+            );
+        }
+        if let Some(x0) = &self.x0 {
+            obj.insert("x0".into(), json!(x0));
+        }
+        obj.insert("inputs".into(), json!(self.inputs));
+        obj.insert("outputs".into(), json!(self.outputs));
+        if !self.provenance.is_null() {
+            obj.insert("provenance".into(), self.provenance.clone());
+        }
+        let mut text = serde_json::to_string_pretty(&Value::Object(obj)).expect("a JSON value serialises");
+        text.push('\n');
+        text
+    }
+}
+
+fn default_names(prefix: &str, count: usize) -> Vec<String> {
+    if count == 1 {
+        return vec![prefix.to_string()];
+    }
+    (1..=count).map(|i| format!("{prefix}{i}")).collect()
+}
+
+fn required_matrix(obj: &Map<String, Value>, key: &str) -> Result<Vec<Vec<f64>>> {
+    matrix_value(obj.get(key), key)
+}
+
+fn matrix_value(v: Option<&Value>, key: &str) -> Result<Vec<Vec<f64>>> {
+    let v = v.ok_or_else(|| Error::ModelFile(format!("missing key `{key}` (a matrix, as nested arrays of rows)")))?;
+    let Value::Array(rows) = v else {
+        return Err(Error::ModelFile(format!("key `{key}`: expected an array of rows, got {v}")));
+    };
+    rows.iter()
+        .enumerate()
+        .map(|(i, row)| {
+            let Value::Array(entries) = row else {
+                return Err(Error::ModelFile(format!("key `{key}`: row {} is not an array: {row}", i + 1)));
+            };
+            entries
+                .iter()
+                .enumerate()
+                .map(|(j, e)| {
+                    e.as_f64().filter(|x| x.is_finite()).ok_or_else(|| {
+                        Error::ModelFile(format!(
+                            "key `{key}`: entry at row {}, column {} is not a finite number: {e}",
+                            i + 1,
+                            j + 1
+                        ))
+                    })
+                })
+                .collect()
+        })
+        .collect()
+}
+
+fn to_mat(key: &str, rows: &[Vec<f64>], nrows: usize, ncols: usize, why: &str) -> Result<Mat<f64>> {
+    // An empty dimension may be written `[]` or as rows of empty arrays.
+    if nrows == 0 || ncols == 0 {
+        let ok = rows.is_empty() || (rows.len() == nrows && rows.iter().all(Vec::is_empty));
+        if !ok {
+            return Err(Error::ModelFile(format!(
+                "key `{key}`: expected a {nrows}×{ncols} matrix ({why}), got {} rows",
+                rows.len()
+            )));
+        }
+        return Ok(Mat::zeros(nrows, ncols));
+    }
+    if rows.len() != nrows {
+        return Err(Error::ModelFile(format!(
+            "key `{key}`: expected {nrows} rows ({why}), got {}",
+            rows.len()
+        )));
+    }
+    if let Some((i, r)) = rows.iter().enumerate().find(|(_, r)| r.len() != ncols) {
+        return Err(Error::ModelFile(format!(
+            "key `{key}`: expected {ncols} columns ({why}), but row {} has {}",
+            i + 1,
+            r.len()
+        )));
+    }
+    Ok(Mat::from_fn(nrows, ncols, |i, j| rows[i][j]))
+}
+
+fn number_array(v: &Value, key: &str) -> Result<Vec<f64>> {
+    let Value::Array(items) = v else {
+        return Err(Error::ModelFile(format!("key `{key}`: expected an array of numbers, got {v}")));
+    };
+    items
+        .iter()
+        .enumerate()
+        .map(|(i, e)| {
+            e.as_f64().filter(|x| x.is_finite()).ok_or_else(|| {
+                Error::ModelFile(format!("key `{key}`: entry {} is not a finite number: {e}", i + 1))
+            })
+        })
+        .collect()
+}
+
+fn names(obj: &Map<String, Value>, key: &str, count: usize, prefix: &str) -> Result<Vec<String>> {
+    match obj.get(key) {
+        None | Some(Value::Null) => Ok(default_names(prefix, count)),
+        Some(Value::Array(items)) => {
+            let names: Vec<String> = items
+                .iter()
+                .map(|v| v.as_str().map(str::to_string))
+                .collect::<Option<_>>()
+                .ok_or_else(|| Error::ModelFile(format!("key `{key}`: expected an array of strings")))?;
+            if names.len() != count {
+                return Err(Error::ModelFile(format!(
+                    "key `{key}`: expected {count} names (one per {}), got {}",
+                    if prefix == "u" { "input, the columns of `b`" } else { "output, the rows of `c`" },
+                    names.len()
+                )));
+            }
+            Ok(names)
+        }
+        Some(v) => Err(Error::ModelFile(format!("key `{key}`: expected an array of strings, got {v}"))),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::statespace::mat;
+
+    #[test]
+    fn a_hand_written_file_loads() {
+        let m = Model::from_json_str(r#"{"a": [[0.5]], "b": [[1]], "c": [[2]], "d": [[0]], "dt": 0.01}"#).unwrap();
+        assert_eq!(m.system.order(), 1);
+        assert_eq!(m.system.dt(), Some(0.01));
+        assert_eq!(m.inputs, vec!["u"]);
+        let cont = Model::from_json_str(r#"{"a": [[-1]], "b": [[1]], "c": [[1]], "d": [[0]]}"#).unwrap();
+        assert_eq!(cont.system.dt(), None);
+    }
+
+    #[test]
+    fn round_trip_is_exact() {
+        let sys = StateSpace::discrete(
+            mat(&[&[0.1 + 0.2, 1.0 / 3.0], &[-1e-300, 0.9]]),
+            mat(&[&[1.0, 0.0], &[0.5, 2.0]]),
+            mat(&[&[std::f64::consts::PI, 1.0]]),
+            mat(&[&[0.0, -0.0041]]),
+            1e-4,
+        )
+        .unwrap();
+        let mut m = Model::new(sys);
+        m.kalman_gain = Some(mat(&[&[0.25], &[0.125]]));
+        m.x0 = Some(vec![1.0, -2.0]);
+        m.label = Some("P_I".into());
+        m.provenance = json!({"command": "test"});
+        let back = Model::from_json_str(&m.to_json_string()).unwrap();
+        assert_eq!(back, m);
+    }
+
+    #[test]
+    fn errors_name_the_key() {
+        let cases = [
+            (r#"{"a": [[1, 2]], "b": [[1]], "c": [[1]], "d": [[0]]}"#, "key `a`"),
+            (r#"{"a": [[1]], "b": [[1], [2]], "c": [[1]], "d": [[0]]}"#, "key `b`: expected 1 rows"),
+            (r#"{"a": [[1]], "b": [[1]], "c": [[1, 3]], "d": [[0]]}"#, "key `c`: expected 1 columns"),
+            (r#"{"a": [[1]], "b": [[1]], "c": [[1]]}"#, "missing key `d`"),
+            (r#"{"a": [[1]], "b": [[1]], "c": [[1]], "d": [["x"]]}"#, "row 1, column 1"),
+            (r#"{"a": [[1]], "b": [[1]], "c": [[1]], "d": [[0]], "format": "other/2"}"#, "key `format`"),
+            (r#"{"a": [[1]], "b": [[1]], "c": [[1]], "d": [[0]], "dt": -1}"#, "key `dt`"),
+            (r#"{"a": [[1]], "b": [[1]], "c": [[1]], "d": [[0]], "A": 1}"#, "unknown key `A`"),
+            (r#"{"a": [[1]], "b": [[1]], "c": [[1]], "d": [[0]], "x0": [1, 2]}"#, "key `x0`"),
+            ("{\n\"a\": [[1]],, }", "line 2, column"),
+        ];
+        for (text, needle) in cases {
+            let err = Model::from_json_str(text).unwrap_err().to_string();
+            assert!(err.contains(needle), "{text}: {err}");
+        }
+    }
+
+    #[test]
+    fn a_static_gain_loads() {
+        let m = Model::from_json_str(r#"{"a": [], "b": [], "c": [], "d": [[2, 3]], "dt": 1}"#).unwrap();
+        assert_eq!((m.system.order(), m.system.n_inputs(), m.system.n_outputs()), (0, 2, 1));
+    }
+}
