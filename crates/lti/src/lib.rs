@@ -1,15 +1,27 @@
 //! # lti — linear time-invariant models
 //!
 //! The crate every other part of hankel stands on: continuous- and discrete-time state-space
-//! models ([`StateSpace`]), their poles, DC gain and stability ([`poles`]), the model file
-//! `hankel-model/1` ([`model_file`]) and fit metrics ([`metrics`]).
+//! models ([`StateSpace`]), their poles, DC gain and stability ([`poles`]), frequency responses
+//! ([`freq`]), time simulation ([`simulate`]), conversions between continuous and discrete time
+//! ([`convert`]), matrix functions ([`matfun`]), the real Schur form ([`schur`]), Lyapunov and
+//! Stein equations ([`lyapunov`]), the discrete Riccati equation and Kalman gain ([`riccati`]),
+//! model reduction ([`reduce`]), the model file `hankel-model/1` ([`model_file`]) and fit metrics
+//! ([`metrics`]).
 //!
 //! Matrices are [`faer::Mat<f64>`]; all quantities are in SI units.
 
+pub mod convert;
 pub mod error;
+pub mod freq;
+pub mod lyapunov;
+pub mod matfun;
 pub mod metrics;
 pub mod model_file;
 pub mod poles;
+pub mod reduce;
+pub mod riccati;
+pub mod schur;
+pub mod simulate;
 pub mod statespace;
 
 pub use error::{Error, Result};

@@ -1,1 +1,9 @@
-//! placeholder
+//! # subspace — subspace identification of state-space models
+//!
+//! From input/output data (one or several experiments, [`data`]) to a discrete-time model
+//! `x[k+1] = A x[k] + B u[k] + K e[k]`, `y[k] = C x[k] + D u[k] + e[k]` ([`identify`]), and the
+//! checks of a model against data ([`validate`]).
+
+pub mod data;
+pub mod identify;
+pub mod validate;

@@ -1,0 +1,1 @@
+//! The discrete algebraic Riccati equation and the steady-state Kalman gain.

@@ -1,0 +1,1 @@
+//! Time simulation (lsim): discrete models directly, continuous models through their exact ZOH discretisation.

@@ -1,0 +1,1 @@
+//! Subspace identification (MOESP, N4SID, CVA).
