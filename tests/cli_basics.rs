@@ -1,12 +1,21 @@
-//! End-to-end tests of the `hankel` binary.
-use std::process::Command;
+//! End-to-end: the basic contract of every command (help, exit codes, one-line errors).
+mod common;
+use common::*;
 
-fn hankel() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_hankel"))
+#[test]
+fn help_lists_the_commands() {
+    let s = Scratch::new("help");
+    let out = run(s.path(), &["--help"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = stdout(&out);
+    for cmd in ["identify", "reduce", "convert", "bode", "show", "validate", "simulate", "theory", "design"] {
+        assert!(text.contains(cmd), "--help does not list `{cmd}`:\n{text}");
+    }
 }
 
 #[test]
-fn help_lists_commands() {
-    let out = hankel().arg("--help").output().unwrap();
-    assert!(out.status.success());
+fn an_unknown_flag_is_a_usage_error() {
+    let s = Scratch::new("flag");
+    let out = run(s.path(), &["show", "--no-such-flag"]);
+    assert_eq!(out.status.code(), Some(2));
 }
