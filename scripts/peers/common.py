@@ -109,8 +109,9 @@ def x0_ib01cd(a, b, c, d, u, y):
     l_ = y.shape[1]
     x0, *_rest, iwarn, info = ctrlsys.ib01cd(
         "X", "U", "D", n, m, l_,
-        np.asfortranarray(a), np.asfortranarray(b), np.asfortranarray(c), np.asfortranarray(d),
-        np.asfortranarray(u), np.asfortranarray(y), 0.0,
+        np.array(a, order="F", copy=True), np.array(b, order="F", copy=True),
+        np.array(c, order="F", copy=True), np.array(d, order="F", copy=True),
+        np.array(u, dtype=float, order="F", copy=True), np.array(y, dtype=float, order="F", copy=True), 0.0,
     )
     return np.asarray(x0), info
 
@@ -145,8 +146,9 @@ def slicot_identify(u, y, n, s, variant="moesp"):
     """
     import ctrlsys
 
-    uf = np.asfortranarray(u, dtype=float)
-    yf = np.asfortranarray(y, dtype=float)
+    # fresh copies: ctrlsys' IB01CD overwrites its U argument in place
+    uf = np.array(u, dtype=float, order="F", copy=True)
+    yf = np.array(y, dtype=float, order="F", copy=True)
     m = u.shape[1]
     l_ = y.shape[1]
     N = u.shape[0]
@@ -170,7 +172,8 @@ def slicot_identify(u, y, n, s, variant="moesp"):
         bz = np.zeros((n, m), order="F")
         dz = np.zeros((l_, m), order="F")
         x0, b, d, _v, _rc, iw, info = ctrlsys.ib01cd(
-            "X", "C", "D", n, m, l_, np.asfortranarray(a), bz, np.asfortranarray(c), dz, uf, yf, 0.0
+            "X", "C", "D", n, m, l_, np.array(a, order="F", copy=True), bz,
+            np.array(c, order="F", copy=True), dz, uf, yf, 0.0,
         )
         if info != 0:
             raise RuntimeError(f"IB01CD info={info}")

@@ -1,0 +1,75 @@
+"""Running the hankel binary; every failure becomes a status, never an exception."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def binary():
+    return os.environ.get("HANKEL_BIN", "target/release/hankel")
+
+
+def run(args, limit=600.0):
+    """Returns dict(status, wall_s, stdout_json, stderr, message)."""
+    exe = binary()
+    if not Path(exe).exists():
+        return {"status": "skipped", "message": f"hankel binary not found at {exe} (set HANKEL_BIN)"}
+    t = time.perf_counter()
+    try:
+        p = subprocess.run([exe, *args], capture_output=True, text=True, timeout=limit)
+    except subprocess.TimeoutExpired:
+        return {"status": "timeout", "message": f"no result within {limit:.0f} s"}
+    wall = time.perf_counter() - t
+    if p.returncode != 0:
+        err = (p.stderr.strip().splitlines() or [""])
+        low = p.stderr.lower()
+        lacks = any(w in low for w in ("unrecognized subcommand", "unexpected argument", "not yet", "unknown command",
+                                       "unrecognized", "not implemented"))
+        return {
+            "status": "skipped" if lacks else "error",
+            "message": ("hankel lacks this yet: " if lacks else f"exit {p.returncode}: ") + " | ".join(err[:3]),
+            "wall_s": wall,
+        }
+    out = None
+    if p.stdout.strip():
+        try:
+            out = json.loads(p.stdout)
+        except json.JSONDecodeError:
+            out = None
+    return {"status": "ok", "wall_s": wall, "json": out}
+
+
+def timing_seconds(js):
+    """hankel's own `timing` field: a number, or a dict with a total (seconds or ms)."""
+    if js is None:
+        return None
+    t = js.get("timing")
+    if isinstance(t, (int, float)):
+        return float(t)
+    if isinstance(t, dict):
+        for k in ("total_s", "total", "seconds", "identify_s", "wall_s"):
+            if isinstance(t.get(k), (int, float)):
+                return float(t[k])
+        for k in ("total_ms", "ms"):
+            if isinstance(t.get(k), (int, float)):
+                return float(t[k]) / 1000.0
+        nums = [v for k, v in t.items() if isinstance(v, (int, float)) and k.endswith("_s")]
+        if nums:
+            return float(sum(nums))
+    return None
+
+
+def load_model(path):
+    m = json.loads(Path(path).read_text())
+    a = np.array(m["a"], dtype=float)
+    n = a.shape[0]
+    b = np.array(m["b"], dtype=float).reshape(n, -1) if n else np.zeros((0, 0))
+    c = np.array(m["c"], dtype=float).reshape(-1, n) if n else np.zeros((0, 0))
+    d = np.array(m["d"], dtype=float).reshape(c.shape[0], b.shape[1])
+    return a, b, c, d, m.get("dt")
