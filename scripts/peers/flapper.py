@@ -1,0 +1,163 @@
+"""The flapper's nonlinear equation of motion in Python, integrated with SciPy's solve_ivp, beside
+`hankel simulate`.
+
+Equation (DESIGN.md, physics notes), one degree of freedom x (actuator tip), wing angle phi = g(x):
+
+    (m_a + J g'(x)^2) x'' + J g'(x) g''(x) x'^2 + k_a x + k_t g(x) g'(x) + g'(x) r_cp F_D = F_a(t)
+    F_D = 1/2 rho beta C_D(alpha) phidot |phidot|,   phidot = g'(x) x'
+    C_D(alpha) = 1.92 - 1.55 cos(2.04 alpha - 9.82 deg)   (alpha in degrees; Dickinson et al. 1999)
+    F_a(t) = F_b V(t) / V_b                                (blocked force F_b at V_b volts)
+
+g is the fourbar of eq. 2 written with atan2 (L_y - x changes sign inside the stroke), shifted so
+g(0) = 0 (eq. 2 as printed gives g(0) = 3e-4 rad for the stated geometry); g', g'' by central
+differences. alpha is held at the operating value alpha_0 (no pitch dynamics here). Parameters
+from data/hmf-2011.json (Table I and the stated fourbar; T is not used by the nonlinear model).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def load_params(path=None):
+    path = Path(path or ROOT / "data" / "hmf-2011.json")
+    p = json.loads(path.read_text())["physical"]
+    return {k: v["value"] for k, v in p.items()}
+
+
+def fourbar(p):
+    l1, l2, l3, l4 = p["fourbar_l1"], p["fourbar_l2"], p["fourbar_l3"], p["fourbar_l4"]
+    ly = l1 + l2 - l4
+    c1 = l3**2 + (l2 - l4) ** 2 - l1**2 + l3**2  # eq. 4 as printed
+    c2 = 2.0 * math.sqrt(l3**2 + (l2 - l4) ** 2)
+    off = math.atan2(l2 - l4, l3) - math.pi / 2
+
+    def raw(x):
+        w = ly - x
+        arg = (w * w + c1) / (c2 * math.sqrt(l3 * l3 + w * w))
+        arg = min(1.0, max(-1.0, arg))
+        return math.acos(arg) + math.atan2(l3, w) + off
+
+    g0 = raw(0.0)
+    return lambda x: raw(x) - g0
+
+
+def drag_coefficient(alpha_rad):
+    a = math.degrees(alpha_rad)
+    return 1.92 - 1.55 * math.cos(math.radians(2.04 * a - 9.82))
+
+
+def make_rhs(p, voltage):
+    g = fourbar(p)
+    ma, ka, jw, kt, rcp = p["actuator_mass"], p["actuator_stiffness"], p["wing_inertia"], p["flexure_stiffness"], p["r_cp"]
+    rho, beta = p["air_density"], p["wing_coefficient"]
+    cd = drag_coefficient(p["operating_alpha"])
+    fb_per_v = p["blocked_force"] / p["blocked_force_voltage"]
+    h1 = 1e-8
+    h2 = 1e-6
+
+    def rhs(t, s):
+        x, v = s
+        gx = g(x)
+        g1 = (g(x + h1) - g(x - h1)) / (2 * h1)
+        g2 = (g(x + h2) - 2 * gx + g(x - h2)) / (h2 * h2)
+        phidot = g1 * v
+        fd = 0.5 * rho * beta * cd * phidot * abs(phidot)
+        f = fb_per_v * voltage(t)
+        acc = (f - jw * g1 * g2 * v * v - ka * x - kt * gx * g1 - g1 * rcp * fd) / (ma + jw * g1 * g1)
+        return [v, acc]
+
+    return rhs, g
+
+
+def simulate(p, freq_hz=100.0, amplitude_v=100.0, duration_s=0.5, fs=10_000.0, method="DOP853", rtol=1e-9):
+    from scipy.integrate import solve_ivp
+
+    def voltage(t):
+        return amplitude_v * math.sin(2 * math.pi * freq_hz * t)
+
+    rhs, g = make_rhs(p, voltage)
+    t_eval = np.arange(int(round(duration_s * fs)) + 1) / fs
+    sol = solve_ivp(rhs, (0.0, t_eval[-1]), [0.0, 0.0], method=method, t_eval=t_eval, rtol=rtol, atol=1e-12)
+    phi = np.array([g(x) for x in sol.y[0]])
+    return t_eval, sol.y[0], phi, sol.nfev
+
+
+def bench(work, limit, quick=False):
+    """Time SciPy's solve_ivp on the flapper equations beside `hankel simulate` (sine drive)."""
+    import hankel_cli
+
+    p = load_params()
+    cfg = dict(freq_hz=100.0, amplitude_v=100.0, duration_s=0.2 if quick else 1.0, fs=10_000.0)
+    entry = {"case": "flapper_sine", "settings": cfg, "peers": {}}
+    ref = None
+    for method, rtol in (("DOP853", 1e-10), ("RK45", 1e-6), ("LSODA", 1e-6)):
+        times = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            t, x, phi, nfev = simulate(p, method=method, rtol=rtol, **cfg)
+            times.append(time.perf_counter() - t0)
+        if ref is None:
+            ref = (t, x, phi)
+        rec = {"status": "ok", "time_s": float(np.median(times)), "runs": 3, "nfev": int(nfev), "rtol": rtol,
+               "x_peak_um_last_cycle": float(1e6 * np.max(np.abs(x[-int(cfg['fs'] / cfg['freq_hz']):]))),
+               "phi_peak_deg_last_cycle": float(np.degrees(np.max(np.abs(phi[-int(cfg['fs'] / cfg['freq_hz']):])))),
+               "max_abs_x_diff_vs_DOP853_um": float(1e6 * np.max(np.abs(x - ref[1])))}
+        entry["peers"][f"scipy:solve_ivp({method})"] = rec
+    log_csv = Path(work) / "flapper_hankel.csv"
+    args = ["simulate", "--preset", "hmf-2011", "--excitation", "sine", "--amplitude", str(cfg["amplitude_v"]),
+            "--duration", str(cfg["duration_s"]), "--fs", str(cfg["fs"]), "--seed", "1", "--out", str(log_csv)]
+    h = hankel_cli.run(args, limit)
+    if h["status"] == "ok":
+        rec = {"status": "ok", "wall_s": h["wall_s"], "time_s": hankel_cli.timing_seconds(h.get("json"))}
+        try:
+            import pandas as pd
+
+            df = pd.read_csv(log_csv)
+            xcol = next((c for c in df.columns if c.lower().startswith("x")), None)
+            if xcol is not None:
+                xs = df[xcol].to_numpy(float)
+                scale = 1e-6 if "um" in xcol.lower() else 1.0
+                k = min(len(xs), len(ref[1]))
+                rec["max_abs_x_diff_vs_scipy_um"] = float(1e6 * np.max(np.abs(xs[:k] * scale - ref[1][:k])))
+                rec["note"] = f"compared column {xcol!r}; hankel's sine frequency/sensor noise may differ"
+        except Exception as e:
+            rec["message"] = f"cannot compare {log_csv}: {e}"
+        entry["hankel"] = rec
+        ht = rec.get("time_s") or rec["wall_s"]
+        for r in entry["peers"].values():
+            r["ratio_to_hankel"] = r["time_s"] / ht
+    else:
+        entry["hankel"] = {"status": h["status"], "message": h.get("message")}
+    rows = ["| who | t s | wall s | ratio | x peak µm | φ peak ° | note |", "|---|---:|---:|---:|---:|---:|---|"]
+    for who, r in [("hankel simulate", entry["hankel"])] + list(entry["peers"].items()):
+        if r["status"] != "ok":
+            rows.append(f"| {who} | {r['status']} ({r.get('message')}) | | | | | |")
+            continue
+        def f(v):
+            return "—" if v is None else f"{v:.4g}"
+        rows.append(f"| {who} | {f(r.get('time_s'))} | {f(r.get('wall_s'))} | {f(r.get('ratio_to_hankel'))} | "
+                    f"{f(r.get('x_peak_um_last_cycle'))} | {f(r.get('phi_peak_deg_last_cycle'))} | "
+                    f"{r.get('note', '') or ('nfev ' + str(r.get('nfev', '')) + ', rtol ' + str(r.get('rtol', '')))} |")
+    entry["summary_md"] = (f"Sine {cfg['freq_hz']} Hz, {cfg['amplitude_v']} V, {cfg['duration_s']} s, output at "
+                           f"{cfg['fs']:.0f} Hz, from rest; alpha held at alpha_0; parameters data/hmf-2011.json.\n\n"
+                           + "\n".join(rows))
+    return entry
+
+
+if __name__ == "__main__":
+    p = load_params()
+    g = fourbar(p)
+    for xu in (-250, -100, 0, 100, 250):
+        print(f"x = {xu:5d} um  phi = {math.degrees(g(xu * 1e-6)):8.3f} deg")
+    t0 = time.perf_counter()
+    t, x, phi, nfev = simulate(p, duration_s=0.2)
+    print(f"0.2 s in {time.perf_counter() - t0:.2f} s, nfev {nfev}, x peak {1e6 * np.abs(x[-100:]).max():.1f} um, "
+          f"phi peak {np.degrees(np.abs(phi[-100:]).max()):.2f} deg")
