@@ -1,1 +1,19 @@
-//! placeholder
+//! # fwmav — the physics of an insect-sized flapping-wing micro air vehicle
+//!
+//! Components of the Harvard Microrobotic Fly's single-wing flapper (Finio, Pérez-Arancibia &
+//! Wood, 2011): the piezoelectric actuator as a force source ([`actuator`]), the slider-crank
+//! fourbar transmission ([`fourbar`]), quasi-steady wing aerodynamics ([`aero`]), and the
+//! parameter set of the paper's Table I ([`params`]).
+//!
+//! All quantities are SI (m, kg, s, N, rad, V).
+
+pub mod actuator;
+pub mod aero;
+pub mod error;
+pub mod fourbar;
+pub mod params;
+
+pub use actuator::Actuator;
+pub use error::{Error, Result};
+pub use fourbar::Fourbar;
+pub use params::PhysicalParams;
