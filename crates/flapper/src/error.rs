@@ -1,0 +1,38 @@
+//! Errors of the virtual flapper.
+
+use thiserror::Error;
+
+/// Everything that can go wrong when loading a preset or running a simulation.
+#[derive(Debug, Error)]
+pub enum Error {
+    /// A preset name that is neither built in nor a readable file.
+    #[error("unknown preset '{name}' (built-in presets: {known})")]
+    UnknownPreset { name: String, known: String },
+    /// A preset or parameter file could not be read.
+    #[error("cannot read preset file {path}: {reason}")]
+    Io { path: String, reason: String },
+    /// A preset is not valid JSON.
+    #[error("{source_name}: invalid JSON: {reason}")]
+    Json { source_name: String, reason: String },
+    /// A parameter has a bad value, a wrong type, or is missing; `path` names it (e.g. `mount.mass_kg`).
+    #[error("{source_name}: parameter '{path}': {reason}")]
+    Parameter { source_name: String, path: String, reason: String },
+    /// A key the preset format does not know.
+    #[error("{source_name}: unknown key '{path}' (expected one of: {expected})")]
+    UnknownKey { source_name: String, path: String, expected: String },
+    /// An excitation name that is not one of the supported kinds.
+    #[error("unknown excitation '{0}' (expected chirp, multisine, prbs, noise or sine)")]
+    UnknownExcitation(String),
+    /// A simulation setting that cannot work (zero duration, a band above Nyquist, ...).
+    #[error("simulation configuration: {0}")]
+    Config(String),
+    /// The integration produced a non-finite state (the step is far too large or the drive far too strong).
+    #[error("simulation diverged at t = {t} s (state not finite); reduce the amplitude or increase substeps")]
+    Diverged { t: f64 },
+    /// An error from the linear-systems crate.
+    #[error(transparent)]
+    Lti(#[from] lti::Error),
+}
+
+/// Result with the flapper [`Error`].
+pub type Result<T> = std::result::Result<T, Error>;
