@@ -1,1 +1,895 @@
-//! Real Schur decomposition A = Q T Qᵀ (Francis double-shift QR on a Hessenberg matrix).
+//! The real Schur decomposition `A = Q T Qᵀ` and the reordering of its diagonal blocks.
+//!
+//! # What it is
+//!
+//! Every real square matrix `A` can be written as `A = Q T Qᵀ` with `Q` orthogonal (`QᵀQ = I`) and
+//! `T` *quasi-upper-triangular*: upper triangular except for 2×2 blocks on the diagonal, one for each
+//! complex-conjugate pair of eigenvalues. The eigenvalues of `A` are those of the diagonal blocks.
+//! We return the blocks *standardised* (as LAPACK's `dlanv2`): a 2×2 block is
+//!
+//! ```text
+//! [ a  b ]    with  b·c < 0,   eigenvalues  a ± j·√|b·c| ,
+//! [ c  a ]
+//! ```
+//!
+//! so a 1×1 block is a real eigenvalue and a 2×2 block is exactly one complex pair. Unlike an
+//! eigenvector basis, the Schur basis is orthogonal and so always well conditioned, which is why the
+//! Lyapunov, Sylvester and Riccati solvers and the stable/unstable split all start from it.
+//!
+//! # How it is computed
+//!
+//! 1. **Hessenberg reduction.** Householder reflections `Pₖ = I − τ v vᵀ`, each zeroing column `k`
+//!    below the subdiagonal, give `H = Q₀ᵀ A Q₀` with `H[i][j] = 0` for `i > j + 1`. A QR step keeps
+//!    this shape, and costs O(n²) on it instead of O(n³).
+//! 2. **Francis implicit double-shift QR.** With the shifts `σ, σ̄` the eigenvalues of the trailing
+//!    2×2 block of the active window, the step `H ← Zᵀ H Z` is the QR step on
+//!    `(H − σI)(H − σ̄I)`, which is real even for complex `σ`. By the implicit-Q theorem it suffices
+//!    to compute the first column of `(H − σI)(H − σ̄I)` (three nonzeros), reflect it onto `e₁`, and
+//!    "chase the bulge" that this creates down the subdiagonal with 3×3 reflections. The
+//!    subdiagonal entries at the bottom converge to zero (quadratically), which *deflates* the
+//!    problem: a 1×1 or 2×2 block at the bottom splits off and the window shrinks. A subdiagonal
+//!    entry counts as zero when it is below the unit roundoff times its neighbours (the
+//!    Ahues–Tisseur criterion used by LAPACK's `dlahqr`).
+//! 3. **Exceptional shifts.** A QR iteration can cycle without converging (e.g. for a permutation
+//!    matrix). After every 10 iterations without deflation an *ad hoc* shift built from the size of
+//!    the last subdiagonal entries breaks the cycle; after `30·max(n, 10)` iterations in total we
+//!    give up with [`Error::Numerical`] instead of looping for ever.
+//! 4. **Standardisation.** Each 2×2 block that remains is rotated (Givens) to the standard form
+//!    above; if its eigenvalues are real, the rotation makes it upper triangular instead.
+//!
+//! # Reordering
+//!
+//! The stable/unstable split of model reduction needs the stable eigenvalues in the leading block,
+//! `T = [T₁₁ T₁₂; 0 T₂₂]`, because then the columns of `Q` belonging to `T₁₁` span the stable
+//! invariant subspace. Two adjacent blocks `[A₁₁ A₁₂; 0 A₂₂]` are swapped (LAPACK `dlaexc`, the
+//! direct swap of Bai and Demmel) by solving the small Sylvester equation `A₁₁ X − X A₂₂ = A₁₂`:
+//! then `[A₁₁ A₁₂; 0 A₂₂]·[−X; I] = [−X; I]·A₂₂`, so the columns of `[−X; I]` span the invariant
+//! subspace of `A₂₂`'s eigenvalues; an orthogonal `U` whose leading columns span the same space
+//! (from a QR factorisation of `[−X; I]`) gives `Uᵀ [A₁₁ A₁₂; 0 A₂₂] U = [Ã₂₂ ∗; 0 Ã₁₁]`. The swap is
+//! refused (error) when the new lower-left block is not negligible, which happens only when the two
+//! blocks have (almost) the same eigenvalues. Two real eigenvalues are swapped by one Givens rotation.
+//! Bubble-sorting the stable blocks upwards with such swaps gives [`reorder_stable_first`].
+
+use crate::error::{Error, Result};
+use faer::{Mat, c64};
+
+/// A real Schur decomposition `A = Q T Qᵀ`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RealSchur {
+    /// The orthogonal Schur vectors, `QᵀQ = I`.
+    pub q: Mat<f64>,
+    /// The quasi-upper-triangular Schur form with standardised 2×2 blocks.
+    pub t: Mat<f64>,
+}
+
+impl RealSchur {
+    /// The eigenvalues in the order of the diagonal of `T` (a complex pair: `+` then `−`).
+    pub fn eigenvalues(&self) -> Vec<c64> {
+        let mut out = Vec::with_capacity(self.t.nrows());
+        for (start, size) in blocks(&self.t) {
+            out.extend(block_eigenvalues(&self.t, start, size));
+        }
+        out
+    }
+
+    /// The diagonal blocks as `(first index, size)` with size 1 or 2.
+    pub fn blocks(&self) -> Vec<(usize, usize)> {
+        blocks(&self.t)
+    }
+}
+
+/// The real Schur decomposition `A = Q T Qᵀ` of a square matrix (see the module documentation).
+///
+/// Errors: `A` not square ([`Error::Dimension`]), a non-finite entry ([`Error::NotFinite`]), or the
+/// QR iteration not converging within `30·max(n,10)` iterations ([`Error::Numerical`]).
+pub fn real_schur(a: &Mat<f64>) -> Result<RealSchur> {
+    let n = a.nrows();
+    if a.ncols() != n {
+        return Err(Error::Dimension(format!(
+            "the Schur form needs a square matrix, got {}×{}",
+            n,
+            a.ncols()
+        )));
+    }
+    for j in 0..n {
+        for i in 0..n {
+            if !a[(i, j)].is_finite() {
+                return Err(Error::NotFinite("A", i, j));
+            }
+        }
+    }
+    let (mut h, mut q) = hessenberg(a);
+    francis_qr(&mut h, &mut q)?;
+    Ok(RealSchur { q, t: h })
+}
+
+/// Reorders a real Schur form so that the eigenvalues for which `is_stable` holds come first.
+///
+/// Returns the reordered decomposition (still `A = Q T Qᵀ`) and the number `k` of leading
+/// eigenvalues that satisfy `is_stable`: `T[..k, ..k]` holds exactly those. A complex pair is tested
+/// through its eigenvalue with positive imaginary part.
+///
+/// Errors: [`Error::Numerical`] when two blocks with (nearly) equal eigenvalues would have to be
+/// swapped and the swap is ill conditioned.
+pub fn reorder_stable_first(schur: RealSchur, is_stable: impl Fn(c64) -> bool) -> Result<(RealSchur, usize)> {
+    let RealSchur { mut q, mut t } = schur;
+    let n = t.nrows();
+    let stable_block =
+        |t: &Mat<f64>, start: usize, size: usize| is_stable(block_eigenvalues(t, start, size)[0]);
+    // Each pass moves the first stable block below the settled prefix up by one position; the block
+    // structure is recomputed after every swap because a swapped 2×2 block may come out split.
+    let max_swaps = n * n + 10;
+    let mut swaps = 0;
+    loop {
+        let bl = blocks(&t);
+        let mut k = 0;
+        let mut idx = 0;
+        while idx < bl.len() && stable_block(&t, bl[idx].0, bl[idx].1) {
+            k += bl[idx].1;
+            idx += 1;
+        }
+        let next = (idx + 1..bl.len()).find(|&j| stable_block(&t, bl[j].0, bl[j].1));
+        let Some(j) = next else {
+            return Ok((RealSchur { q, t }, k));
+        };
+        let (prev_start, prev_size) = bl[j - 1];
+        swap_adjacent_blocks(&mut t, &mut q, prev_start, prev_size, bl[j].1)?;
+        swaps += 1;
+        if swaps > max_swaps {
+            return Err(Error::Numerical("reordering the Schur form did not terminate".into()));
+        }
+    }
+}
+
+/// The diagonal blocks of a quasi-triangular matrix as `(start, size)`.
+pub(crate) fn blocks(t: &Mat<f64>) -> Vec<(usize, usize)> {
+    let n = t.nrows();
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < n {
+        if i + 1 < n && t[(i + 1, i)] != 0.0 {
+            out.push((i, 2));
+            i += 2;
+        } else {
+            out.push((i, 1));
+            i += 1;
+        }
+    }
+    out
+}
+
+/// The eigenvalues of one diagonal block (positive imaginary part first).
+fn block_eigenvalues(t: &Mat<f64>, start: usize, size: usize) -> Vec<c64> {
+    if size == 1 {
+        return vec![c64::new(t[(start, start)], 0.0)];
+    }
+    let (a, b, c, d) =
+        (t[(start, start)], t[(start, start + 1)], t[(start + 1, start)], t[(start + 1, start + 1)]);
+    let tr = 0.5 * (a + d);
+    let disc = 0.25 * (a - d) * (a - d) + b * c;
+    if disc >= 0.0 {
+        let s = disc.sqrt();
+        vec![c64::new(tr + s, 0.0), c64::new(tr - s, 0.0)]
+    } else {
+        let s = (-disc).sqrt();
+        vec![c64::new(tr, s), c64::new(tr, -s)]
+    }
+}
+
+/// Householder vector of `[alpha; x]` (LAPACK `dlarfg`): returns `(beta, tau)` and overwrites `x`
+/// with `v[1..]` (with `v[0] = 1`) so that `(I − τ v vᵀ)[alpha; x] = [beta; 0]`.
+fn householder(alpha: f64, x: &mut [f64]) -> (f64, f64) {
+    let xnorm = x.iter().map(|v| v * v).sum::<f64>().sqrt();
+    if xnorm == 0.0 {
+        return (alpha, 0.0);
+    }
+    let beta = -alpha.signum() * alpha.hypot(xnorm);
+    let tau = (beta - alpha) / beta;
+    let scale = 1.0 / (alpha - beta);
+    for v in x.iter_mut() {
+        *v *= scale;
+    }
+    (beta, tau)
+}
+
+/// Householder reduction to upper Hessenberg form: returns `(H, Q)` with `A = Q H Qᵀ`.
+fn hessenberg(a: &Mat<f64>) -> (Mat<f64>, Mat<f64>) {
+    let n = a.nrows();
+    let mut h = a.clone();
+    let mut q = Mat::<f64>::identity(n, n);
+    if n < 3 {
+        return (h, q);
+    }
+    let mut v = vec![0.0; n];
+    for k in 0..n - 2 {
+        let alpha = h[(k + 1, k)];
+        let mut x: Vec<f64> = (k + 2..n).map(|i| h[(i, k)]).collect();
+        let (beta, tau) = householder(alpha, &mut x);
+        if tau == 0.0 {
+            continue;
+        }
+        let m = n - k - 1; // length of v, acting on rows/cols k+1..n
+        v[0] = 1.0;
+        v[1..m].copy_from_slice(&x);
+        // H ← P H (rows k+1.., columns k..)
+        for j in k..n {
+            let s: f64 = (0..m).map(|r| v[r] * h[(k + 1 + r, j)]).sum();
+            let s = s * tau;
+            for r in 0..m {
+                h[(k + 1 + r, j)] -= s * v[r];
+            }
+        }
+        // H ← H P and Q ← Q P (columns k+1..)
+        for i in 0..n {
+            let s: f64 = (0..m).map(|r| h[(i, k + 1 + r)] * v[r]).sum::<f64>() * tau;
+            for r in 0..m {
+                h[(i, k + 1 + r)] -= s * v[r];
+            }
+            let s: f64 = (0..m).map(|r| q[(i, k + 1 + r)] * v[r]).sum::<f64>() * tau;
+            for r in 0..m {
+                q[(i, k + 1 + r)] -= s * v[r];
+            }
+        }
+        h[(k + 1, k)] = beta;
+        for i in k + 2..n {
+            h[(i, k)] = 0.0;
+        }
+    }
+    (h, q)
+}
+
+/// Applies the plane rotation `[c s; −s c]` to rows `r1, r2` of `m` over columns `cols`.
+fn rotate_rows(m: &mut Mat<f64>, r1: usize, r2: usize, cols: std::ops::Range<usize>, c: f64, s: f64) {
+    for j in cols {
+        let (x, y) = (m[(r1, j)], m[(r2, j)]);
+        m[(r1, j)] = c * x + s * y;
+        m[(r2, j)] = c * y - s * x;
+    }
+}
+
+/// Applies the plane rotation to columns `c1, c2` of `m` over rows `rows`.
+fn rotate_cols(m: &mut Mat<f64>, c1: usize, c2: usize, rows: std::ops::Range<usize>, c: f64, s: f64) {
+    for i in rows {
+        let (x, y) = (m[(i, c1)], m[(i, c2)]);
+        m[(i, c1)] = c * x + s * y;
+        m[(i, c2)] = c * y - s * x;
+    }
+}
+
+/// The Schur factorisation of a real 2×2 matrix in standard form (LAPACK `dlanv2`):
+/// `[a b; c d] = [cs −sn; sn cs] [aa bb; cc dd] [cs sn; −sn cs]` with either `cc = 0` (real
+/// eigenvalues) or `aa = dd` and `bb·cc < 0` (a complex pair). Returns `(aa, bb, cc, dd, cs, sn)`.
+fn standardise_2x2(mut a: f64, mut b: f64, mut c: f64, mut d: f64) -> (f64, f64, f64, f64, f64, f64) {
+    let eps = f64::EPSILON * 0.5;
+    let (mut cs, mut sn);
+    if c == 0.0 {
+        cs = 1.0;
+        sn = 0.0;
+    } else if b == 0.0 {
+        // swap rows and columns
+        cs = 0.0;
+        sn = 1.0;
+        std::mem::swap(&mut a, &mut d);
+        b = -c;
+        c = 0.0;
+    } else if a - d == 0.0 && b.signum() != c.signum() {
+        cs = 1.0;
+        sn = 0.0;
+    } else {
+        let temp = a - d;
+        let mut p = 0.5 * temp;
+        let bcmax = b.abs().max(c.abs());
+        let bcmis = b.abs().min(c.abs()) * b.signum() * c.signum();
+        let scale = p.abs().max(bcmax);
+        let mut z = p / scale * p + bcmax / scale * bcmis;
+        if z >= 4.0 * eps {
+            // real eigenvalues: make it upper triangular
+            z = p + p.signum() * scale.sqrt() * z.sqrt();
+            a = d + z;
+            d -= bcmax / z * bcmis;
+            let tau = c.hypot(z);
+            cs = z / tau;
+            sn = c / tau;
+            b -= c;
+            c = 0.0;
+        } else {
+            // complex or nearly equal real eigenvalues: make the diagonal equal
+            let sigma = b + c;
+            let tau = sigma.hypot(temp);
+            cs = (0.5 * (1.0 + sigma.abs() / tau)).sqrt();
+            sn = -(p / (tau * cs)) * if sigma >= 0.0 { 1.0 } else { -1.0 };
+            let aa = a * cs + b * sn;
+            let bb = -a * sn + b * cs;
+            let cc = c * cs + d * sn;
+            let dd = -c * sn + d * cs;
+            a = aa * cs + cc * sn;
+            b = bb * cs + dd * sn;
+            c = -aa * sn + cc * cs;
+            d = -bb * sn + dd * cs;
+            let temp = 0.5 * (a + d);
+            a = temp;
+            d = temp;
+            if c != 0.0 {
+                if b != 0.0 {
+                    if b.signum() == c.signum() {
+                        // real eigenvalues after all: reduce to upper triangular
+                        let sab = b.abs().sqrt();
+                        let sac = c.abs().sqrt();
+                        p = (sab * sac).copysign(c);
+                        let tau = 1.0 / (b + c).abs().sqrt();
+                        a = temp + p;
+                        d = temp - p;
+                        b -= c;
+                        c = 0.0;
+                        let cs1 = sab * tau;
+                        let sn1 = sac * tau;
+                        let t = cs * cs1 - sn * sn1;
+                        sn = cs * sn1 + sn * cs1;
+                        cs = t;
+                    }
+                } else {
+                    b = -c;
+                    c = 0.0;
+                    let t = cs;
+                    cs = -sn;
+                    sn = t;
+                }
+            }
+        }
+    }
+    (a, b, c, d, cs, sn)
+}
+
+/// Standardises the 2×2 block at `(i, i)` of `t` in place, updating the rest of `t` and `q`.
+fn standardise_block(t: &mut Mat<f64>, q: &mut Mat<f64>, i: usize) {
+    let n = t.nrows();
+    let (a, b, c, d, cs, sn) = standardise_2x2(t[(i, i)], t[(i, i + 1)], t[(i + 1, i)], t[(i + 1, i + 1)]);
+    t[(i, i)] = a;
+    t[(i, i + 1)] = b;
+    t[(i + 1, i)] = c;
+    t[(i + 1, i + 1)] = d;
+    rotate_rows(t, i, i + 1, i + 2..n, cs, sn);
+    rotate_cols(t, i, i + 1, 0..i, cs, sn);
+    rotate_cols(q, i, i + 1, 0..n, cs, sn);
+}
+
+/// Francis double-shift QR on an upper Hessenberg `h` (LAPACK `dlahqr` with `wantt = wantz = true`),
+/// accumulating the transformations into `q`. On return `h` is the standardised Schur form.
+fn francis_qr(h: &mut Mat<f64>, q: &mut Mat<f64>) -> Result<()> {
+    let n = h.nrows();
+    if n == 0 {
+        return Ok(());
+    }
+    if n == 1 {
+        return Ok(());
+    }
+    for j in 0..n.saturating_sub(3) {
+        h[(j + 2, j)] = 0.0;
+        h[(j + 3, j)] = 0.0;
+    }
+    if n >= 3 {
+        h[(n - 1, n - 3)] = 0.0;
+    }
+    const DAT1: f64 = 0.75;
+    const DAT2: f64 = -0.4375;
+    const KEXSH: usize = 10;
+    let ulp = f64::EPSILON;
+    let smlnum = f64::MIN_POSITIVE * (n as f64 / ulp);
+    let itmax = 30 * n.max(10);
+    let mut kdefl = 0usize;
+    // `i` is the bottom row of the active window (inclusive); signed so the loop can end at −1.
+    let mut i = n as isize - 1;
+    while i >= 0 {
+        let iu = i as usize;
+        let mut l = 0usize;
+        let mut converged = false;
+        for _its in 0..=itmax {
+            // look for a single small subdiagonal element
+            let mut k = iu;
+            while k > l {
+                if h[(k, k - 1)].abs() <= smlnum {
+                    break;
+                }
+                let mut tst = h[(k - 1, k - 1)].abs() + h[(k, k)].abs();
+                if tst == 0.0 {
+                    if k >= l + 2 {
+                        tst += h[(k - 1, k - 2)].abs();
+                    }
+                    if k < iu {
+                        tst += h[(k + 1, k)].abs();
+                    }
+                }
+                if h[(k, k - 1)].abs() <= ulp * tst {
+                    let ab = h[(k, k - 1)].abs().max(h[(k - 1, k)].abs());
+                    let ba = h[(k, k - 1)].abs().min(h[(k - 1, k)].abs());
+                    let aa = h[(k, k)].abs().max((h[(k - 1, k - 1)] - h[(k, k)]).abs());
+                    let bb = h[(k, k)].abs().min((h[(k - 1, k - 1)] - h[(k, k)]).abs());
+                    let s = aa + ab;
+                    if ba * (ab / s) <= smlnum.max(ulp * (bb * (aa / s))) {
+                        break;
+                    }
+                }
+                k -= 1;
+            }
+            l = k;
+            if l > 0 {
+                h[(l, l - 1)] = 0.0;
+            }
+            if l + 1 >= iu {
+                converged = true;
+                break;
+            }
+            kdefl += 1;
+            // shifts
+            let (h11, h12, h21, h22);
+            if kdefl.is_multiple_of(2 * KEXSH) {
+                let s = h[(iu, iu - 1)].abs() + h[(iu - 1, iu - 2)].abs();
+                h11 = DAT1 * s + h[(iu, iu)];
+                h12 = DAT2 * s;
+                h21 = s;
+                h22 = h11;
+            } else if kdefl.is_multiple_of(KEXSH) {
+                let s = h[(l + 1, l)].abs() + h[(l + 2, l + 1)].abs();
+                h11 = DAT1 * s + h[(l, l)];
+                h12 = DAT2 * s;
+                h21 = s;
+                h22 = h11;
+            } else {
+                h11 = h[(iu - 1, iu - 1)];
+                h21 = h[(iu, iu - 1)];
+                h12 = h[(iu - 1, iu)];
+                h22 = h[(iu, iu)];
+            }
+            let s = h11.abs() + h12.abs() + h21.abs() + h22.abs();
+            let (rt1r, rt1i, rt2r, rt2i);
+            if s == 0.0 {
+                (rt1r, rt1i, rt2r, rt2i) = (0.0, 0.0, 0.0, 0.0);
+            } else {
+                let (h11, h12, h21, h22) = (h11 / s, h12 / s, h21 / s, h22 / s);
+                let tr = (h11 + h22) / 2.0;
+                let det = (h11 - tr) * (h22 - tr) - h12 * h21;
+                let rtdisc = det.abs().sqrt();
+                if det >= 0.0 {
+                    rt1r = tr * s;
+                    rt2r = rt1r;
+                    rt1i = rtdisc * s;
+                    rt2i = -rt1i;
+                } else {
+                    let r1 = tr + rtdisc;
+                    let r2 = tr - rtdisc;
+                    // use the real shift closer to h22 twice
+                    let r = if (r1 - h22).abs() <= (r2 - h22).abs() { r1 * s } else { r2 * s };
+                    rt1r = r;
+                    rt2r = r;
+                    rt1i = 0.0;
+                    rt2i = 0.0;
+                }
+            }
+            // look for two consecutive small subdiagonal elements
+            let mut m = iu - 2;
+            let mut v = [0.0f64; 3];
+            loop {
+                let mut h21s = h[(m + 1, m)];
+                let s = (h[(m, m)] - rt2r).abs() + rt2i.abs() + h21s.abs();
+                h21s /= s;
+                v[0] =
+                    h21s * h[(m, m + 1)] + (h[(m, m)] - rt1r) * ((h[(m, m)] - rt2r) / s) - rt1i * (rt2i / s);
+                v[1] = h21s * (h[(m, m)] + h[(m + 1, m + 1)] - rt1r - rt2r);
+                v[2] = h21s * h[(m + 2, m + 1)];
+                let s = v[0].abs() + v[1].abs() + v[2].abs();
+                v[0] /= s;
+                v[1] /= s;
+                v[2] /= s;
+                if m == l {
+                    break;
+                }
+                let h00 = h[(m, m - 1)].abs() * (v[1].abs() + v[2].abs());
+                let h11 = v[0].abs() * (h[(m - 1, m - 1)].abs() + h[(m, m)].abs() + h[(m + 1, m + 1)].abs());
+                if h00 <= ulp * h11 {
+                    break;
+                }
+                m -= 1;
+            }
+            // double-shift QR sweep: chase the bulge from row m to the bottom of the window
+            for k in m..iu {
+                let nr = 3.min(iu - k + 1);
+                if k > m {
+                    for r in 0..nr {
+                        v[r] = h[(k + r, k - 1)];
+                    }
+                }
+                let (beta, t1) = householder(v[0], &mut v[1..nr]);
+                v[0] = beta;
+                if k > m {
+                    h[(k, k - 1)] = beta;
+                    h[(k + 1, k - 1)] = 0.0;
+                    if k + 2 <= iu {
+                        h[(k + 2, k - 1)] = 0.0;
+                    }
+                } else if m > l {
+                    h[(k, k - 1)] *= 1.0 - t1;
+                }
+                let v2 = v[1];
+                let t2 = t1 * v2;
+                if nr == 3 {
+                    let v3 = v[2];
+                    let t3 = t1 * v3;
+                    for j in k..n {
+                        let sum = h[(k, j)] + v2 * h[(k + 1, j)] + v3 * h[(k + 2, j)];
+                        h[(k, j)] -= sum * t1;
+                        h[(k + 1, j)] -= sum * t2;
+                        h[(k + 2, j)] -= sum * t3;
+                    }
+                    for j in 0..=(k + 3).min(iu) {
+                        let sum = h[(j, k)] + v2 * h[(j, k + 1)] + v3 * h[(j, k + 2)];
+                        h[(j, k)] -= sum * t1;
+                        h[(j, k + 1)] -= sum * t2;
+                        h[(j, k + 2)] -= sum * t3;
+                    }
+                    for j in 0..n {
+                        let sum = q[(j, k)] + v2 * q[(j, k + 1)] + v3 * q[(j, k + 2)];
+                        q[(j, k)] -= sum * t1;
+                        q[(j, k + 1)] -= sum * t2;
+                        q[(j, k + 2)] -= sum * t3;
+                    }
+                } else {
+                    for j in k..n {
+                        let sum = h[(k, j)] + v2 * h[(k + 1, j)];
+                        h[(k, j)] -= sum * t1;
+                        h[(k + 1, j)] -= sum * t2;
+                    }
+                    for j in 0..=iu {
+                        let sum = h[(j, k)] + v2 * h[(j, k + 1)];
+                        h[(j, k)] -= sum * t1;
+                        h[(j, k + 1)] -= sum * t2;
+                    }
+                    for j in 0..n {
+                        let sum = q[(j, k)] + v2 * q[(j, k + 1)];
+                        q[(j, k)] -= sum * t1;
+                        q[(j, k + 1)] -= sum * t2;
+                    }
+                }
+            }
+        }
+        if !converged {
+            return Err(Error::Numerical(format!(
+                "the QR iteration for the Schur form did not converge in {itmax} iterations (eigenvalue {} of {n})",
+                iu + 1
+            )));
+        }
+        if l + 1 == iu {
+            standardise_block(h, q, l);
+        }
+        kdefl = 0;
+        i = l as isize - 1;
+    }
+    // clean the strictly lower part below the block structure
+    for j in 0..n {
+        for i in j + 2..n {
+            h[(i, j)] = 0.0;
+        }
+    }
+    Ok(())
+}
+
+/// Solves `A₁₁ X − X A₂₂ = A₁₂` for blocks of size `n1, n2 ∈ {1, 2}` by Gaussian elimination with
+/// complete pivoting on the Kronecker form; tiny pivots are perturbed (as LAPACK `dlasy2`), the swap
+/// test that follows decides whether the result is good enough.
+fn small_sylvester(a11: &Mat<f64>, a22: &Mat<f64>, a12: &Mat<f64>) -> Mat<f64> {
+    let (n1, n2) = (a11.nrows(), a22.nrows());
+    let m = n1 * n2;
+    // unknown index: x[(i, j)] ↔ i + n1·j
+    let mut k = vec![vec![0.0; m]; m];
+    let mut rhs = vec![0.0; m];
+    for j in 0..n2 {
+        for i in 0..n1 {
+            let row = i + n1 * j;
+            rhs[row] = a12[(i, j)];
+            for p in 0..n1 {
+                k[row][p + n1 * j] += a11[(i, p)];
+            }
+            for p in 0..n2 {
+                k[row][i + n1 * p] -= a22[(p, j)];
+            }
+        }
+    }
+    let kmax = k.iter().flatten().fold(0.0f64, |acc, v| acc.max(v.abs()));
+    let smin = (f64::EPSILON * kmax).max(f64::MIN_POSITIVE * 1e3);
+    solve_complete_pivoting(&mut k, &mut rhs, smin);
+    Mat::from_fn(n1, n2, |i, j| rhs[i + n1 * j])
+}
+
+/// Gaussian elimination with complete pivoting on a small dense system, in place; pivots below
+/// `smin` are replaced by `smin`. The solution is left in `rhs`.
+pub(crate) fn solve_complete_pivoting(k: &mut [Vec<f64>], rhs: &mut [f64], smin: f64) {
+    let m = rhs.len();
+    let mut col_perm: Vec<usize> = (0..m).collect();
+    for step in 0..m {
+        let (mut pi, mut pj, mut best) = (step, step, -1.0);
+        for (i, row) in k.iter().enumerate().skip(step) {
+            for (j, v) in row.iter().enumerate().skip(step) {
+                if v.abs() > best {
+                    best = v.abs();
+                    pi = i;
+                    pj = j;
+                }
+            }
+        }
+        k.swap(step, pi);
+        rhs.swap(step, pi);
+        if pj != step {
+            for row in k.iter_mut() {
+                row.swap(step, pj);
+            }
+            col_perm.swap(step, pj);
+        }
+        if k[step][step].abs() < smin {
+            k[step][step] = smin.copysign(if k[step][step] == 0.0 { 1.0 } else { k[step][step] });
+        }
+        let piv = k[step][step];
+        let (top, below) = k.split_at_mut(step + 1);
+        let pivot_row = &top[step];
+        for (offset, row) in below.iter_mut().enumerate() {
+            let f = row[step] / piv;
+            if f != 0.0 {
+                for (x, p) in row[step..].iter_mut().zip(&pivot_row[step..]) {
+                    *x -= f * p;
+                }
+                rhs[step + 1 + offset] -= f * rhs[step];
+            }
+        }
+    }
+    let mut x = vec![0.0; m];
+    for i in (0..m).rev() {
+        let s: f64 = (i + 1..m).map(|j| k[i][j] * x[j]).sum();
+        x[i] = (rhs[i] - s) / k[i][i];
+    }
+    for (pos, &orig) in col_perm.iter().enumerate() {
+        rhs[orig] = x[pos];
+    }
+}
+
+/// Swaps the adjacent diagonal blocks of sizes `n1` (at `j1`) and `n2` (at `j1 + n1`) of the Schur
+/// form `t`, updating `q` (LAPACK `dlaexc`).
+fn swap_adjacent_blocks(t: &mut Mat<f64>, q: &mut Mat<f64>, j1: usize, n1: usize, n2: usize) -> Result<()> {
+    let n = t.nrows();
+    let j2 = j1 + 1;
+    if n1 == 1 && n2 == 1 {
+        // a Givens rotation that maps the eigenvector of t22 onto e1
+        let (t11, t22) = (t[(j1, j1)], t[(j2, j2)]);
+        let f = t[(j1, j2)];
+        let g = t22 - t11;
+        let r = f.hypot(g);
+        if r == 0.0 {
+            return Ok(()); // equal eigenvalues with zero coupling: swapping changes nothing
+        }
+        let (cs, sn) = (f / r, g / r);
+        rotate_rows(t, j1, j2, j2 + 1..n, cs, sn);
+        rotate_cols(t, j1, j2, 0..j1, cs, sn);
+        t[(j1, j1)] = t22;
+        t[(j2, j2)] = t11;
+        rotate_cols(q, j1, j2, 0..n, cs, sn);
+        return Ok(());
+    }
+    let nd = n1 + n2;
+    let d = Mat::from_fn(nd, nd, |i, j| t[(j1 + i, j1 + j)]);
+    let dnorm = d.norm_max();
+    let thresh = (10.0 * f64::EPSILON * dnorm).max(f64::MIN_POSITIVE * 1e3);
+    let a11 = Mat::from_fn(n1, n1, |i, j| d[(i, j)]);
+    let a22 = Mat::from_fn(n2, n2, |i, j| d[(n1 + i, n1 + j)]);
+    let a12 = Mat::from_fn(n1, n2, |i, j| d[(i, n1 + j)]);
+    let x = small_sylvester(&a11, &a22, &a12);
+    // the columns of [−X; I] span the invariant subspace of a22's eigenvalues
+    let basis = Mat::from_fn(nd, n2, |i, j| {
+        if i < n1 {
+            -x[(i, j)]
+        } else if i - n1 == j {
+            1.0
+        } else {
+            0.0
+        }
+    });
+    let u = basis.qr().compute_Q();
+    let swapped = u.transpose() * &d * &u;
+    let lower = (0..n1)
+        .flat_map(|i| (0..n2).map(move |j| (n2 + i, j)))
+        .fold(0.0f64, |acc, (i, j)| acc.max(swapped[(i, j)].abs()));
+    if lower > thresh {
+        return Err(Error::Numerical(format!(
+            "swapping two Schur blocks at rows {}..{} failed (eigenvalues too close; residual {lower:.2e})",
+            j1 + 1,
+            j1 + nd
+        )));
+    }
+    // apply U to the whole of T and Q
+    let rows_t = Mat::from_fn(nd, n - j1, |i, j| t[(j1 + i, j1 + j)]);
+    let new_rows = u.transpose() * &rows_t;
+    for i in 0..nd {
+        for j in 0..n - j1 {
+            t[(j1 + i, j1 + j)] = new_rows[(i, j)];
+        }
+    }
+    let cols_t = Mat::from_fn(j1 + nd, nd, |i, j| t[(i, j1 + j)]);
+    let new_cols = &cols_t * &u;
+    for i in 0..j1 + nd {
+        for j in 0..nd {
+            t[(i, j1 + j)] = new_cols[(i, j)];
+        }
+    }
+    let cols_q = Mat::from_fn(n, nd, |i, j| q[(i, j1 + j)]);
+    let new_q = &cols_q * &u;
+    for i in 0..n {
+        for j in 0..nd {
+            q[(i, j1 + j)] = new_q[(i, j)];
+        }
+    }
+    for i in n2..nd {
+        for j in 0..n2 {
+            t[(j1 + i, j1 + j)] = 0.0;
+        }
+    }
+    // the swapped blocks: standardise 2×2 ones (a block may also come out upper triangular)
+    if n2 == 2 {
+        standardise_block(t, q, j1);
+    }
+    if n1 == 2 {
+        standardise_block(t, q, j1 + n2);
+    }
+    for j in j1..j1 + nd {
+        for i in j + 2..n {
+            t[(i, j)] = 0.0;
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use rand::rngs::StdRng;
+    use rand::{RngExt, SeedableRng};
+
+    pub(crate) fn random_matrix(rng: &mut StdRng, nrows: usize, ncols: usize) -> Mat<f64> {
+        Mat::from_fn(nrows, ncols, |_, _| rng.random_range(-1.0..1.0))
+    }
+
+    fn check_decomposition(a: &Mat<f64>, s: &RealSchur) {
+        let n = a.nrows();
+        let scale = a.norm_max().max(1.0);
+        let recon = &s.q * &s.t * s.q.transpose();
+        let err = (&recon - a).norm_max() / scale;
+        assert!(err < 1e-13 * (n as f64).max(1.0), "‖A − QTQᵀ‖ = {err:e} (n = {n})");
+        let orth = (s.q.transpose() * &s.q - Mat::<f64>::identity(n, n)).norm_max();
+        assert!(orth < 1e-13 * (n as f64).max(1.0), "‖QᵀQ − I‖ = {orth:e} (n = {n})");
+        // quasi-triangular with standardised blocks
+        for j in 0..n {
+            for i in j + 2..n {
+                assert_eq!(s.t[(i, j)], 0.0);
+            }
+        }
+        for i in 0..n.saturating_sub(1) {
+            if s.t[(i + 1, i)] != 0.0 {
+                assert_eq!(s.t[(i, i)], s.t[(i + 1, i + 1)], "2×2 block at {i} has unequal diagonal");
+                assert!(s.t[(i, i + 1)] * s.t[(i + 1, i)] < 0.0, "2×2 block at {i} has real eigenvalues");
+                if i + 2 < n {
+                    assert_eq!(s.t[(i + 2, i + 1)], 0.0, "two overlapping blocks at {i}");
+                }
+            }
+        }
+    }
+
+    /// Matches two lists of eigenvalues greedily by distance; returns the largest mismatch.
+    pub(crate) fn eigen_mismatch(a: &[c64], b: &[c64]) -> f64 {
+        assert_eq!(a.len(), b.len());
+        let mut used = vec![false; b.len()];
+        let mut worst = 0.0f64;
+        for x in a {
+            let (j, d) = b
+                .iter()
+                .enumerate()
+                .filter(|(j, _)| !used[*j])
+                .map(|(j, y)| (j, (x - y).norm()))
+                .min_by(|p, q| p.1.total_cmp(&q.1))
+                .unwrap();
+            used[j] = true;
+            worst = worst.max(d);
+        }
+        worst
+    }
+
+    #[test]
+    fn random_matrices_up_to_order_60() {
+        let mut rng = StdRng::seed_from_u64(7);
+        for n in [0, 1, 2, 3, 4, 5, 7, 10, 16, 25, 40, 60] {
+            for _ in 0..3 {
+                let a = random_matrix(&mut rng, n, n);
+                let s = real_schur(&a).unwrap();
+                check_decomposition(&a, &s);
+                if n > 0 {
+                    let reference = a.eigenvalues().unwrap();
+                    let mismatch = eigen_mismatch(&s.eigenvalues(), &reference);
+                    assert!(mismatch < 1e-10, "eigenvalues differ from faer's by {mismatch:e} (n = {n})");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn hard_cases_converge() {
+        // a cyclic permutation needs the exceptional shifts; a Jordan block and a matrix with
+        // repeated eigenvalues test deflation; a diagonal matrix is already in Schur form
+        for n in [2, 3, 6, 12] {
+            let perm = Mat::from_fn(n, n, |i, j| if (i + 1) % n == j { 1.0 } else { 0.0 });
+            let s = real_schur(&perm).unwrap();
+            check_decomposition(&perm, &s);
+            for z in s.eigenvalues() {
+                assert!((z.norm() - 1.0).abs() < 1e-12);
+            }
+            let jordan = Mat::from_fn(n, n, |i, j| {
+                if i == j {
+                    2.0
+                } else if j == i + 1 {
+                    1.0
+                } else {
+                    0.0
+                }
+            });
+            check_decomposition(&jordan, &real_schur(&jordan).unwrap());
+            let diag = Mat::from_fn(n, n, |i, j| if i == j { i as f64 } else { 0.0 });
+            check_decomposition(&diag, &real_schur(&diag).unwrap());
+        }
+    }
+
+    #[test]
+    fn a_known_rotation_block() {
+        // [[0, 1], [−4, 0]] has eigenvalues ±2j
+        let a = crate::statespace::mat(&[&[0.0, 1.0], &[-4.0, 0.0]]);
+        let s = real_schur(&a).unwrap();
+        check_decomposition(&a, &s);
+        let eig = s.eigenvalues();
+        assert!((eig[0] - c64::new(0.0, 2.0)).norm() < 1e-14);
+        assert!((eig[1] - c64::new(0.0, -2.0)).norm() < 1e-14);
+    }
+
+    #[test]
+    fn non_square_and_non_finite_are_rejected() {
+        assert!(matches!(real_schur(&Mat::zeros(2, 3)), Err(Error::Dimension(_))));
+        let mut a = Mat::<f64>::zeros(2, 2);
+        a[(1, 0)] = f64::NAN;
+        assert_eq!(real_schur(&a).unwrap_err(), Error::NotFinite("A", 1, 0));
+    }
+
+    #[test]
+    fn reordering_puts_stable_eigenvalues_first_and_keeps_the_spectrum() {
+        let mut rng = StdRng::seed_from_u64(11);
+        for n in [1, 2, 3, 5, 8, 13, 20, 30] {
+            for _ in 0..4 {
+                let a = random_matrix(&mut rng, n, n);
+                let s = real_schur(&a).unwrap();
+                let before = s.eigenvalues();
+                // "stable" = left half plane; random matrices mix both kinds
+                let (r, k) = reorder_stable_first(s, |z| z.re < 0.0).unwrap();
+                check_decomposition(&a, &r);
+                let after = r.eigenvalues();
+                assert!(eigen_mismatch(&before, &after) < 1e-10);
+                let n_stable = before.iter().filter(|z| z.re < 0.0).count();
+                assert_eq!(k, n_stable);
+                for (i, z) in after.iter().enumerate() {
+                    assert_eq!(z.re < 0.0, i < k, "eigenvalue {i} = {z} on the wrong side (k = {k})");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn reordering_by_modulus_for_discrete_time() {
+        let mut rng = StdRng::seed_from_u64(3);
+        let r0 = random_matrix(&mut rng, 15, 15);
+        let a = Mat::from_fn(15, 15, |i, j| 0.5 * r0[(i, j)]); // some |z| > 1, some < 1
+        let (r, k) = reorder_stable_first(real_schur(&a).unwrap(), |z| z.norm() < 1.0).unwrap();
+        check_decomposition(&a, &r);
+        let eig = r.eigenvalues();
+        assert!(k > 0 && k < 15, "expected a mix, got k = {k}");
+        assert!(eig[..k].iter().all(|z| z.norm() < 1.0) && eig[k..].iter().all(|z| z.norm() >= 1.0));
+    }
+}
