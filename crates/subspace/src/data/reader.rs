@@ -1,0 +1,533 @@
+//! The streaming reader of delimited text: one line at a time, selected columns only.
+
+use super::{
+    ColumnSpec, DataError, Experiment, FileRecord, LoadOptions, LoadedExperiment, SampleRange, TimeBase,
+    TimeCheck, UNIFORM_SAMPLING_TOLERANCE, display_path,
+};
+use faer::Mat;
+use sha2::{Digest, Sha256};
+use std::collections::HashMap;
+use std::fs::File;
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Delimiter {
+    Comma,
+    Semicolon,
+    Whitespace,
+}
+
+impl Delimiter {
+    fn detect(line: &str) -> Self {
+        if line.contains(',') {
+            Delimiter::Comma
+        } else if line.contains(';') {
+            Delimiter::Semicolon
+        } else {
+            Delimiter::Whitespace
+        }
+    }
+}
+
+/// Splits `line` into field byte ranges (trimmed, one pair of surrounding quotes removed).
+fn split_fields(line: &str, delim: Delimiter, out: &mut Vec<(usize, usize)>) {
+    out.clear();
+    let bytes = line.as_bytes();
+    match delim {
+        Delimiter::Whitespace => {
+            let mut start = None;
+            for (i, &b) in bytes.iter().enumerate() {
+                let ws = b == b' ' || b == b'\t';
+                match (start, ws) {
+                    (None, false) => start = Some(i),
+                    (Some(s), true) => {
+                        out.push(unquote(bytes, s, i));
+                        start = None;
+                    }
+                    _ => {}
+                }
+            }
+            if let Some(s) = start {
+                out.push(unquote(bytes, s, bytes.len()));
+            }
+        }
+        Delimiter::Comma | Delimiter::Semicolon => {
+            let d = if delim == Delimiter::Comma { b',' } else { b';' };
+            let mut s = 0;
+            for (i, &b) in bytes.iter().enumerate() {
+                if b == d {
+                    out.push(unquote(bytes, s, i));
+                    s = i + 1;
+                }
+            }
+            out.push(unquote(bytes, s, bytes.len()));
+            // A trailing delimiter ("1,2,") does not make an extra, empty column.
+            if out.len() > 1 && out.last().is_some_and(|&(a, b)| a == b) {
+                out.pop();
+            }
+        }
+    }
+}
+
+fn unquote(bytes: &[u8], mut a: usize, mut b: usize) -> (usize, usize) {
+    while a < b && bytes[a].is_ascii_whitespace() {
+        a += 1;
+    }
+    while b > a && bytes[b - 1].is_ascii_whitespace() {
+        b -= 1;
+    }
+    if b >= a + 2 && bytes[a] == b'"' && bytes[b - 1] == b'"' {
+        a += 1;
+        b -= 1;
+    }
+    (a, b)
+}
+
+/// The columns chosen, resolved to 0-based positions.
+struct Selection {
+    inputs: Vec<usize>,
+    outputs: Vec<usize>,
+    time: Option<usize>,
+    /// For messages: `` `name` `` with a header, the 1-based index without.
+    labels: Vec<String>,
+    /// For models: the header name, or `colK`.
+    names: Vec<String>,
+}
+
+fn resolve(
+    file: &str,
+    header: Option<&[String]>,
+    ncols: usize,
+    opts: &LoadOptions,
+) -> Result<Selection, DataError> {
+    let mut positions: HashMap<&str, usize> = HashMap::new();
+    if let Some(h) = header {
+        for (j, name) in h.iter().enumerate() {
+            if let Some(&first) = positions.get(name.as_str()) {
+                return Err(DataError::DuplicateColumn {
+                    file: file.into(),
+                    name: name.clone(),
+                    first: first + 1,
+                    second: j + 1,
+                });
+            }
+            positions.insert(name, j);
+        }
+    }
+    let find = |spec: &ColumnSpec| -> Result<usize, DataError> {
+        match spec {
+            ColumnSpec::Index(i) => {
+                if *i == 0 || *i > ncols {
+                    Err(DataError::IndexOutOfRange { file: file.into(), index: *i, columns: ncols })
+                } else {
+                    Ok(i - 1)
+                }
+            }
+            ColumnSpec::Name(n) => match header {
+                None => Err(DataError::NoHeader { file: file.into(), name: n.clone(), columns: ncols }),
+                Some(h) => positions.get(n.as_str()).copied().ok_or_else(|| DataError::UnknownColumn {
+                    file: file.into(),
+                    name: n.clone(),
+                    available: h.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", "),
+                }),
+            },
+        }
+    };
+    let labels: Vec<String> = (0..ncols)
+        .map(|j| match header {
+            Some(h) => format!("`{}`", h[j]),
+            None => (j + 1).to_string(),
+        })
+        .collect();
+    let names: Vec<String> = (0..ncols)
+        .map(|j| match header {
+            Some(h) => h[j].clone(),
+            None => format!("col{}", j + 1),
+        })
+        .collect();
+    let inputs = opts.inputs.iter().map(find).collect::<Result<Vec<_>, _>>()?;
+    let outputs = opts.outputs.iter().map(find).collect::<Result<Vec<_>, _>>()?;
+    let time = match &opts.time {
+        TimeBase::TimeColumn(spec) => Some(find(spec)?),
+        TimeBase::SampleRate(_) => None,
+    };
+    // Each column at most once: an input that is also an output (or the time) is a mistake.
+    let mut used: HashMap<usize, &'static str> = HashMap::new();
+    let roles = inputs
+        .iter()
+        .map(|&j| (j, "an input"))
+        .chain(outputs.iter().map(|&j| (j, "an output")))
+        .chain(time.iter().map(|&j| (j, "the time column")));
+    for (j, role) in roles {
+        if let Some(first) = used.insert(j, role) {
+            return Err(DataError::ColumnReused {
+                file: file.into(),
+                column: labels[j].clone(),
+                first,
+                second: role,
+            });
+        }
+    }
+    Ok(Selection { inputs, outputs, time, labels, names })
+}
+
+/// What one pass over a file found, besides the samples it handed out.
+pub(super) struct PassSummary {
+    pub file: FileRecord,
+    pub kept: usize,
+    pub input_names: Vec<String>,
+    pub output_names: Vec<String>,
+    pub time_label: Option<String>,
+}
+
+/// One pass over the file: calls `on_sample(u, y, t, line)` for each kept sample, in order.
+fn pass<F>(path: &Path, opts: &LoadOptions, mut on_sample: F) -> Result<PassSummary, DataError>
+where
+    F: FnMut(&[f64], &[f64], Option<f64>, usize) -> Result<(), DataError>,
+{
+    let file = display_path(path);
+    if opts.outputs.is_empty() {
+        return Err(DataError::NoOutputs);
+    }
+    if let TimeBase::SampleRate(fs) = opts.time
+        && !(fs.is_finite() && fs > 0.0)
+    {
+        return Err(DataError::InvalidSampleRate(fs));
+    }
+    let io_err = |e: std::io::Error| DataError::Io { file: file.clone(), message: e.to_string() };
+    let mut reader = BufReader::with_capacity(1 << 16, File::open(path).map_err(io_err)?);
+    let mut hasher = Sha256::new();
+    let mut buf: Vec<u8> = Vec::with_capacity(256);
+    let mut ranges: Vec<(usize, usize)> = Vec::new();
+    let mut line_no = 0usize;
+    let mut delim = None;
+    let mut header_seen = false;
+    let mut ncols = 0usize;
+    let mut sel: Option<Selection> = None;
+    let mut rows = 0usize;
+    let mut kept = 0usize;
+    let mut urow: Vec<f64> = Vec::new();
+    let mut yrow: Vec<f64> = Vec::new();
+    let range = opts.range.unwrap_or(SampleRange { first: 1, last: usize::MAX });
+    let mut prev_t: Option<f64> = None;
+    loop {
+        buf.clear();
+        let n = reader.read_until(b'\n', &mut buf).map_err(io_err)?;
+        if n == 0 {
+            break;
+        }
+        hasher.update(&buf);
+        line_no += 1;
+        let text =
+            std::str::from_utf8(&buf).map_err(|_| DataError::NotText { file: file.clone(), row: line_no })?;
+        let line = text.trim_matches(|c: char| c.is_ascii_whitespace());
+        if line.is_empty() || line.starts_with('#') || line.starts_with('%') {
+            continue;
+        }
+        let d = *delim.get_or_insert_with(|| Delimiter::detect(line));
+        split_fields(line, d, &mut ranges);
+        let field = |k: usize| -> &str { &line[ranges[k].0..ranges[k].1] };
+        if sel.is_none() {
+            ncols = ranges.len();
+            let is_header = (0..ncols).any(|k| field(k).parse::<f64>().is_err());
+            let header: Option<Vec<String>> =
+                is_header.then(|| (0..ncols).map(|k| field(k).to_string()).collect());
+            let s = resolve(&file, header.as_deref(), ncols, opts)?;
+            urow = vec![0.0; s.inputs.len()];
+            yrow = vec![0.0; s.outputs.len()];
+            sel = Some(s);
+            if is_header {
+                header_seen = true;
+                continue;
+            }
+        }
+        let s = sel.as_ref().expect("selection resolved on the first row");
+        if ranges.len() != ncols {
+            return Err(DataError::Ragged {
+                file: file.clone(),
+                row: line_no,
+                found: ranges.len(),
+                expected: ncols,
+            });
+        }
+        rows += 1;
+        if !range.contains(rows) {
+            continue;
+        }
+        let cell = |j: usize| -> Result<f64, DataError> {
+            let t = field(j);
+            let v: f64 = t.parse().map_err(|_| DataError::Unparsable {
+                file: file.clone(),
+                row: line_no,
+                column: s.labels[j].clone(),
+                text: t.to_string(),
+            })?;
+            if !v.is_finite() {
+                let what = if v.is_nan() {
+                    "NaN"
+                } else if v > 0.0 {
+                    "Inf"
+                } else {
+                    "-Inf"
+                };
+                return Err(DataError::NotFinite {
+                    file: file.clone(),
+                    row: line_no,
+                    column: s.labels[j].clone(),
+                    what,
+                });
+            }
+            Ok(v)
+        };
+        for (slot, &j) in urow.iter_mut().zip(&s.inputs) {
+            *slot = cell(j)?;
+        }
+        for (slot, &j) in yrow.iter_mut().zip(&s.outputs) {
+            *slot = cell(j)?;
+        }
+        let t = match s.time {
+            Some(j) => {
+                let t = cell(j)?;
+                if let Some(p) = prev_t
+                    && t <= p
+                {
+                    return Err(DataError::TimeNotIncreasing {
+                        file: file.clone(),
+                        row: line_no,
+                        column: s.labels[j].clone(),
+                        value: t,
+                        previous: p,
+                    });
+                }
+                prev_t = Some(t);
+                Some(t)
+            }
+            None => None,
+        };
+        kept += 1;
+        on_sample(&urow, &yrow, t, line_no)?;
+    }
+    let Some(s) = sel else {
+        return Err(DataError::Empty { file });
+    };
+    if rows == 0 {
+        return Err(if header_seen { DataError::HeaderOnly { file } } else { DataError::Empty { file } });
+    }
+    if let Some(r) = opts.range
+        && r.last > rows
+    {
+        return Err(DataError::RangeOutside { file, first: r.first, last: r.last, samples: rows });
+    }
+    let sha256 = hasher.finalize().iter().map(|b| format!("{b:02x}")).collect::<String>();
+    Ok(PassSummary {
+        file: FileRecord { path: file, sha256, rows },
+        kept,
+        input_names: s.inputs.iter().map(|&j| s.names[j].clone()).collect(),
+        output_names: s.outputs.iter().map(|&j| s.names[j].clone()).collect(),
+        time_label: s.time.map(|j| s.labels[j].clone()),
+    })
+}
+
+fn sample_time_from_rate(opts: &LoadOptions) -> Option<f64> {
+    match opts.time {
+        TimeBase::SampleRate(fs) => Some(1.0 / fs),
+        TimeBase::TimeColumn(_) => None,
+    }
+}
+
+pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<LoadedExperiment, DataError> {
+    let (m, l) = (opts.inputs.len(), opts.outputs.len());
+    let mut ucols: Vec<Vec<f64>> = vec![Vec::new(); m];
+    let mut ycols: Vec<Vec<f64>> = vec![Vec::new(); l];
+    let mut times: Vec<f64> = Vec::new();
+    let mut lines: Vec<usize> = Vec::new();
+    let summary = pass(path, opts, |u, y, t, line| {
+        for (c, &v) in ucols.iter_mut().zip(u) {
+            c.push(v);
+        }
+        for (c, &v) in ycols.iter_mut().zip(y) {
+            c.push(v);
+        }
+        if let Some(t) = t {
+            times.push(t);
+            lines.push(line);
+        }
+        Ok(())
+    })?;
+    let n = summary.kept;
+    let file = summary.file.path.clone();
+    let (dt, time_check) = match sample_time_from_rate(opts) {
+        Some(dt) => (dt, None),
+        None => {
+            let label = summary.time_label.clone().unwrap_or_default();
+            let check = check_uniform_median(&file, &label, &times, &lines)?;
+            ((times[n - 1] - times[0]) / (n - 1) as f64, Some(check))
+        }
+    };
+    drop(times);
+    let u = Mat::from_fn(n, m, |i, j| ucols[j][i]);
+    drop(ucols);
+    let y = Mat::from_fn(n, l, |i, j| ycols[j][i]);
+    drop(ycols);
+    let source = match opts.range {
+        Some(r) => format!("{file}[{r}]"),
+        None => file,
+    };
+    Ok(LoadedExperiment {
+        experiment: Experiment { u, y, source },
+        dt,
+        file: summary.file,
+        time_check,
+        input_names: summary.input_names,
+        output_names: summary.output_names,
+    })
+}
+
+/// Uniformity against the median step; `times` strictly increasing (checked while reading).
+fn check_uniform_median(
+    file: &str,
+    label: &str,
+    times: &[f64],
+    lines: &[usize],
+) -> Result<TimeCheck, DataError> {
+    if times.len() < 2 {
+        return Err(DataError::TooFewSamples { file: file.into(), samples: times.len() });
+    }
+    let steps: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
+    let mut sorted = steps.clone();
+    let mid = sorted.len() / 2;
+    let (_, &mut median, _) = sorted.select_nth_unstable_by(mid, f64::total_cmp);
+    drop(sorted);
+    let (k, dev) = steps
+        .iter()
+        .map(|s| (s - median).abs())
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .expect("at least one step");
+    let check = TimeCheck {
+        worst_deviation_s: dev,
+        worst_relative: dev / median,
+        reference_step_s: median,
+        worst_row: lines[k + 1],
+    };
+    if check.worst_relative > UNIFORM_SAMPLING_TOLERANCE {
+        return Err(DataError::TimeNotUniform {
+            file: file.into(),
+            row: check.worst_row,
+            column: label.into(),
+            step: steps[k],
+            reference: median,
+            reference_name: "median",
+            percent: 100.0 * check.worst_relative,
+            tolerance_percent: 100.0 * UNIFORM_SAMPLING_TOLERANCE,
+        });
+    }
+    Ok(check)
+}
+
+/// What [`scan_samples`] found: the file, the sample time and the columns' names.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ScanSummary {
+    /// The file.
+    pub file: FileRecord,
+    /// Samples handed to the callback (the range's length, or all rows).
+    pub samples: usize,
+    /// Sample time in seconds.
+    pub dt: f64,
+    /// The uniform-sampling check (against the mean step), when the time base was a time column.
+    pub time_check: Option<TimeCheck>,
+    /// Input names.
+    pub input_names: Vec<String>,
+    /// Output names.
+    pub output_names: Vec<String>,
+}
+
+/// Reads a file in one pass without storing it, calling `f(u_row, y_row)` for each kept sample.
+///
+/// The same checks as [`super::load_experiment`]; since no sample is stored, the uniform-sampling
+/// check compares each step with the mean step `(t_last − t_first)/(N − 1)` instead of the median,
+/// and is made at the end, after `f` has seen the samples (the error then tells the caller to
+/// discard what it accumulated).
+pub fn scan_samples(
+    path: &Path,
+    opts: &LoadOptions,
+    mut f: impl FnMut(&[f64], &[f64]),
+) -> Result<ScanSummary, DataError> {
+    // Streaming extremes of the step, with the lines where they occur.
+    let mut first_t = None;
+    let mut last_t = f64::NAN;
+    let mut min_step = (f64::INFINITY, 0usize);
+    let mut max_step = (f64::NEG_INFINITY, 0usize);
+    let summary = pass(path, opts, |u, y, t, line| {
+        if let Some(t) = t {
+            if first_t.is_none() {
+                first_t = Some(t);
+            } else {
+                let step = t - last_t;
+                if step < min_step.0 {
+                    min_step = (step, line);
+                }
+                if step > max_step.0 {
+                    max_step = (step, line);
+                }
+            }
+            last_t = t;
+        }
+        f(u, y);
+        Ok(())
+    })?;
+    let n = summary.kept;
+    let (dt, time_check) = match sample_time_from_rate(opts) {
+        Some(dt) => (dt, None),
+        None => {
+            let file = summary.file.path.clone();
+            if n < 2 {
+                return Err(DataError::TooFewSamples { file, samples: n });
+            }
+            let mean = (last_t - first_t.expect("n ≥ 2")) / (n - 1) as f64;
+            let ((step, row), dev) = if max_step.0 - mean >= mean - min_step.0 {
+                (max_step, max_step.0 - mean)
+            } else {
+                (min_step, mean - min_step.0)
+            };
+            let check = TimeCheck {
+                worst_deviation_s: dev,
+                worst_relative: dev / mean,
+                reference_step_s: mean,
+                worst_row: row,
+            };
+            if check.worst_relative > UNIFORM_SAMPLING_TOLERANCE {
+                return Err(DataError::TimeNotUniform {
+                    file,
+                    row,
+                    column: summary.time_label.unwrap_or_default(),
+                    step,
+                    reference: mean,
+                    reference_name: "mean",
+                    percent: 100.0 * check.worst_relative,
+                    tolerance_percent: 100.0 * UNIFORM_SAMPLING_TOLERANCE,
+                });
+            }
+            (mean, Some(check))
+        }
+    };
+    Ok(ScanSummary {
+        file: summary.file,
+        samples: n,
+        dt,
+        time_check,
+        input_names: summary.input_names,
+        output_names: summary.output_names,
+    })
+}
+
+/// Reads a file in one pass without storing it, calling `f(u_row, y_row)` for each kept sample;
+/// returns the file's record. [`scan_samples`] also returns the sample time and names.
+pub fn for_each_sample(
+    path: &Path,
+    opts: &LoadOptions,
+    f: impl FnMut(&[f64], &[f64]),
+) -> Result<FileRecord, DataError> {
+    scan_samples(path, opts, f).map(|s| s.file)
+}
