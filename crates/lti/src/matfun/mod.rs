@@ -14,6 +14,11 @@
 //! parts, `p_m(X) = V + U` and `q_m(X) = V − U` with `U` odd and `V` even in `X`, so one linear solve
 //! `(V − U) R = V + U` gives `r_m`.
 //!
+//! Badly scaled matrices (a mass–spring model has entries `1` and `k/m ≈ 10⁵`) have a 1-norm far larger
+//! than their eigenvalues, which costs needless squarings and accuracy. Both `expm` and `logm` first
+//! balance, `A' = D⁻¹ A D` with `D` diagonal of powers of two, and use `f(A) = D f(A') D⁻¹`: every
+//! primary matrix function commutes with similarity.
+//!
 //! # The logarithm: inverse scaling and squaring
 //!
 //! A real matrix `A` with no eigenvalue on the closed negative real axis `(−∞, 0]` has a unique real
@@ -125,13 +130,70 @@ fn all_finite(a: &Mat<f64>) -> bool {
     (0..a.ncols()).all(|j| (0..a.nrows()).all(|i| a[(i, j)].is_finite()))
 }
 
-/// The matrix exponential `e^A` by scaling and squaring with a Padé approximant (Higham 2005).
+/// Diagonal balancing by powers of two (Parlett–Reinsch, as in LAPACK's `gebal` without permutation):
+/// returns `(D⁻¹ A D, d)` with `D = diag(d)`, which makes row and column norms comparable. Powers of
+/// two make the similarity exact in floating point.
+pub fn balance(a: &Mat<f64>) -> (Mat<f64>, Vec<f64>) {
+    let n = a.nrows();
+    let mut b = a.clone();
+    let mut d = vec![1.0; n];
+    const RADIX: f64 = 2.0;
+    for _sweep in 0..100 {
+        let mut converged = true;
+        for i in 0..n {
+            let c: f64 = (0..n).filter(|&j| j != i).map(|j| b[(j, i)].abs()).sum();
+            let r: f64 = (0..n).filter(|&j| j != i).map(|j| b[(i, j)].abs()).sum();
+            if c == 0.0 || r == 0.0 {
+                continue;
+            }
+            let s = c + r;
+            let (mut f, mut cs) = (1.0, c);
+            while cs < r / RADIX {
+                f *= RADIX;
+                cs *= RADIX * RADIX;
+            }
+            while cs > r * RADIX {
+                f /= RADIX;
+                cs /= RADIX * RADIX;
+            }
+            if (c * f + r / f) < 0.95 * s {
+                converged = false;
+                d[i] *= f;
+                for j in 0..n {
+                    b[(i, j)] /= f;
+                    b[(j, i)] *= f;
+                }
+            }
+        }
+        if converged {
+            break;
+        }
+    }
+    (b, d)
+}
+
+/// `D X D⁻¹` for `D = diag(d)`: undoes [`balance`] on a function of the balanced matrix.
+fn unbalance(x: &Mat<f64>, d: &[f64]) -> Mat<f64> {
+    Mat::from_fn(x.nrows(), x.ncols(), |i, j| x[(i, j)] * d[i] / d[j])
+}
+
+/// The matrix exponential `e^A` by scaling and squaring with a Padé approximant (Higham 2005),
+/// applied to the balanced matrix when balancing lowers the 1-norm (`e^{D⁻¹AD} = D⁻¹ e^A D`).
 pub fn expm(a: &Mat<f64>) -> Result<Mat<f64>> {
     check_square_finite("expm", a)?;
     let n = a.nrows();
     if n == 0 {
         return Ok(Mat::zeros(0, 0));
     }
+    let (balanced, d) = balance(a);
+    if norm_1(&balanced) < norm_1(a) {
+        return Ok(unbalance(&expm_unbalanced(&balanced)?, &d));
+    }
+    expm_unbalanced(a)
+}
+
+fn expm_unbalanced(a: &Mat<f64>) -> Result<Mat<f64>> {
+    let n = a.nrows();
     let eye = Mat::<f64>::identity(n, n);
     let norm = norm_1(a);
     let a2 = a * a;
@@ -288,7 +350,8 @@ fn gauss_legendre_01(m: usize) -> Vec<(f64, f64)> {
 }
 
 /// The real principal logarithm by inverse scaling and squaring: repeated square roots until
-/// `‖A^{1/2^s} − I‖₁ ≤ 0.25`, then the degree-8 Padé approximant of `log(I + X)`.
+/// `‖A^{1/2^s} − I‖₁ ≤ 0.25`, then the degree-8 Padé approximant of `log(I + X)`; on the balanced
+/// matrix when balancing lowers the 1-norm.
 ///
 /// Fails with a clear message when an eigenvalue is zero or real negative.
 pub fn logm(a: &Mat<f64>) -> Result<Mat<f64>> {
@@ -298,6 +361,16 @@ pub fn logm(a: &Mat<f64>) -> Result<Mat<f64>> {
         return Ok(Mat::zeros(0, 0));
     }
     check_principal_branch(a, "logarithm")?;
+    // log(D⁻¹AD) = D⁻¹ log(A) D; the balanced matrix needs fewer square roots.
+    let (balanced, d) = balance(a);
+    if norm_1(&balanced) < norm_1(a) {
+        return Ok(unbalance(&logm_unbalanced(&balanced)?, &d));
+    }
+    logm_unbalanced(a)
+}
+
+fn logm_unbalanced(a: &Mat<f64>) -> Result<Mat<f64>> {
+    let n = a.nrows();
     let eye = Mat::<f64>::identity(n, n);
     let mut root = a.clone();
     let mut s = 0;
