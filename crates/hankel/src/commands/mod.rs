@@ -1,0 +1,83 @@
+//! One module per subcommand; each has an `Args` (clap derive) and a `run`.
+//!
+//! Helpers shared by the commands live here: reading input files with errors that name them,
+//! loading model files, and the label a model is shown under.
+
+pub mod show;
+
+use crate::error::{CliError, CliResult};
+use lti::Model;
+use std::path::Path;
+
+/// Reads a text file; an unreadable file is an input error naming it.
+pub fn read_text(path: &Path) -> CliResult<String> {
+    std::fs::read_to_string(path).map_err(|e| CliError::input(format!("cannot read {}: {e}", path.display())))
+}
+
+/// Loads a `hankel-model/1` file; every problem is an input error naming the file and the key.
+pub fn load_model(path: &Path) -> CliResult<Model> {
+    let text = read_text(path)?;
+    Model::from_json_str(&text).map_err(|e| CliError::input(format!("{}: {e}", path.display())))
+}
+
+/// The name a model is shown under: its `label`, else its file stem.
+pub fn model_label(model: &Model, path: &Path) -> String {
+    model.label.clone().unwrap_or_else(|| {
+        path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "model".into())
+    })
+}
+
+/// A short description of the time domain: `continuous` or `discrete, dt = … s (fs = … Hz)`.
+pub fn describe_time(dt: Option<f64>) -> String {
+    match dt {
+        None => "continuous time".into(),
+        Some(dt) => format!("discrete time, dt = {dt:e} s (fs = {} Hz)", fmt_g(1.0 / dt)),
+    }
+}
+
+/// A number with up to 6 significant digits, without trailing zeros.
+pub fn fmt_g(x: f64) -> String {
+    if !x.is_finite() {
+        return format!("{x}");
+    }
+    if x == 0.0 {
+        return "0".into();
+    }
+    let mag = x.abs().log10().floor() as i32;
+    if !(-4..6).contains(&mag) {
+        return format!("{x:.5e}");
+    }
+    let decimals = (5 - mag).max(0) as usize;
+    let s = format!("{x:.decimals$}");
+    if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.').to_string() } else { s }
+}
+
+/// Scientific notation with `digits` decimals and a signed two-digit exponent: `-1.671000e+02`.
+pub fn fmt_e(x: f64, digits: usize) -> String {
+    if !x.is_finite() {
+        return format!("{x}");
+    }
+    let s = format!("{x:.digits$e}");
+    match s.split_once('e') {
+        Some((mantissa, exp)) => {
+            let e: i32 = exp.parse().unwrap_or(0);
+            format!("{mantissa}e{}{:02}", if e < 0 { '-' } else { '+' }, e.abs())
+        }
+        None => s,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn general_number_format() {
+        assert_eq!(fmt_g(10000.0), "10000");
+        assert_eq!(fmt_g(133.04567), "133.046");
+        assert_eq!(fmt_g(0.25), "0.25");
+        assert_eq!(fmt_g(1e-9), "1.00000e-9");
+        assert_eq!(fmt_e(-167.1, 6), "-1.671000e+02");
+        assert_eq!(fmt_e(1.5e-6, 2), "1.50e-06");
+    }
+}

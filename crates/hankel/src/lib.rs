@@ -1,0 +1,44 @@
+//! # hankel — the command line of the system-identification workbench
+//!
+//! `hankel <command> ...`: each command is a module under [`commands`] with its clap `Args` and a
+//! `run` that returns a [`CliError`]-classified result; [`run`] dispatches. Output files are
+//! written atomically through [`output`], figures are drawn by [`plot`]. The binary (`main.rs`)
+//! only parses the command line, calls [`run`] and maps the error to one stderr line and an exit
+//! status (2 bad input, 1 a job that could not succeed, 0 success).
+
+pub mod commands;
+pub mod error;
+pub mod output;
+pub mod plot;
+
+pub use error::{CliError, CliResult, ErrorKind};
+
+use clap::{Parser, Subcommand};
+
+/// The `hankel` command line.
+#[derive(Debug, Parser)]
+#[command(
+    name = "hankel",
+    version,
+    about = "System identification workbench: subspace identification, model reduction, Bode plots and the virtual flapping-wing robot"
+)]
+pub struct Cli {
+    /// The subcommand to run.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Order, poles (frequency in Hz, damping ratio), DC gain and stability of a model.
+    Show(commands::show::Args),
+}
+
+/// Runs a parsed command line. `argv` is the raw command line, recorded in provenance.
+pub fn run(cli: &Cli, argv: &[String]) -> CliResult<()> {
+    let _ = argv;
+    match &cli.command {
+        Command::Show(a) => commands::show::run(a),
+    }
+}

@@ -1,0 +1,276 @@
+//! Writing results: atomic files, checked output paths, the `--json` summary.
+//!
+//! A result file is never seen half-written. [`write_atomic_with`] writes a temporary file
+//! `.NAME.PID.SEQ.tmp` in the destination's folder, `fsync`s it, renames it over the destination
+//! (a rename within one file system is atomic) and `fsync`s the folder; on any failure the
+//! temporary file is removed and the destination is untouched. A destination that exists and is
+//! not a regular file (`/dev/null`, `/dev/stdout`, `/dev/full`, a FIFO) cannot be replaced by a
+//! rename and is written directly instead; a failure is still reported.
+//!
+//! [`check_output_path`] runs before any work: the folder must exist, the path must not be a
+//! folder, and it must not be one of the command's inputs (compared as canonical paths, so
+//! `./m.json`, `m.json` and a symlink to it are the same file).
+
+use crate::error::{CliError, CliResult};
+use std::fs::{self, File, OpenOptions};
+use std::io::{self, BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+static TEMP_SEQUENCE: AtomicU64 = AtomicU64::new(0);
+
+/// The folder a path lives in (`.` for a bare file name).
+fn parent_dir(path: &Path) -> PathBuf {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    }
+}
+
+/// The canonical form of a path that may not exist yet: its folder canonicalised, plus its name.
+fn canonical_destination(path: &Path) -> Option<PathBuf> {
+    if let Ok(p) = fs::canonicalize(path) {
+        return Some(p);
+    }
+    let dir = fs::canonicalize(parent_dir(path)).ok()?;
+    Some(dir.join(path.file_name()?))
+}
+
+/// Checks, before any work is done, that `out` can be a result file: its folder exists, it is not
+/// a folder itself, and it is none of `inputs`. Every failure is an input error naming the path.
+pub fn check_output_path(out: &Path, inputs: &[&Path]) -> CliResult<()> {
+    let shown = out.display();
+    if out.as_os_str().is_empty() {
+        return Err(CliError::input("the output path is empty"));
+    }
+    if out.is_dir() {
+        return Err(CliError::input(format!("output {shown} is a folder, expected a file name")));
+    }
+    let dir = parent_dir(out);
+    match fs::metadata(&dir) {
+        Ok(m) if m.is_dir() => {}
+        Ok(_) => return Err(CliError::input(format!("output {shown}: {} is not a folder", dir.display()))),
+        Err(e) => {
+            return Err(CliError::input(format!(
+                "output {shown}: folder {} does not exist ({e})",
+                dir.display()
+            )));
+        }
+    }
+    if out.file_name().is_none() {
+        return Err(CliError::input(format!("output {shown} has no file name")));
+    }
+    let dest = canonical_destination(out);
+    for input in inputs {
+        if let (Some(d), Ok(i)) = (&dest, fs::canonicalize(input))
+            && *d == i
+        {
+            return Err(CliError::input(format!(
+                "output {shown} is the input file {}; refusing to overwrite an input",
+                input.display()
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Checks several output paths: each one as [`check_output_path`], and no two the same file.
+pub fn check_output_paths(outs: &[&Path], inputs: &[&Path]) -> CliResult<()> {
+    for (i, out) in outs.iter().enumerate() {
+        check_output_path(out, inputs)?;
+        let d = canonical_destination(out);
+        for other in &outs[..i] {
+            if d.is_some() && canonical_destination(other) == d {
+                return Err(CliError::input(format!(
+                    "outputs {} and {} are the same file",
+                    other.display(),
+                    out.display()
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Writes `bytes` to `path` atomically (see the module documentation).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> CliResult<()> {
+    write_atomic_with(path, |w| w.write_all(bytes))
+}
+
+/// Writes the output of `fill` to `path` atomically: `fill` streams into a buffered temporary file
+/// which replaces `path` only when `fill`, the flush and the `fsync` all succeeded.
+///
+/// A folder that is missing or refuses a new file is an input error naming the folder; a failure
+/// while writing (a full disk) is a job error naming the file. Either way no partial file remains.
+pub fn write_atomic_with<F>(path: &Path, fill: F) -> CliResult<()>
+where
+    F: FnOnce(&mut dyn Write) -> io::Result<()>,
+{
+    let shown = path.display();
+    // An existing non-regular file (a device, a FIFO) cannot be renamed over: write it in place.
+    if let Ok(meta) = fs::metadata(path) {
+        if meta.is_dir() {
+            return Err(CliError::input(format!("output {shown} is a folder, expected a file name")));
+        }
+        if !meta.is_file() {
+            let file = OpenOptions::new()
+                .write(true)
+                .open(path)
+                .map_err(|e| CliError::input(format!("cannot open output {shown}: {e}")))?;
+            return write_and_sync(file, fill)
+                .map_err(|e| CliError::job(format!("writing {shown} failed: {e}")));
+        }
+    }
+    // Follow a symlink so that the file it points to is replaced, not the link.
+    let target = fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+    let dir = parent_dir(&target);
+    let name = target
+        .file_name()
+        .ok_or_else(|| CliError::input(format!("output {shown} has no file name")))?
+        .to_string_lossy()
+        .into_owned();
+    let seq = TEMP_SEQUENCE.fetch_add(1, Ordering::Relaxed);
+    let temp = dir.join(format!(".{name}.{}.{seq}.tmp", std::process::id()));
+    let file = OpenOptions::new().write(true).create_new(true).open(&temp).map_err(|e| {
+        CliError::input(format!("cannot create a file in folder {} for output {shown}: {e}", dir.display()))
+    })?;
+    let result = write_and_sync(file, fill)
+        .map_err(|e| CliError::job(format!("writing {shown} failed: {e}")))
+        .and_then(|()| {
+            fs::rename(&temp, &target)
+                .map_err(|e| CliError::job(format!("cannot move the result into {shown}: {e}")))
+        });
+    if result.is_err() {
+        let _ = fs::remove_file(&temp);
+        return result;
+    }
+    // Make the rename itself durable; a folder that cannot be fsynced is not an error worth failing on.
+    if let Ok(d) = File::open(&dir) {
+        let _ = d.sync_all();
+    }
+    Ok(())
+}
+
+fn write_and_sync<F>(file: File, fill: F) -> io::Result<()>
+where
+    F: FnOnce(&mut dyn Write) -> io::Result<()>,
+{
+    let mut w = BufWriter::with_capacity(1 << 16, file);
+    fill(&mut w)?;
+    let file = w.into_inner().map_err(|e| e.into_error())?;
+    file.sync_all().or_else(|e| {
+        // Devices such as /dev/null do not support fsync; that is no failure of the write.
+        if e.kind() == io::ErrorKind::InvalidInput || e.raw_os_error() == Some(22) { Ok(()) } else { Err(e) }
+    })
+}
+
+/// Prints the one machine-readable summary of a `--json` run on stdout.
+pub fn print_json(value: &serde_json::Value) {
+    let text = serde_json::to_string_pretty(value).expect("a JSON value serialises");
+    let mut out = io::stdout().lock();
+    // A closed pipe (`| head`) is not worth a panic.
+    let _ = writeln!(out, "{text}");
+    let _ = out.flush();
+}
+
+/// Replaces non-finite numbers by `null` so a summary stays valid JSON.
+pub fn finite_or_null(x: f64) -> serde_json::Value {
+    if x.is_finite() { serde_json::json!(x) } else { serde_json::Value::Null }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    /// A fresh scratch folder under the system temp folder (removed by the caller if it cares).
+    pub(crate) fn scratch(name: &str) -> PathBuf {
+        let seq = TEMP_SEQUENCE.fetch_add(1, Ordering::Relaxed);
+        let dir = std::env::temp_dir().join(format!("hankel-test-{name}-{}-{seq}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    fn entries(dir: &Path) -> Vec<String> {
+        let mut v: Vec<String> = fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    }
+
+    #[test]
+    fn writes_and_replaces_a_file_leaving_no_temporary() {
+        let dir = scratch("atomic");
+        let out = dir.join("out.json");
+        write_atomic(&out, b"first").unwrap();
+        write_atomic(&out, b"second").unwrap();
+        assert_eq!(fs::read(&out).unwrap(), b"second");
+        assert_eq!(entries(&dir), vec!["out.json"]);
+        fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn a_failing_write_leaves_the_old_file_and_no_temporary() {
+        let dir = scratch("failing");
+        let out = dir.join("log.csv");
+        write_atomic(&out, b"old").unwrap();
+        let err = write_atomic_with(&out, |w| {
+            w.write_all(&[b'x'; 100_000])?;
+            Err(io::Error::other("simulated failure"))
+        })
+        .unwrap_err();
+        assert_eq!(err.kind, crate::error::ErrorKind::Job);
+        assert!(err.message.contains("log.csv"), "{}", err.message);
+        assert_eq!(fs::read(&out).unwrap(), b"old");
+        assert_eq!(entries(&dir), vec!["log.csv"]);
+        // A first write that fails leaves nothing at all.
+        let fresh = dir.join("fresh.csv");
+        assert!(write_atomic_with(&fresh, |_| Err(io::Error::other("no"))).is_err());
+        assert!(!fresh.exists());
+        assert_eq!(entries(&dir), vec!["log.csv"]);
+        fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn dev_full_reports_the_failure_and_stays_a_device() {
+        let full = Path::new("/dev/full");
+        if !full.exists() {
+            return;
+        }
+        let err = write_atomic(full, &[0u8; 1 << 17]).unwrap_err();
+        assert!(err.message.contains("/dev/full"), "{}", err.message);
+        assert!(!fs::metadata(full).unwrap().is_file(), "/dev/full must stay a device");
+        // /dev/null accepts everything (and cannot be fsynced).
+        write_atomic(Path::new("/dev/null"), b"anything").unwrap();
+    }
+
+    #[test]
+    fn a_missing_folder_is_an_input_error_naming_it() {
+        let dir = scratch("missing");
+        let out = dir.join("no/such/folder/m.json");
+        let err = check_output_path(&out, &[]).unwrap_err();
+        assert_eq!(err.kind, crate::error::ErrorKind::Input);
+        assert!(err.message.contains("no/such/folder"), "{}", err.message);
+        let err = write_atomic(&out, b"x").unwrap_err();
+        assert_eq!(err.kind, crate::error::ErrorKind::Input);
+        assert!(err.message.contains("no/such/folder"), "{}", err.message);
+        fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn an_input_is_never_an_output() {
+        let dir = scratch("same");
+        let input = dir.join("m.json");
+        fs::write(&input, "{}").unwrap();
+        let spelled_differently = dir.join(".").join("m.json");
+        let err = check_output_path(&spelled_differently, &[&input]).unwrap_err();
+        assert!(err.message.contains("refusing"), "{}", err.message);
+        assert!(check_output_path(&dir.join("other.json"), &[&input]).is_ok());
+        assert!(check_output_path(&dir, &[&input]).is_err());
+        let a = dir.join("a.svg");
+        assert!(check_output_paths(&[&a, &dir.join(".").join("a.svg")], &[]).is_err());
+        fs::remove_dir_all(dir).unwrap();
+    }
+}
