@@ -1,1 +1,702 @@
-//! Subspace identification (MOESP, N4SID, CVA).
+//! Subspace identification (MOESP, N4SID, CVA) of a discrete-time model
+//! `x[k+1] = A x[k] + B u[k] + K e[k]`, `y[k] = C x[k] + D u[k] + e[k]` from input/output data.
+//!
+//! # The data equation
+//!
+//! Stack `f` future samples of the outputs and inputs, starting at every time `k`, as the columns
+//! of block Hankel matrices: `Y_f` (`l f × J`), `U_f` (`m f × J`), and `p` past samples as `Y_p`,
+//! `U_p`, `W_p = [U_p; Y_p]` (`(m+l) p × J`), with `J = N − p − f + 1` columns per experiment.
+//! Iterating the state equation `f` times gives the **data equation**
+//!
+//! ```text
+//!   Y_f = Γ_f X_f + H_f U_f + (noise terms),
+//!   Γ_f = [C; CA; …; CA^{f−1}]          (l f × n, the extended observability matrix)
+//!   H_f = lower block-Toeplitz of D, CB, CAB, … (l f × m f)
+//!   X_f = [x_p, x_{p+1}, …]              (n × J, the state sequence)
+//! ```
+//!
+//! # Step 1: compress the data (the R factor)
+//!
+//! All that is needed of the `2(m+l)s × J` data matrix `H = [U_f; U_p; Y_p; Y_f]` (`s = p = f`) is
+//! its triangular factor `H = L Qᵀ` (`L = Rᵀ`, `2(m+l)s` square): see [`hankel`]. It is obtained in
+//! one pass over the data from the Gram matrix `HHᵀ = LLᵀ` (Cholesky), or by a QR factorisation
+//! of `Hᵀ` when that is ill-conditioned. `L` is block lower triangular:
+//!
+//! ```text
+//!   U_f = L11 Q1ᵀ,   W_p = L21 Q1ᵀ + L22 Q2ᵀ,   Y_f = L31 Q1ᵀ + L32 Q2ᵀ + L33 Q3ᵀ.
+//! ```
+//!
+//! # Step 2: project out the future inputs, weight, and take the SVD
+//!
+//! `H_f U_f` is removed by projecting onto the orthogonal complement of the row space of `U_f`
+//! (`Π_{U_f⊥}`); the noise is removed by keeping only what the past `W_p` explains (the past is
+//! uncorrelated with future noise). What remains is `Γ_f` times a state sequence: the oblique
+//! projection `O = Y_f /_{U_f} W_p = Γ_f X̂_f`. The methods differ in the weights of `W1 O W2`
+//! (see [`weights`]): MOESP decomposes `L32` (SLICOT's choice, whose singular values this module
+//! reproduces), N4SID `O` itself, CVA the canonical correlations `(Y_f Π⊥ Y_fᵀ)^{−1/2} L32`.
+//!
+//! # Step 3: the order
+//!
+//! `W1 Γ_f X̂_f W2` has rank `n`: `n` singular values stand above the noise floor, the others are
+//! zero without noise. [`Order::Auto`] takes the largest drop on a log scale (SLICOT's TOL < 0 rule).
+//! The SVD `W1 O W2 = U₁ S₁ V₁ᵀ + U₂ S₂ V₂ᵀ` then gives `Γ_f = W1⁻¹ U₁ S₁^{1/2}` (`l f × n`), in
+//! some state basis (any other differs by a similarity `T`).
+//!
+//! # Step 4: A and C from the shift invariance
+//!
+//! `C` is the first block row of `Γ_f`. Deleting the last block row (`Γ_↑`, `l(f−1) × n`) or the
+//! first (`Γ_↓`) gives `Γ_↑ A = Γ_↓`, solved by least squares, `A = Γ_↑⁺ Γ_↓` (needs
+//! `n ≤ l(f−1)`; the condition number of `Γ_↑` is reported). With `stable(true)` an unstable
+//! solution is replaced by that of `Γ_f A = [Γ_↓; 0]` (Maciejowski), which is always stable.
+//!
+//! # Step 5: B, D, the noise covariances, x0
+//!
+//! The state sequences `X_i = Γ_f⁺ Z_i` and `X_{i+1} = Γ_{f−1}⁺ Z_{i+1}` (orthogonal projections of
+//! the future outputs on past and future data, now and one step later) satisfy
+//! `[X_{i+1}; Y_{i|i}] = [A; C] X_i + 𝒦(B, D) U_f + ρ`, linear in `B, D` (`(n+l) m f` equations,
+//! `(n+l) m` unknowns); the residual `ρ` gives `[Q S; Sᵀ R] = ρρᵀ / N` (`N` all samples, SLICOT's convention) and the Kalman gain.
+//! Alternatively ([`BdMethod::SimulationError`], SLICOT IB01CD) `B, D` and every experiment's
+//! `x0` minimise the simulation error `Σ_k ‖y_k − C A^k x0 − Σ_{j<k} C A^{k−1−j} B u_j − D u_k‖²`.
+//! Otherwise each `x0` is fitted afterwards by least squares on `y_k − ŷ_k(0) = C A^k x0`.
+//!
+//! # Use
+//!
+//! ```no_run
+//! # use subspace::identify::*; use subspace::data::Experiment;
+//! # fn f(experiments: &[Experiment]) -> Result<(), IdentifyError> {
+//! let id = Identification::builder()
+//!     .method(Method::Moesp)
+//!     .horizon(15)
+//!     .order(Order::Auto { max: None })
+//!     .feedthrough(true)
+//!     .build()?
+//!     .run(experiments, 0.08)?;
+//! println!("{}", id.explanation);
+//! # Ok(()) }
+//! ```
+
+pub mod hankel;
+mod linalg;
+pub mod order;
+pub mod system;
+pub mod weights;
+
+#[cfg(test)]
+mod tests;
+
+use crate::data::Experiment;
+use faer::Mat;
+pub use hankel::{CorrelationAccumulator, ExperimentSummary, RFactor, RFactorPath};
+use lti::{Model, NoiseCovariance, StateSpace};
+use std::fmt;
+use thiserror::Error;
+use weights::Blocks;
+
+/// What can go wrong in identification. Each message says what the data or settings cannot support.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum IdentifyError {
+    /// An experiment shorter than the horizon allows.
+    #[error("{experiment}: {have} samples, but at least {need} are needed for these horizons")]
+    TooFewSamples { experiment: String, have: usize, need: usize },
+    /// The input does not excite the system enough for the requested horizon/order.
+    #[error("the data are not persistently exciting: {0}")]
+    NotPersistentlyExciting(String),
+    /// An order that the horizon or the data cannot support.
+    #[error("invalid order: {0}")]
+    InvalidOrder(String),
+    /// A horizon out of range.
+    #[error("invalid horizon: {0}")]
+    InvalidHorizon(String),
+    /// Data of the wrong shape, or non-finite values.
+    #[error("invalid data: {0}")]
+    InvalidData(String),
+    /// A numerical method failed.
+    #[error("numerical failure: {0}")]
+    Numerical(String),
+}
+
+/// The weighting of the projection (see [`weights`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    /// MOESP with past inputs and outputs as instruments (SLICOT METH='M').
+    Moesp,
+    /// N4SID: the unweighted oblique projection.
+    N4sid,
+    /// Canonical variate analysis.
+    Cva,
+}
+
+impl fmt::Display for Method {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Method::Moesp => "MOESP",
+            Method::N4sid => "N4SID",
+            Method::Cva => "CVA",
+        })
+    }
+}
+
+/// How the order is chosen.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Order {
+    /// This order.
+    Fixed(usize),
+    /// The largest logarithmic gap of the singular values, at most `max` (default `l(f−1)`).
+    Auto { max: Option<usize> },
+}
+
+/// How `B` and `D` are estimated once `A` and `C` are known.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BdMethod {
+    /// From the state sequences on the `R` factor (N4SID's least squares, SLICOT IB01PD METH='N');
+    /// no pass over the data. `x0` is fitted afterwards.
+    States,
+    /// Simulation-error least squares jointly with each `x0` (SLICOT IB01CD); one pass over the
+    /// data, `O(N m n³)`.
+    SimulationError,
+}
+
+/// Settings, validated by [`IdentificationBuilder::build`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Identification {
+    method: Method,
+    horizons: Option<(usize, usize)>,
+    order: Order,
+    feedthrough: bool,
+    stable: bool,
+    bd_method: BdMethod,
+}
+
+/// Builder for [`Identification`].
+#[derive(Clone, Debug)]
+pub struct IdentificationBuilder {
+    settings: Identification,
+}
+
+impl Identification {
+    /// Defaults: MOESP, horizon chosen from the order (see [`IdentificationBuilder::horizon`]),
+    /// automatic order, with feedthrough, no stability constraint, `B, D` from the states.
+    pub fn builder() -> IdentificationBuilder {
+        IdentificationBuilder {
+            settings: Identification {
+                method: Method::Moesp,
+                horizons: None,
+                order: Order::Auto { max: None },
+                feedthrough: true,
+                stable: false,
+                bd_method: BdMethod::States,
+            },
+        }
+    }
+}
+
+impl IdentificationBuilder {
+    /// The weighting.
+    pub fn method(mut self, method: Method) -> Self {
+        self.settings.method = method;
+        self
+    }
+    /// Equal past and future horizons `s` (SLICOT's NOBR). Without it: `max(10, n + 2)` for a fixed
+    /// order `n`, `max(10, max + 2)` for an automatic order with a maximum, else 10.
+    pub fn horizon(mut self, s: usize) -> Self {
+        self.settings.horizons = Some((s, s));
+        self
+    }
+    /// Separate past and future horizons.
+    pub fn horizons(mut self, past: usize, future: usize) -> Self {
+        self.settings.horizons = Some((past, future));
+        self
+    }
+    /// The order, fixed or automatic.
+    pub fn order(mut self, order: Order) -> Self {
+        self.settings.order = order;
+        self
+    }
+    /// Whether `D` is estimated (`false`: `D = 0`).
+    pub fn feedthrough(mut self, on: bool) -> Self {
+        self.settings.feedthrough = on;
+        self
+    }
+    /// Whether an unstable `A` is replaced by a stable one (with a warning).
+    pub fn stable(mut self, on: bool) -> Self {
+        self.settings.stable = on;
+        self
+    }
+    /// How `B, D` are estimated.
+    pub fn bd_method(mut self, bd: BdMethod) -> Self {
+        self.settings.bd_method = bd;
+        self
+    }
+    /// Checks the settings that do not depend on the data.
+    pub fn build(self) -> Result<Identification, IdentifyError> {
+        let s = &self.settings;
+        match s.order {
+            Order::Fixed(0) => {
+                return Err(IdentifyError::InvalidOrder(
+                    "order 0 has no dynamics to identify; ask for at least 1 state".into(),
+                ));
+            }
+            Order::Auto { max: Some(0) } => {
+                return Err(IdentifyError::InvalidOrder("the maximum order must be at least 1".into()));
+            }
+            _ => {}
+        }
+        if let Some((p, f)) = s.horizons
+            && (p == 0 || f < 2)
+        {
+            return Err(IdentifyError::InvalidHorizon(format!(
+                "the past horizon must be at least 1 and the future horizon at least 2 \
+                 (Γ needs two block rows for the shift), got past {p}, future {f}"
+            )));
+        }
+        Ok(self.settings)
+    }
+}
+
+/// The identified model and everything learnt on the way.
+#[derive(Clone, Debug)]
+pub struct Identified {
+    /// The model (discrete time, sample time `dt`).
+    pub system: StateSpace,
+    /// Kalman gain `K` (n × l) of the innovation form, when the noise covariances allow it.
+    pub kalman_gain: Option<Mat<f64>>,
+    /// Noise covariances `Q, R, S` from the residuals.
+    pub noise_covariance: Option<NoiseCovariance>,
+    /// Initial state per experiment (empty when identified from a stream).
+    pub x0: Vec<Vec<f64>>,
+    /// All singular values of the weighted projection.
+    pub singular_values: Vec<f64>,
+    /// The order used.
+    pub order: usize,
+    /// Why that order.
+    pub order_reason: String,
+    /// Which factorisation produced the `R` factor.
+    pub path: RFactorPath,
+    /// Things the user should know (poles moved, tiny singular values, …).
+    pub warnings: Vec<String>,
+    /// The teaching trace.
+    pub explanation: Explanation,
+}
+
+impl Identified {
+    /// An [`lti::Model`] with `K`, the noise covariances and the first experiment's `x0`
+    /// (names are defaults, `u1…`, `y1…`).
+    pub fn model(&self) -> Model {
+        let mut model = Model::new(self.system.clone());
+        model.kalman_gain = self.kalman_gain.clone();
+        model.noise_covariance = self.noise_covariance.clone();
+        model.x0 = self.x0.first().cloned();
+        model
+    }
+}
+
+/// The teaching trace of one identification; `Display` prints it step by step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Explanation {
+    pub method: Method,
+    pub inputs: usize,
+    pub outputs: usize,
+    pub past: usize,
+    pub future: usize,
+    pub experiments: Vec<ExperimentSummary>,
+    pub columns: usize,
+    pub path: RFactorPath,
+    pub cholesky_diagonal_ratio: f64,
+    pub input_condition: f64,
+    pub weighting: String,
+    pub svd_matrix: (usize, usize),
+    pub singular_values: Vec<f64>,
+    pub order: usize,
+    pub order_reason: String,
+    pub ac_condition: f64,
+    pub stable_enforced: bool,
+    pub bd_method: BdMethod,
+    pub bd_condition: f64,
+    pub x0_conditions: Vec<f64>,
+    pub kalman: String,
+    pub warnings: Vec<String>,
+}
+
+impl fmt::Display for Explanation {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let (m, l, p, fu) = (self.inputs, self.outputs, self.past, self.future);
+        let k = (m + l) * (p + fu);
+        writeln!(f, "Subspace identification, {} weighting", self.method)?;
+        writeln!(
+            f,
+            "1. Data: {} experiment(s), m = {m} input(s), l = {l} output(s).",
+            self.experiments.len()
+        )?;
+        for (i, e) in self.experiments.iter().enumerate() {
+            writeln!(
+                f,
+                "   experiment {}: {} — N = {} samples → J = N − p − f + 1 = {} Hankel columns",
+                i + 1,
+                e.source,
+                e.samples,
+                e.columns
+            )?;
+        }
+        writeln!(
+            f,
+            "   Horizons: past p = {p}, future f = {fu} block rows. Block Hankel matrices (rows × columns):"
+        )?;
+        writeln!(
+            f,
+            "   U_p {}×J, U_f {}×J, Y_p {}×J, Y_f {}×J; stacked H = [U_f; U_p; Y_p; Y_f] is {k}×J with J = {} in all.",
+            m * p,
+            m * fu,
+            l * p,
+            l * fu,
+            self.columns
+        )?;
+        writeln!(
+            f,
+            "   Data equation: Y_f = Γ_f X_f + H_f U_f + noise, Γ_f = [C; CA; …; CA^(f−1)] ({}×n).",
+            l * fu
+        )?;
+        writeln!(
+            f,
+            "2. Compression: H = L Qᵀ with L = Rᵀ ({k}×{k}), from the {k}×{k} correlation matrix H Hᵀ"
+        )?;
+        writeln!(
+            f,
+            "   accumulated in one pass (W(m+l)² multiply-adds per sample, W = p + f = {}).",
+            p + fu
+        )?;
+        match self.path {
+            RFactorPath::Cholesky => writeln!(
+                f,
+                "   Path: Cholesky (smallest/largest diagonal of R = {:.2e}, well conditioned).",
+                self.cholesky_diagonal_ratio
+            )?,
+            RFactorPath::Qr => writeln!(
+                f,
+                "   Path: QR of the data matrix, because the Cholesky factor was unusable (diagonal ratio {:.2e} < 1e-7).",
+                self.cholesky_diagonal_ratio
+            )?,
+        }
+        writeln!(
+            f,
+            "   Persistence of excitation: the {}×{} input block [U_f; U_p] of L has condition number {:.3e}.",
+            m * (p + fu),
+            m * (p + fu),
+            self.input_condition
+        )?;
+        writeln!(f, "3. Projection: {}.", self.weighting)?;
+        writeln!(f, "   SVD of a {}×{} matrix; singular values:", self.svd_matrix.0, self.svd_matrix.1)?;
+        for (i, chunk) in self.singular_values.chunks(8).enumerate() {
+            let line: Vec<String> = chunk.iter().map(|s| format!("{s:.4e}")).collect();
+            writeln!(f, "   σ{}…: {}", i * 8 + 1, line.join("  "))?;
+        }
+        writeln!(f, "4. Order: {}", self.order_reason)?;
+        let n = self.order;
+        writeln!(f, "   Γ_f = W1⁻¹ U₁ S₁^(1/2) is {}×{n}; C = its first {l} row(s) ({l}×{n}).", l * fu)?;
+        writeln!(
+            f,
+            "5. A ({n}×{n}) from the shift invariance Γ_↑ A = Γ_↓ ({}×{n} least squares), condition number of Γ_↑ = {:.3e}{}.",
+            l * (fu - 1),
+            self.ac_condition,
+            if self.stable_enforced {
+                "; A was replaced by the stable solution of Γ_f A = [Γ_↓; 0]"
+            } else {
+                ""
+            }
+        )?;
+        match self.bd_method {
+            BdMethod::States => writeln!(
+                f,
+                "6. B ({n}×{m}) and D ({l}×{m}) by least squares on the state sequences ({} equations), condition number {:.3e}.",
+                (n + l) * m * fu,
+                self.bd_condition
+            )?,
+            BdMethod::SimulationError => writeln!(
+                f,
+                "6. B ({n}×{m}), D ({l}×{m}) and x0 by simulation-error least squares over all samples, condition number {:.3e}.",
+                self.bd_condition
+            )?,
+        }
+        if !self.x0_conditions.is_empty() {
+            let c: Vec<String> = self.x0_conditions.iter().map(|c| format!("{c:.3e}")).collect();
+            writeln!(
+                f,
+                "7. x0 per experiment by least squares on y − ŷ(x0 = 0) = C A^k x0; condition numbers: {}.",
+                c.join(", ")
+            )?;
+        }
+        writeln!(f, "8. Noise: {}", self.kalman)?;
+        for w in &self.warnings {
+            writeln!(f, "   warning: {w}")?;
+        }
+        Ok(())
+    }
+}
+
+impl Identification {
+    fn resolve_horizons(&self) -> (usize, usize) {
+        if let Some(h) = self.horizons {
+            return h;
+        }
+        let s = match self.order {
+            Order::Fixed(n) => (n + 2).max(10),
+            Order::Auto { max: Some(n) } => (n + 2).max(10),
+            Order::Auto { max: None } => 10,
+        };
+        (s, s)
+    }
+
+    /// Identifies a model from one or several experiments of the same system, sampled every `dt` s.
+    pub fn run(&self, experiments: &[Experiment], dt: f64) -> Result<Identified, IdentifyError> {
+        let first = experiments
+            .first()
+            .ok_or_else(|| IdentifyError::InvalidData("no experiments were given".into()))?;
+        let (m, l) = (first.u.ncols(), first.y.ncols());
+        if m == 0 {
+            return Err(IdentifyError::InvalidData(
+                "no input columns: identification of purely stochastic (output-only) models is not supported"
+                    .into(),
+            ));
+        }
+        if l == 0 {
+            return Err(IdentifyError::InvalidData("no output columns".into()));
+        }
+        check_dt(dt)?;
+        let (past, future) = self.resolve_horizons();
+        let need = (m + l + 1) * (past + future) - 1;
+        for (i, e) in experiments.iter().enumerate() {
+            hankel::check_experiment(e, m, l, i)?;
+            if e.u.nrows() < need {
+                return Err(IdentifyError::TooFewSamples {
+                    experiment: format!("{} (experiment {})", e.source, i + 1),
+                    have: e.u.nrows(),
+                    need,
+                });
+            }
+        }
+        let mut acc = CorrelationAccumulator::new(m, l, past, future)?;
+        for e in experiments {
+            acc.push_experiment(e)?;
+        }
+        let rf = match RFactor::from_accumulator(&acc) {
+            Ok(rf) => rf,
+            Err((_, ratio)) => RFactor::from_qr(experiments, m, l, past, future, ratio)?,
+        };
+        self.finish(&rf, acc.experiments().to_vec(), m, l, past, future, dt, Some(experiments))
+    }
+
+    /// Identifies from a finished accumulator (a streamed record). Needs a usable Cholesky factor
+    /// (the QR fallback needs the data); no `x0` is estimated and [`BdMethod::SimulationError`] is
+    /// not available.
+    pub fn run_accumulated(
+        &self,
+        acc: &CorrelationAccumulator,
+        dt: f64,
+    ) -> Result<Identified, IdentifyError> {
+        let (m, l, past, future) = acc.dims();
+        if m == 0 {
+            return Err(IdentifyError::InvalidData("no input columns".into()));
+        }
+        check_dt(dt)?;
+        if self.bd_method == BdMethod::SimulationError {
+            return Err(IdentifyError::InvalidData(
+                "simulation-error estimation of B and D needs the data, not only their correlations".into(),
+            ));
+        }
+        let need = (m + l) * (past + future);
+        if acc.columns() < need {
+            return Err(IdentifyError::TooFewSamples {
+                experiment: "the accumulated stream".into(),
+                have: acc.columns(),
+                need,
+            });
+        }
+        let rf = RFactor::from_accumulator(acc).map_err(|(e, _)| e)?;
+        self.finish(&rf, acc.experiments().to_vec(), m, l, past, future, dt, None)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn finish(
+        &self,
+        rf: &RFactor,
+        summaries: Vec<ExperimentSummary>,
+        m: usize,
+        l: usize,
+        past: usize,
+        future: usize,
+        dt: f64,
+        data: Option<&[Experiment]>,
+    ) -> Result<Identified, IdentifyError> {
+        let blocks = Blocks::new(m, l, past, future);
+        let total_samples: usize = summaries.iter().map(|e| e.samples).sum();
+        let mut warnings = Vec::new();
+
+        // Persistence of excitation: the input rows [U_f; U_p] of L.
+        let nu = blocks.mf + blocks.mp;
+        let input_sv = linalg::singular_values(rf.lower.as_ref().submatrix(0, 0, nu, nu), "the input block")?;
+        let smax = input_sv.first().copied().unwrap_or(0.0);
+        let rank = input_sv.iter().filter(|&&s| s > 1e-10 * smax).count();
+        let input_condition = match input_sv.last() {
+            Some(&s) if s > 0.0 => smax / s,
+            _ => f64::INFINITY,
+        };
+        if rank < nu {
+            return Err(IdentifyError::NotPersistentlyExciting(format!(
+                "the input block [U_f; U_p] of the R factor ({nu}×{nu}, {m} input(s) over a window of {} samples) \
+                 has numerical rank {rank} (condition {input_condition:.2e}); the input must be persistently exciting \
+                 of order {} (e.g. not constant, not a single sinusoid). Use a richer input or a shorter horizon \
+                 (at most {} block rows here).",
+                past + future,
+                past + future,
+                (rank / m.max(1)) / 2
+            )));
+        }
+
+        let proj = weights::weighted_projection(rf, blocks, self.method)?;
+        let sv = proj.singular_values.clone();
+        let max_shift = l * (future - 1);
+        let n_limit = max_shift.min(sv.len());
+        let (n, order_reason) = match self.order {
+            Order::Fixed(n) => {
+                if n == 0 {
+                    return Err(IdentifyError::InvalidOrder("order 0 has no dynamics to identify".into()));
+                }
+                if n > n_limit {
+                    return Err(IdentifyError::InvalidOrder(format!(
+                        "order {n} is more than the future horizon f = {future} allows with {l} output(s): \
+                         the shift invariance needs n ≤ l(f−1) = {max_shift} (and n ≤ {} singular values); \
+                         use a horizon of at least {}",
+                        sv.len(),
+                        n.div_ceil(l) + 1
+                    )));
+                }
+                (n, format!("order {n}: fixed by the user"))
+            }
+            Order::Auto { max } => {
+                let cap = max.unwrap_or(n_limit).min(n_limit);
+                if let Some(mx) = max
+                    && mx > n_limit
+                {
+                    warnings.push(format!(
+                        "the maximum order {mx} was reduced to {n_limit}, the most that the horizon f = {future} allows"
+                    ));
+                }
+                order::largest_log_gap(&sv, cap).ok_or_else(|| {
+                    IdentifyError::InvalidOrder(format!(
+                        "no order can be chosen: {} singular value(s) and at most {cap} state(s) allowed",
+                        sv.len()
+                    ))
+                })?
+            }
+        };
+        if sv[n - 1] <= 1e-12 * sv[0] {
+            warnings.push(format!(
+                "σ{n} = {:.3e} is at the rounding level of σ1 = {:.3e}: the data do not show {n} states",
+                sv[n - 1],
+                sv[0]
+            ));
+        }
+
+        let gamma = proj.observability(n);
+        let mut ac = system::a_c_from_observability(gamma.as_ref(), l, false)?;
+        let mut stable_enforced = false;
+        let poles = system::eigenvalues(&ac.a)?;
+        if self.stable && poles.iter().any(|z| z.norm() >= 1.0) {
+            let st = system::a_c_from_observability(gamma.as_ref(), l, true)?;
+            let after = system::eigenvalues(&st.a)?;
+            let moved: Vec<String> = system::match_poles(&poles, &after)
+                .into_iter()
+                .filter(|(z, w)| (z - w).norm() > 1e-9 * z.norm().max(1.0))
+                .map(|(z, w)| {
+                    format!("{} (|z| = {:.4}) → {} (|z| = {:.4})", fmt_c(z), z.norm(), fmt_c(w), w.norm())
+                })
+                .collect();
+            warnings.push(format!(
+                "A was unstable; the stable solution of Γ_f A = [Γ_↓; 0] moved the poles: {}",
+                moved.join("; ")
+            ));
+            ac = st;
+            stable_enforced = true;
+        }
+        let (a, c) = (ac.a.clone(), ac.c.clone());
+
+        let states =
+            system::b_d_from_states(rf, blocks, gamma.as_ref(), &a, &c, m, self.feedthrough, total_samples)?;
+        let (b, d, x0, x0_conditions, bd_condition) = match (self.bd_method, data) {
+            (BdMethod::SimulationError, Some(exps)) => {
+                let fit = system::simulation_least_squares(exps, &a, &c, m, self.feedthrough)?;
+                (fit.b, fit.d, fit.x0, Vec::new(), fit.condition)
+            }
+            (_, Some(exps)) => {
+                let (x0, conds) = system::initial_states(exps, &a, &states.b, &c, &states.d)?;
+                (states.b.clone(), states.d.clone(), x0, conds, states.condition)
+            }
+            (_, None) => (states.b.clone(), states.d.clone(), Vec::new(), Vec::new(), states.condition),
+        };
+
+        // Noise covariances from the residuals of the state equations.
+        let cov = system::nearest_semidefinite(&states.covariance)?;
+        let q = linalg::block(cov.as_ref(), 0, 0, n, n);
+        let s = linalg::block(cov.as_ref(), 0, n, n, l);
+        let r = linalg::block(cov.as_ref(), n, n, l, l);
+        let noise_covariance = Some(NoiseCovariance { q, r, s });
+        let kalman_gain: Option<Mat<f64>> = None;
+        let kalman =
+            "covariances Q (n×n), R (l×l), S (n×l) = ρρᵀ/N from the residuals ρ of the state equations; \
+                      the Kalman gain is not computed (lti::riccati::kalman_gain is not available yet)."
+                .to_string();
+
+        let system =
+            StateSpace::discrete(a, b, c, d, dt).map_err(|e| IdentifyError::Numerical(e.to_string()))?;
+        let columns = rf.columns;
+        let explanation = Explanation {
+            method: self.method,
+            inputs: m,
+            outputs: l,
+            past,
+            future,
+            experiments: summaries,
+            columns,
+            path: rf.path,
+            cholesky_diagonal_ratio: rf.cholesky_diagonal_ratio,
+            input_condition,
+            weighting: proj.description.clone(),
+            svd_matrix: proj.matrix_size,
+            singular_values: sv.clone(),
+            order: n,
+            order_reason: order_reason.clone(),
+            ac_condition: ac.condition,
+            stable_enforced,
+            bd_method: if data.is_some() { self.bd_method } else { BdMethod::States },
+            bd_condition,
+            x0_conditions,
+            kalman,
+            warnings: warnings.clone(),
+        };
+        Ok(Identified {
+            system,
+            kalman_gain,
+            noise_covariance,
+            x0,
+            singular_values: sv,
+            order: n,
+            order_reason,
+            path: rf.path,
+            warnings,
+            explanation,
+        })
+    }
+}
+
+fn check_dt(dt: f64) -> Result<(), IdentifyError> {
+    if dt.is_finite() && dt > 0.0 {
+        Ok(())
+    } else {
+        Err(IdentifyError::InvalidData(format!(
+            "the sample time must be a positive number of seconds, got {dt}"
+        )))
+    }
+}
+
+fn fmt_c(z: faer::c64) -> String {
+    if z.im.abs() < 1e-12 { format!("{:.4}", z.re) } else { format!("{:.4}{:+.4}j", z.re, z.im) }
+}

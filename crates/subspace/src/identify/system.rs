@@ -1,0 +1,401 @@
+//! The system matrices from `Γ_f` and the `R` factor: `A, C` by shift invariance, `B, D` and the
+//! noise covariances by the least-squares problem on the state sequences (all on `L = Rᵀ`, no
+//! pass over the data), `x0` and, optionally, `B, D, x0` by simulation-error least squares (one
+//! pass over each experiment).
+
+use super::IdentifyError;
+use super::hankel::RFactor;
+use super::linalg::{Lstsq, block, lstsq, vec_of, vstack};
+use super::weights::Blocks;
+use crate::data::Experiment;
+use faer::{Mat, MatRef, Side, c64};
+
+/// `A, C` and the condition number of the shift-invariance least-squares problem.
+pub struct AcEstimate {
+    pub a: Mat<f64>,
+    pub c: Mat<f64>,
+    pub condition: f64,
+}
+
+/// `C = Γ(1:l, :)`, `A = Γ_↑⁺ Γ_↓` (`Γ_↑`: the first `l(f−1)` rows, `Γ_↓`: the last).
+/// With `stable`, the shift equation is augmented by a zero block, `Γ A = [Γ_↓; 0]`
+/// (Maciejowski 1995), whose solution is always stable.
+pub fn a_c_from_observability(
+    gamma: MatRef<'_, f64>,
+    l: usize,
+    stable: bool,
+) -> Result<AcEstimate, IdentifyError> {
+    let (lf, n) = (gamma.nrows(), gamma.ncols());
+    let c = block(gamma, 0, 0, l, n);
+    let down = block(gamma, l, 0, lf - l, n);
+    let Lstsq { x: a, condition, rank } = if stable {
+        let rhs = vstack(&[down.as_ref(), Mat::<f64>::zeros(l, n).as_ref()]);
+        lstsq(gamma, rhs.as_ref(), 1e-13, "A from the augmented shift equation")?
+    } else {
+        let up = block(gamma, 0, 0, lf - l, n);
+        lstsq(up.as_ref(), down.as_ref(), 1e-13, "A from the shift invariance of Γ")?
+    };
+    if rank < n {
+        return Err(IdentifyError::Numerical(format!(
+            "the upper part of the extended observability matrix has rank {rank} < n = {n} \
+             (condition {condition:.2e}): the horizon is too short or the order too high for these data"
+        )));
+    }
+    Ok(AcEstimate { a, c, condition })
+}
+
+/// `B, D` and the noise covariances.
+pub struct BdEstimate {
+    pub b: Mat<f64>,
+    pub d: Mat<f64>,
+    pub condition: f64,
+    /// `[Q S; Sᵀ R]`, `(n+l) × (n+l)`, from the residuals divided by the number of samples.
+    pub covariance: Mat<f64>,
+}
+
+/// The block lower-triangular Toeplitz matrix `H_f` (`l f × m f`) of Markov parameters
+/// `D, CB, CAB, …`.
+fn toeplitz(a: &Mat<f64>, b: &Mat<f64>, c: &Mat<f64>, d: &Mat<f64>, f: usize) -> Mat<f64> {
+    let (l, m) = (c.nrows(), b.ncols());
+    let mut markov = Vec::with_capacity(f);
+    markov.push(d.clone());
+    let mut cak = c.clone();
+    for _ in 1..f {
+        markov.push(&cak * b);
+        cak = &cak * a;
+    }
+    let mut h = Mat::zeros(l * f, m * f);
+    for i in 0..f {
+        for j in 0..=i {
+            h.submatrix_mut(i * l, j * m, l, m).copy_from(&markov[i - j]);
+        }
+    }
+    h
+}
+
+/// `B, D` (and the residual covariances) given `A, C, Γ_f` from the state-sequence equation of
+/// Van Overschee & De Moor (N4SID, as SLICOT IB01PD with METH='N'):
+///
+/// ```text
+///   [Γ_{f−1}⁺ Z_{i+1}; Y_{i|i}] = [A; C] Γ_f⁺ Z_i + 𝒦(B, D) U_f + ρ,
+///   𝒦 = [[B, Γ_{f−1}⁺ H_{f−1}] − A Γ_f⁺ H_f;  [D, 0] − C Γ_f⁺ H_f],
+/// ```
+///
+/// where `Z_i = Y_f / [W_p; U_f]`, `Z_{i+1} = Y_f⁻ / [W_p⁺; U_f⁻]` (the window moved one step),
+/// and `𝒦` is linear in `(B, D)`. On `L` the projections are truncations: `Z_i` keeps the first `k`
+/// coordinates of the `Y_f` rows, `Z_{i+1}` the first `k + l` of the `Y_f⁻` rows.
+#[allow(clippy::too_many_arguments)]
+pub fn b_d_from_states(
+    rf: &RFactor,
+    blocks: Blocks,
+    gamma: MatRef<'_, f64>,
+    a: &Mat<f64>,
+    c: &Mat<f64>,
+    m: usize,
+    feedthrough: bool,
+    samples: usize,
+) -> Result<BdEstimate, IdentifyError> {
+    let lo = rf.lower.as_ref();
+    let (mf, k, lf, total) = (blocks.mf, blocks.k(), blocks.lf, blocks.total());
+    let (n, l) = (a.nrows(), c.nrows());
+    let f = lf / l;
+    let mut zi = Mat::zeros(lf, total);
+    zi.submatrix_mut(0, 0, lf, k).copy_from(lo.submatrix(k, 0, lf, k));
+    let mut zi1 = Mat::zeros(lf - l, total);
+    zi1.submatrix_mut(0, 0, lf - l, k + l).copy_from(lo.submatrix(k + l, 0, lf - l, k + l));
+    let gamma_up = block(gamma, 0, 0, lf - l, n);
+    let xi = lstsq(gamma, zi.as_ref(), 1e-13, "the state sequence X_i = Γ⁺ Z_i")?.x;
+    let xi1 = lstsq(gamma_up.as_ref(), zi1.as_ref(), 1e-13, "the state sequence X_{i+1}")?.x;
+    let pinv_g = lstsq(gamma, Mat::<f64>::identity(lf, lf).as_ref(), 1e-13, "Γ⁺")?.x;
+    let pinv_gu =
+        lstsq(gamma_up.as_ref(), Mat::<f64>::identity(lf - l, lf - l).as_ref(), 1e-13, "Γ_{f-1}⁺")?.x;
+    let yii = block(lo, k, 0, l, total);
+    let ac = vstack(&[a.as_ref(), c.as_ref()]);
+    let lhs = vstack(&[xi1.as_ref(), yii.as_ref()]);
+    let e = &lhs - &ac * &xi;
+    let l11 = block(lo, 0, 0, mf, mf);
+    let kmat = |b: &Mat<f64>, d: &Mat<f64>| -> Mat<f64> {
+        let h = toeplitz(a, b, c, d, f);
+        let gh = &pinv_g * &h; // n × mf
+        let mut top = Mat::zeros(n, mf);
+        top.submatrix_mut(0, 0, n, m).copy_from(b);
+        if f > 1 {
+            let hu = block(h.as_ref(), 0, 0, l * (f - 1), m * (f - 1));
+            top.submatrix_mut(0, m, n, m * (f - 1)).copy_from(&pinv_gu * &hu);
+        }
+        let top = top - a * &gh;
+        let mut bottom = Mat::zeros(l, mf);
+        bottom.submatrix_mut(0, 0, l, m).copy_from(d);
+        let bottom = bottom - c * &gh;
+        vstack(&[top.as_ref(), bottom.as_ref()])
+    };
+    let n_theta = n * m + if feedthrough { l * m } else { 0 };
+    let unit = |idx: usize| -> (Mat<f64>, Mat<f64>) {
+        let mut b = Mat::zeros(n, m);
+        let mut d = Mat::zeros(l, m);
+        if idx < n * m {
+            b[(idx % n, idx / n)] = 1.0;
+        } else {
+            let j = idx - n * m;
+            d[(j % l, j / l)] = 1.0;
+        }
+        (b, d)
+    };
+    let rows = (n + l) * mf;
+    let mut design = Mat::zeros(rows, n_theta);
+    for idx in 0..n_theta {
+        let (b, d) = unit(idx);
+        let col = vec_of((kmat(&b, &d) * &l11).as_ref());
+        for (r, v) in col.into_iter().enumerate() {
+            design[(r, idx)] = v;
+        }
+    }
+    let e1 = block(e.as_ref(), 0, 0, n + l, mf);
+    let target = vec_of(e1.as_ref());
+    let rhs = Mat::from_fn(rows, 1, |i, _| target[i]);
+    let sol = lstsq(design.as_ref(), rhs.as_ref(), 1e-13, "B and D")?;
+    if sol.rank < n_theta {
+        return Err(IdentifyError::NotPersistentlyExciting(format!(
+            "the least-squares problem for B and D has rank {} < {n_theta} unknowns (condition {:.2e}): \
+             the future inputs do not excite every state",
+            sol.rank, sol.condition
+        )));
+    }
+    let mut b = Mat::zeros(n, m);
+    let mut d = Mat::zeros(l, m);
+    for idx in 0..n_theta {
+        let v = sol.x[(idx, 0)];
+        if idx < n * m {
+            b[(idx % n, idx / n)] = v;
+        } else {
+            let j = idx - n * m;
+            d[(j % l, j / l)] = v;
+        }
+    }
+    let mut rho = e.clone();
+    let fitted = kmat(&b, &d) * &l11;
+    for i in 0..n + l {
+        for j in 0..mf {
+            rho[(i, j)] -= fitted[(i, j)];
+        }
+    }
+    // Divided by the number of samples, as SLICOT IB01BD (NSMPL = NSMP), not by the J columns.
+    let covariance = (&rho * rho.transpose()) * (1.0 / samples as f64);
+    Ok(BdEstimate { b, d, condition: sol.condition, covariance })
+}
+
+/// Symmetric part, eigenvalues clipped at zero (a covariance estimate must be semidefinite).
+pub fn nearest_semidefinite(s: &Mat<f64>) -> Result<Mat<f64>, IdentifyError> {
+    let n = s.nrows();
+    let sym = Mat::from_fn(n, n, |i, j| 0.5 * (s[(i, j)] + s[(j, i)]));
+    let evd = sym.self_adjoint_eigen(Side::Lower).map_err(|e| {
+        IdentifyError::Numerical(format!("eigen-decomposition of a covariance failed: {e:?}"))
+    })?;
+    let lam: Vec<f64> = evd.S().column_vector().iter().map(|&x| x.max(0.0)).collect();
+    let v = evd.U();
+    Ok(Mat::from_fn(n, n, |i, j| (0..n).map(|q| v[(i, q)] * lam[q] * v[(j, q)]).sum()))
+}
+
+/// Initial state of each experiment by least squares, `y_k − ŷ_k(x0 = 0) = C A^k x0`, with the
+/// condition number of each problem. The regressor rows `C A^k` are generated on the fly; rows
+/// after `‖C A^k‖` has decayed below `1e-12 ‖C‖` cannot change `x0` and are skipped.
+pub fn initial_states(
+    experiments: &[Experiment],
+    a: &Mat<f64>,
+    b: &Mat<f64>,
+    c: &Mat<f64>,
+    d: &Mat<f64>,
+) -> Result<(Vec<Vec<f64>>, Vec<f64>), IdentifyError> {
+    let (n, m, l) = (a.nrows(), b.ncols(), c.nrows());
+    let mut states = Vec::new();
+    let mut conditions = Vec::new();
+    let cnorm = c.norm_l2().max(f64::MIN_POSITIVE);
+    for e in experiments {
+        let nsamp = e.u.nrows();
+        let mut x = vec![0.0; n];
+        let mut xn = vec![0.0; n];
+        let mut cak = c.clone();
+        let mut normal = Mat::<f64>::zeros(n, n);
+        let mut rhs = Mat::<f64>::zeros(n, 1);
+        for t in 0..nsamp {
+            // Residual r = y − (C x + D u).
+            for i in 0..l {
+                let mut yhat = 0.0;
+                for j in 0..n {
+                    yhat += c[(i, j)] * x[j];
+                }
+                for q in 0..m {
+                    yhat += d[(i, q)] * e.u[(t, q)];
+                }
+                let r = e.y[(t, i)] - yhat;
+                for p in 0..n {
+                    rhs[(p, 0)] += cak[(i, p)] * r;
+                    for q in 0..n {
+                        normal[(p, q)] += cak[(i, p)] * cak[(i, q)];
+                    }
+                }
+            }
+            for i in 0..n {
+                let mut v = 0.0;
+                for j in 0..n {
+                    v += a[(i, j)] * x[j];
+                }
+                for q in 0..m {
+                    v += b[(i, q)] * e.u[(t, q)];
+                }
+                xn[i] = v;
+            }
+            std::mem::swap(&mut x, &mut xn);
+            cak = &cak * a;
+            if cak.norm_l2() < 1e-12 * cnorm {
+                break;
+            }
+        }
+        let sol = solve_normal(&normal, &rhs, "the initial state")?;
+        states.push((0..n).map(|i| sol.x[(i, 0)]).collect());
+        conditions.push(sol.condition);
+    }
+    Ok((states, conditions))
+}
+
+/// Solves normal equations `N θ = r` after Jacobi scaling, reporting `√cond(N)` (the condition of
+/// the underlying least-squares problem).
+fn solve_normal(normal: &Mat<f64>, rhs: &Mat<f64>, what: &str) -> Result<Lstsq, IdentifyError> {
+    let p = normal.nrows();
+    let scale: Vec<f64> = (0..p).map(|i| normal[(i, i)].max(f64::MIN_POSITIVE).sqrt().recip()).collect();
+    let scaled = Mat::from_fn(p, p, |i, j| normal[(i, j)] * scale[i] * scale[j]);
+    let srhs = Mat::from_fn(p, 1, |i, _| rhs[(i, 0)] * scale[i]);
+    let mut sol = lstsq(scaled.as_ref(), srhs.as_ref(), 1e-15, what)?;
+    for (i, sc) in scale.iter().enumerate() {
+        sol.x[(i, 0)] *= sc;
+    }
+    sol.condition = sol.condition.sqrt();
+    Ok(sol)
+}
+
+/// `B, D` and every experiment's `x0` by simulation-error least squares given `A, C` (SLICOT
+/// IB01CD, COMUSE='C', JOBX0='X'):
+///
+/// ```text
+///   y_k = C A^k x0 + Σ_{j<k} C A^{k−1−j} B u_j + D u_k,
+/// ```
+///
+/// linear in `θ = [x0 (per experiment); vec B; vec D]`. The regressors for `vec B` are the outputs
+/// `C Ξ_q(k)` of `Ξ_q(k+1) = A Ξ_q(k) + u_q(k) I` (one `n × n` simulation per input), so the cost
+/// is `O(N m n³)` and the normal equations are accumulated sample by sample.
+pub fn simulation_least_squares(
+    experiments: &[Experiment],
+    a: &Mat<f64>,
+    c: &Mat<f64>,
+    m: usize,
+    feedthrough: bool,
+) -> Result<SimulationFit, IdentifyError> {
+    let (n, l) = (a.nrows(), c.nrows());
+    let ne = experiments.len();
+    let nb = n * m;
+    let nd = if feedthrough { l * m } else { 0 };
+    let nt = ne * n + nb + nd;
+    let mut normal = Mat::<f64>::zeros(nt, nt);
+    let mut rhs = Mat::<f64>::zeros(nt, 1);
+    let mut row = vec![0.0; nt];
+    let mut nz: Vec<usize> = Vec::with_capacity(n + nb + nd);
+    for (ei, e) in experiments.iter().enumerate() {
+        let mut cak = c.clone();
+        let mut xi: Vec<Mat<f64>> = (0..m).map(|_| Mat::zeros(n, n)).collect();
+        for t in 0..e.u.nrows() {
+            let cxi: Vec<Mat<f64>> = xi.iter().map(|x| c * x).collect();
+            for i in 0..l {
+                nz.clear();
+                for p in 0..n {
+                    row[ei * n + p] = cak[(i, p)];
+                    nz.push(ei * n + p);
+                }
+                for (q, cx) in cxi.iter().enumerate() {
+                    for p in 0..n {
+                        let idx = ne * n + q * n + p;
+                        row[idx] = cx[(i, p)];
+                        nz.push(idx);
+                    }
+                }
+                if feedthrough {
+                    for q in 0..m {
+                        let idx = ne * n + nb + q * l + i;
+                        row[idx] = e.u[(t, q)];
+                        nz.push(idx);
+                    }
+                }
+                let yv = e.y[(t, i)];
+                for &p in &nz {
+                    rhs[(p, 0)] += row[p] * yv;
+                    for &q in &nz {
+                        normal[(p, q)] += row[p] * row[q];
+                    }
+                }
+                for &p in &nz {
+                    row[p] = 0.0;
+                }
+            }
+            for (q, x) in xi.iter_mut().enumerate() {
+                let mut next = a * &*x;
+                let uq = e.u[(t, q)];
+                for p in 0..n {
+                    next[(p, p)] += uq;
+                }
+                *x = next;
+            }
+            cak = &cak * a;
+        }
+    }
+    let sol = solve_normal(&normal, &rhs, "B, D and x0 by simulation-error least squares")?;
+    if sol.rank < nt {
+        return Err(IdentifyError::NotPersistentlyExciting(format!(
+            "the simulation-error least-squares problem for B, D and x0 has rank {} < {nt} unknowns",
+            sol.rank
+        )));
+    }
+    let x0 = (0..ne).map(|ei| (0..n).map(|p| sol.x[(ei * n + p, 0)]).collect()).collect();
+    let b = Mat::from_fn(n, m, |p, q| sol.x[(ne * n + q * n + p, 0)]);
+    let d = if feedthrough {
+        Mat::from_fn(l, m, |i, q| sol.x[(ne * n + nb + q * l + i, 0)])
+    } else {
+        Mat::zeros(l, m)
+    };
+    Ok(SimulationFit { b, d, x0, condition: sol.condition })
+}
+
+/// The result of [`simulation_least_squares`].
+pub struct SimulationFit {
+    pub b: Mat<f64>,
+    pub d: Mat<f64>,
+    /// One initial state per experiment.
+    pub x0: Vec<Vec<f64>>,
+    /// Condition number of the least-squares problem.
+    pub condition: f64,
+}
+
+/// Eigenvalues of `A`.
+pub fn eigenvalues(a: &Mat<f64>) -> Result<Vec<c64>, IdentifyError> {
+    lti::poles::eigenvalues(a).map_err(|e| IdentifyError::Numerical(e.to_string()))
+}
+
+/// For each eigenvalue of `before`, the nearest unused one of `after`.
+pub fn match_poles(before: &[c64], after: &[c64]) -> Vec<(c64, c64)> {
+    let mut used = vec![false; after.len()];
+    before
+        .iter()
+        .map(|&z| {
+            let (best, _) = after
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| !used[*i])
+                .map(|(i, w)| (i, (w - z).norm()))
+                .fold((usize::MAX, f64::INFINITY), |acc, x| if x.1 < acc.1 { x } else { acc });
+            if best == usize::MAX {
+                (z, z)
+            } else {
+                used[best] = true;
+                (z, after[best])
+            }
+        })
+        .collect()
+}

@@ -1,0 +1,147 @@
+//! The weighted projection whose SVD reveals the order and the extended observability matrix.
+//!
+//! With `L = Rᵀ` partitioned by the data rows `[U_f; W_p; Y_f]` (`W_p = [U_p; Y_p]`):
+//!
+//! ```text
+//!   U_f = L11 Q1ᵀ
+//!   W_p = L21 Q1ᵀ + L22 Q2ᵀ
+//!   Y_f = L31 Q1ᵀ + L32 Q2ᵀ + L33 Q3ᵀ
+//! ```
+//!
+//! `Q2ᵀ` spans the part of the past that the future inputs do not explain, so
+//! `Y_f Π_{U_f⊥}` restricted to that part is `L32 Q2ᵀ`, and the oblique projection of `Y_f` along
+//! `U_f` onto `W_p` is `O = L32 L22⁺ W_p`. Then (Van Overschee & De Moor's unifying theorem)
+//! the order and `Γ_f` come from the SVD of `W1 O W2`:
+//!
+//! | method | `W1` | `W2` | matrix decomposed (coordinates) |
+//! |---|---|---|---|
+//! | MOESP (SLICOT METH='M') | `I` | `Π_{U_f⊥}` | `L32` (`l f × (m+l) p`) |
+//! | N4SID | `I` | `I` | `[L32 L22⁺ L21, L32 L22⁺ L22]` (`l f × (2m+l)·…`) |
+//! | CVA | `(Y_f Π_{U_f⊥} Y_fᵀ)^{−1/2}` | `Π_{U_f⊥}` | `W1 L32`, `W1⁻² = L32 L32ᵀ + L33 L33ᵀ` |
+//!
+//! For MOESP the matrix is SLICOT IB01ND's `[R_24; R_34]ᵀ`, so the singular values are SLICOT's.
+//! For CVA they are the canonical correlations between future outputs and the past (both with
+//! the future inputs removed), numbers in `[0, 1]`. In every case `Γ_f = W1⁻¹ U₁ S₁^{1/2}`.
+
+use super::hankel::RFactor;
+use super::linalg::{block, lstsq};
+use super::{IdentifyError, Method};
+use faer::{Mat, Side};
+
+/// The SVD of the weighted projection.
+pub struct WeightedProjection {
+    /// All singular values of the weighted matrix (at most `l f`).
+    pub singular_values: Vec<f64>,
+    /// Left singular vectors (`l f × r`).
+    u: Mat<f64>,
+    /// `W1⁻¹` (CVA), `None` for the identity.
+    w1_inverse: Option<Mat<f64>>,
+    /// Rows × columns of the matrix that was decomposed.
+    pub matrix_size: (usize, usize),
+    /// The weighting, in words.
+    pub description: String,
+}
+
+/// Row offsets of the blocks `U_f, U_p, Y_p, Y_f` in `L` and their sizes.
+#[derive(Clone, Copy, Debug)]
+pub struct Blocks {
+    pub mf: usize,
+    pub mp: usize,
+    pub lp: usize,
+    pub lf: usize,
+}
+
+impl Blocks {
+    pub fn new(m: usize, l: usize, past: usize, future: usize) -> Self {
+        Self { mf: m * future, mp: m * past, lp: l * past, lf: l * future }
+    }
+    /// Start of `Y_f` (= rows of `[U_f; W_p]`).
+    pub fn k(&self) -> usize {
+        self.mf + self.mp + self.lp
+    }
+    pub fn total(&self) -> usize {
+        self.k() + self.lf
+    }
+}
+
+pub fn weighted_projection(
+    rf: &RFactor,
+    blocks: Blocks,
+    method: Method,
+) -> Result<WeightedProjection, IdentifyError> {
+    let l = rf.lower.as_ref();
+    let (mf, k, lf) = (blocks.mf, blocks.k(), blocks.lf);
+    let wp = k - mf;
+    let l32 = block(l, k, mf, lf, wp);
+    let (matrix, w1_inverse, description) = match method {
+        Method::Moesp => (
+            l32,
+            None,
+            "MOESP (past inputs and outputs as instruments, SLICOT METH='M'): W1 = I, W2 = Π⊥(U_f); \
+             the SVD is of L32, the part of the future outputs Y_f that is explained by the past W_p = [U_p; Y_p] \
+             once the future inputs U_f are projected out"
+                .to_string(),
+        ),
+        Method::N4sid => {
+            let l21 = block(l, mf, 0, wp, mf);
+            let l22 = block(l, mf, mf, wp, wp);
+            // X = L32 L22⁺ (solve X L22 = L32, i.e. L22ᵀ Xᵀ = L32ᵀ).
+            let xt = lstsq(l22.transpose(), l32.transpose(), 1e-12, "the N4SID oblique projection")?.x;
+            let x = xt.transpose().to_owned();
+            let mut o = Mat::zeros(lf, k);
+            o.submatrix_mut(0, 0, lf, mf).copy_from(&x * &l21);
+            o.submatrix_mut(0, mf, lf, wp).copy_from(&x * &l22);
+            (
+                o,
+                None,
+                "N4SID: W1 = I, W2 = I; the SVD is of the oblique projection O = Y_f /_{U_f} W_p = L32 L22⁺ W_p \
+                 of the future outputs along the future inputs onto the past"
+                    .to_string(),
+            )
+        }
+        Method::Cva => {
+            let l33 = block(l, k, k, lf, lf);
+            let sigma = &l32 * l32.transpose() + &l33 * l33.transpose();
+            let evd = sigma
+                .self_adjoint_eigen(Side::Lower)
+                .map_err(|e| IdentifyError::Numerical(format!("CVA weighting: eigen-decomposition failed: {e:?}")))?;
+            let lam: Vec<f64> = evd.S().column_vector().iter().copied().collect();
+            let v = evd.U().to_owned();
+            let top = lam.iter().cloned().fold(0.0, f64::max);
+            // A floor keeps the weighting finite for (nearly) noise-free data, where Y_f Π⊥ has rank n.
+            let floor = top * 1e-12 * lf as f64;
+            let root = |p: f64| Mat::from_fn(lf, lf, |i, j| (0..lf).map(|q| v[(i, q)] * (lam[q].max(0.0) + floor).powf(p) * v[(j, q)]).sum());
+            let w1 = root(-0.5);
+            (
+                &w1 * &l32,
+                Some(root(0.5)),
+                "CVA (canonical variate analysis): W1 = (Y_f Π⊥(U_f) Y_fᵀ)^(-1/2), W2 = Π⊥(U_f); \
+                 the singular values are the canonical correlations between the future outputs and the past"
+                    .to_string(),
+            )
+        }
+    };
+    let svd = matrix.thin_svd().map_err(|e| {
+        IdentifyError::Numerical(format!("SVD of the weighted projection did not converge: {e:?}"))
+    })?;
+    let singular_values: Vec<f64> = svd.S().column_vector().iter().copied().collect();
+    Ok(WeightedProjection {
+        singular_values,
+        u: svd.U().to_owned(),
+        w1_inverse,
+        matrix_size: (matrix.nrows(), matrix.ncols()),
+        description,
+    })
+}
+
+impl WeightedProjection {
+    /// The extended observability matrix `Γ_f = W1⁻¹ U₁ S₁^{1/2}` (`l f × n`).
+    pub fn observability(&self, n: usize) -> Mat<f64> {
+        let lf = self.u.nrows();
+        let g = Mat::from_fn(lf, n, |i, j| self.u[(i, j)] * self.singular_values[j].sqrt());
+        match &self.w1_inverse {
+            Some(w) => w * &g,
+            None => g,
+        }
+    }
+}
