@@ -33,12 +33,14 @@ pub struct Cli {
 pub enum Command {
     /// Order, poles (frequency in Hz, damping ratio), DC gain and stability of a model.
     Show(commands::show::Args),
+    /// Convert between continuous and discrete time (d2c / c2d by ZOH or Tustin).
+    Convert(commands::convert::Args),
 }
 
 /// Runs a parsed command line. `argv` is the raw command line, recorded in provenance.
 pub fn run(cli: &Cli, argv: &[String]) -> CliResult<()> {
-    let _ = argv;
     match &cli.command {
         Command::Show(a) => commands::show::run(a),
+        Command::Convert(a) => commands::convert::run(a, argv),
     }
 }

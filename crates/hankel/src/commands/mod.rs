@@ -3,6 +3,7 @@
 //! Helpers shared by the commands live here: reading input files with errors that name them,
 //! loading model files, and the label a model is shown under.
 
+pub mod convert;
 pub mod show;
 
 use crate::error::{CliError, CliResult};
@@ -25,6 +26,61 @@ pub fn model_label(model: &Model, path: &Path) -> String {
     model.label.clone().unwrap_or_else(|| {
         path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "model".into())
     })
+}
+
+/// Classifies an `lti` error: a numerical failure or an unstable model is the job's (exit 1),
+/// everything else (sizes, arguments, sample times, time domain) is the input's (exit 2).
+pub fn lti_err(context: impl std::fmt::Display, e: lti::Error) -> CliError {
+    let message = format!("{context}: {e}");
+    match e {
+        lti::Error::Numerical(_) | lti::Error::Unstable(_) => CliError::job(message),
+        _ => CliError::input(message),
+    }
+}
+
+/// The SHA-256 of a file's bytes, as lowercase hex.
+pub fn sha256_file(path: &Path) -> CliResult<String> {
+    use sha2::{Digest, Sha256};
+    use std::io::Read;
+    let mut f = std::fs::File::open(path)
+        .map_err(|e| CliError::input(format!("cannot read {}: {e}", path.display())))?;
+    let mut hasher = Sha256::new();
+    let mut buf = vec![0u8; 1 << 16];
+    loop {
+        let k =
+            f.read(&mut buf).map_err(|e| CliError::input(format!("cannot read {}: {e}", path.display())))?;
+        if k == 0 {
+            break;
+        }
+        hasher.update(&buf[..k]);
+    }
+    Ok(hasher.finalize().iter().map(|b| format!("{b:02x}")).collect())
+}
+
+/// The command line as one string, arguments with spaces or quotes quoted for a POSIX shell.
+pub fn command_line(argv: &[String]) -> String {
+    argv.iter()
+        .map(|a| {
+            if !a.is_empty() && a.chars().all(|c| c.is_ascii_alphanumeric() || "-_./:=,+@%".contains(c)) {
+                a.clone()
+            } else {
+                format!("'{}'", a.replace('\'', "'\\''"))
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// A provenance record: the command line, the program version, and `extra`'s keys.
+pub fn provenance(argv: &[String], extra: serde_json::Value) -> serde_json::Value {
+    let mut obj = serde_json::Map::new();
+    obj.insert("command".into(), command_line(argv).into());
+    obj.insert("program".into(), "hankel".into());
+    obj.insert("version".into(), env!("CARGO_PKG_VERSION").into());
+    if let serde_json::Value::Object(more) = extra {
+        obj.extend(more);
+    }
+    serde_json::Value::Object(obj)
 }
 
 /// A short description of the time domain: `continuous` or `discrete, dt = … s (fs = … Hz)`.
@@ -79,5 +135,8 @@ mod tests {
         assert_eq!(fmt_g(1e-9), "1.00000e-9");
         assert_eq!(fmt_e(-167.1, 6), "-1.671000e+02");
         assert_eq!(fmt_e(1.5e-6, 2), "1.50e-06");
+        let argv: Vec<String> =
+            ["hankel", "identify", "my data.csv", "--input", "u"].map(String::from).into();
+        assert_eq!(command_line(&argv), "hankel identify 'my data.csv' --input u");
     }
 }
