@@ -1,1 +1,466 @@
-//! Lyapunov and Stein equations: continuous A X + X Aᵀ + Q = 0 and discrete A X Aᵀ − X + Q = 0; controllability and observability Gramians.
+//! Lyapunov, Stein and Sylvester equations, and the controllability and observability Gramians.
+//!
+//! # The equations
+//!
+//! ```text
+//! continuous Lyapunov:   A X + X Aᵀ + Q = 0
+//! discrete Lyapunov
+//!   (Stein equation):    A X Aᵀ − X + Q = 0
+//! Sylvester:             S X + X T = C
+//! ```
+//!
+//! The Lyapunov equation has a unique solution exactly when no two eigenvalues of `A` sum to zero
+//! (`λᵢ + λⱼ ≠ 0`), the Stein equation when no two have product one (`λᵢ λⱼ ≠ 1`), the Sylvester
+//! equation when `S` and `−T` share no eigenvalue. For a stable `A` (`Re λ < 0`, resp. `|λ| < 1`)
+//! and `Q = Qᵀ ⪰ 0` the solution is symmetric positive semidefinite and has the integral (sum) form
+//! `X = ∫₀^∞ e^{At} Q e^{Aᵀt} dt` (resp. `X = Σₖ Aᵏ Q (Aᵀ)ᵏ`).
+//!
+//! # Bartels–Stewart
+//!
+//! Writing `A = U T Uᵀ` (real Schur form, [`crate::schur`]) and `Y = Uᵀ X U`, `C = −Uᵀ Q U`, the
+//! Lyapunov equation becomes `T Y + Y Tᵀ = C` with `T` quasi-upper-triangular. Split `Y` and `C`
+//! into blocks following `T`'s 1×1 and 2×2 diagonal blocks. Block `(I, J)` of the equation reads
+//!
+//! ```text
+//! T_II Y_IJ + Y_IJ T_JJᵀ = C_IJ − Σ_{K>I} T_IK Y_KJ − Σ_{L>J} Y_IL T_JLᵀ ,
+//! ```
+//!
+//! so taking the block columns `J` from last to first and, inside each, the block rows `I` from
+//! last to first, every right-hand side is known when it is needed, and each step is a linear system
+//! of 1, 2 or 4 unknowns (its Kronecker form `(I ⊗ T_II + T_JJ ⊗ I) vec Y_IJ = vec R`). The cost is
+//! O(n³) for the Schur form plus O(n³) for the substitution, and the method is backward stable,
+//! whatever the spectral radius; this matters for identified, lightly damped models sampled fast,
+//! whose poles sit just inside the unit circle, where Smith's iteration `X ← A X Aᵀ + Q` would need
+//! thousands of steps.
+//!
+//! The Stein equation becomes `T Y Tᵀ − Y = C`, block `(I, J)`:
+//!
+//! ```text
+//! T_II Y_IJ T_JJᵀ − Y_IJ = C_IJ − T_II V_IJ − Σ_{K>I} T_IK (Y_KJ T_JJᵀ + V_KJ),   V_:J = Σ_{L>J} Y_:L T_JLᵀ ,
+//! ```
+//!
+//! with the same order of evaluation. The Sylvester equation with both `S` and `T` quasi-triangular
+//! (used by the stable/unstable split of model reduction) is solved the same way, block columns first
+//! to last: `S_II X_IJ + X_IJ T_JJ = C_IJ − Σ_{K>I} S_IK X_KJ − Σ_{L<J} X_IL T_LJ`.
+//!
+//! # Gramians
+//!
+//! For a stable model `(A, B, C)` the controllability Gramian `P` and the observability Gramian
+//! `Q` solve
+//!
+//! ```text
+//! continuous:  A P + P Aᵀ + B Bᵀ = 0,        Aᵀ Q + Q A + Cᵀ C = 0
+//! discrete:    A P Aᵀ − P + B Bᵀ = 0,        Aᵀ Q A − Q + Cᵀ C = 0
+//! ```
+//!
+//! `xᵀ P⁻¹ x` is the least input energy that steers the state from 0 to `x`, and `xᵀ Q x` the output
+//! energy released from the initial state `x`; balanced truncation ([`crate::reduce`]) drops the states
+//! that are both hard to reach and hard to observe.
+
+use crate::error::{Error, Result};
+use crate::schur::{blocks, real_schur, solve_complete_pivoting};
+use crate::statespace::StateSpace;
+use faer::Mat;
+
+/// Solves the continuous Lyapunov equation `A X + X Aᵀ + Q = 0` (Bartels–Stewart).
+///
+/// `X` is returned exactly symmetric when `Q` is symmetric. Errors: sizes that do not fit
+/// ([`Error::Dimension`]); `A` with two eigenvalues summing to (nearly) zero, for which the solution
+/// is not unique ([`Error::Numerical`]).
+pub fn solve_continuous_lyapunov(a: &Mat<f64>, q: &Mat<f64>) -> Result<Mat<f64>> {
+    check_square_pair(a, q, "Lyapunov")?;
+    let schur = real_schur(a)?;
+    let u = &schur.q;
+    let c = -(u.transpose() * q * u);
+    let y = solve_quasi_triangular_lyapunov(&schur.t, &c)?;
+    Ok(finish(u * &y * u.transpose(), q))
+}
+
+/// Solves the Stein (discrete Lyapunov) equation `A X Aᵀ − X + Q = 0` (Bartels–Stewart).
+///
+/// Errors: sizes that do not fit ([`Error::Dimension`]); `A` with two eigenvalues whose product is
+/// (nearly) one, for which the solution is not unique ([`Error::Numerical`]).
+pub fn solve_stein(a: &Mat<f64>, q: &Mat<f64>) -> Result<Mat<f64>> {
+    check_square_pair(a, q, "Stein")?;
+    let schur = real_schur(a)?;
+    let u = &schur.q;
+    let c = -(u.transpose() * q * u);
+    let y = solve_quasi_triangular_stein(&schur.t, &c)?;
+    Ok(finish(u * &y * u.transpose(), q))
+}
+
+/// The controllability Gramian `P` of a stable model: `A P + P Aᵀ + B Bᵀ = 0` in continuous time,
+/// `A P Aᵀ − P + B Bᵀ = 0` in discrete time. Errors with [`Error::Unstable`] for an unstable `A`.
+pub fn controllability_gramian(sys: &StateSpace) -> Result<Mat<f64>> {
+    require_stable(sys, "controllability Gramian")?;
+    let bbt = sys.b() * sys.b().transpose();
+    match sys.dt() {
+        None => solve_continuous_lyapunov(sys.a(), &bbt),
+        Some(_) => solve_stein(sys.a(), &bbt),
+    }
+}
+
+/// The observability Gramian `Q` of a stable model: `Aᵀ Q + Q A + Cᵀ C = 0` in continuous time,
+/// `Aᵀ Q A − Q + Cᵀ C = 0` in discrete time. Errors with [`Error::Unstable`] for an unstable `A`.
+pub fn observability_gramian(sys: &StateSpace) -> Result<Mat<f64>> {
+    require_stable(sys, "observability Gramian")?;
+    let ctc = sys.c().transpose() * sys.c();
+    let at = sys.a().transpose().to_owned();
+    match sys.dt() {
+        None => solve_continuous_lyapunov(&at, &ctc),
+        Some(_) => solve_stein(&at, &ctc),
+    }
+}
+
+fn require_stable(sys: &StateSpace, what: &str) -> Result<()> {
+    if sys.is_stable()? {
+        return Ok(());
+    }
+    let margin = sys.spectral_abscissa()?;
+    let detail = match sys.dt() {
+        None => format!("the largest real part of a pole is {margin:.6e} ≥ 0"),
+        Some(_) => format!("the largest pole magnitude is {margin:.6} ≥ 1"),
+    };
+    Err(Error::Unstable(format!("the {what} exists only for a stable model; {detail}")))
+}
+
+fn check_square_pair(a: &Mat<f64>, q: &Mat<f64>, name: &str) -> Result<()> {
+    let n = a.nrows();
+    if a.ncols() != n || q.nrows() != n || q.ncols() != n {
+        return Err(Error::Dimension(format!(
+            "the {name} equation needs A and Q square of the same order, got A {}×{} and Q {}×{}",
+            a.nrows(),
+            a.ncols(),
+            q.nrows(),
+            q.ncols()
+        )));
+    }
+    for j in 0..n {
+        for i in 0..n {
+            if !q[(i, j)].is_finite() {
+                return Err(Error::NotFinite("Q", i, j));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Symmetrises `x` when `q` is symmetric (the rounding errors of the back-transformation are not).
+fn finish(x: Mat<f64>, q: &Mat<f64>) -> Mat<f64> {
+    let n = q.nrows();
+    let symmetric = (0..n).all(|j| (0..j).all(|i| q[(i, j)] == q[(j, i)]));
+    if symmetric { Mat::from_fn(n, n, |i, j| 0.5 * (x[(i, j)] + x[(j, i)])) } else { x }
+}
+
+/// Solves a small linear system given as a dense matrix; errors when a pivot is negligible.
+fn solve_small(mut k: Vec<Vec<f64>>, mut rhs: Vec<f64>, what: &str) -> Result<Vec<f64>> {
+    let kmax = k.iter().flatten().fold(0.0f64, |acc, v| acc.max(v.abs()));
+    let smin = (1e3 * f64::EPSILON * kmax).max(f64::MIN_POSITIVE * 1e3);
+    if solve_complete_pivoting(&mut k, &mut rhs, smin) {
+        return Err(Error::Numerical(format!(
+            "the {what} equation is singular or nearly so: {}",
+            match what {
+                "Lyapunov" => "two eigenvalues of A sum to zero (λᵢ + λⱼ ≈ 0)",
+                "Stein" => "two eigenvalues of A have product one (λᵢ λⱼ ≈ 1)",
+                _ => "the two coefficient matrices share an eigenvalue (S and −T)",
+            }
+        )));
+    }
+    Ok(rhs)
+}
+
+fn block(m: &Mat<f64>, (r0, nr): (usize, usize), (c0, nc): (usize, usize)) -> Mat<f64> {
+    Mat::from_fn(nr, nc, |i, j| m[(r0 + i, c0 + j)])
+}
+
+/// Kronecker matrix of `X ↦ P X Rᵀ` for small blocks (vec is column-major: `x[(i,j)] ↔ i + nr·j`),
+/// added with weight `w` into `k`.
+fn add_kron(k: &mut [Vec<f64>], p: &Mat<f64>, r: &Mat<f64>, w: f64) {
+    let (n1, n2) = (p.nrows(), r.nrows());
+    for j in 0..n2 {
+        for i in 0..n1 {
+            for l in 0..n2 {
+                for m in 0..n1 {
+                    // (P X Rᵀ)_{ij} = Σ_{m,l} P_im X_ml R_jl
+                    k[i + n1 * j][m + n1 * l] += w * p[(i, m)] * r[(j, l)];
+                }
+            }
+        }
+    }
+}
+
+/// `T Y + Y Tᵀ = C` with `T` upper quasi-triangular.
+pub(crate) fn solve_quasi_triangular_lyapunov(t: &Mat<f64>, c: &Mat<f64>) -> Result<Mat<f64>> {
+    let n = t.nrows();
+    let bl = blocks(t);
+    let mut y = Mat::<f64>::zeros(n, n);
+    for &bj in bl.iter().rev() {
+        let (j0, nj) = bj;
+        let tjj = block(t, bj, bj);
+        for &bi in bl.iter().rev() {
+            let (i0, ni) = bi;
+            let tii = block(t, bi, bi);
+            let mut rhs = block(c, bi, bj);
+            for jj in 0..nj {
+                for ii in 0..ni {
+                    let mut s = 0.0;
+                    for k in i0 + ni..n {
+                        s += t[(i0 + ii, k)] * y[(k, j0 + jj)];
+                    }
+                    for l in j0 + nj..n {
+                        s += y[(i0 + ii, l)] * t[(j0 + jj, l)];
+                    }
+                    rhs[(ii, jj)] -= s;
+                }
+            }
+            let m = ni * nj;
+            let mut k = vec![vec![0.0; m]; m];
+            add_kron(&mut k, &tii, &Mat::<f64>::identity(nj, nj), 1.0);
+            add_kron(&mut k, &Mat::<f64>::identity(ni, ni), &tjj, 1.0);
+            let x = solve_small(k, (0..m).map(|p| rhs[(p % ni, p / ni)]).collect(), "Lyapunov")?;
+            for p in 0..m {
+                y[(i0 + p % ni, j0 + p / ni)] = x[p];
+            }
+        }
+    }
+    Ok(y)
+}
+
+/// `T Y Tᵀ − Y = C` with `T` upper quasi-triangular.
+pub(crate) fn solve_quasi_triangular_stein(t: &Mat<f64>, c: &Mat<f64>) -> Result<Mat<f64>> {
+    let n = t.nrows();
+    let bl = blocks(t);
+    let mut y = Mat::<f64>::zeros(n, n);
+    for &bj in bl.iter().rev() {
+        let (j0, nj) = bj;
+        let tjj = block(t, bj, bj);
+        // V = Σ_{L>J} Y_:L T_JLᵀ over the already known block columns
+        let v = Mat::from_fn(n, nj, |r, jj| (j0 + nj..n).map(|l| y[(r, l)] * t[(j0 + jj, l)]).sum::<f64>());
+        // Z_KJ = Y_KJ T_JJᵀ + V_KJ, filled in as the rows K become known
+        let mut z = Mat::<f64>::zeros(n, nj);
+        for &bi in bl.iter().rev() {
+            let (i0, ni) = bi;
+            let tii = block(t, bi, bi);
+            let mut rhs = block(c, bi, bj);
+            for jj in 0..nj {
+                for ii in 0..ni {
+                    let mut s = 0.0;
+                    for k in i0..i0 + ni {
+                        s += t[(i0 + ii, k)] * v[(k, jj)];
+                    }
+                    for k in i0 + ni..n {
+                        s += t[(i0 + ii, k)] * z[(k, jj)];
+                    }
+                    rhs[(ii, jj)] -= s;
+                }
+            }
+            let m = ni * nj;
+            let mut k = vec![vec![0.0; m]; m];
+            add_kron(&mut k, &tii, &tjj, 1.0);
+            add_kron(&mut k, &Mat::<f64>::identity(ni, ni), &Mat::<f64>::identity(nj, nj), -1.0);
+            let x = solve_small(k, (0..m).map(|p| rhs[(p % ni, p / ni)]).collect(), "Stein")?;
+            for p in 0..m {
+                y[(i0 + p % ni, j0 + p / ni)] = x[p];
+            }
+            for ii in 0..ni {
+                for jj in 0..nj {
+                    let yt: f64 = (0..nj).map(|l| y[(i0 + ii, j0 + l)] * tjj[(jj, l)]).sum();
+                    z[(i0 + ii, jj)] = yt + v[(i0 + ii, jj)];
+                }
+            }
+        }
+    }
+    Ok(y)
+}
+
+/// Solves `S X + X T = C` with `S` (m×m) and `T` (n×n) both upper quasi-triangular (e.g. Schur
+/// forms). Errors with [`Error::Numerical`] when `S` and `−T` share an eigenvalue.
+pub fn solve_quasi_triangular_sylvester(s: &Mat<f64>, t: &Mat<f64>, c: &Mat<f64>) -> Result<Mat<f64>> {
+    let (m, n) = (s.nrows(), t.nrows());
+    let bs = blocks(s);
+    let bt = blocks(t);
+    let mut x = Mat::<f64>::zeros(m, n);
+    for &bj in &bt {
+        let (j0, nj) = bj;
+        let tjj = block(t, bj, bj);
+        for &bi in bs.iter().rev() {
+            let (i0, ni) = bi;
+            let sii = block(s, bi, bi);
+            let mut rhs = block(c, bi, bj);
+            for jj in 0..nj {
+                for ii in 0..ni {
+                    let mut acc = 0.0;
+                    for k in i0 + ni..m {
+                        acc += s[(i0 + ii, k)] * x[(k, j0 + jj)];
+                    }
+                    for l in 0..j0 {
+                        acc += x[(i0 + ii, l)] * t[(l, j0 + jj)];
+                    }
+                    rhs[(ii, jj)] -= acc;
+                }
+            }
+            let size = ni * nj;
+            let mut k = vec![vec![0.0; size]; size];
+            add_kron(&mut k, &sii, &Mat::<f64>::identity(nj, nj), 1.0);
+            // X T_JJ = I X (T_JJᵀ)ᵀ
+            add_kron(&mut k, &Mat::<f64>::identity(ni, ni), &tjj.transpose().to_owned(), 1.0);
+            let sol = solve_small(k, (0..size).map(|p| rhs[(p % ni, p / ni)]).collect(), "Sylvester")?;
+            for p in 0..size {
+                x[(i0 + p % ni, j0 + p / ni)] = sol[p];
+            }
+        }
+    }
+    Ok(x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::schur::tests::random_matrix;
+    use crate::statespace::mat;
+    use rand::SeedableRng;
+    use rand::rngs::StdRng;
+
+    fn shifted(a: &Mat<f64>, shift: f64) -> Mat<f64> {
+        let n = a.nrows();
+        Mat::from_fn(n, n, |i, j| a[(i, j)] + if i == j { shift } else { 0.0 })
+    }
+
+    fn spd(rng: &mut StdRng, n: usize, k: usize) -> Mat<f64> {
+        let b = random_matrix(rng, n, k);
+        &b * b.transpose()
+    }
+
+    fn assert_spd(x: &Mat<f64>) {
+        let n = x.nrows();
+        for j in 0..n {
+            for i in 0..n {
+                assert_eq!(x[(i, j)], x[(j, i)], "not symmetric");
+            }
+        }
+        let eig = x.self_adjoint_eigenvalues(faer::Side::Lower).unwrap();
+        assert!(eig[0] > 0.0, "smallest eigenvalue {} ≤ 0", eig[0]);
+    }
+
+    #[test]
+    fn scalar_closed_forms() {
+        // a x + x a + q = 0  ⇒  x = −q / (2a);   a x a − x + q = 0  ⇒  x = q / (1 − a²)
+        let x = solve_continuous_lyapunov(&mat(&[&[-0.5]]), &mat(&[&[3.0]])).unwrap();
+        assert!((x[(0, 0)] - 3.0).abs() < 1e-15);
+        let x = solve_stein(&mat(&[&[0.9]]), &mat(&[&[0.19]])).unwrap();
+        assert!((x[(0, 0)] - 1.0).abs() < 1e-14);
+    }
+
+    #[test]
+    fn continuous_residuals_on_random_stable_matrices() {
+        let mut rng = StdRng::seed_from_u64(21);
+        for n in [1, 2, 3, 6, 11, 24, 40] {
+            let a0 = random_matrix(&mut rng, n, n);
+            // shift the spectrum into the left half plane
+            let abscissa = a0.eigenvalues().unwrap().iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
+            let a = shifted(&a0, -abscissa - 0.1);
+            let q = spd(&mut rng, n, n);
+            let x = solve_continuous_lyapunov(&a, &q).unwrap();
+            let res = (&a * &x + &x * a.transpose() + &q).norm_max();
+            let scale = a.norm_max() * x.norm_max() + q.norm_max();
+            assert!(res < 1e-12 * scale * n as f64, "residual {res:e} (n = {n})");
+            assert_spd(&x);
+        }
+    }
+
+    #[test]
+    fn stein_residuals_near_the_unit_circle() {
+        let mut rng = StdRng::seed_from_u64(22);
+        for (n, radius) in [(1, 0.5), (2, 0.9), (5, 0.99), (12, 0.999), (30, 0.9999), (48, 0.9995)] {
+            let a0 = random_matrix(&mut rng, n, n);
+            let rho = a0.eigenvalues().unwrap().iter().map(|z| z.norm()).fold(0.0, f64::max);
+            let a = Mat::from_fn(n, n, |i, j| a0[(i, j)] * radius / rho);
+            let q = spd(&mut rng, n, 1.max(n / 3));
+            let x = solve_stein(&a, &q).unwrap();
+            let res = (&a * &x * a.transpose() - &x + &q).norm_max();
+            let scale = x.norm_max() * a.norm_max().powi(2) + q.norm_max();
+            assert!(res < 1e-12 * scale * n as f64, "residual {res:e} (n = {n}, ρ = {radius})");
+        }
+    }
+
+    #[test]
+    fn non_symmetric_right_hand_side() {
+        let mut rng = StdRng::seed_from_u64(23);
+        let a = shifted(&random_matrix(&mut rng, 7, 7), -3.0);
+        let q = random_matrix(&mut rng, 7, 7);
+        let x = solve_continuous_lyapunov(&a, &q).unwrap();
+        assert!((&a * &x + &x * a.transpose() + &q).norm_max() < 1e-12);
+        let a = Mat::from_fn(7, 7, |i, j| a[(i, j)] * 0.1);
+        let x = solve_stein(&a, &q).unwrap();
+        assert!((&a * &x * a.transpose() - &x + &q).norm_max() < 1e-12);
+    }
+
+    #[test]
+    fn sylvester_on_quasi_triangular_factors() {
+        let mut rng = StdRng::seed_from_u64(24);
+        let s = real_schur(&shifted(&random_matrix(&mut rng, 6, 6), -2.0)).unwrap().t;
+        let t = real_schur(&shifted(&random_matrix(&mut rng, 5, 5), 2.0)).unwrap().t;
+        let c = random_matrix(&mut rng, 6, 5);
+        let x = solve_quasi_triangular_sylvester(&s, &t, &c).unwrap();
+        assert!((&s * &x + &x * &t - &c).norm_max() < 1e-12);
+    }
+
+    #[test]
+    fn singular_equations_are_reported() {
+        // eigenvalues ±1 sum to zero
+        let a = mat(&[&[1.0, 0.0], &[0.0, -1.0]]);
+        let err = solve_continuous_lyapunov(&a, &Mat::identity(2, 2)).unwrap_err();
+        assert!(matches!(err, Error::Numerical(_)), "{err}");
+        let err = solve_stein(&mat(&[&[1.0]]), &mat(&[&[1.0]])).unwrap_err();
+        assert!(err.to_string().contains("product one"), "{err}");
+        assert!(matches!(solve_stein(&a, &Mat::zeros(3, 3)), Err(Error::Dimension(_))));
+    }
+
+    #[test]
+    fn gramians_of_a_second_order_system() {
+        // ẋ = [0 1; −k −c] x + [0; 1] u, y = x₁: P = diag(1/(2kc), 1/(2c)) (closed form)
+        let (k, c) = (4.0, 0.5);
+        let sys = StateSpace::continuous(
+            mat(&[&[0.0, 1.0], &[-k, -c]]),
+            mat(&[&[0.0], &[1.0]]),
+            mat(&[&[1.0, 0.0]]),
+            mat(&[&[0.0]]),
+        )
+        .unwrap();
+        let p = controllability_gramian(&sys).unwrap();
+        assert!((p[(0, 0)] - 1.0 / (2.0 * k * c)).abs() < 1e-14);
+        assert!((p[(1, 1)] - 1.0 / (2.0 * c)).abs() < 1e-14);
+        assert!(p[(0, 1)].abs() < 1e-14);
+        let q = observability_gramian(&sys).unwrap();
+        let at = sys.a().transpose().to_owned();
+        assert!((&at * &q + &q * sys.a() + sys.c().transpose() * sys.c()).norm_max() < 1e-13);
+        assert_spd(&q);
+
+        let unstable =
+            StateSpace::discrete(mat(&[&[1.01]]), mat(&[&[1.0]]), mat(&[&[1.0]]), mat(&[&[0.0]]), 0.1)
+                .unwrap();
+        let err = controllability_gramian(&unstable).unwrap_err();
+        assert!(matches!(err, Error::Unstable(_)), "{err}");
+    }
+
+    #[test]
+    fn discrete_gramian_is_the_sum_of_the_series() {
+        let mut rng = StdRng::seed_from_u64(25);
+        let a0 = random_matrix(&mut rng, 5, 5);
+        let rho = a0.eigenvalues().unwrap().iter().map(|z| z.norm()).fold(0.0, f64::max);
+        let a = Mat::from_fn(5, 5, |i, j| a0[(i, j)] * 0.6 / rho);
+        let b = random_matrix(&mut rng, 5, 2);
+        let c = random_matrix(&mut rng, 1, 5);
+        let sys = StateSpace::discrete(a.clone(), b.clone(), c, Mat::zeros(1, 2), 0.01).unwrap();
+        let p = controllability_gramian(&sys).unwrap();
+        // Σ Aᵏ B Bᵀ (Aᵀ)ᵏ, 200 terms (0.6²⁰⁰ is far below rounding)
+        let mut series = Mat::<f64>::zeros(5, 5);
+        let mut ak_b = b;
+        for _ in 0..200 {
+            series += &ak_b * ak_b.transpose();
+            ak_b = &a * &ak_b;
+        }
+        assert!((&p - &series).norm_max() < 1e-12 * series.norm_max());
+        assert_spd(&p);
+    }
+}

@@ -595,13 +595,15 @@ fn small_sylvester(a11: &Mat<f64>, a22: &Mat<f64>, a12: &Mat<f64>) -> Mat<f64> {
     }
     let kmax = k.iter().flatten().fold(0.0f64, |acc, v| acc.max(v.abs()));
     let smin = (f64::EPSILON * kmax).max(f64::MIN_POSITIVE * 1e3);
-    solve_complete_pivoting(&mut k, &mut rhs, smin);
+    // a perturbed pivot is fine here: the swap test afterwards judges the result
+    let _ = solve_complete_pivoting(&mut k, &mut rhs, smin);
     Mat::from_fn(n1, n2, |i, j| rhs[i + n1 * j])
 }
 
 /// Gaussian elimination with complete pivoting on a small dense system, in place; pivots below
-/// `smin` are replaced by `smin`. The solution is left in `rhs`.
-pub(crate) fn solve_complete_pivoting(k: &mut [Vec<f64>], rhs: &mut [f64], smin: f64) {
+/// `smin` are replaced by `smin`. The solution is left in `rhs`; returns whether a pivot was replaced.
+pub(crate) fn solve_complete_pivoting(k: &mut [Vec<f64>], rhs: &mut [f64], smin: f64) -> bool {
+    let mut perturbed = false;
     let m = rhs.len();
     let mut col_perm: Vec<usize> = (0..m).collect();
     for step in 0..m {
@@ -624,6 +626,7 @@ pub(crate) fn solve_complete_pivoting(k: &mut [Vec<f64>], rhs: &mut [f64], smin:
             col_perm.swap(step, pj);
         }
         if k[step][step].abs() < smin {
+            perturbed = true;
             k[step][step] = smin.copysign(if k[step][step] == 0.0 { 1.0 } else { k[step][step] });
         }
         let piv = k[step][step];
@@ -647,6 +650,7 @@ pub(crate) fn solve_complete_pivoting(k: &mut [Vec<f64>], rhs: &mut [f64], smin:
     for (pos, &orig) in col_perm.iter().enumerate() {
         rhs[orig] = x[pos];
     }
+    perturbed
 }
 
 /// Swaps the adjacent diagonal blocks of sizes `n1` (at `j1`) and `n2` (at `j1 + n1`) of the Schur
