@@ -3,7 +3,8 @@
 //! Components of the Harvard Microrobotic Fly's single-wing flapper (Finio, Pérez-Arancibia &
 //! Wood, 2011): the piezoelectric actuator as a force source ([`actuator`]), the slider-crank
 //! fourbar transmission ([`fourbar`]), quasi-steady wing aerodynamics ([`aero`]), and the
-//! parameter set of the paper's Table I ([`params`]).
+//! parameter set of the paper's Table I ([`params`]); the linear model `P_T` and the paper's errata
+//! ([`theory`]).
 //!
 //! All quantities are SI (m, kg, s, N, rad, V).
 
@@ -12,8 +13,10 @@ pub mod aero;
 pub mod error;
 pub mod fourbar;
 pub mod params;
+pub mod theory;
 
 pub use actuator::Actuator;
 pub use error::{Error, Result};
 pub use fourbar::Fourbar;
 pub use params::PhysicalParams;
+pub use theory::{OperatingPoint, TheoreticalModel};
