@@ -156,3 +156,330 @@ fn the_default_b_d_path_also_estimates_x0() {
     assert_eq!(model.x0.as_ref().map(Vec::len), Some(4));
     assert!(model.noise_covariance.is_some());
 }
+
+/// A small deterministic generator (splitmix64) with Gaussian samples by Box–Muller.
+struct Rng(u64);
+impl Rng {
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E3779B97F4A7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
+        z ^ (z >> 31)
+    }
+    fn uniform(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn normal(&mut self) -> f64 {
+        let (u1, u2) = (self.uniform().max(1e-300), self.uniform());
+        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    }
+}
+
+/// A random stable system of order `n` with `m` inputs and `l` outputs whose poles are at least
+/// `separation` apart, with radii in `[0.3, rmax]`; returns it with its poles.
+fn random_system(
+    rng: &mut Rng,
+    n: usize,
+    m: usize,
+    l: usize,
+    rmax: f64,
+    separation: f64,
+) -> (StateSpace, Vec<c64>) {
+    loop {
+        let mut poles = Vec::new();
+        let mut a = Mat::<f64>::zeros(n, n);
+        let mut i = 0;
+        while i < n {
+            let r = 0.3 + (rmax - 0.3) * rng.uniform();
+            if i + 1 < n && rng.uniform() < 0.6 {
+                let th = 0.2 + 2.5 * rng.uniform();
+                let (re, im) = (r * th.cos(), r * th.sin());
+                a[(i, i)] = re;
+                a[(i, i + 1)] = im;
+                a[(i + 1, i)] = -im;
+                a[(i + 1, i + 1)] = re;
+                poles.push(c64::new(re, im));
+                poles.push(c64::new(re, -im));
+                i += 2;
+            } else {
+                let sign = if rng.uniform() < 0.3 { -1.0 } else { 1.0 };
+                a[(i, i)] = sign * r;
+                poles.push(c64::new(sign * r, 0.0));
+                i += 1;
+            }
+        }
+        let ok = (0..n).all(|i| (0..i).all(|j| (poles[i] - poles[j]).norm() >= separation));
+        if !ok {
+            continue;
+        }
+        // A random, well-conditioned change of basis T = I + 0.3 G.
+        let t = Mat::from_fn(
+            n,
+            n,
+            |i, j| if i == j { 1.0 } else { 0.0 } + 0.3 * rng.normal() / (n as f64).sqrt(),
+        );
+        let tinv = linalg::lstsq(t.as_ref(), Mat::<f64>::identity(n, n).as_ref(), 1e-14, "T").unwrap().x;
+        let a = &t * &a * &tinv;
+        let b = Mat::from_fn(n, m, |_, _| rng.normal());
+        let c = Mat::from_fn(l, n, |_, _| rng.normal());
+        let d = Mat::from_fn(l, m, |_, _| 0.5 * rng.normal());
+        return (StateSpace::discrete(a, b, c, d, 1.0).unwrap(), poles);
+    }
+}
+
+/// Simulates with white Gaussian inputs from a random initial state; output noise of standard
+/// deviation `noise` (relative to the noise-free output's).
+fn simulate(rng: &mut Rng, sys: &StateSpace, n_samples: usize, noise: f64) -> Experiment {
+    let (n, m, l) = (sys.order(), sys.n_inputs(), sys.n_outputs());
+    let u = Mat::from_fn(n_samples, m, |_, _| rng.normal());
+    let mut x = Mat::from_fn(n, 1, |_, _| rng.normal());
+    let mut y = Mat::<f64>::zeros(n_samples, l);
+    for t in 0..n_samples {
+        let ut = Mat::from_fn(m, 1, |q, _| u[(t, q)]);
+        let yt = sys.c() * &x + sys.d() * &ut;
+        for i in 0..l {
+            y[(t, i)] = yt[(i, 0)];
+        }
+        x = sys.a() * &x + sys.b() * &ut;
+    }
+    if noise > 0.0 {
+        for i in 0..l {
+            let sd =
+                (0..n_samples).map(|t| y[(t, i)] * y[(t, i)]).sum::<f64>().sqrt() / (n_samples as f64).sqrt();
+            for t in 0..n_samples {
+                y[(t, i)] += noise * sd * rng.normal();
+            }
+        }
+    }
+    Experiment { u, y, source: "simulated".into() }
+}
+
+/// The largest distance from a true pole to its matched estimate.
+fn pole_error(estimated: &StateSpace, truth: &[c64]) -> f64 {
+    let est = system::eigenvalues(estimated.a()).unwrap();
+    system::match_poles(truth, &est).iter().map(|(z, w)| (z - w).norm()).fold(0.0, f64::max)
+}
+
+fn identify(method: Method, e: &[Experiment], s: usize, order: Order) -> Identified {
+    Identification::builder().method(method).horizon(s).order(order).build().unwrap().run(e, 1.0).unwrap()
+}
+
+mod properties {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 8, ..ProptestConfig::default() })]
+
+        #[test]
+        fn noise_free_mimo_data_give_the_poles(seed in any::<u64>(), n in 3usize..=6) {
+            let mut rng = Rng(seed);
+            let (sys, poles) = random_system(&mut rng, n, 2, 2, 0.9, 0.05);
+            let e = simulate(&mut rng, &sys, 2000, 0.0);
+            let id = identify(Method::Moesp, std::slice::from_ref(&e), 8, Order::Auto { max: None });
+            prop_assert_eq!(id.order, n, "{}", id.order_reason);
+            prop_assert_eq!(id.path, RFactorPath::Qr);
+            let err = pole_error(&id.system, &poles);
+            prop_assert!(err < 1e-6, "pole error {err:e}");
+            // Markov parameters too (B, D from the state equations).
+            let h_true = markov_mimo(&sys, 6);
+            let h_est = markov_mimo(&id.system, 6);
+            let scale = h_true.iter().map(|x| x.abs()).fold(0.0, f64::max);
+            let diff = h_true.iter().zip(&h_est).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            prop_assert!(diff < 1e-6 * scale, "Markov parameters differ by {diff:e}");
+        }
+
+        #[test]
+        fn noisy_mimo_data_give_the_poles_approximately(seed in any::<u64>(), n in 3usize..=5) {
+            let mut rng = Rng(seed);
+            let (sys, poles) = random_system(&mut rng, n, 2, 2, 0.85, 0.15);
+            let e = simulate(&mut rng, &sys, 2000, 0.05);
+            let id = identify(Method::Moesp, std::slice::from_ref(&e), 8, Order::Fixed(n));
+            let err = pole_error(&id.system, &poles);
+            prop_assert!(err < 0.05, "pole error {err}");
+        }
+    }
+}
+
+/// All Markov parameters `D, CB, CAB, …` flattened.
+fn markov_mimo(sys: &StateSpace, count: usize) -> Vec<f64> {
+    let mut out: Vec<f64> = linalg::vec_of(sys.d().as_ref());
+    let mut x = sys.b().clone();
+    for _ in 1..count {
+        out.extend(linalg::vec_of((sys.c() * &x).as_ref()));
+        x = sys.a() * &x;
+    }
+    out
+}
+
+#[test]
+fn n4sid_and_cva_recover_the_poles_of_noise_free_data() {
+    for seed in [1u64, 2, 3] {
+        let mut rng = Rng(seed);
+        let (sys, poles) = random_system(&mut rng, 4, 2, 2, 0.9, 0.05);
+        let e = simulate(&mut rng, &sys, 1500, 0.0);
+        for method in [Method::N4sid, Method::Cva] {
+            let id = identify(method, std::slice::from_ref(&e), 6, Order::Auto { max: None });
+            assert_eq!(id.order, 4, "{method}: {}", id.order_reason);
+            let err = pole_error(&id.system, &poles);
+            assert!(err < 1e-6, "{method} seed {seed}: pole error {err:e}");
+        }
+        // CVA's singular values are canonical correlations: n of them are 1 without noise.
+        let id = identify(Method::Cva, std::slice::from_ref(&e), 6, Order::Fixed(4));
+        for s in &id.singular_values[..4] {
+            assert!((s - 1.0).abs() < 1e-6, "{:?}", id.singular_values);
+        }
+    }
+}
+
+#[test]
+fn several_experiments_are_combined_and_each_gets_its_x0() {
+    let mut rng = Rng(11);
+    let (sys, poles) = random_system(&mut rng, 3, 1, 1, 0.9, 0.1);
+    let e1 = simulate(&mut rng, &sys, 400, 0.0);
+    let e2 = simulate(&mut rng, &sys, 700, 0.0);
+    let id = identify(Method::Moesp, &[e1.clone(), e2.clone()], 6, Order::Fixed(3));
+    assert!(pole_error(&id.system, &poles) < 1e-7);
+    assert_eq!(id.x0.len(), 2);
+    assert_eq!(id.explanation.columns, (400 - 11) + (700 - 11));
+    // The simulated outputs from each x0 reproduce each record.
+    for (e, x0) in [&e1, &e2].into_iter().zip(&id.x0) {
+        let mut x = Mat::from_fn(3, 1, |i, _| x0[i]);
+        let mut worst: f64 = 0.0;
+        for t in 0..e.u.nrows() {
+            let ut = Mat::from_fn(1, 1, |_, _| e.u[(t, 0)]);
+            let yt = id.system.c() * &x + id.system.d() * &ut;
+            worst = worst.max((yt[(0, 0)] - e.y[(t, 0)]).abs());
+            x = id.system.a() * &x + id.system.b() * &ut;
+        }
+        assert!(worst < 1e-6, "{worst}");
+    }
+}
+
+#[test]
+fn without_feedthrough_d_is_zero() {
+    let mut rng = Rng(5);
+    let (sys, _) = random_system(&mut rng, 3, 1, 1, 0.8, 0.1);
+    let (a, b, c, _, dt) = sys.into_parts();
+    let sys = StateSpace::new(a, b, c, Mat::zeros(1, 1), dt).unwrap();
+    let e = simulate(&mut rng, &sys, 600, 0.0);
+    for bd in [BdMethod::States, BdMethod::SimulationError] {
+        let id = Identification::builder()
+            .horizon(6)
+            .order(Order::Fixed(3))
+            .feedthrough(false)
+            .bd_method(bd)
+            .build()
+            .unwrap()
+            .run(std::slice::from_ref(&e), 1.0)
+            .unwrap();
+        assert_eq!(id.system.d()[(0, 0)], 0.0);
+        let diff = markov_mimo(&sys, 8)
+            .iter()
+            .zip(markov_mimo(&id.system, 8))
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(diff < 1e-7, "{bd:?}: {diff}");
+    }
+}
+
+#[test]
+fn an_unstable_estimate_is_made_stable_with_a_warning() {
+    // y = G u with a pole at 1.02: the unconstrained estimate is unstable.
+    let sys = StateSpace::discrete(
+        lti::mat(&[&[1.02, 0.0], &[0.0, 0.5]]),
+        lti::mat(&[&[1.0], &[1.0]]),
+        lti::mat(&[&[1.0, 1.0]]),
+        lti::mat(&[&[0.0]]),
+        1.0,
+    )
+    .unwrap();
+    let mut rng = Rng(3);
+    let e = simulate(&mut rng, &sys, 300, 0.0);
+    let free = identify(Method::Moesp, std::slice::from_ref(&e), 5, Order::Fixed(2));
+    assert!(!free.system.is_stable().unwrap());
+    let id = Identification::builder().horizon(5).order(Order::Fixed(2)).stable(true).build().unwrap();
+    let id = id.run(std::slice::from_ref(&e), 1.0).unwrap();
+    assert!(id.system.is_stable().unwrap());
+    let w = id.warnings.join(" ");
+    assert!(w.contains("1.0200") && w.contains("unstable"), "{w}");
+    assert!(id.explanation.stable_enforced);
+}
+
+#[test]
+fn errors_say_what_the_data_cannot_support() {
+    let mut rng = Rng(8);
+    let (sys, _) = random_system(&mut rng, 2, 1, 1, 0.8, 0.1);
+    let e = simulate(&mut rng, &sys, 100, 0.0);
+    // Too few samples: N ≥ 2(m+l+1)s − 1 = 6s − 1.
+    let err = Identification::builder()
+        .horizon(20)
+        .build()
+        .unwrap()
+        .run(std::slice::from_ref(&e), 1.0)
+        .unwrap_err();
+    assert_eq!(
+        err,
+        IdentifyError::TooFewSamples { experiment: "simulated (experiment 1)".into(), have: 100, need: 119 }
+    );
+    // Order 0 and too large an order.
+    assert!(matches!(
+        Identification::builder().order(Order::Fixed(0)).build(),
+        Err(IdentifyError::InvalidOrder(_))
+    ));
+    let err = Identification::builder()
+        .horizon(5)
+        .order(Order::Fixed(5))
+        .build()
+        .unwrap()
+        .run(std::slice::from_ref(&e), 1.0);
+    let msg = err.unwrap_err().to_string();
+    assert!(msg.contains("l(f−1) = 4"), "{msg}");
+    // A constant input is not persistently exciting.
+    let constant =
+        Experiment { u: Mat::from_fn(100, 1, |_, _| 1.0), y: e.y.clone(), source: "step.csv".into() };
+    let err = Identification::builder().horizon(5).build().unwrap().run(&[constant], 1.0).unwrap_err();
+    assert!(matches!(err, IdentifyError::NotPersistentlyExciting(_)), "{err}");
+    // A single sinusoid excites order 2 only.
+    let sine = Experiment {
+        u: Mat::from_fn(100, 1, |t, _| (0.3 * t as f64).sin()),
+        y: e.y.clone(),
+        source: "sine.csv".into(),
+    };
+    let err = Identification::builder().horizon(5).build().unwrap().run(&[sine], 1.0).unwrap_err();
+    assert!(err.to_string().contains("persistently exciting"), "{err}");
+    // NaN in the data names the experiment and sample.
+    let mut bad = e.clone();
+    bad.y[(41, 0)] = f64::NAN;
+    let err = Identification::builder().horizon(5).build().unwrap().run(&[bad], 1.0).unwrap_err().to_string();
+    assert!(err.contains("sample 42") && err.contains("output column 1"), "{err}");
+    // Mismatched experiments.
+    let other = Experiment { u: Mat::zeros(100, 2), y: Mat::zeros(100, 1), source: "two-inputs.csv".into() };
+    let err =
+        Identification::builder().horizon(5).build().unwrap().run(&[e, other], 1.0).unwrap_err().to_string();
+    assert!(err.contains("two-inputs.csv"), "{err}");
+}
+
+#[test]
+fn a_streamed_record_gives_the_same_model_as_the_whole_record() {
+    let e = slicot_dryer("IB01AD.dat", 2);
+    let mut acc = CorrelationAccumulator::new(1, 1, 15, 15).unwrap();
+    for t in 0..1000 {
+        acc.push_sample(&[e.u[(t, 0)]], &[e.y[(t, 0)]]);
+    }
+    acc.end_experiment("stream").unwrap();
+    let settings = Identification::builder().horizon(15).order(Order::Fixed(4)).build().unwrap();
+    let streamed = settings.run_accumulated(&acc, 1.0).unwrap();
+    let whole = settings.run(std::slice::from_ref(&e), 1.0).unwrap();
+    for (a, b) in streamed.singular_values.iter().zip(&whole.singular_values) {
+        assert!((a - b).abs() < 1e-9 * a.max(1.0));
+    }
+    let diff = markov(&streamed.system, 10)
+        .iter()
+        .zip(markov(&whole.system, 10))
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(diff < 1e-9);
+    assert!(streamed.x0.is_empty());
+}
