@@ -226,7 +226,8 @@ fn check_solution(
     let correction = btxa_st.transpose() * &f;
     let residual = (&atxa - &correction + q - x).norm_max();
     let scale = atxa.norm_max() + correction.norm_max() + q.norm_max() + x.norm_max();
-    if !(residual <= 1e-8 * scale.max(f64::MIN_POSITIVE)) {
+    let acceptable = residual <= 1e-8 * scale.max(f64::MIN_POSITIVE);
+    if !acceptable {
         return Err(Error::Numerical(format!(
             "the Riccati solution fails its check: relative residual {:.2e}",
             residual / scale
@@ -305,7 +306,9 @@ mod tests {
     /// SLICOT IB01BD example results (SLICOT-Reference examples/results/IB01BD.res): the dryer model
     /// identified by MOESP/N4SID, the noise covariances Q, Ry, S and the Kalman gain K that SLICOT
     /// computes from them (with SB02RD), all printed with 4 decimals.
-    fn ib01bd() -> (Mat<f64>, Mat<f64>, Mat<f64>, Mat<f64>, Mat<f64>, [f64; 4]) {
+    type Ib01bd = (Mat<f64>, Mat<f64>, Mat<f64>, Mat<f64>, Mat<f64>, [f64; 4]);
+
+    fn ib01bd() -> Ib01bd {
         let a = mat(&[
             &[0.8924, 0.3887, 0.1285, 0.1716],
             &[-0.0837, 0.6186, -0.6273, -0.4582],
