@@ -4,12 +4,13 @@
 //! Wood, 2011): the piezoelectric actuator as a force source ([`actuator`]), the slider-crank
 //! fourbar transmission ([`fourbar`]), quasi-steady wing aerodynamics ([`aero`]), and the
 //! parameter set of the paper's Table I ([`params`]); the linear model `P_T` and the paper's errata
-//! ([`theory`]).
+//! ([`theory`]); design studies of the transmission and the resonance ([`design`]).
 //!
 //! All quantities are SI (m, kg, s, N, rad, V).
 
 pub mod actuator;
 pub mod aero;
+pub mod design;
 pub mod error;
 pub mod fourbar;
 pub mod params;
