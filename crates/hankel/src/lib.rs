@@ -33,14 +33,20 @@ pub struct Cli {
 pub enum Command {
     /// Order, poles (frequency in Hz, damping ratio), DC gain and stability of a model.
     Show(commands::show::Args),
+    /// Frequency responses of models: resonant peaks, CSV table, SVG Bode plot.
+    Bode(commands::bode::Args),
     /// Convert between continuous and discrete time (d2c / c2d by ZOH or Tustin).
     Convert(commands::convert::Args),
+    /// Identify a discrete-time state-space model from input/output data (MOESP, N4SID, CVA).
+    Identify(commands::identify::Args),
 }
 
 /// Runs a parsed command line. `argv` is the raw command line, recorded in provenance.
 pub fn run(cli: &Cli, argv: &[String]) -> CliResult<()> {
     match &cli.command {
         Command::Show(a) => commands::show::run(a),
+        Command::Bode(a) => commands::bode::run(a),
         Command::Convert(a) => commands::convert::run(a, argv),
+        Command::Identify(a) => commands::identify::run(a, argv),
     }
 }

@@ -3,7 +3,10 @@
 //! Helpers shared by the commands live here: reading input files with errors that name them,
 //! loading model files, and the label a model is shown under.
 
+pub mod bode;
 pub mod convert;
+pub mod data_args;
+pub mod identify;
 pub mod show;
 
 use crate::error::{CliError, CliResult};
@@ -87,7 +90,7 @@ pub fn provenance(argv: &[String], extra: serde_json::Value) -> serde_json::Valu
 pub fn describe_time(dt: Option<f64>) -> String {
     match dt {
         None => "continuous time".into(),
-        Some(dt) => format!("discrete time, dt = {dt:e} s (fs = {} Hz)", fmt_g(1.0 / dt)),
+        Some(dt) => format!("discrete time, dt = {} s (fs = {} Hz)", fmt_g(dt), fmt_g(1.0 / dt)),
     }
 }
 

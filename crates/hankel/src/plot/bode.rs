@@ -45,6 +45,8 @@ pub fn bode_svg(title: &str, curves: &[BodeCurve], size: (u32, u32)) -> Result<S
             .build_cartesian_2d((fmin..fmax).log_scale(), mlo..mhi)
             .map_err(plot_err)?;
         mag.configure_mesh()
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 16))
             .x_desc("frequency [Hz]")
             .y_desc("magnitude [dB]")
             .x_label_formatter(&|f| format_hz(*f))
@@ -82,6 +84,7 @@ pub fn bode_svg(title: &str, curves: &[BodeCurve], size: (u32, u32)) -> Result<S
             }
         }
         mag.configure_series_labels()
+            .label_font(("sans-serif", 14))
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
             .position(SeriesLabelPosition::LowerLeft)
@@ -96,6 +99,8 @@ pub fn bode_svg(title: &str, curves: &[BodeCurve], size: (u32, u32)) -> Result<S
             .map_err(plot_err)?;
         phase
             .configure_mesh()
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 16))
             .x_desc("frequency [Hz]")
             .y_desc("phase [deg]")
             .x_label_formatter(&|f| format_hz(*f))

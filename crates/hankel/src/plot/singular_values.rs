@@ -37,6 +37,8 @@ pub fn singular_values_svg(
             .map_err(plot_err)?;
         chart
             .configure_mesh()
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 16))
             .x_desc("index i")
             .y_desc("singular value σ_i")
             .x_labels(n.min(25))

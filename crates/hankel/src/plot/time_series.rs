@@ -42,6 +42,8 @@ pub fn time_series_svg(title: &str, t: &[f64], panels: &[Panel], width: u32) -> 
                 .map_err(plot_err)?;
             chart
                 .configure_mesh()
+                .label_style(("sans-serif", 14))
+                .axis_desc_style(("sans-serif", 16))
                 .x_desc("time [s]")
                 .y_desc(panel.y_desc.as_str())
                 .draw()
@@ -59,6 +61,7 @@ pub fn time_series_svg(title: &str, t: &[f64], panels: &[Panel], width: u32) -> 
             }
             chart
                 .configure_series_labels()
+                .label_font(("sans-serif", 14))
                 .background_style(WHITE.mix(0.85))
                 .border_style(BLACK)
                 .position(SeriesLabelPosition::UpperRight)

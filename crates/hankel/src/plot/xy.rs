@@ -46,7 +46,14 @@ pub fn xy_svg(
             .y_label_area_size(80)
             .build_cartesian_2d(x0..x1, y0..y1)
             .map_err(plot_err)?;
-        chart.configure_mesh().x_desc(axes.x_desc).y_desc(axes.y_desc).draw().map_err(plot_err)?;
+        chart
+            .configure_mesh()
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 16))
+            .x_desc(axes.x_desc)
+            .y_desc(axes.y_desc)
+            .draw()
+            .map_err(plot_err)?;
         for (i, c) in curves.iter().enumerate() {
             let col = color(i);
             let mut first = true;
@@ -76,6 +83,7 @@ pub fn xy_svg(
         if curves.len() > 1 {
             chart
                 .configure_series_labels()
+                .label_font(("sans-serif", 14))
                 .background_style(WHITE.mix(0.85))
                 .border_style(BLACK)
                 .draw()

@@ -1,0 +1,338 @@
+//! `hankel bode MODEL.json... [--normalize-dc] [--fmin HZ --fmax HZ --points N] [--csv OUT.csv]
+//! [--svg OUT.svg]`: frequency responses of several models on one log-spaced grid, their resonant
+//! peaks, a CSV table and an SVG Bode plot.
+//!
+//! CSV columns: `freq_hz`, then for each model and channel `LABEL_mag_db` and `LABEL_phase_deg`,
+//! where `LABEL` is the model's `label` or else its file stem; a MIMO model's channels are
+//! suffixed with the output and input names (`P_I_y1_u2_mag_db`). Characters other than letters,
+//! digits, `_`, `-` and `.` become `_`; a label used twice gets `_2`, `_3`, ...
+//!
+//! The default grid: `--points 500` log-spaced up to the lowest Nyquist frequency among the
+//! discrete models (continuous models only: ten times the fastest pole), from a tenth of the
+//! slowest pole (at most `fmax/100`).
+
+use super::{fmt_g, load_model, lti_err, model_label};
+use crate::error::{CliError, CliResult};
+use crate::output::{check_output_paths, finite_or_null, print_json, write_atomic, write_atomic_with};
+use crate::plot::bode::{BodeCurve, bode_svg};
+use clap::Args as ClapArgs;
+use lti::freq::{log_space, resonant_peaks};
+use serde_json::json;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+/// Arguments of `hankel bode`.
+#[derive(Debug, ClapArgs)]
+pub struct Args {
+    /// Model files to compare (hankel-model/1 JSON).
+    #[arg(required = true, value_name = "MODEL.json")]
+    pub models: Vec<PathBuf>,
+    /// Divide every channel by its DC gain (each curve starts at 0 dB, 0 deg).
+    #[arg(long)]
+    pub normalize_dc: bool,
+    /// Lowest frequency of the grid in Hz.
+    #[arg(long, value_name = "HZ")]
+    pub fmin: Option<f64>,
+    /// Highest frequency of the grid in Hz.
+    #[arg(long, value_name = "HZ")]
+    pub fmax: Option<f64>,
+    /// Number of log-spaced frequencies.
+    #[arg(long, value_name = "N", default_value_t = 500)]
+    pub points: usize,
+    /// Write the responses as CSV.
+    #[arg(long, value_name = "OUT.csv")]
+    pub csv: Option<PathBuf>,
+    /// Write a Bode plot as SVG.
+    #[arg(long, value_name = "OUT.svg")]
+    pub svg: Option<PathBuf>,
+    /// Print a machine-readable summary on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Replaces characters that would need quoting in a CSV header or a column name.
+pub fn sanitize(name: &str) -> String {
+    let s: String =
+        name.chars().map(|c| if c.is_ascii_alphanumeric() || "_-.".contains(c) { c } else { '_' }).collect();
+    if s.is_empty() { "model".into() } else { s }
+}
+
+/// Makes labels unique by appending `_2`, `_3`, ... to repeats (after sanitising).
+pub fn unique_labels(labels: &[String]) -> Vec<String> {
+    let mut seen: HashMap<String, usize> = HashMap::new();
+    let mut out = Vec::with_capacity(labels.len());
+    for l in labels {
+        let base = sanitize(l);
+        let mut candidate = base.clone();
+        let mut k = *seen.get(&base).unwrap_or(&0);
+        while out.contains(&candidate) {
+            k += 1;
+            candidate = format!("{base}_{}", k + 1);
+        }
+        seen.insert(base, k);
+        out.push(candidate);
+    }
+    out
+}
+
+/// The prefix of one channel's columns: `LABEL` for SISO, `LABEL_OUT_IN` for MIMO.
+pub fn channel_prefix(label: &str, outputs: &[String], inputs: &[String], out: usize, inp: usize) -> String {
+    if outputs.len() == 1 && inputs.len() == 1 {
+        label.to_string()
+    } else {
+        format!("{label}_{}_{}", sanitize(&outputs[out]), sanitize(&inputs[inp]))
+    }
+}
+
+/// The CSV header for models given as `(label, output names, input names)`.
+pub fn csv_header(models: &[(String, Vec<String>, Vec<String>)]) -> Vec<String> {
+    let mut h = vec!["freq_hz".to_string()];
+    for (label, outputs, inputs) in models {
+        for out in 0..outputs.len() {
+            for inp in 0..inputs.len() {
+                let p = channel_prefix(label, outputs, inputs, out, inp);
+                h.push(format!("{p}_mag_db"));
+                h.push(format!("{p}_phase_deg"));
+            }
+        }
+    }
+    h
+}
+
+struct Loaded {
+    path: PathBuf,
+    label: String,
+    model: lti::Model,
+}
+
+/// The default grid limits (see the module docs).
+fn default_limits(models: &[Loaded], fmin: Option<f64>, fmax: Option<f64>) -> CliResult<(f64, f64)> {
+    let nyquist =
+        models.iter().filter_map(|m| m.model.system.dt()).map(|dt| 0.5 / dt).fold(f64::INFINITY, f64::min);
+    let mut pole_freqs = Vec::new();
+    for m in models {
+        if let Ok(poles) = m.model.system.poles() {
+            pole_freqs.extend(
+                poles.iter().filter_map(|p| p.natural_frequency_hz).filter(|f| *f > 0.0 && f.is_finite()),
+            );
+        }
+    }
+    let slowest = pole_freqs.iter().copied().fold(f64::INFINITY, f64::min);
+    let fastest = pole_freqs.iter().copied().fold(0.0f64, f64::max);
+    let fmax = match fmax {
+        Some(f) => f,
+        None if nyquist.is_finite() => nyquist,
+        None if fastest > 0.0 => 10.0 * fastest,
+        None => fmin.map_or(1000.0, |f| 1000.0 * f),
+    };
+    let fmin = match fmin {
+        Some(f) => f,
+        None => {
+            let guess = if slowest.is_finite() { slowest / 10.0 } else { fmax / 1000.0 };
+            guess.min(fmax / 100.0)
+        }
+    };
+    if !(fmin.is_finite() && fmin > 0.0) {
+        return Err(CliError::input(format!("--fmin: expected a positive frequency in Hz, got {fmin}")));
+    }
+    if !(fmax.is_finite() && fmax > fmin) {
+        return Err(CliError::input(format!(
+            "--fmax: expected a frequency above fmin = {fmin} Hz, got {fmax}"
+        )));
+    }
+    Ok((fmin, fmax))
+}
+
+/// Runs `hankel bode`.
+pub fn run(args: &Args) -> CliResult<()> {
+    let inputs: Vec<&Path> = args.models.iter().map(PathBuf::as_path).collect();
+    let outs: Vec<&Path> = [&args.csv, &args.svg].into_iter().flatten().map(PathBuf::as_path).collect();
+    check_output_paths(&outs, &inputs)?;
+    if args.points < 2 {
+        return Err(CliError::input(format!(
+            "--points: expected at least 2 frequencies, got {}",
+            args.points
+        )));
+    }
+    let mut models = Vec::new();
+    for p in &args.models {
+        let model = load_model(p)?;
+        let label = model_label(&model, p);
+        models.push(Loaded { path: p.clone(), label, model });
+    }
+    let labels = unique_labels(&models.iter().map(|m| m.label.clone()).collect::<Vec<_>>());
+    let (fmin, fmax) = default_limits(&models, args.fmin, args.fmax)?;
+    let freqs = log_space(fmin, fmax, args.points);
+    for m in &models {
+        if let Some(dt) = m.model.system.dt()
+            && fmax > 0.5 / dt * (1.0 + 1e-12)
+        {
+            eprintln!(
+                "note: {} is discrete with Nyquist frequency {} Hz; above it the response repeats",
+                m.label,
+                fmt_g(0.5 / dt)
+            );
+        }
+    }
+
+    let mut summary = Vec::new();
+    let mut curves = Vec::new();
+    let mut report = String::new();
+    for (m, label) in models.iter().zip(&labels) {
+        let file = m.path.display().to_string();
+        let sys = &m.model.system;
+        let mut resp = sys.freq_response(&freqs).map_err(|e| lti_err(&file, e))?;
+        let dc = if args.normalize_dc {
+            let dc = sys.dc_gain().map_err(|e| CliError::input(format!("{file}: --normalize-dc: {e}")))?;
+            resp = resp
+                .normalized_by(&dc)
+                .map_err(|e| CliError::input(format!("{file}: --normalize-dc: {e}")))?;
+            Some(dc)
+        } else {
+            None
+        };
+        let mut channels = Vec::new();
+        for out in 0..sys.n_outputs() {
+            for inp in 0..sys.n_inputs() {
+                let shift_db = dc.as_ref().map_or(0.0, |g| 20.0 * g[(out, inp)].abs().log10());
+                let peaks = resonant_peaks(sys, out, inp, &freqs).map_err(|e| lti_err(&file, e))?;
+                let prefix = channel_prefix(label, &m.model.outputs, &m.model.inputs, out, inp);
+                // A label shown twice is told apart by its unique CSV form (`P_T_2`).
+                let shown = if *label != sanitize(&m.label) { label.clone() } else { m.label.clone() };
+                let name = if sys.n_outputs() == 1 && sys.n_inputs() == 1 {
+                    shown
+                } else {
+                    format!("{shown} {} <- {}", m.model.outputs[out], m.model.inputs[inp])
+                };
+                if peaks.is_empty() {
+                    report.push_str(&format!(
+                        "{name}: no resonant peak in {} .. {} Hz\n",
+                        fmt_g(fmin),
+                        fmt_g(fmax)
+                    ));
+                }
+                for pk in &peaks {
+                    report.push_str(&format!(
+                        "{name}: resonant peak at {} Hz, {:.2} dB\n",
+                        fmt_g(pk.freq_hz),
+                        pk.magnitude_db - shift_db
+                    ));
+                }
+                channels.push(json!({
+                    "column_prefix": prefix,
+                    "output": m.model.outputs[out],
+                    "input": m.model.inputs[inp],
+                    "peaks": peaks.iter().map(|p| json!({"freq_hz": p.freq_hz, "magnitude_db": finite_or_null(p.magnitude_db - shift_db)})).collect::<Vec<_>>(),
+                }));
+                curves.push(BodeCurve {
+                    label: name,
+                    freq_hz: freqs.clone(),
+                    mag_db: resp.magnitude_db(out, inp),
+                    phase_deg: resp.phase_deg(out, inp),
+                    peaks_hz: peaks.iter().map(|p| p.freq_hz).collect(),
+                });
+            }
+        }
+        summary.push(json!({
+            "file": file,
+            "label": m.label,
+            "dt": sys.dt(),
+            "order": sys.order(),
+            "channels": channels,
+        }));
+    }
+
+    let svg = match &args.svg {
+        Some(_) => {
+            let title = if args.normalize_dc { "Bode plot (normalised to the DC gain)" } else { "Bode plot" };
+            Some(bode_svg(title, &curves, (1000, 800)).map_err(CliError::job)?)
+        }
+        None => None,
+    };
+    if let Some(path) = &args.csv {
+        let header = csv_header(
+            &models
+                .iter()
+                .zip(&labels)
+                .map(|(m, l)| (l.clone(), m.model.outputs.clone(), m.model.inputs.clone()))
+                .collect::<Vec<_>>(),
+        );
+        // `curves` holds the channels in the header's order, phases already unwrapped.
+        write_atomic_with(path, |w| {
+            let mut csv = csv::Writer::from_writer(w);
+            csv.write_record(&header)?;
+            for (k, f) in freqs.iter().enumerate() {
+                let mut row = Vec::with_capacity(header.len());
+                row.push(format!("{f:e}"));
+                for c in &curves {
+                    row.push(format!("{:e}", c.mag_db[k]));
+                    row.push(format!("{:e}", c.phase_deg[k]));
+                }
+                csv.write_record(&row)?;
+            }
+            csv.flush()?;
+            Ok(())
+        })?;
+    }
+    if let (Some(p), Some(svg)) = (&args.svg, &svg) {
+        write_atomic(p, svg.as_bytes())?;
+    }
+    if args.json {
+        eprint!("{report}");
+        print_json(&json!({
+            "fmin_hz": fmin,
+            "fmax_hz": fmax,
+            "points": args.points,
+            "normalize_dc": args.normalize_dc,
+            "models": summary,
+            "csv": args.csv.as_ref().map(|p| p.display().to_string()),
+            "svg": args.svg.as_ref().map(|p| p.display().to_string()),
+        }));
+    } else {
+        print!("{report}");
+    }
+    for p in outs {
+        eprintln!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn s(v: &[&str]) -> Vec<String> {
+        v.iter().map(|x| x.to_string()).collect()
+    }
+
+    #[test]
+    fn siso_and_mimo_column_names() {
+        let h = csv_header(&[
+            ("P_I".into(), s(&["y"]), s(&["u"])),
+            ("P_T".into(), s(&["y1", "y2"]), s(&["u1", "u2"])),
+        ]);
+        assert_eq!(
+            h,
+            s(&[
+                "freq_hz",
+                "P_I_mag_db",
+                "P_I_phase_deg",
+                "P_T_y1_u1_mag_db",
+                "P_T_y1_u1_phase_deg",
+                "P_T_y1_u2_mag_db",
+                "P_T_y1_u2_phase_deg",
+                "P_T_y2_u1_mag_db",
+                "P_T_y2_u1_phase_deg",
+                "P_T_y2_u2_mag_db",
+                "P_T_y2_u2_phase_deg",
+            ])
+        );
+    }
+
+    #[test]
+    fn labels_are_sanitised_and_made_unique() {
+        assert_eq!(unique_labels(&s(&["P I", "P_I", "P,I", "x"])), s(&["P_I", "P_I_2", "P_I_3", "x"]));
+        assert_eq!(sanitize("tip [m]"), "tip__m_");
+        assert_eq!(sanitize(""), "model");
+    }
+}

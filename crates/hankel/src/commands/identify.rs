@@ -1,0 +1,278 @@
+//! `hankel identify DATA... --input COLS --output COLS [--fs HZ | --time-column NAME] ... --out MODEL.json`:
+//! subspace identification with `subspace::identify`.
+//!
+//! Prints the singular values, the chosen order and why; `--explain` prints every intermediate
+//! (Hankel sizes, the R-factor path, conditioning, weights). The model file records in its
+//! provenance the command line, version, method, horizons, order, detrending, the data files
+//! with their SHA-256 and the singular values. Nothing is written on any error: all outputs are
+//! checked before the data are read and written only once identification has succeeded.
+
+use super::data_args::DataArgs;
+use super::{fmt_e, provenance};
+use crate::error::{CliError, CliResult};
+use crate::output::{check_output_paths, print_json, write_atomic};
+use crate::plot::singular_values::singular_values_svg;
+use clap::{Args as ClapArgs, ValueEnum};
+use serde_json::json;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use subspace::identify::{BdMethod, Identification, IdentifyError, Method, Order, RFactorPath};
+
+/// The weighting of the subspace method.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum MethodArg {
+    /// MOESP (SLICOT IB01AD METH='M').
+    Moesp,
+    /// N4SID, the unweighted oblique projection.
+    N4sid,
+    /// Canonical variate analysis.
+    Cva,
+}
+
+impl MethodArg {
+    fn method(self) -> Method {
+        match self {
+            MethodArg::Moesp => Method::Moesp,
+            MethodArg::N4sid => Method::N4sid,
+            MethodArg::Cva => Method::Cva,
+        }
+    }
+    fn name(self) -> &'static str {
+        match self {
+            MethodArg::Moesp => "moesp",
+            MethodArg::N4sid => "n4sid",
+            MethodArg::Cva => "cva",
+        }
+    }
+}
+
+/// How B and D are estimated once A and C are known.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum BdArg {
+    /// Least squares on the state sequences (no second pass over the data).
+    States,
+    /// Simulation-error least squares jointly with x0 (SLICOT IB01CD).
+    SimulationError,
+}
+
+/// Arguments of `hankel identify`.
+#[derive(Debug, ClapArgs)]
+pub struct Args {
+    /// Data files, one experiment each (CSV with header, or headerless text such as DaISy .dat).
+    #[arg(required = true, value_name = "DATA")]
+    pub data: Vec<PathBuf>,
+    #[command(flatten)]
+    pub columns: DataArgs,
+    /// Model order: a number, or `auto` (the largest logarithmic gap of the singular values).
+    #[arg(long, value_name = "N|auto", default_value = "auto")]
+    pub order: String,
+    /// Largest order `auto` may choose.
+    #[arg(long, value_name = "N")]
+    pub order_max: Option<usize>,
+    /// Past and future horizon s in samples (block rows of the Hankel matrices).
+    #[arg(long, value_name = "S")]
+    pub horizon: Option<usize>,
+    /// Weighting of the projection.
+    #[arg(long, value_enum, default_value = "moesp")]
+    pub method: MethodArg,
+    /// How B and D are estimated.
+    #[arg(long = "bd", value_enum, default_value = "states")]
+    pub bd: BdArg,
+    /// Identify without feedthrough (D = 0).
+    #[arg(long)]
+    pub no_feedthrough: bool,
+    /// Replace an unstable A by a stable estimate.
+    #[arg(long)]
+    pub stable: bool,
+    /// Print every step of the identification (Hankel sizes, R factor, weights, conditioning).
+    #[arg(long)]
+    pub explain: bool,
+    /// Write the singular values as an SVG plot with the chosen order marked.
+    #[arg(long, value_name = "FILE")]
+    pub svd_svg: Option<PathBuf>,
+    /// Label of the model (legends, CSV column names).
+    #[arg(long, value_name = "NAME")]
+    pub label: Option<String>,
+    /// The identified model file.
+    #[arg(long, value_name = "MODEL.json")]
+    pub out: PathBuf,
+    /// Print a machine-readable summary on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Classifies an identification error: data that cannot support the job on valid settings
+/// (not persistently exciting, a numerical failure) exit 1; bad settings or data exit 2.
+pub fn identify_err(e: IdentifyError) -> CliError {
+    match e {
+        IdentifyError::NotPersistentlyExciting(_) | IdentifyError::Numerical(_) => {
+            CliError::job(e.to_string())
+        }
+        _ => CliError::input(e.to_string()),
+    }
+}
+
+fn parse_order(text: &str, max: Option<usize>) -> CliResult<Order> {
+    let t = text.trim();
+    if t.eq_ignore_ascii_case("auto") {
+        return Ok(Order::Auto { max });
+    }
+    if max.is_some() {
+        return Err(CliError::input("--order-max applies only to --order auto"));
+    }
+    match t.parse::<usize>() {
+        Ok(n) if n > 0 => Ok(Order::Fixed(n)),
+        _ => {
+            Err(CliError::input(format!("--order: expected a positive whole number or `auto`, got `{text}`")))
+        }
+    }
+}
+
+/// Runs `hankel identify`.
+pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
+    let inputs: Vec<&Path> = args.data.iter().map(PathBuf::as_path).collect();
+    let mut outs: Vec<&Path> = vec![&args.out];
+    if let Some(s) = &args.svd_svg {
+        outs.push(s);
+    }
+    check_output_paths(&outs, &inputs)?;
+    let order = parse_order(&args.order, args.order_max)?;
+    if args.horizon == Some(0) {
+        return Err(CliError::input("--horizon: expected at least 2 block rows, got 0"));
+    }
+    let mut builder = Identification::builder()
+        .method(args.method.method())
+        .order(order)
+        .feedthrough(!args.no_feedthrough)
+        .stable(args.stable)
+        .bd_method(match args.bd {
+            BdArg::States => BdMethod::States,
+            BdArg::SimulationError => BdMethod::SimulationError,
+        });
+    if let Some(s) = args.horizon {
+        builder = builder.horizon(s);
+    }
+    let settings = builder.build().map_err(identify_err)?;
+
+    let t_load = Instant::now();
+    let set = args.columns.load(&args.data)?;
+    let load_s = t_load.elapsed().as_secs_f64();
+    let samples: usize = set.experiments.iter().map(|e| e.n_samples()).sum();
+    eprintln!(
+        "loaded {} experiment(s), {samples} samples, {} input(s), {} output(s), dt = {} s ({load_s:.3} s)",
+        set.experiments.len(),
+        set.input_names.len(),
+        set.output_names.len(),
+        set.dt
+    );
+
+    let t_id = Instant::now();
+    let id = settings.run(&set.experiments, set.dt).map_err(identify_err)?;
+    let identify_s = t_id.elapsed().as_secs_f64();
+
+    let path = match id.path {
+        RFactorPath::Cholesky => "cholesky",
+        RFactorPath::Qr => "qr",
+    };
+    let horizons = (id.explanation.past, id.explanation.future);
+    let mut model = id.model();
+    model.inputs = set.input_names.clone();
+    model.outputs = set.output_names.clone();
+    model.label = args.label.clone();
+    let files: Vec<serde_json::Value> =
+        set.files.iter().map(|f| json!({"file": f.path, "sha256": f.sha256, "rows": f.rows})).collect();
+    model.provenance = provenance(
+        argv,
+        json!({
+            "operation": "identify",
+            "method": args.method.name(),
+            "horizon": {"past": horizons.0, "future": horizons.1},
+            "order": id.order,
+            "order_selection": args.order.trim().to_ascii_lowercase(),
+            "order_reason": id.order_reason,
+            "detrend": subspace::data::Detrend::from(args.columns.detrend).as_str(),
+            "range": args.columns.range,
+            "feedthrough": !args.no_feedthrough,
+            "stable": args.stable,
+            "bd_method": match args.bd { BdArg::States => "states", BdArg::SimulationError => "simulation-error" },
+            "r_factor_path": path,
+            "dt": set.dt,
+            "data": files,
+            "singular_values": id.singular_values,
+            "x0_per_experiment": id.x0,
+            "warnings": id.warnings,
+        }),
+    );
+
+    let svg = match &args.svd_svg {
+        Some(_) => Some(
+            singular_values_svg(
+                &format!(
+                    "Singular values ({}, s = {}), order {}",
+                    args.method.name().to_uppercase(),
+                    horizons.1,
+                    id.order
+                ),
+                &id.singular_values,
+                Some(id.order),
+                (900, 550),
+            )
+            .map_err(CliError::job)?,
+        ),
+        None => None,
+    };
+    write_atomic(&args.out, model.to_json_string().as_bytes())?;
+    if let (Some(p), Some(svg)) = (&args.svd_svg, &svg) {
+        write_atomic(p, svg.as_bytes())?;
+    }
+
+    let mut report = String::new();
+    if args.explain {
+        report.push_str(&id.explanation.to_string());
+    } else {
+        report.push_str(&format!(
+            "{} weighting, horizons past {} / future {}, R factor by {path}\n",
+            args.method.name().to_uppercase(),
+            horizons.0,
+            horizons.1
+        ));
+        report.push_str("singular values:\n");
+        for (i, chunk) in id.singular_values.chunks(6).enumerate() {
+            let cells: Vec<String> = chunk.iter().map(|s| fmt_e(*s, 4)).collect();
+            report.push_str(&format!("  {:>3}: {}\n", i * 6 + 1, cells.join("  ")));
+        }
+        if id.order_reason.starts_with("order") {
+            report.push_str(&format!("chosen {}\n", id.order_reason));
+        } else {
+            report.push_str(&format!("order {}: {}\n", id.order, id.order_reason));
+        }
+        for w in &id.warnings {
+            report.push_str(&format!("warning: {w}\n"));
+        }
+    }
+    let stable = id.system.is_stable().ok();
+    if stable == Some(false) {
+        report.push_str("note: the identified model is unstable (try --stable or another order)\n");
+    }
+    if args.json {
+        eprint!("{report}");
+        print_json(&json!({
+            "order": id.order,
+            "singular_values": id.singular_values,
+            "method": args.method.name(),
+            "path": path,
+            "horizon": {"past": horizons.0, "future": horizons.1},
+            "order_reason": id.order_reason,
+            "stable": stable,
+            "dt": set.dt,
+            "samples": samples,
+            "out": args.out.display().to_string(),
+            "warnings": id.warnings,
+            "timing": {"load_s": load_s, "identify_s": identify_s},
+        }));
+    } else {
+        print!("{report}");
+    }
+    eprintln!("wrote {} (identification {identify_s:.3} s)", args.out.display());
+    Ok(())
+}
