@@ -8,6 +8,7 @@ pub mod convert;
 pub mod data_args;
 pub mod identify;
 pub mod show;
+pub mod validate;
 
 use crate::error::{CliError, CliResult};
 use lti::Model;

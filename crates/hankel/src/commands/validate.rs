@@ -1,0 +1,188 @@
+//! `hankel validate MODEL.json DATA... --input COLS --output COLS [--fs|--time-column] [--range A:B]
+//! [--detrend ...] [--svg OUT.svg]`: how well a model explains data, with `subspace::validate`.
+//!
+//! Per experiment and output: the simulation fit % `100·(1 − ‖y − ŷ‖/‖y − ȳ‖)` with the initial
+//! state estimated, the one-step prediction fit when the model has a Kalman gain, the whiteness of
+//! the residual and its cross-correlation with each input against the 99 % band `±2.576/√N`.
+//! A continuous-time model is first discretised by ZOH at the data's sample time (a note says so);
+//! a discrete model must have the data's sample time.
+
+use super::data_args::DataArgs;
+use super::{fmt_g, load_model, lti_err, model_label};
+use crate::error::{CliError, CliResult};
+use crate::output::{check_output_paths, print_json, write_atomic};
+use crate::plot::time_series::{Panel, time_series_svg};
+use clap::Args as ClapArgs;
+use lti::convert::Discretization;
+use serde_json::json;
+use std::path::{Path, PathBuf};
+use subspace::validate::{CorrelationTest, ResidualKind, ValidateError, validate};
+
+/// Arguments of `hankel validate`.
+#[derive(Debug, ClapArgs)]
+pub struct Args {
+    /// The model file.
+    #[arg(value_name = "MODEL.json")]
+    pub model: PathBuf,
+    /// Data files, one experiment each.
+    #[arg(required = true, value_name = "DATA")]
+    pub data: Vec<PathBuf>,
+    #[command(flatten)]
+    pub columns: DataArgs,
+    /// Write measured against simulated outputs as SVG.
+    #[arg(long, value_name = "OUT.svg")]
+    pub svg: Option<PathBuf>,
+    /// Print a machine-readable summary on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Largest number of panels in the SVG (experiments × outputs).
+const MAX_PANELS: usize = 8;
+
+fn validate_err(file: &str, e: ValidateError) -> CliError {
+    match e {
+        ValidateError::Lti(inner) => lti_err(file, inner),
+        other => CliError::input(format!("{file}: {other}")),
+    }
+}
+
+fn describe_test(t: &CorrelationTest) -> String {
+    if t.negligible_signal {
+        return "negligible signal (passes)".into();
+    }
+    format!(
+        "{} of {} lags outside ±{:.4} ({}; at most {} allowed)",
+        t.outside,
+        t.lags.len(),
+        t.band,
+        if t.passes { "pass" } else { "FAIL" },
+        t.allowed_outside
+    )
+}
+
+/// Runs `hankel validate`.
+pub fn run(args: &Args) -> CliResult<()> {
+    let mut inputs: Vec<&Path> = args.data.iter().map(PathBuf::as_path).collect();
+    inputs.push(&args.model);
+    let outs: Vec<&Path> = args.svg.iter().map(PathBuf::as_path).collect();
+    check_output_paths(&outs, &inputs)?;
+    let file = args.model.display().to_string();
+    let mut model = load_model(&args.model)?;
+    let label = model_label(&model, &args.model);
+    let set = args.columns.load(&args.data)?;
+    let mut notes = Vec::new();
+    match model.system.dt() {
+        None => {
+            model.system = model.system.c2d(set.dt, Discretization::Zoh).map_err(|e| lti_err(&file, e))?;
+            // K and x0 of a continuous model have no meaning in the discretised one.
+            model.kalman_gain = None;
+            model.x0 = None;
+            notes.push(format!(
+                "note: {label} is continuous-time; validated after ZOH discretisation at the data's dt = {} s",
+                fmt_g(set.dt)
+            ));
+        }
+        Some(dt) => {
+            if (dt - set.dt).abs() > 1e-6 * set.dt.max(dt) {
+                return Err(CliError::input(format!(
+                    "{file}: the model's sample time is {} s but the data's is {} s",
+                    fmt_g(dt),
+                    fmt_g(set.dt)
+                )));
+            }
+        }
+    }
+    let report = validate(&model, &set.experiments).map_err(|e| validate_err(&file, e))?;
+
+    let svg = match &args.svg {
+        Some(_) => {
+            let mut panels = Vec::new();
+            let single = report.experiments.len() == 1;
+            for (ev, exp) in report.experiments.iter().zip(&set.experiments) {
+                for (i, o) in ev.outputs.iter().enumerate() {
+                    if panels.len() == MAX_PANELS {
+                        break;
+                    }
+                    let measured = exp.y.col_as_slice(i).to_vec();
+                    let simulated = ev.simulated.col_as_slice(i).to_vec();
+                    let desc = if single { o.name.clone() } else { format!("{} ({})", o.name, ev.source) };
+                    panels.push(Panel {
+                        y_desc: desc,
+                        curves: vec![
+                            ("measured".into(), measured),
+                            (format!("simulated, fit {:.1} %", o.simulation_fit_percent), simulated),
+                        ],
+                    });
+                }
+            }
+            let longest = set.experiments.iter().map(|e| e.n_samples()).max().unwrap_or(0);
+            let t: Vec<f64> = (0..longest).map(|k| k as f64 * set.dt).collect();
+            // Panels of shorter experiments are padded with gaps so all share one time axis.
+            for p in &mut panels {
+                for (_, v) in &mut p.curves {
+                    v.resize(longest, f64::NAN);
+                }
+            }
+            Some(
+                time_series_svg(&format!("{label}: measured and simulated outputs"), &t, &panels, 1000)
+                    .map_err(CliError::job)?,
+            )
+        }
+        None => None,
+    };
+    if let (Some(p), Some(svg)) = (&args.svg, &svg) {
+        write_atomic(p, svg.as_bytes())?;
+    }
+
+    let mut text = String::new();
+    for n in &notes {
+        text.push_str(n);
+        text.push('\n');
+    }
+    text.push_str(&format!("model {label} ({file}) on {} experiment(s)\n", report.experiments.len()));
+    for ev in &report.experiments {
+        text.push_str(&format!("{} ({} samples):\n", ev.source, ev.samples));
+        let kind = match ev.residuals {
+            ResidualKind::Prediction => "one-step prediction residual",
+            ResidualKind::Simulation => "simulation residual (no Kalman gain)",
+        };
+        for o in &ev.outputs {
+            text.push_str(&format!("  {}: simulation fit {:.2} %", o.name, o.simulation_fit_percent));
+            if let Some(p) = o.prediction_fit_percent {
+                text.push_str(&format!(", one-step prediction fit {p:.2} %"));
+            }
+            text.push('\n');
+            text.push_str(&format!(
+                "    whiteness of the {kind}: {}\n",
+                describe_test(&o.residual_autocorrelation)
+            ));
+            for (name, t) in report.input_names.iter().zip(&o.input_residual_cross_correlation) {
+                text.push_str(&format!("    cross-correlation with input {name}: {}\n", describe_test(t)));
+            }
+        }
+    }
+    text.push_str(&format!(
+        "residual tests: {}\n",
+        if report.residual_tests_pass() { "pass" } else { "some fail" }
+    ));
+    if args.json {
+        eprint!("{text}");
+        let mut summary = report.summary_json();
+        if let Some(obj) = summary.as_object_mut() {
+            obj.insert("model".into(), json!(file));
+            obj.insert("label".into(), json!(label));
+            obj.insert("dt".into(), json!(set.dt));
+            obj.insert("worst_simulation_fit_percent".into(), json!(report.worst_simulation_fit_percent()));
+            obj.insert("svg".into(), json!(args.svg.as_ref().map(|p| p.display().to_string())));
+            obj.insert("notes".into(), json!(notes));
+        }
+        print_json(&summary);
+    } else {
+        print!("{text}");
+    }
+    if let Some(p) = &args.svg {
+        eprintln!("wrote {}", p.display());
+    }
+    Ok(())
+}
