@@ -253,4 +253,31 @@ mod tests {
         assert!(matches!(fb.try_phi(-5e-3), Err(Error::DoesNotAssemble { .. })));
         assert!(Fourbar::new(1.0, -1.0, 1.0, 1.0).is_err());
     }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        #[test]
+        fn derivatives_hold_for_random_geometries(
+            l1 in 150e-6..800e-6f64, l2 in 150e-6..800e-6f64, l3 in 150e-6..800e-6f64, l4 in 150e-6..800e-6f64,
+            frac in -0.8..0.8f64,
+        ) {
+            let fb = Fourbar { l1, l2, l3, l4 };
+            proptest::prop_assert!(fb.phi(0.0).abs() < 1e-12);
+            proptest::prop_assert!((fb.dphi_dx(0.0) * l3 - 1.0).abs() < 1e-9);
+            let x = frac * l3;
+            let h = 1e-9;
+            // only where the triangle is comfortably non-degenerate
+            if fb.assembles(x - 2e-8) && fb.assembles(x + 2e-8) {
+                let y = fb.l_y() - x;
+                let c = (y * y + fb.c1()) / (fb.c2() * l3.hypot(y));
+                if c.abs() < 0.99 {
+                    let fd1 = (fb.phi(x + h) - fb.phi(x - h)) / (2.0 * h);
+                    let fd2 = (fb.dphi_dx(x + h) - fb.dphi_dx(x - h)) / (2.0 * h);
+                    let (d1, d2) = (fb.dphi_dx(x), fb.d2phi_dx2(x));
+                    proptest::prop_assert!((fd1 - d1).abs() <= 1e-5 * d1.abs().max(1.0 / l3));
+                    proptest::prop_assert!((fd2 - d2).abs() <= 1e-4 * d2.abs().max(1.0 / (l3 * l3)));
+                }
+            }
+        }
+    }
 }

@@ -539,6 +539,34 @@ pub fn errata_for(p: &PhysicalParams) -> Vec<Erratum> {
             .into(),
     ));
 
+    // Fig. 11 caption
+    let (lo, hi) = (fb.phi(-250.0 * um), fb.phi(250.0 * um));
+    out.push(erratum(
+        "Fig. 11 caption",
+        "over ±250 µm the kinematics deviate from the lever \"as wing angles approach ±60°\"",
+        format!(
+            "eq. 2 gives φ(−250 µm) = {:.1}°, φ(+250 µm) = {:.1}°; the lever x/L3 gives ±{:.1}°",
+            lo.to_degrees(),
+            hi.to_degrees(),
+            (250.0 * um * lever).to_degrees()
+        ),
+        format!(
+            "with the stated geometry and eq. 2 the stroke over ±250 µm is about ±46°, not ±60° (doubtful: the figure \
+             may use other axes or a longer stroke); the largest slope error is at the end, dφ/dx(250 µm) = {:.0} rad/m \
+             ({:+.0} % from 1/L3)",
+            fb.dphi_dx(250.0 * um),
+            100.0 * (fb.dphi_dx(250.0 * um) / lever - 1.0)
+        ),
+    ));
+
+    // §II 120 Hz
+    out.push(erratum(
+        "§II",
+        "P_I peaks \"around 127 Hz and 750 Hz\" ... \"the 120 Hz peak\"",
+        format!("{PAPER_PI_RESONANCE_HZ} Hz"),
+        "the same peak is called 127 Hz and 120 Hz in consecutive sentences; §IV uses 127 Hz".into(),
+    ));
+
     // eq. 10-12 sign and tangent
     out.push(erratum(
         "eq. 10–12",
@@ -636,6 +664,19 @@ mod tests {
         assert!((p.im - m.omega_d).abs() < 1e-6 * m.omega_n);
         let cf = m.poles();
         assert!((cf[0].1 - m.omega_d).abs() < 1e-9);
+    }
+
+    #[test]
+    fn lti_frequency_response_matches_the_closed_form() {
+        let m = TheoreticalModel::from_params(&table_i()).unwrap();
+        let freqs = [1.0, 50.0, 100.0, 132.7, 149.6, 300.0, 1000.0];
+        let fr = m.state_space_force().unwrap().freq_response(&freqs).unwrap();
+        for (k, &f) in freqs.iter().enumerate() {
+            let h = fr.value(k, 0, 0);
+            let mag = h.re.hypot(h.im);
+            assert!((mag - m.compliance_magnitude(f)).abs() < 1e-9 * mag, "{f} Hz");
+            assert!((h.im.atan2(h.re) - m.compliance_phase(f)).abs() < 1e-9, "{f} Hz");
+        }
     }
 
     #[test]

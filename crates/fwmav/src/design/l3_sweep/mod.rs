@@ -29,6 +29,11 @@
 //! no stroke, large `T` gives a slow, heavy wing — so it has an interior maximum, found here with
 //! Brent's method ([`optimal_l3`]). Without damping (`b = 0`) the maximum of
 //! `T/√((k_a + T²k_t)(m_a + T²J_φ))` is at `T⁴ = k_a m_a/(k_t J_φ)` (tested).
+//!
+//! For Table I (with `F_b = 90 mN` assumed) the optimum is `L3 = 534 µm` (`T = 1874 rad/m`,
+//! `f_d = 207.5 Hz`, `ζ = 0.22`, DC stroke 0.53 rad), against `L3 = 350 µm` for Table I's `T`
+//! and 300 µm for the stated fourbar; the undamped closed form gives 451 µm. The position of
+//! the optimum does not depend on `F_b` (the velocity is proportional to it).
 
 use crate::error::{Error, Result};
 use crate::params::PhysicalParams;
