@@ -39,6 +39,8 @@ pub enum Command {
     Convert(commands::convert::Args),
     /// Identify a discrete-time state-space model from input/output data (MOESP, N4SID, CVA).
     Identify(commands::identify::Args),
+    /// Reduce a model: balanced truncation or singular perturbation, Hankel singular values.
+    Reduce(commands::reduce::Args),
     /// Validate a model on data: simulation and prediction fit, residual tests, SVG.
     Validate(commands::validate::Args),
 }
@@ -50,6 +52,7 @@ pub fn run(cli: &Cli, argv: &[String]) -> CliResult<()> {
         Command::Bode(a) => commands::bode::run(a),
         Command::Convert(a) => commands::convert::run(a, argv),
         Command::Identify(a) => commands::identify::run(a, argv),
+        Command::Reduce(a) => commands::reduce::run(a, argv),
         Command::Validate(a) => commands::validate::run(a),
     }
 }

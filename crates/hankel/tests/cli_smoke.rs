@@ -67,3 +67,109 @@ fn bad_input_exits_2_with_one_line_naming_the_file() {
     assert_eq!(hankel(&["show", "--no-such-flag"]).status.code(), Some(2));
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+fn repo_data(rel: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..").join(rel)
+}
+
+#[test]
+fn reduce_reproduces_slicot_ab09ad() {
+    // SLICOT AB09AD's example (7 states, 2 inputs, 3 outputs); its documented results: HSV
+    // 2.5139 2.0846 1.9178 0.7666 0.5473 0.0253 0.0246, reduced order 5.
+    let dir = scratch("reduce");
+    let model = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/ab09ad.json");
+    let out = dir.join("r5.json");
+    let o = hankel(&[
+        "reduce",
+        model.to_str().unwrap(),
+        "--order",
+        "5",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["order"], 5);
+    let hsv: Vec<f64> =
+        v["hankel_singular_values"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let slicot = [2.5139, 2.0846, 1.9178, 0.7666, 0.5473, 0.0253, 0.0246];
+    assert_eq!(hsv.len(), 7);
+    for (a, b) in hsv.iter().zip(slicot) {
+        assert!((a - b).abs() < 6e-5, "{hsv:?}");
+    }
+    let bound = v["error_bound"].as_f64().unwrap();
+    assert!((bound - 2.0 * (hsv[5] + hsv[6])).abs() < 1e-12);
+    let reduced: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(reduced["a"].as_array().unwrap().len(), 5);
+    // An order the model cannot be reduced to is bad input, and nothing is written.
+    let bad = dir.join("bad.json");
+    let o = hankel(&["reduce", model.to_str().unwrap(), "--order", "9", "--out", bad.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(!bad.exists());
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn identify_reproduces_slicot_ib01ad_singular_values() {
+    // The DaISy dryer data = SLICOT IB01AD's example: NOBR = 15, singular values
+    // 69.8841 14.9963 3.6675 1.9677 0.3000 ..., order 4.
+    let data = repo_data("data/daisy/dryer.dat");
+    if !data.exists() {
+        return;
+    }
+    let dir = scratch("identify");
+    let out = dir.join("dryer.json");
+    let svg = dir.join("sv.svg");
+    let o = hankel(&[
+        "identify",
+        data.to_str().unwrap(),
+        "--input",
+        "1",
+        "--output",
+        "2",
+        "--fs",
+        "12.5",
+        "--horizon",
+        "15",
+        "--out",
+        out.to_str().unwrap(),
+        "--svd-svg",
+        svg.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["order"], 4);
+    let sv: Vec<f64> = v["singular_values"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    for (a, b) in sv.iter().zip([69.8841, 14.9963, 3.6675, 1.9677, 0.3000]) {
+        assert!((a - b).abs() < 6e-4, "{sv:?}");
+    }
+    let model: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let prov = &model["provenance"];
+    assert_eq!(prov["method"], "moesp");
+    assert_eq!(prov["data"][0]["sha256"].as_str().unwrap().len(), 64);
+    assert!(prov["command"].as_str().unwrap().contains("identify"));
+    assert!(std::fs::read_to_string(&svg).unwrap().contains("order 4"));
+
+    // A missing column is a data error: exit 2, one line naming the file, nothing written.
+    let out2 = dir.join("none.json");
+    let o = hankel(&[
+        "identify",
+        data.to_str().unwrap(),
+        "--input",
+        "7",
+        "--output",
+        "2",
+        "--fs",
+        "12.5",
+        "--out",
+        out2.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8(o.stderr).unwrap();
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("dryer.dat"), "{err}");
+    assert!(!out2.exists());
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -7,6 +7,7 @@ pub mod bode;
 pub mod convert;
 pub mod data_args;
 pub mod identify;
+pub mod reduce;
 pub mod show;
 pub mod validate;
 
