@@ -479,10 +479,14 @@ def markdown(res):
             cells = []
             for meth in HANKEL_METHODS:
                 r = e[meth]
-                cells.append(fits(r) + (" ✓" if r.get("meets_target") else (" ✗" if r["status"] == "ok" else
-                                                                              f" {r['status']}")))
+                if r["status"] == "ok":
+                    cells.append(fits(r) + (" ✓" if r.get("meets_target") else " ✗")
+                                 + ("" if r.get("stable") else " (unstable)"))
+                else:
+                    cells.append(r["status"])
             L.append(f"| {name} | " + " / ".join(fnum(t, 4) for t in e["target"]) + " | " + " | ".join(cells) + " |")
-        L += ["", "Peer details: results/daisy_peers.md."]
+        L += ["", "✓ = at least the target on every output; target = per output the best trusted SLICOT or SIPPY "
+              "variant. Peer details: results/daisy_peers.md."]
     for sec, key, errkey in (("Balanced truncation", "reduction", "max_abs_error_on_grid"),
                              ("Frequency response", "bode", "max_rel_mag_error_vs_direct_solve")):
         e = res.get(key)
