@@ -41,6 +41,8 @@ pub enum Command {
     Identify(commands::identify::Args),
     /// Reduce a model: balanced truncation or singular perturbation, Hankel singular values.
     Reduce(commands::reduce::Args),
+    /// The theoretical model P_T of the flapper from physical parameters; Table I and errata.
+    Theory(commands::theory::Args),
     /// Validate a model on data: simulation and prediction fit, residual tests, SVG.
     Validate(commands::validate::Args),
 }
@@ -53,6 +55,7 @@ pub fn run(cli: &Cli, argv: &[String]) -> CliResult<()> {
         Command::Convert(a) => commands::convert::run(a, argv),
         Command::Identify(a) => commands::identify::run(a, argv),
         Command::Reduce(a) => commands::reduce::run(a, argv),
+        Command::Theory(a) => commands::theory::run(a, argv),
         Command::Validate(a) => commands::validate::run(a),
     }
 }

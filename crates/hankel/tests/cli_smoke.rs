@@ -173,3 +173,28 @@ fn identify_reproduces_slicot_ib01ad_singular_values() {
     assert!(!out2.exists());
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn theory_reproduces_table_i_and_the_133_hz_resonance() {
+    let dir = scratch("theory");
+    let pt = dir.join("pt.json");
+    let o = hankel(&["theory", "--json", "--out", pt.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    // Table I: m_eq = 390 mg, k_eq = 344.8 N/m; the paper's P_T resonance: 133 Hz.
+    assert!((v["m_eq_kg"].as_f64().unwrap() - 390e-6).abs() / 390e-6 < 0.002);
+    assert!((v["k_eq_n_per_m"].as_f64().unwrap() - 344.8).abs() / 344.8 < 0.001);
+    assert!((v["f_peak_hz"].as_f64().unwrap() - 133.0).abs() < 0.5);
+    for key in ["b_eq_n_s_per_m", "zeta", "f_n_hz", "f_d_hz"] {
+        assert!(v[key].as_f64().is_some(), "{key}");
+    }
+    // The written P_T shows the same resonance through `bode`.
+    let o = hankel(&["bode", pt.to_str().unwrap(), "--fmin", "10", "--fmax", "1000", "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let b: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let f = b["models"][0]["channels"][0]["peaks"][0]["freq_hz"].as_f64().unwrap();
+    assert!((f - v["f_peak_hz"].as_f64().unwrap()).abs() < 1e-6, "{f}");
+    // A bad operating point is bad input.
+    assert_eq!(hankel(&["theory", "--alpha", "120"]).status.code(), Some(2));
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -9,6 +9,7 @@ pub mod data_args;
 pub mod identify;
 pub mod reduce;
 pub mod show;
+pub mod theory;
 pub mod validate;
 
 use crate::error::{CliError, CliResult};
@@ -86,6 +87,29 @@ pub fn provenance(argv: &[String], extra: serde_json::Value) -> serde_json::Valu
         obj.extend(more);
     }
     serde_json::Value::Object(obj)
+}
+
+/// Loads a physical parameter set (`--params FILE`, its `"physical"` member), or Table I's
+/// `hmf-2011` when no file is given. A bad file is an input error naming it and the key.
+pub fn load_params(path: Option<&Path>) -> CliResult<fwmav::PhysicalParams> {
+    match path {
+        None => Ok(fwmav::PhysicalParams::hmf_2011()),
+        Some(p) => {
+            let text = read_text(p)?;
+            fwmav::PhysicalParams::from_json_str_named(&text, &p.display().to_string())
+                .map_err(|e| CliError::input(e.to_string()))
+        }
+    }
+}
+
+/// Classifies a `fwmav` error: files, parameters and arguments are input errors, a failed
+/// optimiser or numerical method is the job's.
+pub fn fwmav_err(context: impl std::fmt::Display, e: fwmav::Error) -> CliError {
+    match e {
+        fwmav::Error::Optimizer(_) => CliError::job(format!("{context}: {e}")),
+        fwmav::Error::Lti(inner) => lti_err(context, inner),
+        other => CliError::input(format!("{context}: {other}")),
+    }
 }
 
 /// A short description of the time domain: `continuous` or `discrete, dt = … s (fs = … Hz)`.
