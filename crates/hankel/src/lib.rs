@@ -43,6 +43,9 @@ pub enum Command {
     Reduce(commands::reduce::Args),
     /// The theoretical model P_T of the flapper from physical parameters; Table I and errata.
     Theory(commands::theory::Args),
+    /// Design studies with P_T: l3-sweep (Figs 17, 18), transmission (Fig. 11), drag (Fig. 13),
+    /// damping (Fig. 16), sensitivity.
+    Design(commands::design::Args),
     /// Validate a model on data: simulation and prediction fit, residual tests, SVG.
     Validate(commands::validate::Args),
 }
@@ -56,6 +59,7 @@ pub fn run(cli: &Cli, argv: &[String]) -> CliResult<()> {
         Command::Identify(a) => commands::identify::run(a, argv),
         Command::Reduce(a) => commands::reduce::run(a, argv),
         Command::Theory(a) => commands::theory::run(a, argv),
+        Command::Design(a) => commands::design::run(a),
         Command::Validate(a) => commands::validate::run(a),
     }
 }

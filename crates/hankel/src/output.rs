@@ -164,6 +164,22 @@ where
     })
 }
 
+/// Writes a numeric table as CSV atomically: `header`, then one row per entry of `rows`, numbers
+/// in Rust's shortest round-trip form (`1e-6`, `0.25`); non-finite values as empty cells.
+pub fn write_csv(path: &Path, header: &[&str], rows: &[Vec<f64>]) -> CliResult<()> {
+    write_atomic_with(path, |w| {
+        let mut csv = csv::Writer::from_writer(w);
+        csv.write_record(header)?;
+        for row in rows {
+            csv.write_record(
+                row.iter().map(|v| if v.is_finite() { format!("{v:?}") } else { String::new() }),
+            )?;
+        }
+        csv.flush()?;
+        Ok(())
+    })
+}
+
 /// Prints the one machine-readable summary of a `--json` run on stdout.
 pub fn print_json(value: &serde_json::Value) {
     let text = serde_json::to_string_pretty(value).expect("a JSON value serialises");
@@ -244,6 +260,15 @@ pub(crate) mod tests {
         assert!(!fs::metadata(full).unwrap().is_file(), "/dev/full must stay a device");
         // /dev/null accepts everything (and cannot be fsynced).
         write_atomic(Path::new("/dev/null"), b"anything").unwrap();
+    }
+
+    #[test]
+    fn csv_tables_round_trip() {
+        let dir = scratch("csv");
+        let out = dir.join("t.csv");
+        write_csv(&out, &["x_um", "phi_deg"], &[vec![-250.0, -45.0], vec![0.1, f64::NAN]]).unwrap();
+        assert_eq!(fs::read_to_string(&out).unwrap(), "x_um,phi_deg\n-250.0,-45.0\n0.1,\n");
+        fs::remove_dir_all(dir).unwrap();
     }
 
     #[test]

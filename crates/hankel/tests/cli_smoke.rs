@@ -198,3 +198,34 @@ fn theory_reproduces_table_i_and_the_133_hz_resonance() {
     assert_eq!(hankel(&["theory", "--alpha", "120"]).status.code(), Some(2));
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn design_transmission_finds_the_papers_l1_and_writes_the_contract_columns() {
+    let dir = scratch("design");
+    let csv = dir.join("tr.csv");
+    let o = hankel(&["design", "transmission", "--optimize", "--csv", csv.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let g: Vec<f64> =
+        v["optimized"]["geometry_um"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    // The paper's optimum: L1 = 312 µm, L2 − L4 = 400 − 498 = −98 µm (L2, L4 enter only as a difference).
+    assert!((g[0] - 312.0).abs() < 1.0, "{g:?}");
+    assert!((g[1] - g[3] + 98.0).abs() < 1.0, "{g:?}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.starts_with("x_um,phi_deg,phi_linear_deg"), "{}", &text[..60]);
+    // 101 samples from −250 to 250 µm in steps of 5; the lever is x/L3 = ±47.75° at the ends.
+    assert_eq!(text.lines().count(), 102);
+    let last: Vec<f64> = text.lines().last().unwrap().split(',').map(|c| c.parse().unwrap()).collect();
+    assert_eq!(last[0], 250.0);
+    assert!((last[2] - (250e-6f64 / 300e-6).to_degrees()).abs() < 1e-9);
+
+    let o = hankel(&["design", "l3-sweep", "--json", "--svg-dir", dir.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let l3 = v["optimal_l3_m"].as_f64().unwrap();
+    assert!(l3 > 100e-6 && l3 < 1500e-6, "{l3}");
+    assert!(dir.join("fig17_l3_resonance.svg").exists() && dir.join("fig18_l3_velocity.svg").exists());
+    // Bad geometry is bad input.
+    assert_eq!(hankel(&["design", "transmission", "--geometry-um", "300,500"]).status.code(), Some(2));
+    std::fs::remove_dir_all(dir).unwrap();
+}

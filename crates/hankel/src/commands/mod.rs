@@ -6,6 +6,7 @@
 pub mod bode;
 pub mod convert;
 pub mod data_args;
+pub mod design;
 pub mod identify;
 pub mod reduce;
 pub mod show;

@@ -67,7 +67,8 @@ pub fn xy_svg(
                 }
             }
         }
-        for (x, label) in markers {
+        // Labels are staggered downwards so that neighbouring markers stay readable.
+        for (i, (x, label)) in markers.iter().enumerate() {
             let grey = RGBColor(90, 90, 90);
             chart
                 .draw_series(DashedLineSeries::new(vec![(*x, y0), (*x, y1)], 6, 4, grey.stroke_width(1)))
@@ -75,7 +76,7 @@ pub fn xy_svg(
             chart
                 .draw_series(std::iter::once(Text::new(
                     label.clone(),
-                    (*x, y1 - 0.05 * (y1 - y0)),
+                    (*x, y1 - (0.03 + 0.05 * i as f64) * (y1 - y0)),
                     ("sans-serif", 14).into_font().color(&grey),
                 )))
                 .map_err(plot_err)?;
