@@ -41,6 +41,8 @@ pub enum Command {
     Identify(commands::identify::Args),
     /// Reduce a model: balanced truncation or singular perturbation, Hankel singular values.
     Reduce(commands::reduce::Args),
+    /// Run the virtual flapper and log its input and output (CSV and JSON sidecar).
+    Simulate(commands::simulate::Args),
     /// The theoretical model P_T of the flapper from physical parameters; Table I and errata.
     Theory(commands::theory::Args),
     /// Design studies with P_T: l3-sweep (Figs 17, 18), transmission (Fig. 11), drag (Fig. 13),
@@ -58,6 +60,7 @@ pub fn run(cli: &Cli, argv: &[String]) -> CliResult<()> {
         Command::Convert(a) => commands::convert::run(a, argv),
         Command::Identify(a) => commands::identify::run(a, argv),
         Command::Reduce(a) => commands::reduce::run(a, argv),
+        Command::Simulate(a) => commands::simulate::run(a, argv),
         Command::Theory(a) => commands::theory::run(a, argv),
         Command::Design(a) => commands::design::run(a),
         Command::Validate(a) => commands::validate::run(a),

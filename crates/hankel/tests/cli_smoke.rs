@@ -229,3 +229,38 @@ fn design_transmission_finds_the_papers_l1_and_writes_the_contract_columns() {
     assert_eq!(hankel(&["design", "transmission", "--geometry-um", "300,500"]).status.code(), Some(2));
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn simulate_is_deterministic_and_writes_the_sidecar() {
+    let dir = scratch("simulate");
+    let a = dir.join("a.csv");
+    let b = dir.join("b.csv");
+    for out in [&a, &b] {
+        let o = hankel(&[
+            "simulate",
+            "--excitation",
+            "chirp",
+            "--duration",
+            "0.2",
+            "--seed",
+            "7",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let (ta, tb) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    assert_eq!(ta, tb, "same seed, same bytes");
+    let text = String::from_utf8(ta).unwrap();
+    assert!(text.starts_with("t,u,y"), "{}", &text[..40]);
+    let sidecar: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("a.csv.json")).unwrap()).unwrap();
+    assert_eq!(sidecar["seed"], 7);
+    assert!(sidecar["provenance"]["command"].as_str().unwrap().contains("simulate"));
+    // Unknown preset: bad input, nothing written.
+    let c = dir.join("c.csv");
+    let o = hankel(&["simulate", "--preset", "no-such", "--out", c.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(!c.exists());
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -10,6 +10,7 @@ pub mod design;
 pub mod identify;
 pub mod reduce;
 pub mod show;
+pub mod simulate;
 pub mod theory;
 pub mod validate;
 

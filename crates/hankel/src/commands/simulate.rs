@@ -1,0 +1,214 @@
+//! `hankel simulate [--preset NAME | --params FILE] [--excitation chirp|multisine|prbs|noise|sine]
+//! [--amplitude V] [--duration S] [--fs HZ] [--seed N] --out LOG.csv`: one run of the virtual
+//! flapper (`flapper::simulate`).
+//!
+//! Writes `LOG.csv` (columns `t, u, y, ...`, see the sidecar) and the sidecar `LOG.csv.json` with
+//! the preset, the excitation, the seed and the column descriptions, plus the command line. The
+//! same arguments give the same bytes. A progress bar on stderr accompanies long runs when stderr
+//! is a terminal.
+
+use super::{fmt_g, fwmav_err, lti_err, provenance};
+use crate::error::{CliError, CliResult};
+use crate::output::{check_output_paths, print_json, write_atomic, write_atomic_with};
+use clap::{Args as ClapArgs, ValueEnum};
+use flapper::{ExcitationKind, Preset, SimulationConfig};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use serde_json::json;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+/// The excitation signal.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ExcitationArg {
+    /// Swept sine.
+    Chirp,
+    /// Schroeder-phase multisine.
+    Multisine,
+    /// Pseudo-random binary sequence.
+    Prbs,
+    /// Band-limited Gaussian noise (amplitude is RMS).
+    Noise,
+    /// Single sine.
+    Sine,
+}
+
+impl From<ExcitationArg> for ExcitationKind {
+    fn from(e: ExcitationArg) -> Self {
+        match e {
+            ExcitationArg::Chirp => ExcitationKind::Chirp,
+            ExcitationArg::Multisine => ExcitationKind::Multisine,
+            ExcitationArg::Prbs => ExcitationKind::Prbs,
+            ExcitationArg::Noise => ExcitationKind::Noise,
+            ExcitationArg::Sine => ExcitationKind::Sine,
+        }
+    }
+}
+
+/// Arguments of `hankel simulate`.
+#[derive(Debug, ClapArgs)]
+pub struct Args {
+    /// A built-in preset (hmf-2011, linear, actuator-bench).
+    #[arg(long, value_name = "NAME", conflicts_with = "params")]
+    pub preset: Option<String>,
+    /// A preset file (JSON).
+    #[arg(long, value_name = "FILE")]
+    pub params: Option<PathBuf>,
+    /// The drive signal (default: the preset's).
+    #[arg(long, value_enum)]
+    pub excitation: Option<ExcitationArg>,
+    /// Amplitude at the D/A in volts: peak, or RMS for noise (default: the preset's).
+    #[arg(long, value_name = "V")]
+    pub amplitude: Option<f64>,
+    /// Record length in seconds (default: the preset's).
+    #[arg(long, value_name = "S")]
+    pub duration: Option<f64>,
+    /// Sampling frequency in Hz (default: the preset's).
+    #[arg(long, value_name = "HZ")]
+    pub fs: Option<f64>,
+    /// Seed of the excitation and the sensor noise (default: the preset's).
+    #[arg(long, value_name = "N")]
+    pub seed: Option<u64>,
+    /// RK4 steps per sample (default: the preset's).
+    #[arg(long, value_name = "K")]
+    pub substeps: Option<usize>,
+    /// The log file (CSV); the sidecar is written beside it as LOG.csv.json.
+    #[arg(long, value_name = "LOG.csv")]
+    pub out: PathBuf,
+    /// Print a machine-readable summary on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Classifies a `flapper` error: presets, files and settings are the input's; a diverged
+/// simulation is the job's.
+fn flapper_err(e: flapper::Error) -> CliError {
+    match e {
+        flapper::Error::Diverged { .. } => CliError::job(e.to_string()),
+        flapper::Error::Physics(inner) => fwmav_err("preset", inner),
+        flapper::Error::Lti(inner) => lti_err("preset", inner),
+        other => CliError::input(other.to_string()),
+    }
+}
+
+/// The sidecar's path: `LOG.csv` → `LOG.csv.json`.
+pub fn sidecar_path(out: &Path) -> PathBuf {
+    let mut s = out.as_os_str().to_os_string();
+    s.push(".json");
+    PathBuf::from(s)
+}
+
+/// Samples above which a progress bar is shown (on a terminal).
+const PROGRESS_THRESHOLD: usize = 20_000;
+
+/// Runs `hankel simulate`.
+pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
+    let sidecar = sidecar_path(&args.out);
+    let inputs: Vec<&Path> = args.params.iter().map(PathBuf::as_path).collect();
+    check_output_paths(&[&args.out, &sidecar], &inputs)?;
+    let preset = match (&args.preset, &args.params) {
+        (_, Some(p)) => {
+            let text = super::read_text(p)?;
+            Preset::from_json_str_named(&text, &p.display().to_string(), None).map_err(flapper_err)?
+        }
+        (Some(name), None) => Preset::builtin(name).map_err(flapper_err)?,
+        (None, None) => Preset::builtin("hmf-2011").map_err(flapper_err)?,
+    };
+    let mut config = match args.excitation {
+        Some(kind) => SimulationConfig::for_kind(&preset, kind.into()),
+        None => SimulationConfig::from_preset(&preset),
+    };
+    let positive = |flag: &str, v: f64| {
+        if v.is_finite() && v > 0.0 {
+            Ok(v)
+        } else {
+            Err(CliError::input(format!("{flag}: expected a positive number, got {v}")))
+        }
+    };
+    if let Some(a) = args.amplitude {
+        config.amplitude_v = positive("--amplitude", a)?;
+    }
+    if let Some(d) = args.duration {
+        config.duration_s = positive("--duration", d)?;
+    }
+    if let Some(f) = args.fs {
+        config.fs_hz = positive("--fs", f)?;
+    }
+    if let Some(s) = args.seed {
+        config.seed = s;
+    }
+    if let Some(k) = args.substeps {
+        if k == 0 {
+            return Err(CliError::input("--substeps: expected at least 1"));
+        }
+        config.substeps = k;
+    }
+    let samples = config.samples();
+    let bar = if samples >= PROGRESS_THRESHOLD && std::io::stderr().is_terminal() {
+        let bar = ProgressBar::with_draw_target(Some(1000), ProgressDrawTarget::stderr());
+        bar.set_style(
+            ProgressStyle::with_template("simulating {bar:40} {percent:>3}% (eta {eta})")
+                .expect("a valid progress template"),
+        );
+        bar
+    } else {
+        ProgressBar::hidden()
+    };
+    let mut progress = |fraction: f64| bar.set_position((fraction.clamp(0.0, 1.0) * 1000.0) as u64);
+    let mut log = flapper::simulate(&preset, &config, &mut progress).map_err(flapper_err)?;
+    bar.finish_and_clear();
+
+    if let Some(obj) = log.metadata.as_object_mut() {
+        obj.insert("provenance".into(), provenance(argv, json!({"operation": "simulate"})));
+        obj.insert("csv".into(), json!(args.out.file_name().map(|n| n.to_string_lossy().into_owned())));
+    }
+    write_atomic_with(&args.out, |mut w| log.to_csv(&mut w))?;
+    let mut meta = log.metadata_json();
+    meta.push('\n');
+    write_atomic(&sidecar, meta.as_bytes())?;
+
+    let y = log.column("y").unwrap_or(&[]);
+    let y_rms =
+        if y.is_empty() { f64::NAN } else { (y.iter().map(|v| v * v).sum::<f64>() / y.len() as f64).sqrt() };
+    let unit = preset.output_unit();
+    let text = format!(
+        "{}: {} excitation, amplitude {} V, {} s at {} Hz ({} samples, seed {}); output y in {unit}, RMS {}\n",
+        preset.name,
+        config.excitation.kind().name(),
+        fmt_g(config.amplitude_v),
+        fmt_g(config.duration_s),
+        fmt_g(config.fs_hz),
+        log.len(),
+        config.seed,
+        fmt_g(y_rms)
+    );
+    if args.json {
+        eprint!("{text}");
+        print_json(&json!({
+            "out": args.out.display().to_string(),
+            "sidecar": sidecar.display().to_string(),
+            "preset": preset.name,
+            "excitation": config.excitation.kind().name(),
+            "amplitude_v": config.amplitude_v,
+            "duration_s": config.duration_s,
+            "fs_hz": config.fs_hz,
+            "seed": config.seed,
+            "samples": log.len(),
+            "columns": log.names(),
+            "output_unit": unit,
+        }));
+    } else {
+        print!("{text}");
+    }
+    eprintln!("wrote {} and {}", args.out.display(), sidecar.display());
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_sidecar_sits_beside_the_log() {
+        assert_eq!(sidecar_path(Path::new("out/run.csv")), PathBuf::from("out/run.csv.json"));
+    }
+}
