@@ -238,6 +238,8 @@ fn simulate_is_deterministic_and_writes_the_sidecar() {
     for out in [&a, &b] {
         let o = hankel(&[
             "simulate",
+            "--preset",
+            "linear",
             "--excitation",
             "chirp",
             "--duration",
