@@ -409,6 +409,16 @@ mod tests {
         .fold(0.0, f64::max)
     }
 
+    #[test]
+    fn round_trip_at_the_order_of_the_identified_model() {
+        let dt = 1e-4;
+        let sys = random_stable(48, 1, 1, dt, (0.002, 0.5), 1.3, 48);
+        for method in [Discretization::Zoh, Discretization::Tustin { prewarp_hz: Some(1000.0) }] {
+            let err = round_trip_error(&sys, dt, method);
+            assert!(err < 1e-10, "{method:?}: {err:e}");
+        }
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(40))]
         #[test]
