@@ -33,10 +33,16 @@ impl StateSpace {
             return Err(Error::Dimension(format!("A must be square, got {}×{}", a.nrows(), a.ncols())));
         }
         if b.nrows() != n {
-            return Err(Error::Dimension(format!("B must have {n} rows (the order of A), got {}", b.nrows())));
+            return Err(Error::Dimension(format!(
+                "B must have {n} rows (the order of A), got {}",
+                b.nrows()
+            )));
         }
         if c.ncols() != n {
-            return Err(Error::Dimension(format!("C must have {n} columns (the order of A), got {}", c.ncols())));
+            return Err(Error::Dimension(format!(
+                "C must have {n} columns (the order of A), got {}",
+                c.ncols()
+            )));
         }
         if d.nrows() != c.nrows() || d.ncols() != b.ncols() {
             return Err(Error::Dimension(format!(
@@ -50,10 +56,10 @@ impl StateSpace {
         for (name, m) in [("A", &a), ("B", &b), ("C", &c), ("D", &d)] {
             check_finite(name, m)?;
         }
-        if let Some(t) = dt {
-            if !(t.is_finite() && t > 0.0) {
-                return Err(Error::InvalidSampleTime(t));
-            }
+        if let Some(t) = dt
+            && !(t.is_finite() && t > 0.0)
+        {
+            return Err(Error::InvalidSampleTime(t));
         }
         Ok(Self { a, b, c, d, dt })
     }
@@ -104,7 +110,8 @@ impl StateSpace {
     pub fn n_outputs(&self) -> usize {
         self.c.nrows()
     }
-    /// The four matrices, moved out.
+    /// The four matrices and the sample time, moved out.
+    #[allow(clippy::type_complexity)] // the five parts of the model, in their conventional order
     pub fn into_parts(self) -> (Mat<f64>, Mat<f64>, Mat<f64>, Mat<f64>, Option<f64>) {
         (self.a, self.b, self.c, self.d, self.dt)
     }
@@ -170,8 +177,9 @@ mod tests {
 
     #[test]
     fn a_static_gain_has_order_zero() {
-        let sys = StateSpace::discrete(Mat::zeros(0, 0), Mat::zeros(0, 1), Mat::zeros(1, 0), mat(&[&[2.0]]), 0.1)
-            .unwrap();
+        let sys =
+            StateSpace::discrete(Mat::zeros(0, 0), Mat::zeros(0, 1), Mat::zeros(1, 0), mat(&[&[2.0]]), 0.1)
+                .unwrap();
         assert_eq!((sys.order(), sys.n_inputs(), sys.n_outputs()), (0, 1, 1));
     }
 }
