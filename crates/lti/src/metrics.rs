@@ -31,11 +31,7 @@ pub fn nrmse(y: &[f64], yhat: &[f64]) -> Result<f64> {
     let ybar = mean(y);
     let err: f64 = y.iter().zip(yhat).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
     let spread: f64 = y.iter().map(|a| (a - ybar).powi(2)).sum::<f64>().sqrt();
-    Ok(if spread == 0.0 {
-        if err == 0.0 { 0.0 } else { f64::INFINITY }
-    } else {
-        err / spread
-    })
+    Ok(if spread == 0.0 { if err == 0.0 { 0.0 } else { f64::INFINITY } } else { err / spread })
 }
 
 /// Fit in percent, `100·(1 − ‖y − ŷ‖ / ‖y − ȳ‖)`.

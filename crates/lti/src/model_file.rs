@@ -247,7 +247,9 @@ fn required_matrix(obj: &Map<String, Value>, key: &str) -> Result<Vec<Vec<f64>>>
 }
 
 fn matrix_value(v: Option<&Value>, key: &str) -> Result<Vec<Vec<f64>>> {
-    let v = v.ok_or_else(|| Error::ModelFile(format!("missing key `{key}` (a matrix, as nested arrays of rows)")))?;
+    let v = v.ok_or_else(|| {
+        Error::ModelFile(format!("missing key `{key}` (a matrix, as nested arrays of rows)"))
+    })?;
     let Value::Array(rows) = v else {
         return Err(Error::ModelFile(format!("key `{key}`: expected an array of rows, got {v}")));
     };
@@ -346,7 +348,8 @@ mod tests {
 
     #[test]
     fn a_hand_written_file_loads() {
-        let m = Model::from_json_str(r#"{"a": [[0.5]], "b": [[1]], "c": [[2]], "d": [[0]], "dt": 0.01}"#).unwrap();
+        let m = Model::from_json_str(r#"{"a": [[0.5]], "b": [[1]], "c": [[2]], "d": [[0]], "dt": 0.01}"#)
+            .unwrap();
         assert_eq!(m.system.order(), 1);
         assert_eq!(m.system.dt(), Some(0.01));
         assert_eq!(m.inputs, vec!["u"]);

@@ -31,8 +31,7 @@ pub fn eigenvalues(a: &Mat<f64>) -> Result<Vec<c64>> {
     if a.nrows() == 0 {
         return Ok(Vec::new());
     }
-    a.eigenvalues()
-        .map_err(|e| Error::Numerical(format!("eigenvalues of A did not converge: {e:?}")))
+    a.eigenvalues().map_err(|e| Error::Numerical(format!("eigenvalues of A did not converge: {e:?}")))
 }
 
 impl StateSpace {
@@ -154,7 +153,8 @@ mod tests {
         let s = c64::new(-zeta * wn, wn * (1.0 - zeta * zeta).sqrt());
         let z = s.scale(dt).exp();
         let a = mat(&[&[2.0 * z.re, -z.norm_sqr()], &[1.0, 0.0]]);
-        let sys = StateSpace::discrete(a, mat(&[&[1.0], &[0.0]]), mat(&[&[0.0, 1.0]]), mat(&[&[0.0]]), dt).unwrap();
+        let sys =
+            StateSpace::discrete(a, mat(&[&[1.0], &[0.0]]), mat(&[&[0.0, 1.0]]), mat(&[&[0.0]]), dt).unwrap();
         for p in sys.poles().unwrap() {
             assert!((p.natural_frequency_hz.unwrap() - 50.0).abs() < 1e-9);
             assert!((p.damping_ratio.unwrap() - zeta).abs() < 1e-12);
@@ -166,9 +166,11 @@ mod tests {
 
     #[test]
     fn a_pole_at_the_origin_has_no_frequency_and_an_integrator_has_no_dc_gain() {
-        let sys = StateSpace::discrete(mat(&[&[0.0]]), mat(&[&[1.0]]), mat(&[&[1.0]]), mat(&[&[0.0]]), 0.1).unwrap();
+        let sys = StateSpace::discrete(mat(&[&[0.0]]), mat(&[&[1.0]]), mat(&[&[1.0]]), mat(&[&[0.0]]), 0.1)
+            .unwrap();
         assert_eq!(sys.poles().unwrap()[0].natural_frequency_hz, None);
-        let integ = StateSpace::discrete(mat(&[&[1.0]]), mat(&[&[1.0]]), mat(&[&[1.0]]), mat(&[&[0.0]]), 0.1).unwrap();
+        let integ = StateSpace::discrete(mat(&[&[1.0]]), mat(&[&[1.0]]), mat(&[&[1.0]]), mat(&[&[0.0]]), 0.1)
+            .unwrap();
         assert!(integ.dc_gain().unwrap_err().to_string().contains("integrator"));
         assert!(!integ.is_stable().unwrap());
     }
