@@ -106,7 +106,64 @@ pub fn write_atomic_with<F>(path: &Path, fill: F) -> CliResult<()>
 where
     F: FnOnce(&mut dyn Write) -> io::Result<()>,
 {
-    let shown = path.display();
+    stage_with(path, fill)?.commit()
+}
+
+/// Writes several files as one transaction: every file is written to its temporary and synced
+/// first, and only when all of them succeeded are they renamed into place. A failure leaves
+/// none of the new files (nor any temporary) behind.
+pub fn write_all_atomic(files: &[(&Path, &[u8])]) -> CliResult<()> {
+    let mut staged = Vec::with_capacity(files.len());
+    for (path, bytes) in files {
+        staged.push(stage_with(path, |w| w.write_all(bytes))?);
+    }
+    for s in staged {
+        s.commit()?;
+    }
+    Ok(())
+}
+
+/// A result written to its temporary file and synced, waiting for [`Staged::commit`]. Dropped
+/// without a commit, it removes its temporary file.
+#[derive(Debug)]
+pub struct Staged {
+    /// `(temporary, destination)`; `None` when the destination was written in place (a device).
+    temp: Option<(PathBuf, PathBuf)>,
+    shown: String,
+}
+
+impl Staged {
+    /// Renames the temporary file over the destination and syncs the folder.
+    pub fn commit(mut self) -> CliResult<()> {
+        let Some((temp, target)) = self.temp.take() else {
+            return Ok(());
+        };
+        if let Err(e) = fs::rename(&temp, &target) {
+            let _ = fs::remove_file(&temp);
+            return Err(CliError::job(format!("cannot move the result into {}: {e}", self.shown)));
+        }
+        // Make the rename durable; a folder that cannot be fsynced is not worth failing on.
+        if let Ok(d) = File::open(parent_dir(&target)) {
+            let _ = d.sync_all();
+        }
+        Ok(())
+    }
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        if let Some((temp, _)) = self.temp.take() {
+            let _ = fs::remove_file(temp);
+        }
+    }
+}
+
+/// Writes `fill`'s output to a synced temporary file beside `path` (see [`write_atomic_with`]).
+pub fn stage_with<F>(path: &Path, fill: F) -> CliResult<Staged>
+where
+    F: FnOnce(&mut dyn Write) -> io::Result<()>,
+{
+    let shown = path.display().to_string();
     // An existing non-regular file (a device, a FIFO) cannot be renamed over: write it in place.
     if let Ok(meta) = fs::metadata(path) {
         if meta.is_dir() {
@@ -117,8 +174,8 @@ where
                 .write(true)
                 .open(path)
                 .map_err(|e| CliError::input(format!("cannot open output {shown}: {e}")))?;
-            return write_and_sync(file, fill)
-                .map_err(|e| CliError::job(format!("writing {shown} failed: {e}")));
+            write_and_sync(file, fill).map_err(|e| CliError::job(format!("writing {shown} failed: {e}")))?;
+            return Ok(Staged { temp: None, shown });
         }
     }
     // Follow a symlink so that the file it points to is replaced, not the link.
@@ -134,21 +191,10 @@ where
     let file = OpenOptions::new().write(true).create_new(true).open(&temp).map_err(|e| {
         CliError::input(format!("cannot create a file in folder {} for output {shown}: {e}", dir.display()))
     })?;
-    let result = write_and_sync(file, fill)
-        .map_err(|e| CliError::job(format!("writing {shown} failed: {e}")))
-        .and_then(|()| {
-            fs::rename(&temp, &target)
-                .map_err(|e| CliError::job(format!("cannot move the result into {shown}: {e}")))
-        });
-    if result.is_err() {
-        let _ = fs::remove_file(&temp);
-        return result;
-    }
-    // Make the rename itself durable; a folder that cannot be fsynced is not an error worth failing on.
-    if let Ok(d) = File::open(&dir) {
-        let _ = d.sync_all();
-    }
-    Ok(())
+    // From here on the temporary is owned by `staged`, which removes it on any early return.
+    let staged = Staged { temp: Some((temp, target)), shown };
+    write_and_sync(file, fill).map_err(|e| CliError::job(format!("writing {} failed: {e}", staged.shown)))?;
+    Ok(staged)
 }
 
 fn write_and_sync<F>(file: File, fill: F) -> io::Result<()>
@@ -246,6 +292,27 @@ pub(crate) mod tests {
         assert!(write_atomic_with(&fresh, |_| Err(io::Error::other("no"))).is_err());
         assert!(!fresh.exists());
         assert_eq!(entries(&dir), vec!["log.csv"]);
+        fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn a_transaction_writes_all_files_or_none() {
+        let dir = scratch("batch");
+        let (a, b) = (dir.join("a.json"), dir.join("b.svg"));
+        write_all_atomic(&[(&a, b"model"), (&b, b"figure")]).unwrap();
+        assert_eq!(fs::read(&a).unwrap(), b"model");
+        assert_eq!(fs::read(&b).unwrap(), b"figure");
+        // The second file's folder is missing: the first is not replaced either.
+        let bad = dir.join("missing/c.svg");
+        assert!(write_all_atomic(&[(&a, b"new model"), (&bad, b"x")]).is_err());
+        assert_eq!(fs::read(&a).unwrap(), b"model");
+        assert_eq!(entries(&dir), vec!["a.json", "b.svg"]);
+        // /dev/full as the second file: the first is neither replaced nor left as a temporary.
+        if Path::new("/dev/full").exists() {
+            assert!(write_all_atomic(&[(&a, b"newer"), (Path::new("/dev/full"), &[1u8; 1 << 17])]).is_err());
+            assert_eq!(fs::read(&a).unwrap(), b"model");
+            assert_eq!(entries(&dir), vec!["a.json", "b.svg"]);
+        }
         fs::remove_dir_all(dir).unwrap();
     }
 

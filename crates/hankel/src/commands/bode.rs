@@ -13,7 +13,7 @@
 
 use super::{fmt_g, load_model, lti_err, model_label};
 use crate::error::{CliError, CliResult};
-use crate::output::{check_output_paths, finite_or_null, print_json, write_atomic, write_atomic_with};
+use crate::output::{check_output_paths, finite_or_null, print_json, stage_with};
 use crate::plot::bode::{BodeCurve, bode_svg};
 use clap::Args as ClapArgs;
 use lti::freq::{log_space, resonant_peaks};
@@ -163,15 +163,16 @@ pub fn run(args: &Args) -> CliResult<()> {
     let labels = unique_labels(&models.iter().map(|m| m.label.clone()).collect::<Vec<_>>());
     let (fmin, fmax) = default_limits(&models, args.fmin, args.fmax)?;
     let freqs = log_space(fmin, fmax, args.points);
+    let mut notes = Vec::new();
     for m in &models {
         if let Some(dt) = m.model.system.dt()
             && fmax > 0.5 / dt * (1.0 + 1e-12)
         {
-            eprintln!(
+            notes.push(format!(
                 "note: {} is discrete with Nyquist frequency {} Hz; above it the response repeats",
                 m.label,
                 fmt_g(0.5 / dt)
-            );
+            ));
         }
     }
 
@@ -249,6 +250,7 @@ pub fn run(args: &Args) -> CliResult<()> {
         }
         None => None,
     };
+    let mut staged = Vec::new();
     if let Some(path) = &args.csv {
         let header = csv_header(
             &models
@@ -258,7 +260,7 @@ pub fn run(args: &Args) -> CliResult<()> {
                 .collect::<Vec<_>>(),
         );
         // `curves` holds the channels in the header's order, phases already unwrapped.
-        write_atomic_with(path, |w| {
+        staged.push(stage_with(path, |w| {
             let mut csv = csv::Writer::from_writer(w);
             csv.write_record(&header)?;
             for (k, f) in freqs.iter().enumerate() {
@@ -272,10 +274,14 @@ pub fn run(args: &Args) -> CliResult<()> {
             }
             csv.flush()?;
             Ok(())
-        })?;
+        })?);
     }
     if let (Some(p), Some(svg)) = (&args.svg, &svg) {
-        write_atomic(p, svg.as_bytes())?;
+        staged.push(stage_with(p, |w| w.write_all(svg.as_bytes()))?);
+    }
+    // Both files or neither.
+    for s in staged {
+        s.commit()?;
     }
     if args.json {
         eprint!("{report}");
@@ -290,6 +296,9 @@ pub fn run(args: &Args) -> CliResult<()> {
         }));
     } else {
         print!("{report}");
+    }
+    for n in &notes {
+        eprintln!("{n}");
     }
     for p in outs {
         eprintln!("wrote {}", p.display());

@@ -10,7 +10,7 @@
 use super::data_args::DataArgs;
 use super::{fmt_e, provenance};
 use crate::error::{CliError, CliResult};
-use crate::output::{check_output_paths, print_json, write_atomic};
+use crate::output::{check_output_paths, print_json, write_all_atomic};
 use crate::plot::singular_values::singular_values_svg;
 use clap::{Args as ClapArgs, ValueEnum};
 use serde_json::json;
@@ -158,7 +158,8 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     let set = args.columns.load(&args.data)?;
     let load_s = t_load.elapsed().as_secs_f64();
     let samples: usize = set.experiments.iter().map(|e| e.n_samples()).sum();
-    eprintln!(
+    // Messages wait until the job has succeeded: a failure prints exactly one line.
+    let loaded = format!(
         "loaded {} experiment(s), {samples} samples, {} input(s), {} output(s), dt = {} s ({load_s:.3} s)",
         set.experiments.len(),
         set.input_names.len(),
@@ -221,10 +222,12 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         ),
         None => None,
     };
-    write_atomic(&args.out, model.to_json_string().as_bytes())?;
+    let text = model.to_json_string();
+    let mut files: Vec<(&Path, &[u8])> = vec![(&args.out, text.as_bytes())];
     if let (Some(p), Some(svg)) = (&args.svd_svg, &svg) {
-        write_atomic(p, svg.as_bytes())?;
+        files.push((p, svg.as_bytes()));
     }
+    write_all_atomic(&files)?;
 
     let mut report = String::new();
     if args.explain {
@@ -273,6 +276,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     } else {
         print!("{report}");
     }
+    eprintln!("{loaded}");
     eprintln!("wrote {} (identification {identify_s:.3} s)", args.out.display());
     Ok(())
 }

@@ -9,7 +9,7 @@
 
 use super::{fmt_e, load_model, lti_err, model_label, provenance, sha256_file};
 use crate::error::{CliError, CliResult};
-use crate::output::{check_output_paths, print_json, write_atomic};
+use crate::output::{check_output_paths, print_json, write_all_atomic};
 use crate::plot::singular_values::singular_values_svg;
 use clap::{Args as ClapArgs, ValueEnum};
 use lti::Model;
@@ -124,10 +124,12 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         ),
         None => None,
     };
-    write_atomic(&args.out, out.to_json_string().as_bytes())?;
+    let text = out.to_json_string();
+    let mut files: Vec<(&Path, &[u8])> = vec![(&args.out, text.as_bytes())];
     if let (Some(p), Some(svg)) = (&args.svg, &svg) {
-        write_atomic(p, svg.as_bytes())?;
+        files.push((p, svg.as_bytes()));
     }
+    write_all_atomic(&files)?;
 
     let mut text = String::new();
     text.push_str(&format!(

@@ -9,7 +9,7 @@
 
 use super::{fmt_g, fwmav_err, lti_err, provenance};
 use crate::error::{CliError, CliResult};
-use crate::output::{check_output_paths, print_json, write_atomic, write_atomic_with};
+use crate::output::{check_output_paths, print_json, stage_with};
 use clap::{Args as ClapArgs, ValueEnum};
 use flapper::{ExcitationKind, Preset, SimulationConfig};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -161,10 +161,13 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         obj.insert("provenance".into(), provenance(argv, json!({"operation": "simulate"})));
         obj.insert("csv".into(), json!(args.out.file_name().map(|n| n.to_string_lossy().into_owned())));
     }
-    write_atomic_with(&args.out, |mut w| log.to_csv(&mut w))?;
     let mut meta = log.metadata_json();
     meta.push('\n');
-    write_atomic(&sidecar, meta.as_bytes())?;
+    // The log and its sidecar are written together or not at all.
+    let csv = stage_with(&args.out, |mut w| log.to_csv(&mut w))?;
+    let side = stage_with(&sidecar, |w| w.write_all(meta.as_bytes()))?;
+    csv.commit()?;
+    side.commit()?;
 
     let y = log.column("y").unwrap_or(&[]);
     let y_rms =
