@@ -235,6 +235,13 @@ pub fn print_json(value: &serde_json::Value) {
     let _ = out.flush();
 }
 
+/// Prints a human report on stdout; a closed pipe (`| head`) is silently ignored.
+pub fn print_text(text: &str) {
+    let mut out = io::stdout().lock();
+    let _ = out.write_all(text.as_bytes());
+    let _ = out.flush();
+}
+
 /// Replaces non-finite numbers by `null` so a summary stays valid JSON.
 pub fn finite_or_null(x: f64) -> serde_json::Value {
     if x.is_finite() { serde_json::json!(x) } else { serde_json::Value::Null }

@@ -295,7 +295,7 @@ pub fn run(args: &Args) -> CliResult<()> {
             "svg": args.svg.as_ref().map(|p| p.display().to_string()),
         }));
     } else {
-        print!("{report}");
+        crate::output::print_text(&report);
     }
     for n in &notes {
         eprintln!("{n}");

@@ -181,7 +181,7 @@ fn print_report(json_mode: bool, text: &str, summary: serde_json::Value) {
         eprint!("{text}");
         print_json(&summary);
     } else {
-        print!("{text}");
+        crate::output::print_text(text);
     }
 }
 

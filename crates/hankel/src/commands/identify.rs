@@ -274,7 +274,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             "timing": {"load_s": load_s, "identify_s": identify_s},
         }));
     } else {
-        print!("{report}");
+        crate::output::print_text(&report);
     }
     eprintln!("{loaded}");
     eprintln!("wrote {} (identification {identify_s:.3} s)", args.out.display());

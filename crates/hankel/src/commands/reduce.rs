@@ -170,7 +170,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             "out": args.out.display().to_string(),
         }));
     } else {
-        print!("{text}");
+        crate::output::print_text(&text);
     }
     eprintln!("wrote {}", args.out.display());
     Ok(())

@@ -124,7 +124,7 @@ pub fn run(args: &Args) -> CliResult<()> {
             ));
         }
     }
-    print!("{out}");
+    crate::output::print_text(&out);
     Ok(())
 }
 

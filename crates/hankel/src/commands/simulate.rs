@@ -200,7 +200,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             "output_unit": unit,
         }));
     } else {
-        print!("{text}");
+        crate::output::print_text(&text);
     }
     eprintln!("wrote {} and {}", args.out.display(), sidecar.display());
     Ok(())

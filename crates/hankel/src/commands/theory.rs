@@ -181,7 +181,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             "out": args.out.as_ref().map(|p| p.display().to_string()),
         }));
     } else {
-        print!("{text}");
+        crate::output::print_text(&text);
     }
     if let Some(out) = &args.out {
         eprintln!("wrote {}", out.display());

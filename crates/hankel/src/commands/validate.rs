@@ -179,7 +179,7 @@ pub fn run(args: &Args) -> CliResult<()> {
         }
         print_json(&summary);
     } else {
-        print!("{text}");
+        crate::output::print_text(&text);
     }
     if let Some(p) = &args.svg {
         eprintln!("wrote {}", p.display());
