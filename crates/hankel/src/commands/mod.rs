@@ -91,15 +91,22 @@ pub fn provenance(argv: &[String], extra: serde_json::Value) -> serde_json::Valu
     serde_json::Value::Object(obj)
 }
 
-/// Loads a physical parameter set (`--params FILE`, its `"physical"` member), or Table I's
+/// Loads a physical parameter set (`--params FILE`: its `"physical"` member, or a flapper preset
+/// file), or Table I's
 /// `hmf-2011` when no file is given. A bad file is an input error naming it and the key.
 pub fn load_params(path: Option<&Path>) -> CliResult<fwmav::PhysicalParams> {
     match path {
         None => Ok(fwmav::PhysicalParams::hmf_2011()),
         Some(p) => {
             let text = read_text(p)?;
-            fwmav::PhysicalParams::from_json_str_named(&text, &p.display().to_string())
-                .map_err(|e| CliError::input(e.to_string()))
+            let name = p.display().to_string();
+            // A flapper preset may derive its physical parameters from another preset; read it
+            // as a preset when it is not a plain parameter file.
+            fwmav::PhysicalParams::from_json_str_named(&text, &name).or_else(|e| {
+                flapper::Preset::from_json_str_named(&text, &name, None)
+                    .map(|preset| preset.physical)
+                    .map_err(|_| CliError::input(e.to_string()))
+            })
         }
     }
 }
