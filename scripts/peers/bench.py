@@ -74,8 +74,8 @@ def _child(q, fn, args):
             if done >= reps:
                 q.put(("done", None, None))
                 return
-    except MemoryError:
-        q.put(("error", "out of memory", None))
+    except MemoryError as e:
+        q.put(("error", f"out of memory: {e}", None))
     except Exception as e:  # a failing peer is a result
         q.put(("error", f"{type(e).__name__}: {e}", None))
 
@@ -138,7 +138,10 @@ def peer_identify(peer, variant, u, y, n, s):
 def assess(a, b, c, d, uv, yv, true_poles):
     rec = {"stable": common.is_stable(a), "spectral_radius": common.spectral_radius(a)}
     if true_poles is not None:
-        rec["max_pole_error"] = common.max_pole_error(np.linalg.eigvals(a), true_poles)
+        errs = common.pole_errors(np.linalg.eigvals(a), true_poles)
+        if errs is not None:
+            rec["max_pole_error"] = float(errs.max())
+            rec["median_pole_error"] = float(np.median(errs))
     rec["fit"], _ = common.validation_fit(a, b, c, d, uv, yv)
     return rec
 
@@ -435,7 +438,8 @@ def fits(r):
 
 
 def status_cell(r):
-    return r["status"] + (f" ({r.get('message')})" if r.get("message") else "")
+    msg = str(r.get("message") or "").replace("|", "/")
+    return r["status"] + (f" ({msg})" if msg else "")
 
 
 def markdown(res):
@@ -456,8 +460,8 @@ def markdown(res):
         "",
         "## Identification (synthetic, true poles known)",
         "",
-        "| case | who | t s | wall s | ratio | max pole error | fit % | stable |",
-        "|---|---|---:|---:|---:|---:|---|---|",
+        "| case | who | t s | wall s | ratio | max pole error | median pole error | fit % | stable |",
+        "|---|---|---:|---:|---:|---:|---:|---|---|",
     ]
     for e in res["identification"]:
         label = f"{e['case']} (n={e['n']}, s={e['s']}, N={e['N']}, noise {e['noise']})"
@@ -466,11 +470,12 @@ def markdown(res):
             if r["status"] == "ok":
                 L.append(
                     f"| {label} | {who} | {fnum(r.get('time_s'))} | {fnum(r.get('wall_s'))} | "
-                    f"{fnum(r.get('ratio_to_hankel'), 3)} | {fnum(r.get('max_pole_error'), 3)} | {fits(r)} | "
+                    f"{fnum(r.get('ratio_to_hankel'), 3)} | {fnum(r.get('max_pole_error'), 3)} | "
+                    f"{fnum(r.get('median_pole_error'), 3)} | {fits(r)} | "
                     f"{'yes' if r.get('stable') else 'NO'} |"
                 )
             else:
-                L.append(f"| {label} | {who} | {status_cell(r)} | | | | | |")
+                L.append(f"| {label} | {who} | {status_cell(r)} | | | | | | |")
             label = ""
     if res.get("daisy_hankel"):
         L += ["", "## DaISy: hankel against the better of SLICOT and SIPPY (per output)", "",
@@ -532,8 +537,18 @@ def main():
     ap.add_argument("--only", default=None, help="comma list of case names (identification) to run")
     ap.add_argument("--limit", type=float, default=300.0, help="time limit per peer and case, s")
     ap.add_argument("--out-dir", default=str(HERE / "results"))
+    ap.add_argument("--render", action="store_true", help="only rewrite the .md files from the .json files")
     args = ap.parse_args()
     out_dir = Path(args.out_dir)
+    if args.render:
+        import daisy
+
+        for name in ("peers", "peers_quick"):
+            if (out_dir / f"{name}.json").exists():
+                (out_dir / f"{name}.md").write_text(markdown(json.loads((out_dir / f"{name}.json").read_text())))
+        if (out_dir / "daisy_peers.json").exists():
+            (out_dir / "daisy_peers.md").write_text(daisy.markdown(json.loads((out_dir / "daisy_peers.json").read_text())))
+        return
     out_dir.mkdir(parents=True, exist_ok=True)
     data_dir = HERE / "data"
     work = HERE / "work"
@@ -564,8 +579,9 @@ def main():
         import flapper
 
         res["flapper"] = flapper.bench(work, args.limit, quick=args.quick)
-    except ImportError:
-        pass
+    except Exception as e:  # e.g. the preset file changed shape: report, keep the rest
+        res["flapper"] = {"status": "error", "message": f"{type(e).__name__}: {e}",
+                          "summary_md": f"flapper case failed: {type(e).__name__}: {e}"}
     write(res, out_dir)
 
 

@@ -116,6 +116,19 @@ def x0_ib01cd(a, b, c, d, u, y):
     return np.asarray(x0), info
 
 
+def pole_errors(est, true):
+    """|p_est - p_true| per pole after one-to-one matching (Hungarian on |difference|), or None."""
+    from scipy.optimize import linear_sum_assignment
+
+    est = np.asarray(est, dtype=complex)
+    true = np.asarray(true, dtype=complex)
+    if est.size != true.size:
+        return None
+    cost = np.abs(est[:, None] - true[None, :])
+    r, c = linear_sum_assignment(cost)
+    return cost[r, c]
+
+
 def max_pole_error(est, true):
     """Largest |p_est - p_true| after matching the poles one-to-one (Hungarian on |difference|)."""
     from scipy.optimize import linear_sum_assignment

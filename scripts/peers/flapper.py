@@ -139,7 +139,7 @@ def bench(work, limit, quick=False):
     rows = ["| who | t s | wall s | ratio | x peak µm | φ peak ° | note |", "|---|---:|---:|---:|---:|---:|---|"]
     for who, r in [("hankel simulate", entry["hankel"])] + list(entry["peers"].items()):
         if r["status"] != "ok":
-            rows.append(f"| {who} | {r['status']} ({r.get('message')}) | | | | | |")
+            rows.append(f"| {who} | {r['status']} ({str(r.get('message')).replace('|', '/')}) | | | | | |")
             continue
         def f(v):
             return "—" if v is None else f"{v:.4g}"

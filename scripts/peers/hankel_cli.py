@@ -27,13 +27,13 @@ def run(args, limit=600.0):
         return {"status": "timeout", "message": f"no result within {limit:.0f} s"}
     wall = time.perf_counter() - t
     if p.returncode != 0:
-        err = (p.stderr.strip().splitlines() or [""])
+        err = [ln.strip() for ln in p.stderr.splitlines() if ln.strip()] or [""]
         low = p.stderr.lower()
         lacks = any(w in low for w in ("unrecognized subcommand", "unexpected argument", "not yet", "unknown command",
                                        "unrecognized", "not implemented"))
         return {
             "status": "skipped" if lacks else "error",
-            "message": ("hankel lacks this yet: " if lacks else f"exit {p.returncode}: ") + " | ".join(err[:3]),
+            "message": ("hankel lacks this yet: " if lacks else f"exit {p.returncode}: ") + err[0],
             "wall_s": wall,
         }
     out = None
