@@ -511,6 +511,10 @@ def markdown(res):
                      f"2·Σ tail HSV = {fnum(e['peers'].get('slicot:AB09AD', {}).get('error_bound_2_sum_tail_hsv'))}.")
     fl = res.get("flapper")
     if fl:
+        if "peers" in fl:
+            import flapper
+
+            fl["summary_md"] = flapper.summary_md(fl)
         L += ["", "## Flapper simulation", "", fl.get("summary_md", "")]
     return "\n".join(L) + "\n"
 

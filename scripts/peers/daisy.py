@@ -19,28 +19,29 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import common  # noqa: E402
 
-DATA = Path(os.environ.get("HANKEL_SHARED_DATA", "/work/shared/data"))
+# the repository's copies (data/daisy, identical to shared/data/daisy_*); HANKEL_DAISY_DIR overrides
+DATA = Path(os.environ.get("HANKEL_DAISY_DIR", Path(__file__).resolve().parents[2] / "data" / "daisy"))
 
 # name: file, input columns, output columns (1-based), order, horizon, est range, val range
 DAISY = {
     "daisy_dryer": dict(
-        file="daisy_dryer/dryer.dat", u=[1], y=[2], n=4, s=15, est=(1, 1000), val=(1, 1000),
+        file="dryer.dat", u=[1], y=[2], n=4, s=15, est=(1, 1000), val=(1, 1000),
         note="whole record for estimation and validation (SLICOT IB01AD example: NOBR=15, n=4)",
     ),
     "daisy_cd_player_arm": dict(
-        file="daisy_cd_player_arm/CD_player_arm.dat", u=[1, 2], y=[3, 4], n=8, s=15,
+        file="CD_player_arm.dat", u=[1, 2], y=[3, 4], n=8, s=15,
         est=(1, 1024), val=(1025, 2048), note="Van Overschee & De Moor appl8",
     ),
     "daisy_glassfurnace": dict(
-        file="daisy_glassfurnace/glassfurnace.dat", u=[2, 3, 4], y=[5, 6, 7, 8, 9, 10], n=5, s=10,
+        file="glassfurnace.dat", u=[2, 3, 4], y=[5, 6, 7, 8, 9, 10], n=5, s=10,
         est=(1, 900), val=(901, 1247), note="column 1 is an index; Van Overschee & De Moor appl3",
     ),
     "daisy_evaporator": dict(
-        file="daisy_evaporator/evaporator.dat", u=[1, 2, 3], y=[4, 5, 6], n=4, s=10,
+        file="evaporator.dat", u=[1, 2, 3], y=[4, 5, 6], n=4, s=10,
         est=(1, 3300), val=(3301, 6305), note="Van Overschee & De Moor appl6",
     ),
     "daisy_robot_arm": dict(
-        file="daisy_robot_arm/robot_arm.dat", u=[1], y=[2], n=4, s=20, est=(1, 800), val=(801, 1024),
+        file="robot_arm.dat", u=[1], y=[2], n=4, s=20, est=(1, 800), val=(801, 1024),
         note="Van Overschee & De Moor appl5 (order 4, i = 20, est 1:800 / val 801:1024)",
     ),
 }

@@ -77,7 +77,8 @@ def make_rhs(p, voltage):
     return rhs, g
 
 
-def simulate(p, freq_hz=100.0, amplitude_v=100.0, duration_s=0.5, fs=10_000.0, method="DOP853", rtol=1e-9):
+def simulate(p, freq_hz=100.0, amplitude_v=100.0, duration_s=0.5, fs=10_000.0, method="DOP853", rtol=1e-9,
+             initial=(0.0, 0.0)):
     from scipy.integrate import solve_ivp
 
     def voltage(t):
@@ -85,7 +86,7 @@ def simulate(p, freq_hz=100.0, amplitude_v=100.0, duration_s=0.5, fs=10_000.0, m
 
     rhs, g = make_rhs(p, voltage)
     t_eval = np.arange(int(round(duration_s * fs)) + 1) / fs
-    sol = solve_ivp(rhs, (0.0, t_eval[-1]), [0.0, 0.0], method=method, t_eval=t_eval, rtol=rtol, atol=1e-12)
+    sol = solve_ivp(rhs, (0.0, t_eval[-1]), list(initial), method=method, t_eval=t_eval, rtol=rtol, atol=1e-12)
     phi = np.array([g(x) for x in sol.y[0]])
     return t_eval, sol.y[0], phi, sol.nfev
 
@@ -136,6 +137,11 @@ def bench(work, limit, quick=False):
             r["ratio_to_hankel"] = r["time_s"] / ht
     else:
         entry["hankel"] = {"status": h["status"], "message": h.get("message")}
+    entry["summary_md"] = summary_md(entry)
+    return entry
+
+
+def summary_md(entry):
     rows = ["| who | t s | wall s | ratio | x peak µm | φ peak ° | note |", "|---|---:|---:|---:|---:|---:|---|"]
     for who, r in [("hankel simulate", entry["hankel"])] + list(entry["peers"].items()):
         if r["status"] != "ok":
@@ -146,10 +152,9 @@ def bench(work, limit, quick=False):
         rows.append(f"| {who} | {f(r.get('time_s'))} | {f(r.get('wall_s'))} | {f(r.get('ratio_to_hankel'))} | "
                     f"{f(r.get('x_peak_um_last_cycle'))} | {f(r.get('phi_peak_deg_last_cycle'))} | "
                     f"{r.get('note', '') or ('nfev ' + str(r.get('nfev', '')) + ', rtol ' + str(r.get('rtol', '')))} |")
-    entry["summary_md"] = (f"Sine {cfg['freq_hz']} Hz, {cfg['amplitude_v']} V, {cfg['duration_s']} s, output at "
-                           f"{cfg['fs']:.0f} Hz, from rest; alpha held at alpha_0; parameters data/hmf-2011.json.\n\n"
+    return (f"Sine {entry['settings']['freq_hz']} Hz, {entry['settings']['amplitude_v']} V, {entry['settings']['duration_s']} s, output at "
+                           f"{entry['settings']['fs']:.0f} Hz, from rest; alpha held at alpha_0; parameters data/hmf-2011.json.\n\n"
                            + "\n".join(rows))
-    return entry
 
 
 if __name__ == "__main__":
