@@ -341,7 +341,7 @@ pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<LoadedExperiment, 
     let mut ucols: Vec<Vec<f64>> = vec![Vec::new(); m];
     let mut ycols: Vec<Vec<f64>> = vec![Vec::new(); l];
     let mut times: Vec<f64> = Vec::new();
-    let mut lines: Vec<usize> = Vec::new();
+    let mut line_runs: Vec<(usize, usize)> = Vec::new();
     let summary = pass(path, opts, |u, y, t, line| {
         for (c, &v) in ucols.iter_mut().zip(u) {
             c.push(v);
@@ -350,8 +350,12 @@ pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<LoadedExperiment, 
             c.push(v);
         }
         if let Some(t) = t {
+            // Remember the file line of each sample as runs of constant `line − sample`.
+            let offset = line - times.len();
+            if line_runs.last().is_none_or(|&(_, o)| o != offset) {
+                line_runs.push((times.len(), offset));
+            }
             times.push(t);
-            lines.push(line);
         }
         Ok(())
     })?;
@@ -361,15 +365,17 @@ pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<LoadedExperiment, 
         Some(dt) => (dt, None),
         None => {
             let label = summary.time_label.clone().unwrap_or_default();
-            let check = check_uniform_median(&file, &label, &times, &lines)?;
+            let line_of = |k: usize| {
+                let run = line_runs.partition_point(|&(start, _)| start <= k) - 1;
+                line_runs[run].1 + k
+            };
+            let check = check_uniform_median(&file, &label, &times, line_of)?;
             ((times[n - 1] - times[0]) / (n - 1) as f64, Some(check))
         }
     };
     drop(times);
-    let u = Mat::from_fn(n, m, |i, j| ucols[j][i]);
-    drop(ucols);
-    let y = Mat::from_fn(n, l, |i, j| ycols[j][i]);
-    drop(ycols);
+    let u = columns_into_mat(n, ucols);
+    let y = columns_into_mat(n, ycols);
     let source = match opts.range {
         Some(r) => format!("{file}[{r}]"),
         None => file,
@@ -384,39 +390,51 @@ pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<LoadedExperiment, 
     })
 }
 
-/// Uniformity against the median step; `times` strictly increasing (checked while reading).
+/// Moves columns into a matrix, freeing each column once copied. The matrix's storage is reserved
+/// untouched and written a column at a time, so the peak memory stays near one copy of the data
+/// (plus one column) rather than two.
+fn columns_into_mat(n: usize, columns: Vec<Vec<f64>>) -> Mat<f64> {
+    let mut x = Mat::with_capacity(n, columns.len());
+    x.resize_with(n, 0, |_, _| 0.0);
+    for (j, c) in columns.into_iter().enumerate() {
+        x.resize_with(n, j + 1, |i, _| c[i]);
+    }
+    x
+}
+
+/// Uniformity against the median step; `times` strictly increasing (checked while reading),
+/// `line_of(k)` the file line of sample `k` (0-based).
 fn check_uniform_median(
     file: &str,
     label: &str,
     times: &[f64],
-    lines: &[usize],
+    line_of: impl Fn(usize) -> usize,
 ) -> Result<TimeCheck, DataError> {
     if times.len() < 2 {
         return Err(DataError::TooFewSamples { file: file.into(), samples: times.len() });
     }
-    let steps: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
-    let mut sorted = steps.clone();
-    let mid = sorted.len() / 2;
-    let (_, &mut median, _) = sorted.select_nth_unstable_by(mid, f64::total_cmp);
-    drop(sorted);
-    let (k, dev) = steps
-        .iter()
-        .map(|s| (s - median).abs())
-        .enumerate()
+    let step = |k: usize| times[k + 1] - times[k];
+    let median = {
+        let mut steps: Vec<f64> = (0..times.len() - 1).map(step).collect();
+        let mid = steps.len() / 2;
+        *steps.select_nth_unstable_by(mid, f64::total_cmp).1
+    };
+    let (k, dev) = (0..times.len() - 1)
+        .map(|k| (k, (step(k) - median).abs()))
         .max_by(|a, b| a.1.total_cmp(&b.1))
         .expect("at least one step");
     let check = TimeCheck {
         worst_deviation_s: dev,
         worst_relative: dev / median,
         reference_step_s: median,
-        worst_row: lines[k + 1],
+        worst_row: line_of(k + 1),
     };
     if check.worst_relative > UNIFORM_SAMPLING_TOLERANCE {
         return Err(DataError::TimeNotUniform {
             file: file.into(),
             row: check.worst_row,
             column: label.into(),
-            step: steps[k],
+            step: step(k),
             reference: median,
             reference_name: "median",
             percent: 100.0 * check.worst_relative,

@@ -289,6 +289,9 @@ fn error_time_not_increasing_or_not_uniform() {
         other => panic!("{other}"),
     }
     assert!(e.to_string().contains("deviates 50.000 % from the median step 1 s"), "{e}");
+    // The row reported is the file line, past comments and blank lines.
+    let (_, e) = load_err("t,u,y\n0,1,1\n# c\n1,1,1\n\n2,1,1\n3.5,1,1\n", &o);
+    assert!(matches!(e, DataError::TimeNotUniform { row: 7, .. }), "{e}");
     let (_, e) = load_err("t,u,y\n0,1,1\n", &o);
     assert!(matches!(e, DataError::TooFewSamples { samples: 1, .. }), "{e}");
     let p = scratch("nu.csv", "t,u,y\n0,1,1\n1,1,1\n2,1,1\n3.5,1,1\n4.5,1,1\n");
