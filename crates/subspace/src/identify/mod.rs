@@ -638,12 +638,27 @@ impl Identification {
         let q = linalg::block(cov.as_ref(), 0, 0, n, n);
         let s = linalg::block(cov.as_ref(), 0, n, n, l);
         let r = linalg::block(cov.as_ref(), n, n, l, l);
+        let (kalman_gain, kalman) = match lti::riccati::kalman_gain(&a, &c, &q, &r, &s) {
+            Ok(kf) => {
+                let text = format!(
+                    "covariances Q ({n}×{n}), R ({l}×{l}), S ({n}×{l}) = ρρᵀ/N from the residuals ρ of the state equations; \
+                     the Kalman gain K ({n}×{l}) from the discrete Riccati equation, innovation covariance trace {:.4e}.",
+                    (0..l).map(|i| kf.innovation_covariance[(i, i)]).sum::<f64>()
+                );
+                (Some(kf.gain), text)
+            }
+            Err(e) => {
+                warnings.push(format!("no Kalman gain: {e}"));
+                (
+                    None,
+                    format!(
+                        "covariances Q, R, S = ρρᵀ/N from the residuals of the state equations; the Riccati equation \
+                         for the Kalman gain failed: {e}"
+                    ),
+                )
+            }
+        };
         let noise_covariance = Some(NoiseCovariance { q, r, s });
-        let kalman_gain: Option<Mat<f64>> = None;
-        let kalman =
-            "covariances Q (n×n), R (l×l), S (n×l) = ρρᵀ/N from the residuals ρ of the state equations; \
-                      the Kalman gain is not computed (lti::riccati::kalman_gain is not available yet)."
-                .to_string();
 
         let system =
             StateSpace::discrete(a, b, c, d, dt).map_err(|e| IdentifyError::Numerical(e.to_string()))?;
