@@ -7,6 +7,13 @@
 //! not a regular file (`/dev/null`, `/dev/stdout`, `/dev/full`, a FIFO) cannot be replaced by a
 //! rename and is written directly instead; a failure is still reported.
 //!
+//! An interrupt (SIGINT, SIGTERM, SIGHUP) cannot leave a temporary behind either: every live
+//! temporary is registered in [`interrupt`], whose handler (installed by the binary with
+//! [`interrupt::install`]) removes them and exits with status 128 + the signal number (130 for
+//! Ctrl-C). Creating, renaming and removing a temporary happen under the registry's lock, so the
+//! handler sees each result either still a temporary (removed; the old file stays) or already in
+//! place, complete; a multi-file result committed with [`commit_all`] is renamed as one step.
+//!
 //! [`check_output_path`] runs before any work: the folder must exist, the path must not be a
 //! folder, and it must not be one of the command's inputs (compared as canonical paths, so
 //! `./m.json`, `m.json` and a symlink to it are the same file).
@@ -117,8 +124,14 @@ pub fn write_all_atomic(files: &[(&Path, &[u8])]) -> CliResult<()> {
     for (path, bytes) in files {
         staged.push(stage_with(path, |w| w.write_all(bytes))?);
     }
+    commit_all(staged)
+}
+
+/// Commits staged results as one step: no interrupt can fall between their renames.
+pub fn commit_all(staged: Vec<Staged>) -> CliResult<()> {
+    let mut live = interrupt::lock();
     for s in staged {
-        s.commit()?;
+        s.commit_locked(&mut live)?;
     }
     Ok(())
 }
@@ -134,10 +147,16 @@ pub struct Staged {
 
 impl Staged {
     /// Renames the temporary file over the destination and syncs the folder.
-    pub fn commit(mut self) -> CliResult<()> {
+    pub fn commit(self) -> CliResult<()> {
+        let mut live = interrupt::lock();
+        self.commit_locked(&mut live)
+    }
+
+    fn commit_locked(mut self, live: &mut Vec<PathBuf>) -> CliResult<()> {
         let Some((temp, target)) = self.temp.take() else {
             return Ok(());
         };
+        interrupt::forget(live, &temp);
         if let Err(e) = fs::rename(&temp, &target) {
             let _ = fs::remove_file(&temp);
             return Err(CliError::job(format!("cannot move the result into {}: {e}", self.shown)));
@@ -153,8 +172,74 @@ impl Staged {
 impl Drop for Staged {
     fn drop(&mut self) {
         if let Some((temp, _)) = self.temp.take() {
+            let mut live = interrupt::lock();
+            interrupt::forget(&mut live, &temp);
             let _ = fs::remove_file(temp);
         }
+    }
+}
+
+/// The registry of live temporary files and the signal handler that removes them.
+pub mod interrupt {
+    use std::path::{Path, PathBuf};
+    use std::sync::{Mutex, MutexGuard};
+
+    static LIVE: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+    /// Locks the registry (a panic elsewhere does not disable the clean-up).
+    pub(super) fn lock() -> MutexGuard<'static, Vec<PathBuf>> {
+        LIVE.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    pub(super) fn forget(live: &mut Vec<PathBuf>, temp: &Path) {
+        live.retain(|p| p != temp);
+    }
+
+    /// The temporaries that exist right now (for tests).
+    pub fn live_temporaries() -> Vec<PathBuf> {
+        lock().clone()
+    }
+
+    /// Removes every registered temporary. The lock stays held by the caller, so no new one can
+    /// appear and no rename can happen before the process exits.
+    fn remove_all(live: &mut Vec<PathBuf>) {
+        for p in live.drain(..) {
+            let _ = std::fs::remove_file(p);
+        }
+    }
+
+    /// Installs the handler of SIGINT, SIGTERM and SIGHUP: a thread that, on the first signal,
+    /// removes the registered temporaries, prints `error: interrupted by SIG…; no output was
+    /// written` (or completed) and exits with 128 + the signal number.
+    pub fn install() {
+        use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+        let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) else {
+            return; // Without a handler the default action (terminate) still applies.
+        };
+        std::thread::spawn(move || {
+            if let Some(sig) = signals.forever().next() {
+                let mut live = lock();
+                let removed = !live.is_empty();
+                remove_all(&mut live);
+                let name = match sig {
+                    SIGINT => "SIGINT",
+                    SIGTERM => "SIGTERM",
+                    _ => "SIGHUP",
+                };
+                use std::io::Write;
+                let _ = writeln!(
+                    std::io::stderr(),
+                    "error: interrupted by {name}; {}",
+                    if removed {
+                        "the unfinished output was removed and existing files are unchanged"
+                    } else {
+                        "no unfinished output was left"
+                    }
+                );
+                // Exit while holding the lock: nothing may be created or renamed any more.
+                std::process::exit(128 + sig);
+            }
+        });
     }
 }
 
@@ -188,9 +273,18 @@ where
         .into_owned();
     let seq = TEMP_SEQUENCE.fetch_add(1, Ordering::Relaxed);
     let temp = dir.join(format!(".{name}.{}.{seq}.tmp", std::process::id()));
-    let file = OpenOptions::new().write(true).create_new(true).open(&temp).map_err(|e| {
-        CliError::input(format!("cannot create a file in folder {} for output {shown}: {e}", dir.display()))
-    })?;
+    // Created and registered under the registry's lock, so an interrupt sees it.
+    let file = {
+        let mut live = interrupt::lock();
+        let file = OpenOptions::new().write(true).create_new(true).open(&temp).map_err(|e| {
+            CliError::input(format!(
+                "cannot create a file in folder {} for output {shown}: {e}",
+                dir.display()
+            ))
+        })?;
+        live.push(temp.clone());
+        file
+    };
     // From here on the temporary is owned by `staged`, which removes it on any early return.
     let staged = Staged { temp: Some((temp, target)), shown };
     write_and_sync(file, fill).map_err(|e| CliError::job(format!("writing {} failed: {e}", staged.shown)))?;

@@ -13,7 +13,7 @@
 
 use super::{fmt_g, load_model, lti_err, model_label};
 use crate::error::{CliError, CliResult};
-use crate::output::{check_output_paths, finite_or_null, print_json, stage_with};
+use crate::output::{check_output_paths, commit_all, finite_or_null, print_json, stage_with};
 use crate::plot::bode::{BodeCurve, bode_svg};
 use clap::Args as ClapArgs;
 use lti::freq::{log_space, resonant_peaks};
@@ -280,9 +280,7 @@ pub fn run(args: &Args) -> CliResult<()> {
         staged.push(stage_with(p, |w| w.write_all(svg.as_bytes()))?);
     }
     // Both files or neither.
-    for s in staged {
-        s.commit()?;
-    }
+    commit_all(staged)?;
     if args.json {
         eprint!("{report}");
         print_json(&json!({

@@ -8,6 +8,7 @@
 //! checked before the data are read and written only once identification has succeeded.
 
 use super::data_args::DataArgs;
+use super::identify_stream::{STREAM_THRESHOLD_BYTES, identify_streamed};
 use super::{fmt_e, provenance};
 use crate::error::{CliError, CliResult};
 use crate::output::{check_output_paths, print_json, write_all_atomic};
@@ -93,12 +94,42 @@ pub struct Args {
     /// Label of the model (legends, CSV column names).
     #[arg(long, value_name = "NAME")]
     pub label: Option<String>,
+    /// Read the data in passes without holding them in memory (automatic for records over
+    /// 64 MB; not with `--bd simulation-error`, which needs the data).
+    #[arg(long)]
+    pub stream: bool,
     /// The identified model file.
     #[arg(long, value_name = "MODEL.json")]
     pub out: PathBuf,
     /// Print a machine-readable summary on stdout.
     #[arg(long)]
     pub json: bool,
+}
+
+/// What the command reports about the data, however they were read.
+struct DataSummary {
+    experiments: usize,
+    samples: usize,
+    dt: f64,
+    files: Vec<subspace::data::FileRecord>,
+    input_names: Vec<String>,
+    output_names: Vec<String>,
+}
+
+/// An output that is zero in every sample of every file carries no information about the system:
+/// a job error naming the column (`peaks`: the largest |sample| of each output).
+pub fn check_outputs_not_zero(
+    names: &[String],
+    peaks: &[f64],
+    how: subspace::data::Detrend,
+) -> CliResult<()> {
+    let after = if how == subspace::data::Detrend::None { "" } else { " after detrending" };
+    match names.iter().zip(peaks).find(|(_, p)| **p == 0.0) {
+        Some((name, _)) => Err(CliError::job(format!(
+            "output column `{name}` is zero in every sample{after}: there is no response to identify a model from"
+        ))),
+        None => Ok(()),
+    }
 }
 
 /// Classifies an identification error: data that cannot support the job on valid settings
@@ -154,22 +185,66 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     }
     let settings = builder.build().map_err(identify_err)?;
 
-    let t_load = Instant::now();
-    let set = args.columns.load(&args.data)?;
-    let load_s = t_load.elapsed().as_secs_f64();
-    let samples: usize = set.experiments.iter().map(|e| e.n_samples()).sum();
+    let bytes: u64 = args.data.iter().filter_map(|p| std::fs::metadata(p).ok()).map(|m| m.len()).sum();
+    let streamable = args.bd == BdArg::States;
+    if args.stream && !streamable {
+        return Err(CliError::input("--stream: --bd simulation-error needs the data in memory"));
+    }
+    let mut streamed = None;
+    let mut load_s = 0.0;
+    let t_id = Instant::now();
+    if streamable && (args.stream || bytes > STREAM_THRESHOLD_BYTES) {
+        streamed =
+            identify_streamed(&args.data, &args.columns, &settings, args.horizon, &order, identify_err)?;
+    }
+    let (id, set, how_read) = match streamed {
+        Some(s) => {
+            let set = DataSummary {
+                experiments: s.samples.len(),
+                samples: s.samples.iter().sum(),
+                dt: s.dt,
+                files: s.files,
+                input_names: s.input_names,
+                output_names: s.output_names,
+            };
+            (s.id, set, "streamed")
+        }
+        None => {
+            let t_load = Instant::now();
+            let data = args.columns.load(&args.data)?;
+            load_s = t_load.elapsed().as_secs_f64();
+            let peaks: Vec<f64> = (0..data.output_names.len())
+                .map(|j| {
+                    data.experiments
+                        .iter()
+                        .flat_map(|e| e.y.col_as_slice(j).iter())
+                        .fold(0.0f64, |a, x| a.max(x.abs()))
+                })
+                .collect();
+            check_outputs_not_zero(&data.output_names, &peaks, args.columns.detrend.into())?;
+            let id = settings.run(&data.experiments, data.dt).map_err(identify_err)?;
+            let set = DataSummary {
+                experiments: data.experiments.len(),
+                samples: data.experiments.iter().map(|e| e.n_samples()).sum(),
+                dt: data.dt,
+                files: data.files,
+                input_names: data.input_names,
+                output_names: data.output_names,
+            };
+            (id, set, "loaded")
+        }
+    };
+    let identify_s = t_id.elapsed().as_secs_f64() - load_s;
+    let samples = set.samples;
     // Messages wait until the job has succeeded: a failure prints exactly one line.
     let loaded = format!(
-        "loaded {} experiment(s), {samples} samples, {} input(s), {} output(s), dt = {} s ({load_s:.3} s)",
-        set.experiments.len(),
+        "{how_read} {} experiment(s), {samples} samples, {} input(s), {} output(s), dt = {} s{}",
+        set.experiments,
         set.input_names.len(),
         set.output_names.len(),
-        set.dt
+        super::fmt_g(set.dt),
+        if how_read == "loaded" { format!(" ({load_s:.3} s)") } else { String::new() }
     );
-
-    let t_id = Instant::now();
-    let id = settings.run(&set.experiments, set.dt).map_err(identify_err)?;
-    let identify_s = t_id.elapsed().as_secs_f64();
 
     let path = match id.path {
         RFactorPath::Cholesky => "cholesky",
@@ -195,6 +270,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             "range": args.columns.range,
             "feedthrough": !args.no_feedthrough,
             "stable": args.stable,
+            "read": how_read,
             "bd_method": match args.bd { BdArg::States => "states", BdArg::SimulationError => "simulation-error" },
             "r_factor_path": path,
             "dt": set.dt,

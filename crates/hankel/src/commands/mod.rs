@@ -8,6 +8,7 @@ pub mod convert;
 pub mod data_args;
 pub mod design;
 pub mod identify;
+pub mod identify_stream;
 pub mod reduce;
 pub mod show;
 pub mod simulate;

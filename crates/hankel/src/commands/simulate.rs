@@ -9,7 +9,7 @@
 
 use super::{fmt_g, fwmav_err, lti_err, provenance};
 use crate::error::{CliError, CliResult};
-use crate::output::{check_output_paths, print_json, stage_with};
+use crate::output::{check_output_paths, commit_all, print_json, stage_with};
 use clap::{Args as ClapArgs, ValueEnum};
 use flapper::{ExcitationKind, Preset, SimulationConfig};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -166,8 +166,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     // The log and its sidecar are written together or not at all.
     let csv = stage_with(&args.out, |mut w| log.to_csv(&mut w))?;
     let side = stage_with(&sidecar, |w| w.write_all(meta.as_bytes()))?;
-    csv.commit()?;
-    side.commit()?;
+    commit_all(vec![csv, side])?;
 
     let y = log.column("y").unwrap_or(&[]);
     let y_rms =
