@@ -94,7 +94,11 @@ impl Model {
     /// Parses a model file's text. Errors name the key (or JSON line and column) and the problem.
     pub fn from_json_str(text: &str) -> Result<Self> {
         let value: Value = serde_json::from_str(text).map_err(|e| {
-            Error::ModelFile(format!("invalid JSON at line {}, column {}: {e}", e.line(), e.column()))
+            // serde_json's message ends with the position again; say it once.
+            let full = e.to_string();
+            let suffix = format!(" at line {} column {}", e.line(), e.column());
+            let what = full.strip_suffix(&suffix).unwrap_or(&full);
+            Error::ModelFile(format!("invalid JSON at line {}, column {}: {what}", e.line(), e.column()))
         })?;
         let Value::Object(obj) = value else {
             return Err(Error::ModelFile("expected a JSON object at the top level".into()));
