@@ -21,6 +21,9 @@ use serde_json::json;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
+/// The most frequencies one Bode run evaluates.
+pub const MAX_POINTS: usize = 1_000_000;
+
 /// Arguments of `hankel bode`.
 #[derive(Debug, ClapArgs)]
 pub struct Args {
@@ -148,6 +151,12 @@ pub fn run(args: &Args) -> CliResult<()> {
     let inputs: Vec<&Path> = args.models.iter().map(PathBuf::as_path).collect();
     let outs: Vec<&Path> = [&args.csv, &args.svg].into_iter().flatten().map(PathBuf::as_path).collect();
     check_output_paths(&outs, &inputs)?;
+    if args.points > MAX_POINTS {
+        return Err(CliError::input(format!(
+            "--points: expected at most {MAX_POINTS} frequencies, got {}",
+            args.points
+        )));
+    }
     if args.points < 2 {
         return Err(CliError::input(format!(
             "--points: expected at least 2 frequencies, got {}",

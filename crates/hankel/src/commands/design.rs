@@ -54,7 +54,7 @@ pub struct L3SweepArgs {
     #[arg(long, value_name = "FILE")]
     pub params: Option<PathBuf>,
     /// Range of L3 in micrometres.
-    #[arg(long, value_name = "FROM:TO", default_value = "100:1500")]
+    #[arg(long, value_name = "FROM:TO", default_value = "100:1500", allow_hyphen_values = true)]
     pub l3_um: String,
     /// Number of points of the sweep.
     #[arg(long, value_name = "N", default_value_t = 281)]
@@ -185,6 +185,16 @@ fn print_report(json_mode: bool, text: &str, summary: serde_json::Value) {
     }
 }
 
+/// The most points one study evaluates (each point holds a few numbers; this bounds memory).
+const MAX_POINTS: usize = 1_000_000;
+
+fn check_points(n: usize) -> CliResult<()> {
+    if n > MAX_POINTS {
+        return Err(CliError::input(format!("--points: expected at most {MAX_POINTS}, got {n}")));
+    }
+    Ok(())
+}
+
 fn params_source(p: &Option<PathBuf>) -> String {
     p.as_ref().map_or("hmf-2011 (Table I)".to_string(), |p| p.display().to_string())
 }
@@ -194,7 +204,8 @@ fn run_l3_sweep(args: &L3SweepArgs) -> CliResult<()> {
     let (fig17, fig18) = match &args.svg_dir {
         Some(dir) => {
             if !dir.is_dir() {
-                return Err(CliError::input(format!("--svg-dir: folder {} does not exist", dir.display())));
+                let why = if dir.exists() { "is not a folder" } else { "does not exist" };
+                return Err(CliError::input(format!("--svg-dir: {} {why}", dir.display())));
             }
             (Some(dir.join("fig17_l3_resonance.svg")), Some(dir.join("fig18_l3_velocity.svg")))
         }
@@ -209,6 +220,7 @@ fn run_l3_sweep(args: &L3SweepArgs) -> CliResult<()> {
     let params = load_params(args.params.as_deref())?;
     let source = params_source(&args.params);
     let l3_range = (range[0] * 1e-6, range[1] * 1e-6);
+    check_points(args.points)?;
     let sweep = l3_sweep(&params, l3_range, args.points).map_err(|e| fwmav_err("--l3-um/--points", e))?;
     let best = optimal_l3(&params, l3_range).map_err(|e| fwmav_err(&source, e))?;
     let unloaded = unloaded_actuator_resonance_hz(&params);
@@ -500,6 +512,7 @@ fn run_drag(args: &DragArgs) -> CliResult<()> {
     {
         return Err(CliError::input(format!("--phidot: expected a positive velocity in rad/s, got {w}")));
     }
+    check_points(args.points)?;
     let params = load_params(args.params.as_deref())?;
     let kin = StrokeKinematics::default();
     let samples =

@@ -98,6 +98,8 @@ pub fn sidecar_path(out: &Path) -> PathBuf {
 }
 
 /// Samples above which a progress bar is shown (on a terminal).
+/// The most samples one run may log (about 6.4 GB of log in memory).
+const MAX_SAMPLES: usize = 50_000_000;
 const PROGRESS_THRESHOLD: usize = 20_000;
 
 /// Runs `hankel simulate`.
@@ -143,6 +145,14 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         config.substeps = k;
     }
     let samples = config.samples();
+    // The log is held in memory (16 columns of f64) before it is written.
+    if samples > MAX_SAMPLES {
+        return Err(CliError::input(format!(
+            "--duration × --fs: {samples} samples is more than the {MAX_SAMPLES} one run may log \
+             ({} GB in memory); simulate in shorter runs (different --seed) or at a lower --fs",
+            MAX_SAMPLES * 16 * 8 / 1_000_000_000
+        )));
+    }
     let bar = if samples >= PROGRESS_THRESHOLD && std::io::stderr().is_terminal() {
         let bar = ProgressBar::with_draw_target(Some(1000), ProgressDrawTarget::stderr());
         bar.set_style(
