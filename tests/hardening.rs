@@ -1,0 +1,615 @@
+//! End-to-end hardening: every bad input gets one clear `error: ...` line and the right exit
+//! status (2 bad input, 1 a job that cannot succeed on valid input), nothing panics, and no output
+//! file appears or changes. Also: interrupts (SIGINT, SIGTERM) leave the old file and no
+//! temporary, streamed identification equals the in-memory one, `subspace::identify` never
+//! panics on arbitrary finite data (proptest), and the crashes the fuzzers found stay fixed.
+mod common;
+use common::*;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// A deterministic uniform generator in [−1, 1) (xorshift64*), so the fixtures need no crate.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        let r = self.0.wrapping_mul(0x2545_F491_4F6C_DD1D);
+        (r >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    }
+}
+
+/// `t,u,y` of a lightly damped second-order system driven by `u(k)`, sampled at 1 kHz.
+fn second_order_csv(n: usize, input: impl Fn(usize, &mut Rng) -> f64, output_gain: f64) -> String {
+    let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+    let (mut y1, mut y2, mut u1) = (0.0, 0.0, 0.0);
+    let mut s = String::from("t,u,y\n");
+    for k in 0..n {
+        let u = input(k, &mut rng);
+        let y = 1.6 * y1 - 0.8 * y2 + 0.5 * u1;
+        let noise = 1e-3 * rng.next();
+        writeln!(s, "{},{u},{}", k as f64 * 1e-3, output_gain * (y + noise)).unwrap();
+        (y2, y1, u1) = (y1, y, u);
+    }
+    s
+}
+
+/// The fixtures every case may use, written into a fresh scratch folder.
+fn fixtures() -> Scratch {
+    let s = Scratch::new("hardening");
+    s.write("good.csv", &second_order_csv(2000, |_, r| r.next(), 1.0));
+    s.write("const.csv", &second_order_csv(2000, |_, _| 1.0, 1.0));
+    s.write("sine.csv", &second_order_csv(2000, |k, _| (0.3 * k as f64).sin(), 1.0));
+    s.write("zero_out.csv", &second_order_csv(2000, |_, r| r.next(), 0.0));
+    s.write("empty.csv", "");
+    s.write("header.csv", "t,u,y\n");
+    s.write("ragged.csv", "t,u,y\n0,1,2\n0.001,2\n0.002,3,4\n");
+    s.write("text.csv", "t,u,y\n0,1,2\n0.001,abc,3\n0.002,3,4\n");
+    s.write("nan.csv", "t,u,y\n0,1,2\n0.001,NaN,3\n0.002,3,4\n");
+    s.write("inf.csv", "t,u,y\n0,1,2\n0.001,1,-inf\n0.002,3,4\n");
+    s.write("dup.csv", "t,u,u\n0,1,2\n0.001,2,3\n");
+    let mut uneven = String::from("t,u,y\n");
+    let mut backwards = String::from("t,u,y\n");
+    let mut rng = Rng(7);
+    for k in 0..300 {
+        let t = k as f64 * 1e-3 + if k == 100 { 4e-4 } else { 0.0 };
+        writeln!(uneven, "{t},{},{}", rng.next(), rng.next()).unwrap();
+        let t = if k == 100 { 0.05 } else { k as f64 * 1e-3 };
+        writeln!(backwards, "{t},{},{}", rng.next(), rng.next()).unwrap();
+    }
+    s.write("uneven.csv", &uneven);
+    s.write("backwards.csv", &backwards);
+
+    let model = |a: &str, b: &str, c: &str, d: &str, dt: &str| {
+        format!(
+            "{{\"format\": \"hankel-model/1\", \"dt\": {dt}, \"a\": {a}, \"b\": {b}, \"c\": {c}, \"d\": {d}}}"
+        )
+    };
+    s.write("m.json", &model("[[0.9, 0.2], [-0.2, 0.9]]", "[[1], [0]]", "[[1, 0]]", "[[0]]", "0.001"));
+    s.write("m2in.json", &model("[[0.5]]", "[[1, 1]]", "[[1]]", "[[0, 0]]", "0.001"));
+    s.write("bad_json.json", "{\"format\": \"hankel-model/1\",\n  \"a\": [[0.5]] \"b\": [[1]]}");
+    s.write("bad_b.json", &model("[[0.5]]", "[[1], [2]]", "[[1]]", "[[0]]", "0.001"));
+    s.write("bad_a.json", &model("[[0.5, 0.1]]", "[[1]]", "[[1]]", "[[0]]", "0.001"));
+    s.write("null_entry.json", &model("[[null]]", "[[1]]", "[[1]]", "[[0]]", "0.001"));
+    s.write("nan_entry.json", &model("[[NaN]]", "[[1]]", "[[1]]", "[[0]]", "0.001"));
+    s.write(
+        "format.json",
+        &model("[[0.5]]", "[[1]]", "[[1]]", "[[0]]", "0.001").replace("model/1", "model/9"),
+    );
+    s.write("pole0.json", &model("[[0]]", "[[1]]", "[[1]]", "[[0]]", "0.001"));
+    s.write("pole_neg.json", &model("[[-0.5]]", "[[1]]", "[[1]]", "[[0]]", "0.001"));
+    s.write(
+        "unstable.json",
+        &model("[[1.5, 0, 0], [0, 1.2, 0], [0, 0, 0.3]]", "[[1], [1], [1]]", "[[1, 1, 1]]", "[[0]]", "0.001"),
+    );
+    s.write("continuous.json", &model("[[-1]]", "[[1]]", "[[1]]", "[[0]]", "null"));
+    s.write("empty.json", "");
+    s.write("params_bad.json", "{\"physical\": ");
+    // The result file every case aims at exists beforehand and must come out byte-identical.
+    s.write("out.json", "OLD RESULT\n");
+    s.write("out.csv", "OLD RESULT\n");
+    s.write("out.svg", "OLD RESULT\n");
+    s
+}
+
+/// One bad invocation: arguments, exit status and a key part of the error line.
+struct Case {
+    args: &'static str,
+    status: i32,
+    needle: &'static str,
+}
+
+const fn case(args: &'static str, status: i32, needle: &'static str) -> Case {
+    Case { args, status, needle }
+}
+
+const DATA: &str = "--input u --output y";
+
+/// Every command, every kind of bad input. `{D}` stands for `--input u --output y`.
+const CASES: &[Case] = &[
+    // Data files.
+    case("identify empty.csv {D} --fs 1000 --out out.json", 2, "empty.csv: the file is empty"),
+    case("identify header.csv {D} --fs 1000 --out out.json", 2, "header row but no data"),
+    case("identify ragged.csv {D} --fs 1000 --out out.json", 2, "ragged.csv, row 3: 2 fields, expected 3"),
+    case(
+        "identify text.csv {D} --fs 1000 --out out.json",
+        2,
+        "text.csv, row 3, column `u`: `abc` is not a number",
+    ),
+    case("identify nan.csv {D} --fs 1000 --out out.json", 2, "nan.csv, row 3, column `u`: NaN"),
+    case(
+        "identify inf.csv {D} --fs 1000 --out out.json",
+        2,
+        "inf.csv, row 3, column `y`: -Inf is not a valid sample",
+    ),
+    case("identify dup.csv {D} --fs 1000 --out out.json", 2, "names `u` twice"),
+    case(
+        "identify good.csv --input u --output z --fs 1000 --out out.json",
+        2,
+        "no column named `z`; the columns are `t`, `u`, `y`",
+    ),
+    case("identify good.csv {D} --time-column time --out out.json", 2, "no column named `time`"),
+    case(
+        "identify good.csv --input 9 --output y --fs 1000 --out out.json",
+        2,
+        "column 9 is out of range: the file has 3 columns",
+    ),
+    case("identify good.csv --input 0 --output y --fs 1000 --out out.json", 2, "1-based"),
+    case("identify good.csv --input u --output u --fs 1000 --out out.json", 2, "used as"),
+    case(
+        "identify uneven.csv {D} --time-column t --out out.json",
+        2,
+        "uneven.csv, row 103, column `t`: sampling is not uniform",
+    ),
+    case("identify backwards.csv {D} --time-column t --out out.json", 2, "time must increase"),
+    case("identify good.csv {D} --fs 0 --out out.json", 2, "--fs: expected a positive sample rate"),
+    case(
+        "identify good.csv {D} --fs -5 --out out.json",
+        2,
+        "--fs: expected a positive sample rate in Hz, got -5",
+    ),
+    case("identify good.csv {D} --fs nan --out out.json", 2, "--fs"),
+    case("identify good.csv {D} --out out.json", 2, "give --fs HZ or --time-column"),
+    case(
+        "identify good.csv {D} --fs 1000 --range 1500:2500 --out out.json",
+        2,
+        "outside the record, which has 2000 samples",
+    ),
+    case("identify good.csv {D} --fs 1000 --range 9:3 --out out.json", 2, "--range"),
+    case("identify missing.csv {D} --fs 1000 --out out.json", 2, "missing.csv"),
+    // Identification settings.
+    case(
+        "identify good.csv {D} --fs 1000 --order 0 --out out.json",
+        2,
+        "--order: expected a positive whole number",
+    ),
+    case(
+        "identify good.csv {D} --fs 1000 --order 12 --horizon 6 --out out.json",
+        2,
+        "order 12 is more than the future horizon f = 6 allows",
+    ),
+    case(
+        "identify good.csv {D} --fs 1000 --horizon 400 --out out.json",
+        2,
+        "2000 samples, but at least 2399 are needed",
+    ),
+    case("identify good.csv {D} --fs 1000 --horizon 0 --out out.json", 2, "--horizon"),
+    case("identify good.csv {D} --fs 1000 --order 2 --horizon 100000000000 --out out.json", 2, "are needed"),
+    case("identify const.csv {D} --fs 1000 --order 2 --out out.json", 1, "not persistently exciting"),
+    case("identify sine.csv {D} --fs 1000 --order 2 --out out.json", 1, "not persistently exciting"),
+    case(
+        "identify zero_out.csv {D} --fs 1000 --order 2 --out out.json",
+        1,
+        "output column `y` is zero in every sample",
+    ),
+    case(
+        "identify zero_out.csv {D} --fs 1000 --order 2 --stream --out out.json",
+        1,
+        "output column `y` is zero in every sample",
+    ),
+    case(
+        "identify const.csv {D} --fs 1000 --order 2 --stream --out out.json",
+        1,
+        "not persistently exciting",
+    ),
+    case("identify good.csv {D} --fs 1000 --stream --bd simulation-error --out out.json", 2, "--stream"),
+    // Outputs.
+    case("identify good.csv {D} --fs 1000 --out good.csv", 2, "refusing to overwrite an input"),
+    case("identify good.csv {D} --fs 1000 --out ./good.csv", 2, "refusing to overwrite an input"),
+    case(
+        "identify good.csv {D} --fs 1000 --out no/such/folder/m.json",
+        2,
+        "folder no/such/folder does not exist",
+    ),
+    case(
+        "identify good.csv {D} --fs 1000 --out /proc/hankel-m.json",
+        2,
+        "cannot create a file in folder /proc",
+    ),
+    case("identify good.csv {D} --fs 1000 --out out.json --svd-svg out.json", 2, "are the same file"),
+    case("identify good.csv {D} --fs 1000 --out out.json --svd-svg no/out.svg", 2, "does not exist"),
+    case("identify good.csv {D} --fs 1000 --order 2 --out /dev/full", 1, "writing /dev/full failed"),
+    // Model files.
+    case("show bad_json.json", 2, "bad_json.json: invalid JSON at line 2, column 16: expected `,` or `}`"),
+    case("show bad_b.json", 2, "bad_b.json: key `b`: expected 1 rows"),
+    case("show bad_a.json", 2, "bad_a.json: key `a`: must be square"),
+    case("show null_entry.json", 2, "key `a`: entry at row 1, column 1 is not a finite number"),
+    case("show nan_entry.json", 2, "nan_entry.json: invalid JSON at line 1"),
+    case("show format.json", 2, "key `format`: expected \"hankel-model/1\", got \"hankel-model/9\""),
+    case("show empty.json", 2, "empty.json: invalid JSON"),
+    case("show missing.json", 2, "cannot read missing.json"),
+    case("show good.csv", 2, "good.csv: invalid JSON"),
+    case("reduce m.json --order 2 --out out.json", 2, "--order: expected 1 ≤ R < 2"),
+    case("reduce m.json --order 5 --out out.json", 2, "--order"),
+    case("reduce m.json --order 0 --out out.json", 2, "--order"),
+    case("reduce unstable.json --order 1 --out out.json", 2, "2 unstable poles"),
+    case("reduce m.json --order 1 --out m.json", 2, "refusing to overwrite an input"),
+    case("reduce bad_b.json --order 1 --out out.json", 2, "key `b`"),
+    case("convert pole0.json --to continuous --out out.json", 1, "no real ZOH equivalent"),
+    case("convert pole_neg.json --to continuous --out out.json", 1, "negative real axis"),
+    case("convert m.json --to discrete --dt 0.001 --out out.json", 2, "already discrete"),
+    case("convert continuous.json --to discrete --out out.json", 2, "needs --dt"),
+    case("convert continuous.json --to discrete --dt 0 --out out.json", 2, "--dt: expected a positive"),
+    case("convert continuous.json --to discrete --dt -1 --out out.json", 2, "--dt: expected a positive"),
+    case("convert m.json --to continuous --out m.json", 2, "refusing to overwrite an input"),
+    case("convert format.json --to continuous --out out.json", 2, "key `format`"),
+    case("bode bad_json.json --csv out.csv", 2, "invalid JSON at line 2"),
+    case("bode m.json --fmin 0 --csv out.csv", 2, "--fmin: expected a positive frequency"),
+    case("bode m.json --fmin 100 --fmax 10 --csv out.csv", 2, "--fmax: expected a frequency above"),
+    case("bode m.json --points 1 --csv out.csv", 2, "--points: expected at least 2"),
+    case("bode m.json --points 100000000000 --csv out.csv", 2, "--points: expected at most"),
+    case("bode m.json --csv no/such/out.csv", 2, "does not exist"),
+    case("bode m.json --csv out.csv --svg m.json", 2, "refusing to overwrite an input"),
+    case("bode m.json --csv /dev/full", 1, "writing /dev/full failed"),
+    case("validate bad_b.json good.csv {D} --fs 1000", 2, "key `b`"),
+    case("validate m.json nan.csv {D} --fs 1000", 2, "nan.csv, row 3"),
+    case("validate m2in.json good.csv {D} --fs 1000", 2, "input"),
+    case("validate m.json good.csv {D} --fs 1000 --svg good.csv", 2, "refusing to overwrite an input"),
+    case("validate m.json empty.csv {D} --fs 1000", 2, "empty.csv: the file is empty"),
+    // The virtual flapper and the physics.
+    case("simulate --preset no-such-preset --out out.csv", 2, "unknown preset 'no-such-preset'"),
+    case("simulate --params params_bad.json --out out.csv", 2, "params_bad.json"),
+    case("simulate --preset linear --duration 0 --out out.csv", 2, "--duration: expected a positive number"),
+    case(
+        "simulate --preset linear --duration -1 --out out.csv",
+        2,
+        "--duration: expected a positive number, got -1",
+    ),
+    case("simulate --preset linear --duration 1e12 --out out.csv", 2, "samples is more than"),
+    case("simulate --preset linear --fs 0 --out out.csv", 2, "--fs: expected a positive number"),
+    case("simulate --preset linear --amplitude nan --out out.csv", 2, "--amplitude"),
+    case("simulate --preset linear --out no/such/log.csv", 2, "does not exist"),
+    case("simulate --preset linear --duration 0.05 --out /dev/full", 1, "writing /dev/full failed"),
+    case("theory --params params_bad.json --out out.json", 2, "params_bad.json"),
+    case("theory --params m.json --out out.json", 2, "m.json"),
+    case("theory --alpha 100 --out out.json", 2, "--alpha: expected an angle of attack in (0, 90) degrees"),
+    case("theory --phidot -5 --out out.json", 2, "--phidot: expected a positive"),
+    case("theory --out no/such/pt.json", 2, "does not exist"),
+    case("theory --out /dev/full", 1, "writing /dev/full failed"),
+    case("design l3-sweep --l3-um 5:1 --csv out.csv", 2, "--l3-um: expected 0 < FROM < TO"),
+    case("design l3-sweep --l3-um -100:100 --csv out.csv", 2, "--l3-um: expected 0 < FROM < TO"),
+    case("design l3-sweep --l3-um abc --csv out.csv", 2, "--l3-um"),
+    case("design l3-sweep --points 1 --csv out.csv", 2, "at least 2 points"),
+    case("design l3-sweep --points 100000000000 --csv out.csv", 2, "--points: expected at most"),
+    case("design l3-sweep --svg-dir good.csv", 2, "--svg-dir: good.csv is not a folder"),
+    case("design l3-sweep --params params_bad.json --csv out.csv", 2, "params_bad.json"),
+    case("design drag --phidot -1 --csv out.csv", 2, "--phidot"),
+    case("design drag --points 100000000000 --csv out.csv", 2, "--points: expected at most"),
+    case("design l3-sweep --csv /dev/full", 1, "writing /dev/full failed"),
+];
+
+/// Every file in `dir` with its bytes.
+fn snapshot(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| {
+            let e = e.unwrap();
+            (e.file_name().to_string_lossy().into_owned(), std::fs::read(e.path()).unwrap_or_default())
+        })
+        .collect()
+}
+
+#[test]
+fn every_bad_input_is_one_error_line_and_leaves_every_file_as_it_was() {
+    let s = fixtures();
+    let before = snapshot(s.path());
+    let mut failures = Vec::new();
+    for c in CASES {
+        let line = c.args.replace("{D}", DATA);
+        let args: Vec<&str> = line.split_whitespace().collect();
+        let out = run(s.path(), &args);
+        let err = stderr(&out);
+        let lines: Vec<&str> = err.lines().collect();
+        let mut why = Vec::new();
+        if out.status.code() != Some(c.status) {
+            why.push(format!("status {:?}, expected {}", out.status.code(), c.status));
+        }
+        if lines.len() != 1 || !lines[0].starts_with("error: ") {
+            why.push(format!("expected exactly one `error: ` line on stderr, got {} line(s)", lines.len()));
+        }
+        if !err.contains(c.needle) {
+            why.push(format!("the message lacks `{}`", c.needle));
+        }
+        let after = snapshot(s.path());
+        if after != before {
+            let changed: Vec<&String> =
+                after.keys().chain(before.keys()).filter(|k| after.get(*k) != before.get(*k)).collect();
+            why.push(format!("files changed or appeared: {changed:?}"));
+            // Restore, so that one failure does not spoil the following cases.
+            for k in changed {
+                match before.get(k) {
+                    Some(b) => std::fs::write(s.file(k), b).unwrap(),
+                    None => {
+                        let _ = std::fs::remove_file(s.file(k));
+                    }
+                }
+            }
+        }
+        if !why.is_empty() {
+            failures.push(format!("hankel {line}\n    {}\n    stderr: {}", why.join("; "), err.trim()));
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "{} of {} cases failed:\n{}",
+        failures.len(),
+        CASES.len(),
+        failures.join("\n")
+    );
+    // /dev/full is still a device, not replaced by a regular file.
+    if let Ok(m) = std::fs::metadata("/dev/full") {
+        assert!(!m.is_file());
+    }
+}
+
+#[test]
+fn the_same_data_identify_successfully_so_the_cases_fail_for_their_stated_reason() {
+    // Guards the table: the good fixtures and flags work, so each case fails only by its change.
+    let s = fixtures();
+    for args in [
+        "identify good.csv --input u --output y --fs 1000 --order 2 --out new.json",
+        "identify good.csv --input u --output y --time-column t --order 2 --out new2.json",
+        "reduce unstable.json --order 2 --out r.json",
+        "convert pole_neg.json --to continuous --method tustin --out c.json",
+        "show m.json",
+        "validate m.json good.csv --input u --output y --fs 1000",
+        "bode m.json --csv b.csv",
+        "design l3-sweep --points 5 --csv l3.csv",
+    ] {
+        let out = run(s.path(), &args.split_whitespace().collect::<Vec<_>>());
+        assert_eq!(out.status.code(), Some(0), "hankel {args}: {}", stderr(&out));
+    }
+}
+
+/// Files in `dir` whose names look like the atomic writer's temporaries (`.NAME.PID.SEQ.tmp`).
+fn temporaries(dir: &Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| {
+            let name = e.ok()?.file_name().to_string_lossy().into_owned();
+            (name.starts_with('.') && name.ends_with(".tmp")).then_some(name)
+        })
+        .collect()
+}
+
+/// Runs a long `hankel simulate` into an existing `log.csv`, sends `signal` (when the temporary
+/// exists if `during_write`, else after a moment of simulation) and checks the outcome.
+fn interrupt_simulate(signal: &str, expected_status: i32, during_write: bool) {
+    let s = Scratch::new(&format!("interrupt-{signal}"));
+    let old = s.write("log.csv", "the old log\n");
+    s.write("log.csv.json", "the old sidecar\n");
+    let mut child = Command::new(hankel_bin())
+        .args(["simulate", "--preset", "linear", "--duration", "200", "--out", "log.csv"])
+        .current_dir(s.path())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn hankel simulate");
+    let start = Instant::now();
+    if during_write {
+        while temporaries(s.path()).is_empty() {
+            if let Some(status) = child.try_wait().unwrap() {
+                panic!("simulate ended ({status}) before its temporary was seen");
+            }
+            assert!(start.elapsed() < Duration::from_secs(300), "no temporary appeared");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    } else {
+        std::thread::sleep(Duration::from_millis(300));
+    }
+    let kill = Command::new("kill").args([signal, &child.id().to_string()]).status().expect("run kill");
+    assert!(kill.success());
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(expected_status), "stderr: {}", stderr(&out));
+    let err = stderr(&out);
+    assert!(err.lines().any(|l| l.starts_with("error: interrupted by")), "stderr: {err}");
+    assert_eq!(std::fs::read_to_string(&old).unwrap(), "the old log\n");
+    assert_eq!(std::fs::read_to_string(s.file("log.csv.json")).unwrap(), "the old sidecar\n");
+    assert_eq!(temporaries(s.path()), Vec::<String>::new());
+    let mut names: Vec<String> = std::fs::read_dir(s.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["log.csv", "log.csv.json"]);
+}
+
+#[test]
+fn sigint_while_the_result_is_written_keeps_the_old_file_and_removes_the_temporary() {
+    interrupt_simulate("-INT", 130, true);
+}
+
+#[test]
+fn sigterm_while_the_result_is_written_keeps_the_old_file_and_removes_the_temporary() {
+    interrupt_simulate("-TERM", 143, true);
+}
+
+#[test]
+fn sigint_during_the_simulation_leaves_nothing() {
+    interrupt_simulate("-INT", 130, false);
+}
+
+/// The numbers of a model file's key as one flat list.
+fn flat(v: &serde_json::Value) -> Vec<f64> {
+    match v {
+        serde_json::Value::Array(a) => a.iter().flat_map(flat).collect(),
+        serde_json::Value::Number(n) => vec![n.as_f64().unwrap()],
+        _ => vec![],
+    }
+}
+
+#[test]
+fn streamed_identification_equals_the_in_memory_one() {
+    let s = fixtures();
+    for detrend in ["none", "mean", "linear"] {
+        let base = [
+            "good.csv",
+            "--input",
+            "u",
+            "--output",
+            "y",
+            "--fs",
+            "1000",
+            "--order",
+            "2",
+            "--detrend",
+            detrend,
+        ];
+        let mem: Vec<&str> =
+            ["identify"].iter().chain(&base).chain(&["--out", "mem.json"]).copied().collect();
+        let st: Vec<&str> =
+            ["identify"].iter().chain(&base).chain(&["--stream", "--out", "stream.json"]).copied().collect();
+        for args in [&mem, &st] {
+            let out = run(s.path(), args);
+            assert_eq!(out.status.code(), Some(0), "{args:?}: {}", stderr(&out));
+        }
+        let read = |f: &str| -> serde_json::Value {
+            serde_json::from_str(&std::fs::read_to_string(s.file(f)).unwrap()).unwrap()
+        };
+        let (a, b) = (read("mem.json"), read("stream.json"));
+        assert_eq!(b["provenance"]["read"], "streamed");
+        assert_eq!(a["provenance"]["read"], "loaded");
+        for key in ["a", "b", "c", "d", "x0"] {
+            let (x, y) = (flat(&a[key]), flat(&b[key]));
+            assert_eq!(x.len(), y.len(), "{key}");
+            let scale = x.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+            for (p, q) in x.iter().zip(&y) {
+                assert!((p - q).abs() <= 1e-8 * scale, "detrend {detrend}, {key}: {p} vs {q}");
+            }
+        }
+        let (x, y) = (flat(&a["provenance"]["singular_values"]), flat(&b["provenance"]["singular_values"]));
+        for (p, q) in x.iter().zip(&y) {
+            assert!((p - q).abs() <= 1e-8 * p.abs(), "detrend {detrend}: singular values {p} vs {q}");
+        }
+    }
+}
+
+mod never_panics {
+    use faer::Mat;
+    use proptest::prelude::*;
+    use subspace::data::Experiment;
+    use subspace::identify::{BdMethod, Identification, Method, Order};
+
+    /// 48 cases; `HARDENING_CASES=N` for a longer hunt.
+    fn cases() -> u32 {
+        std::env::var("HARDENING_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(48)
+    }
+
+    fn experiment(m: usize, l: usize, values: &[f64], n: usize) -> Experiment {
+        let at = |k: usize| values[k % values.len()];
+        Experiment {
+            u: Mat::from_fn(n, m, |t, j| at(t * (m + l) + j)),
+            y: Mat::from_fn(n, l, |t, j| at(t * (m + l) + m + j)),
+            source: "proptest".into(),
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: cases(), ..ProptestConfig::default() })]
+
+        /// Arbitrary finite data (including constant, tiny and huge values) with arbitrary
+        /// settings: `identify` returns a model or an error, never panics; a model is finite.
+        #[test]
+        fn identify_on_arbitrary_finite_data(
+            m in 1usize..3,
+            l in 1usize..3,
+            n in 1usize..300,
+            experiments in 1usize..3,
+            values in prop::collection::vec(
+                prop_oneof![-1e3f64..1e3, Just(0.0), Just(1.0), -1e-200f64..1e-200, -1e150f64..1e150],
+                1..200,
+            ),
+            order in prop_oneof![(0usize..10).prop_map(Order::Fixed), (0usize..6).prop_map(|k| Order::Auto { max: (k > 0).then_some(k) })],
+            horizon in prop::option::of(0usize..14),
+            method in prop_oneof![Just(Method::Moesp), Just(Method::N4sid), Just(Method::Cva)],
+            simulation_error in any::<bool>(),
+            stable in any::<bool>(),
+            dt in prop_oneof![Just(1e-3), Just(0.0), Just(-1.0), Just(f64::NAN)],
+        ) {
+            let exps: Vec<Experiment> =
+                (0..experiments).map(|i| experiment(m, l, &values[i % values.len()..], n)).collect();
+            let mut b = Identification::builder().method(method).order(order).stable(stable).bd_method(
+                if simulation_error { BdMethod::SimulationError } else { BdMethod::States },
+            );
+            if let Some(s) = horizon {
+                b = b.horizon(s);
+            }
+            if let Ok(settings) = b.build()
+                && let Ok(id) = settings.run(&exps, dt)
+            {
+                let sys = &id.system;
+                for mat in [sys.a(), sys.b(), sys.c(), sys.d()] {
+                    for j in 0..mat.ncols() {
+                        for i in 0..mat.nrows() {
+                            prop_assert!(mat[(i, j)].is_finite(), "a non-finite model entry");
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Model files the fuzzer (fuzz/fuzz_targets/model_loader.rs) or review turned up: each must load
+/// or fail with an error, never panic.
+#[test]
+fn model_loader_regressions() {
+    let cases: &[&str] = &[
+        "",
+        "[]",
+        "null",
+        "{}",
+        "{\"format\": 1}",
+        "{\"a\": [[1e308, 1e308], [1e308, 1e308]], \"b\": [[1], [1]], \"c\": [[1, 1]], \"d\": [[0]]}",
+        "{\"a\": [], \"b\": [], \"c\": [], \"d\": []}",
+        "{\"a\": [[]], \"b\": [[]], \"c\": [[]], \"d\": [[]]}",
+        "{\"a\": [[0.5]], \"b\": [[1]], \"c\": [[1]], \"d\": [[0]], \"dt\": 1e-320}",
+        "{\"a\": [[0.5]], \"b\": [[1]], \"c\": [[1]], \"d\": [[0]], \"x0\": [1, 2, 3]}",
+        "{\"a\": [[0.5]], \"b\": [[1]], \"c\": [[1]], \"d\": [[0]], \"k\": [[1, 2]]}",
+        "{\"a\": [[0.5]], \"b\": [[1]], \"c\": [[1]], \"d\": [[0]], \"inputs\": [1]}",
+        "{\"a\": [[0.5]], \"b\": [[1]], \"c\": [[1]], \"d\": [[0]], \"noise_covariance\": {\"q\": 1}}",
+    ];
+    for text in cases {
+        let result = std::panic::catch_unwind(|| lti::Model::from_json_str(text).map(|m| m.to_json_string()));
+        assert!(result.is_ok(), "from_json_str panicked on {text:?}");
+    }
+}
+
+/// Data files the fuzzer (fuzz/fuzz_targets/data_reader.rs) or review turned up.
+#[test]
+fn data_reader_regressions() {
+    use subspace::data::{ColumnSpec, LoadOptions, TimeBase, load_experiment};
+    let s = Scratch::new("reader-regressions");
+    let cases: &[&[u8]] = &[
+        b"",
+        b"\n\n\n",
+        b"#",
+        b"u,y\n1,2\n\xff\xfe,3\n",
+        b"1 2\n3 4\n",
+        b"u,y\n\"1\",\"2\n",
+        b"u,y\n1e999,1\n",
+        b"u,y\n-0,+0\n",
+        b"t,u,y\n0,1,2\n0,1,2\n",
+        b"\"\"\"\n",
+        b",,,\n,,,\n",
+    ];
+    for (i, bytes) in cases.iter().enumerate() {
+        let path: PathBuf = s.file(&format!("case{i}.csv"));
+        std::fs::write(&path, bytes).unwrap();
+        for time in [TimeBase::SampleRate(1000.0), TimeBase::TimeColumn(ColumnSpec::Index(3))] {
+            let opts = LoadOptions {
+                inputs: vec![ColumnSpec::Index(1)],
+                outputs: vec![ColumnSpec::Index(2)],
+                time,
+                range: None,
+            };
+            let result = std::panic::catch_unwind(|| load_experiment(&path, &opts).map(|e| e.dt));
+            assert!(result.is_ok(), "load_experiment panicked on {bytes:?}");
+        }
+    }
+}
