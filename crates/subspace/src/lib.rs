@@ -6,4 +6,5 @@
 
 pub mod data;
 pub mod identify;
+pub mod refine;
 pub mod validate;

@@ -1,0 +1,457 @@
+//! Output-error refinement of a discrete model: Levenberg–Marquardt on the simulation error.
+//!
+//! A subspace estimate ([`crate::identify`]) is consistent, but it is not the model that
+//! simulates the data best: it minimises no criterion of the simulated output. The mature remedy
+//! (MATLAB's `n4sid` with `Focus = 'simulation'`, then `pem`/`oe`) is to start from it and
+//! minimise the **output-error criterion**
+//!
+//! ```text
+//! V(θ) = Σ_experiments Σ_k Σ_r ( (y_r[k] − ŷ_r[k](θ)) / σ_r )²,
+//! ŷ[k] = C x[k] + D u[k],   x[k+1] = A x[k] + B u[k],   x[0] = x0 (one per experiment),
+//! ```
+//!
+//! over `θ = (A, B, C, D, x0₁, …, x0_E)` — every entry, `n² + n m + p n + p m + E n` numbers
+//! (`D` stays as given with [`RefineOptions::feedthrough`] `= false`). `σ_r` is the sample standard
+//! deviation of output `r` over all experiments when [`RefineOptions::scale_outputs`] is on (the
+//! default), so that channels in different units weigh alike and `V/N` is a sum of squared
+//! normalised errors; with it off, `σ_r = 1`.
+//!
+//! # Levenberg–Marquardt
+//!
+//! With the residual `r(θ) = (y − ŷ(θ))/σ` and its Jacobian `J = ∂ŷ/∂θ / σ` ([`sensitivity`]
+//! computes `J` by simulating the forward sensitivity equations, about one simulation per
+//! parameter), a step `δ` minimises the linearised cost plus a damping term,
+//!
+//! ```text
+//! min_δ ‖r − J δ‖² + λ ‖D δ‖²,        D = diag(‖J e_i‖)  (Marquardt's scaling)
+//! ```
+//!
+//! Writing `J D⁻¹ = Q R` (QR of `[J D⁻¹ | r]`, which also gives `z = Qᵀ r`) and `R = U S Vᵀ`, the
+//! step for any `λ` is `D δ = Σ_q v_q s_q (u_qᵀ z)/(s_q² + λ)`, and the decrease the linear model
+//! predicts is `Σ_q (u_qᵀ z)² (1 − (λ/(s_q² + λ))²)`. One factorisation per Jacobian thus serves
+//! every trial `λ`. The full parametrisation is redundant — a similarity `(T⁻¹AT, T⁻¹B, CT, D,
+//! T⁻¹x0)` leaves `ŷ` unchanged, so `J` has `n²` (numerically) zero singular values. The
+//! damping makes these directions harmless: their `u_qᵀ z` is zero and the step has no component
+//! along them.
+//!
+//! The damping follows Nielsen's rule: `λ₀ = 10⁻³ max s_q²`; with the gain ratio
+//! `ρ = (V(θ) − V(θ + δ)) / predicted decrease`, a step with `ρ > 0` is taken and
+//! `λ ← λ·max(1/3, 1 − (2ρ − 1)³)`, `ν ← 2`; otherwise `λ ← λν`, `ν ← 2ν`. When the start is
+//! stable, a step whose `A` has spectral radius `≥ 1` is refused like a step that increases `V`,
+//! so the refined model stays stable.
+//!
+//! It stops when an accepted step decreases `V` by less than [`RefineOptions::tolerance`]
+//! (relative), when the step is smaller than `tolerance·(‖θ‖ + tolerance)`, when `V` is at the
+//! rounding level of `Σ(y/σ)²`, when no damping gives a decrease, or after
+//! [`RefineOptions::max_iterations`] Jacobians. `V` never increases; the start's `x0` are the least-squares ones
+//! ([`crate::validate::estimate_initial_state`]), so [`Refined::initial_cost`] is the best
+//! the start model can do, and a refinement that finds nothing better returns the start.
+//!
+//! # Cost
+//!
+//! A Jacobian costs `N n³(n + m)` multiply-adds for the sensitivities and `2 N p P²` for the QR
+//! (`P` parameters, `N p` residuals); for `n ≤ 10`, `N ≤ 10⁴` that is milliseconds per iteration.
+
+mod sensitivity;
+
+#[cfg(test)]
+mod tests;
+
+use crate::data::Experiment;
+use crate::validate::{ValidateError, estimate_initial_state};
+use faer::Mat;
+use lti::StateSpace;
+use sensitivity::{Layout, Matrices, jacobian_and_residual, matrix, residuals, row_major};
+use thiserror::Error;
+
+/// Why a model cannot be refined.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum RefineError {
+    /// Refinement simulates in discrete time.
+    #[error("the model is continuous-time; output-error refinement needs a discrete-time model")]
+    Continuous,
+    /// No dynamics to refine.
+    #[error("the model has no states; output-error refinement needs at least one")]
+    NoStates,
+    /// No experiments given.
+    #[error("no experiments to refine on")]
+    NoExperiments,
+    /// Model and data do not fit together (input/output counts, lengths, empty records).
+    #[error("the data do not fit the model: {0}")]
+    Data(String),
+    /// An option out of range.
+    #[error("invalid refinement option: {0}")]
+    InvalidOption(String),
+    /// A numerical method failed.
+    #[error("numerical failure: {0}")]
+    Numerical(String),
+}
+
+impl From<ValidateError> for RefineError {
+    fn from(e: ValidateError) -> Self {
+        match e {
+            ValidateError::Continuous => RefineError::Continuous,
+            ValidateError::NoExperiments => RefineError::NoExperiments,
+            ValidateError::Lti(err) => RefineError::Numerical(err.to_string()),
+            other => RefineError::Data(other.to_string()),
+        }
+    }
+}
+
+/// Settings of [`refine_output_error`]. `Default`: 50 iterations, tolerance `1e-8`, outputs
+/// scaled by their standard deviation, `D` estimated.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RefineOptions {
+    /// The most Jacobians evaluated (iterations of Levenberg–Marquardt); at least 1.
+    pub max_iterations: usize,
+    /// Relative decrease of the cost, and relative step size, below which it stops; in `(0, 1)`.
+    pub tolerance: f64,
+    /// Weigh each output by `1/σ` (its sample standard deviation), so channels of different units
+    /// count alike. On by default.
+    pub scale_outputs: bool,
+    /// Estimate `D`; when off, `D` stays as given (usually zero).
+    pub feedthrough: bool,
+}
+
+impl Default for RefineOptions {
+    fn default() -> Self {
+        RefineOptions { max_iterations: 50, tolerance: 1e-8, scale_outputs: true, feedthrough: true }
+    }
+}
+
+impl RefineOptions {
+    /// A builder starting from the defaults.
+    pub fn builder() -> RefineOptionsBuilder {
+        RefineOptionsBuilder { options: RefineOptions::default() }
+    }
+
+    /// Checks the ranges (`max_iterations ≥ 1`, `0 < tolerance < 1`).
+    pub fn validate(&self) -> Result<(), RefineError> {
+        if self.max_iterations == 0 {
+            return Err(RefineError::InvalidOption("max_iterations must be at least 1".into()));
+        }
+        if !(self.tolerance > 0.0 && self.tolerance < 1.0) {
+            return Err(RefineError::InvalidOption(format!(
+                "the tolerance must lie strictly between 0 and 1, got {}",
+                self.tolerance
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Builder for [`RefineOptions`]; [`RefineOptionsBuilder::build`] validates.
+#[derive(Clone, Debug)]
+pub struct RefineOptionsBuilder {
+    options: RefineOptions,
+}
+
+impl RefineOptionsBuilder {
+    /// The most iterations (Jacobian evaluations).
+    pub fn max_iterations(mut self, k: usize) -> Self {
+        self.options.max_iterations = k;
+        self
+    }
+    /// The stopping tolerance (relative cost decrease and step size).
+    pub fn tolerance(mut self, tol: f64) -> Self {
+        self.options.tolerance = tol;
+        self
+    }
+    /// Whether outputs are weighed by `1/σ`.
+    pub fn scale_outputs(mut self, on: bool) -> Self {
+        self.options.scale_outputs = on;
+        self
+    }
+    /// Whether `D` is estimated.
+    pub fn feedthrough(mut self, on: bool) -> Self {
+        self.options.feedthrough = on;
+        self
+    }
+    /// The options, checked.
+    pub fn build(self) -> Result<RefineOptions, RefineError> {
+        self.options.validate()?;
+        Ok(self.options)
+    }
+}
+
+/// The refined model.
+#[derive(Clone, Debug)]
+pub struct Refined {
+    /// The model (same sample time as the start).
+    pub system: StateSpace,
+    /// Initial state per experiment, estimated jointly with the model.
+    pub x0: Vec<Vec<f64>>,
+    /// `V` of the start model with its least-squares `x0`.
+    pub initial_cost: f64,
+    /// `V` of the refined model (`≤ initial_cost`).
+    pub final_cost: f64,
+    /// Jacobians evaluated.
+    pub iterations: usize,
+    /// Why it stopped.
+    pub stop_reason: String,
+    /// The weight `σ_r` of each output (all 1 without scaling).
+    pub output_scale: Vec<f64>,
+    /// `V` at the start and after each accepted step (non-increasing).
+    pub cost_history: Vec<f64>,
+}
+
+/// Initial damping relative to the largest `s_q²` (Nielsen's τ).
+const INITIAL_DAMPING: f64 = 1e-3;
+/// Damping, relative to the largest `s_q²`, past which no step is worth trying.
+const DAMPING_LIMIT: f64 = 1e16;
+
+/// Refines `sys` by minimising the output error on `experiments` (see the module documentation).
+///
+/// Errors on a continuous or zero-order model, data that do not fit the model, and invalid
+/// options. The returned cost never exceeds that of the start.
+pub fn refine_output_error(
+    sys: &StateSpace,
+    experiments: &[Experiment],
+    options: &RefineOptions,
+) -> Result<Refined, RefineError> {
+    options.validate()?;
+    if !sys.is_discrete() {
+        return Err(RefineError::Continuous);
+    }
+    if experiments.is_empty() {
+        return Err(RefineError::NoExperiments);
+    }
+    let (n, m, p) = (sys.order(), sys.n_inputs(), sys.n_outputs());
+    if n == 0 {
+        return Err(RefineError::NoStates);
+    }
+    check_finite(experiments)?;
+    for e in experiments {
+        check_shapes(sys, e)?;
+    }
+    let scale = output_scale(experiments, p, options.scale_outputs);
+    let x0_start = weighted_initial_states(sys, experiments, &scale)?;
+    let lay = Layout { n, m, p, feedthrough: options.feedthrough, experiments: experiments.len() };
+    let d_fixed = row_major(sys.d());
+    let start =
+        Matrices { a: row_major(sys.a()), b: row_major(sys.b()), c: row_major(sys.c()), d: d_fixed.clone() };
+    let mut theta = lay.pack(&start, &x0_start);
+    let start_stable = spectral_radius(&start.a, n)? < 1.0;
+
+    let (_, initial_cost) = residuals(&lay, &start, &theta, experiments, &scale);
+    if !initial_cost.is_finite() {
+        return Err(RefineError::Numerical(
+            "the start model's simulation overflows on these data; refine from a stable model".into(),
+        ));
+    }
+    let signal: f64 = experiments
+        .iter()
+        .map(|e| {
+            (0..p)
+                .map(|r| e.y.col_as_slice(r).iter().map(|v| (v / scale[r]).powi(2)).sum::<f64>())
+                .sum::<f64>()
+        })
+        .sum();
+    let rounding_floor = 1e-26 * signal;
+
+    let mut cost = initial_cost;
+    let mut cost_history = vec![initial_cost];
+    let mut lambda: Option<f64> = None;
+    let mut nu = 2.0;
+    let mut iterations = 0;
+    let params = lay.len();
+    let tol = options.tolerance;
+    let stop_reason = 'outer: loop {
+        if cost <= rounding_floor {
+            break format!("the cost is at the rounding level of the data ({cost:.3e})");
+        }
+        if iterations >= options.max_iterations {
+            break format!("the maximum of {} iterations was reached", options.max_iterations);
+        }
+        iterations += 1;
+        let mats = lay.matrices(&theta, &d_fixed);
+        let mut aug = jacobian_and_residual(&lay, &mats, &theta, experiments, &scale);
+        // Marquardt scaling: unit columns.
+        let mut col_norm = vec![1.0; params];
+        for (q, cn) in col_norm.iter_mut().enumerate() {
+            let norm = aug.col(q).norm_l2();
+            if norm > 0.0 && norm.is_finite() {
+                *cn = norm;
+                aug.col_mut(q).iter_mut().for_each(|v| *v /= norm);
+            }
+        }
+        let r_factor = aug.qr().thin_R().to_owned();
+        let rj = r_factor.as_ref().submatrix(0, 0, params, params).to_owned();
+        let z: Vec<f64> = (0..params).map(|i| r_factor[(i, params)]).collect();
+        let svd = rj.thin_svd().map_err(|e| {
+            RefineError::Numerical(format!("the SVD of the Jacobian's R factor failed: {e:?}"))
+        })?;
+        let (u, v) = (svd.U(), svd.V());
+        let s: Vec<f64> = svd.S().column_vector().iter().copied().collect();
+        let c: Vec<f64> = (0..params).map(|q| (0..params).map(|i| u[(i, q)] * z[i]).sum()).collect();
+        let s_max2 = s.first().map_or(0.0, |v| v * v);
+        if s_max2 == 0.0 {
+            break "the Jacobian is zero: the output does not depend on the parameters".to_string();
+        }
+        let lam = lambda.get_or_insert(INITIAL_DAMPING * s_max2);
+        let theta_norm = theta.iter().map(|t| t * t).sum::<f64>().sqrt();
+        loop {
+            let coef: Vec<f64> = (0..params).map(|q| s[q] * c[q] / (s[q] * s[q] + *lam)).collect();
+            let predicted: f64 = (0..params)
+                .map(|q| {
+                    let f = *lam / (s[q] * s[q] + *lam);
+                    c[q] * c[q] * (1.0 - f * f)
+                })
+                .sum();
+            let mut delta = vec![0.0; params];
+            for (i, d) in delta.iter_mut().enumerate() {
+                *d = (0..params).map(|q| v[(i, q)] * coef[q]).sum::<f64>() / col_norm[i];
+            }
+            let step = delta.iter().map(|t| t * t).sum::<f64>().sqrt();
+            if step <= tol * (theta_norm + tol) {
+                break 'outer format!("the step ({step:.3e}) is below the tolerance relative to ‖θ‖");
+            }
+            let trial: Vec<f64> = theta.iter().zip(&delta).map(|(t, d)| t + d).collect();
+            let trial_mats = lay.matrices(&trial, &d_fixed);
+            let stable_ok = !start_stable || spectral_radius(&trial_mats.a, n).is_ok_and(|rho| rho < 1.0);
+            let trial_cost = if stable_ok {
+                residuals(&lay, &trial_mats, &trial, experiments, &scale).1
+            } else {
+                f64::INFINITY
+            };
+            let gain = if trial_cost.is_finite() && predicted > 0.0 {
+                (cost - trial_cost) / predicted
+            } else {
+                -1.0
+            };
+            if gain > 0.0 && trial_cost < cost {
+                let relative = (cost - trial_cost) / cost;
+                theta = trial;
+                cost = trial_cost;
+                cost_history.push(cost);
+                *lam *= (1.0 - (2.0 * gain - 1.0).powi(3)).max(1.0 / 3.0);
+                nu = 2.0;
+                if relative < tol {
+                    break 'outer format!(
+                        "the relative cost decrease ({relative:.3e}) is below the tolerance"
+                    );
+                }
+                break;
+            }
+            *lam *= nu;
+            nu *= 2.0;
+            if *lam > DAMPING_LIMIT * s_max2 {
+                break 'outer "no step decreases the cost (the damping reached its limit)".to_string();
+            }
+        }
+    };
+
+    let mats = lay.matrices(&theta, &d_fixed);
+    let dt = sys.dt().ok_or(RefineError::Continuous)?;
+    let system = StateSpace::discrete(
+        matrix(&mats.a, n, n),
+        matrix(&mats.b, n, m),
+        matrix(&mats.c, p, n),
+        matrix(&mats.d, p, m),
+        dt,
+    )
+    .map_err(|e| RefineError::Numerical(e.to_string()))?;
+    let x0 = (0..experiments.len()).map(|e| lay.x0(&theta, e).to_vec()).collect();
+    Ok(Refined {
+        system,
+        x0,
+        initial_cost,
+        final_cost: cost,
+        iterations,
+        stop_reason,
+        output_scale: scale,
+        cost_history,
+    })
+}
+
+/// The least-squares `x0` of each experiment for the weighted criterion: that of the model and
+/// data with each output divided by `σ_r`.
+fn weighted_initial_states(
+    sys: &StateSpace,
+    exps: &[Experiment],
+    scale: &[f64],
+) -> Result<Vec<Vec<f64>>, RefineError> {
+    let weigh = |x: &Mat<f64>| Mat::from_fn(x.nrows(), x.ncols(), |i, j| x[(i, j)] / scale[i]);
+    let weighed = StateSpace::new(sys.a().clone(), sys.b().clone(), weigh(sys.c()), weigh(sys.d()), sys.dt())
+        .map_err(|e| RefineError::Numerical(e.to_string()))?;
+    exps.iter()
+        .map(|e| {
+            let y = Mat::from_fn(e.y.nrows(), e.y.ncols(), |k, r| e.y[(k, r)] / scale[r]);
+            let exp = Experiment { u: e.u.clone(), y, source: e.source.clone() };
+            Ok(estimate_initial_state(&weighed, &exp)?)
+        })
+        .collect()
+}
+
+/// `σ_r` per output over all experiments (1 when scaling is off or the output is constant).
+fn output_scale(exps: &[Experiment], p: usize, on: bool) -> Vec<f64> {
+    if !on {
+        return vec![1.0; p];
+    }
+    (0..p)
+        .map(|r| {
+            let count: usize = exps.iter().map(|e| e.n_samples()).sum();
+            let mean =
+                exps.iter().map(|e| e.y.col_as_slice(r).iter().sum::<f64>()).sum::<f64>() / count as f64;
+            let ss: f64 = exps
+                .iter()
+                .map(|e| e.y.col_as_slice(r).iter().map(|v| (v - mean).powi(2)).sum::<f64>())
+                .sum();
+            let sd = (ss / (count.max(2) - 1) as f64).sqrt();
+            if sd > 0.0 && sd.is_finite() { sd } else { 1.0 }
+        })
+        .collect()
+}
+
+fn check_shapes(sys: &StateSpace, exp: &Experiment) -> Result<(), RefineError> {
+    let src = &exp.source;
+    if exp.u.nrows() != exp.y.nrows() {
+        return Err(RefineError::Data(format!(
+            "{src}: {} input samples but {} output samples",
+            exp.u.nrows(),
+            exp.y.nrows()
+        )));
+    }
+    if exp.u.ncols() != sys.n_inputs() {
+        return Err(RefineError::Data(format!(
+            "the model has {} inputs but {src} has {}",
+            sys.n_inputs(),
+            exp.u.ncols()
+        )));
+    }
+    if exp.y.ncols() != sys.n_outputs() {
+        return Err(RefineError::Data(format!(
+            "the model has {} outputs but {src} has {}",
+            sys.n_outputs(),
+            exp.y.ncols()
+        )));
+    }
+    if exp.y.nrows() == 0 {
+        return Err(RefineError::Data(format!("{src}: no samples")));
+    }
+    Ok(())
+}
+
+fn check_finite(exps: &[Experiment]) -> Result<(), RefineError> {
+    for exp in exps {
+        for (name, x) in [("input", &exp.u), ("output", &exp.y)] {
+            for j in 0..x.ncols() {
+                if let Some(k) = x.col_as_slice(j).iter().position(|v| !v.is_finite()) {
+                    return Err(RefineError::Data(format!(
+                        "{}: {name} {} at sample {} is not finite",
+                        exp.source,
+                        j + 1,
+                        k + 1
+                    )));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The spectral radius of row-major `a` (`n × n`).
+fn spectral_radius(a: &[f64], n: usize) -> Result<f64, RefineError> {
+    let eig = lti::poles::eigenvalues(&matrix(a, n, n)).map_err(|e| RefineError::Numerical(e.to_string()))?;
+    Ok(eig.iter().map(|z| z.norm()).fold(0.0, f64::max))
+}
