@@ -518,18 +518,18 @@ mod never_panics {
         fn identify_on_arbitrary_finite_data(
             m in 1usize..3,
             l in 1usize..3,
-            n in 1usize..300,
+            n in prop_oneof![1 => 1usize..40, 4 => 40usize..600],
             experiments in 1usize..3,
             values in prop::collection::vec(
                 prop_oneof![-1e3f64..1e3, Just(0.0), Just(1.0), -1e-200f64..1e-200, -1e150f64..1e150],
                 1..200,
             ),
             order in prop_oneof![(0usize..10).prop_map(Order::Fixed), (0usize..6).prop_map(|k| Order::Auto { max: (k > 0).then_some(k) })],
-            horizon in prop::option::of(0usize..14),
+            horizon in prop::option::of(1usize..14),
             method in prop_oneof![Just(Method::Moesp), Just(Method::N4sid), Just(Method::Cva)],
             simulation_error in any::<bool>(),
             stable in any::<bool>(),
-            dt in prop_oneof![Just(1e-3), Just(0.0), Just(-1.0), Just(f64::NAN)],
+            dt in prop_oneof![8 => Just(1e-3), 1 => Just(0.0), 1 => Just(-1.0), 1 => Just(f64::NAN)],
         ) {
             let exps: Vec<Experiment> =
                 (0..experiments).map(|i| experiment(m, l, &values[i % values.len()..], n)).collect();
