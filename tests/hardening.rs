@@ -613,3 +613,24 @@ fn data_reader_regressions() {
         }
     }
 }
+
+/// Reported to the owner of `subspace::identify` (not fixed here, the file is being edited): for
+/// a constant input the advice reads "a shorter horizon (at most 0 block rows here)", but no
+/// horizon helps a constant input, and 0 block rows is not a horizon at all.
+#[test]
+#[ignore = "subspace::identify: the persistence-of-excitation advice suggests 0 block rows"]
+fn constant_input_advice_names_no_impossible_horizon() {
+    use faer::Mat;
+    use subspace::data::Experiment;
+    use subspace::identify::{Identification, Order};
+    let n = 500;
+    let e = Experiment {
+        u: Mat::from_fn(n, 1, |_, _| 1.0),
+        y: Mat::from_fn(n, 1, |t, _| ((t * 7919) % 101) as f64 / 101.0),
+        source: "constant".into(),
+    };
+    let err = Identification::builder().order(Order::Fixed(2)).build().unwrap().run(&[e], 1e-3).unwrap_err();
+    let text = err.to_string();
+    assert!(text.contains("not persistently exciting"), "{text}");
+    assert!(!text.contains("at most 0 block rows"), "{text}");
+}
