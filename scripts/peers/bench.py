@@ -172,9 +172,29 @@ def hankel_identify(csv, val_csv, m, l_, n, s, method, work, limit, true_poles, 
     except Exception as e:
         return {"status": "error", "message": f"cannot read {model}: {e}"}
     rec.update(assess(a, b, c, d, uv, yv, true_poles))
-    v = hankel_cli.run(["validate", str(model), str(val_csv), "--input", ins, "--output", outs, "--json"], limit)
-    rec["hankel_validate"] = v.get("json") if v["status"] == "ok" else v.get("message")
+    v = hankel_cli.run(["validate", str(model), str(val_csv), "--input", ins, "--output", outs, "--fs", str(FS),
+                        "--json"], limit)
+    rec["hankel_validate_fit"] = validate_fits(v.get("json")) if v["status"] == "ok" else v.get("message")
     return rec
+
+
+def validate_fits(js):
+    """The per-output simulation fit % from `hankel validate --json` (searched by key name)."""
+    found = []
+
+    def walk(o):
+        if isinstance(o, dict):
+            for k, v in o.items():
+                if k in ("simulation_fit", "simulation_fit_percent", "fit_percent", "sim_fit") and isinstance(v, (int, float)):
+                    found.append(float(v))
+                else:
+                    walk(v)
+        elif isinstance(o, list):
+            for v in o:
+                walk(v)
+
+    walk(js)
+    return found or None
 
 
 def id_case(case, data_dir, work, limit, run_peers=True):
@@ -479,7 +499,8 @@ def markdown(res):
             label = ""
     if res.get("daisy_hankel"):
         L += ["", "## DaISy: hankel against the better of SLICOT and SIPPY (per output)", "",
-              "| set | target fit % | hankel moesp | hankel n4sid | hankel cva |", "|---|---|---|---|---|"]
+              "| set | target fit % | hankel moesp | hankel n4sid | hankel cva | `hankel validate` fit of the moesp model |",
+              "|---|---|---|---|---|---|"]
         for name, e in res["daisy_hankel"].items():
             cells = []
             for meth in HANKEL_METHODS:
@@ -489,7 +510,10 @@ def markdown(res):
                                  + ("" if r.get("stable") else " (unstable)"))
                 else:
                     cells.append(r["status"])
-            L.append(f"| {name} | " + " / ".join(fnum(t, 4) for t in e["target"]) + " | " + " | ".join(cells) + " |")
+            hv = e["moesp"].get("hankel_validate_fit")
+            hv = " / ".join(f"{v:.2f}" for v in hv) if isinstance(hv, list) else str(hv or "—").replace("|", "/")
+            L.append(f"| {name} | " + " / ".join(fnum(t, 4) for t in e["target"]) + " | " + " | ".join(cells)
+                     + f" | {hv} |")
         L += ["", "✓ = at least the target on every output; target = per output the best trusted SLICOT or SIPPY "
               "variant. Peer details: results/daisy_peers.md."]
     for sec, key, errkey in (("Balanced truncation", "reduction", "max_abs_error_on_grid"),
@@ -508,7 +532,9 @@ def markdown(res):
         if key == "reduction":
             L.append("")
             L.append("Error = max |G48 − G4| over 2000 log-spaced frequencies up to Nyquist; SLICOT's bound "
-                     f"2·Σ tail HSV = {fnum(e['peers'].get('slicot:AB09AD', {}).get('error_bound_2_sum_tail_hsv'))}.")
+                     f"2·Σ tail HSV = {fnum(e['peers'].get('slicot:AB09AD', {}).get('error_bound_2_sum_tail_hsv'))}; "
+                     "hankel's first 8 Hankel singular values against SLICOT AB09AD's: largest relative difference "
+                     f"{fnum(e['hankel'].get('max_rel_hsv_diff_vs_slicot'), 3)}.")
     fl = res.get("flapper")
     if fl:
         if "peers" in fl:

@@ -78,11 +78,14 @@ def make_rhs(p, voltage):
 
 
 def simulate(p, freq_hz=100.0, amplitude_v=100.0, duration_s=0.5, fs=10_000.0, method="DOP853", rtol=1e-9,
-             initial=(0.0, 0.0)):
+             initial=(0.0, 0.0), voltage=None):
+    """Integrate from `initial` (x, x'); the drive is a sine of `amplitude_v` volts at the actuator,
+    or `voltage(t)` if given."""
     from scipy.integrate import solve_ivp
 
-    def voltage(t):
-        return amplitude_v * math.sin(2 * math.pi * freq_hz * t)
+    if voltage is None:
+        def voltage(t):
+            return amplitude_v * math.sin(2 * math.pi * freq_hz * t)
 
     rhs, g = make_rhs(p, voltage)
     t_eval = np.arange(int(round(duration_s * fs)) + 1) / fs
@@ -92,69 +95,107 @@ def simulate(p, freq_hz=100.0, amplitude_v=100.0, duration_s=0.5, fs=10_000.0, m
 
 
 def bench(work, limit, quick=False):
-    """Time SciPy's solve_ivp on the flapper equations beside `hankel simulate` (sine drive)."""
+    """Time SciPy's solve_ivp on the flapper equations beside `hankel simulate`.
+
+    hankel simulate runs first (preset hmf-2011, its default sine, 1 V at the D/A); when it works,
+    the SciPy model is driven by the actuator voltage hankel logged (column `voltage`, linear
+    interpolation), so both integrate the same drive; x_true of the log is compared with SciPy's x.
+    hankel's plant also has the compliant mount, the amplifier and the quasi-static wing pitch, so
+    a difference measures the models' difference, not only integration error. Otherwise: a 100 Hz,
+    100 V sine at the actuator."""
     import hankel_cli
 
     p = load_params()
-    cfg = dict(freq_hz=100.0, amplitude_v=100.0, duration_s=0.2 if quick else 1.0, fs=10_000.0)
-    entry = {"case": "flapper_sine", "settings": cfg, "peers": {}}
+    cfg = dict(freq_hz=100.0, amplitude_v=100.0, duration_s=0.2 if quick else 1.0, fs=10_000.0,
+               hankel_da_amplitude_v=1.0)
+    entry = {"case": "flapper", "settings": cfg, "peers": {}}
+    log_csv = Path(work) / "flapper_hankel.csv"
+    args = ["simulate", "--preset", "hmf-2011", "--excitation", "sine", "--amplitude", str(cfg["hankel_da_amplitude_v"]),
+            "--duration", str(cfg["duration_s"]), "--fs", str(cfg["fs"]), "--seed", "1", "--out", str(log_csv),
+            "--json"]
+    walls = []
+    h = None
+    for _ in range(3):
+        h = hankel_cli.run(args, limit)
+        if h["status"] != "ok":
+            break
+        walls.append(h["wall_s"])
+    drive = None
+    x_hankel = None
+    if h["status"] == "ok":
+        entry["hankel"] = {"status": "ok", "wall_s": float(np.median(walls)), "runs": len(walls),
+                           "time_s": hankel_cli.timing_seconds(h.get("json"))}
+        try:
+            import pandas as pd
+
+            df = pd.read_csv(log_csv)
+            tl = df["t"].to_numpy(float)
+            vl = df["voltage"].to_numpy(float)
+            x_hankel = df["x_true"].to_numpy(float)
+            entry["hankel"]["x_peak_um_last_10pct"] = float(1e6 * np.max(np.abs(x_hankel[-len(x_hankel) // 10:])))
+            entry["hankel"]["phi_peak_deg_last_10pct"] = float(
+                np.degrees(np.max(np.abs(df["phi_true"].to_numpy(float)[-len(x_hankel) // 10:]))))
+
+            from scipy.interpolate import CubicSpline
+
+            # a smooth interpolant: a piecewise-linear drive has a kink at every sample, which makes
+            # the adaptive integrators reject steps
+            spline = CubicSpline(tl, vl)
+
+            def drive(t, spline=spline):
+                return float(spline(t))
+
+            entry["drive"] = "the actuator voltage logged by hankel simulate (cubic spline)"
+        except Exception as e:
+            entry["hankel"]["message"] = f"cannot read {log_csv}: {e}"
+    else:
+        entry["hankel"] = {"status": h["status"], "message": h.get("message")}
+    if drive is None:
+        entry["drive"] = f"sine {cfg['freq_hz']} Hz, {cfg['amplitude_v']} V at the actuator"
     ref = None
     for method, rtol in (("DOP853", 1e-10), ("RK45", 1e-6), ("LSODA", 1e-6)):
         times = []
         for _ in range(3):
             t0 = time.perf_counter()
-            t, x, phi, nfev = simulate(p, method=method, rtol=rtol, **cfg)
+            t, x, phi, nfev = simulate(p, method=method, rtol=rtol, voltage=drive,
+                                       **{k: cfg[k] for k in ("freq_hz", "amplitude_v", "duration_s", "fs")})
             times.append(time.perf_counter() - t0)
         if ref is None:
             ref = (t, x, phi)
+        tail = max(1, len(x) // 10)
         rec = {"status": "ok", "time_s": float(np.median(times)), "runs": 3, "nfev": int(nfev), "rtol": rtol,
-               "x_peak_um_last_cycle": float(1e6 * np.max(np.abs(x[-int(cfg['fs'] / cfg['freq_hz']):]))),
-               "phi_peak_deg_last_cycle": float(np.degrees(np.max(np.abs(phi[-int(cfg['fs'] / cfg['freq_hz']):])))),
+               "x_peak_um_last_10pct": float(1e6 * np.max(np.abs(x[-tail:]))),
+               "phi_peak_deg_last_10pct": float(np.degrees(np.max(np.abs(phi[-tail:])))),
                "max_abs_x_diff_vs_DOP853_um": float(1e6 * np.max(np.abs(x - ref[1])))}
+        if x_hankel is not None:
+            k = min(len(x), len(x_hankel))
+            rec["max_abs_x_diff_vs_hankel_um"] = float(1e6 * np.max(np.abs(x[:k] - x_hankel[:k])))
+        ht = entry["hankel"].get("time_s") or entry["hankel"].get("wall_s")
+        if ht:
+            rec["ratio_to_hankel"] = rec["time_s"] / ht
         entry["peers"][f"scipy:solve_ivp({method})"] = rec
-    log_csv = Path(work) / "flapper_hankel.csv"
-    args = ["simulate", "--preset", "hmf-2011", "--excitation", "sine", "--amplitude", str(cfg["amplitude_v"]),
-            "--duration", str(cfg["duration_s"]), "--fs", str(cfg["fs"]), "--seed", "1", "--out", str(log_csv)]
-    h = hankel_cli.run(args, limit)
-    if h["status"] == "ok":
-        rec = {"status": "ok", "wall_s": h["wall_s"], "time_s": hankel_cli.timing_seconds(h.get("json"))}
-        try:
-            import pandas as pd
-
-            df = pd.read_csv(log_csv)
-            xcol = next((c for c in df.columns if c.lower().startswith("x")), None)
-            if xcol is not None:
-                xs = df[xcol].to_numpy(float)
-                scale = 1e-6 if "um" in xcol.lower() else 1.0
-                k = min(len(xs), len(ref[1]))
-                rec["max_abs_x_diff_vs_scipy_um"] = float(1e6 * np.max(np.abs(xs[:k] * scale - ref[1][:k])))
-                rec["note"] = f"compared column {xcol!r}; hankel's sine frequency/sensor noise may differ"
-        except Exception as e:
-            rec["message"] = f"cannot compare {log_csv}: {e}"
-        entry["hankel"] = rec
-        ht = rec.get("time_s") or rec["wall_s"]
-        for r in entry["peers"].values():
-            r["ratio_to_hankel"] = r["time_s"] / ht
-    else:
-        entry["hankel"] = {"status": h["status"], "message": h.get("message")}
     entry["summary_md"] = summary_md(entry)
     return entry
 
 
 def summary_md(entry):
-    rows = ["| who | t s | wall s | ratio | x peak µm | φ peak ° | note |", "|---|---:|---:|---:|---:|---:|---|"]
+    def f(v):
+        return "—" if v is None else f"{v:.4g}"
+
+    rows = ["| who | t s | wall s | ratio | x peak µm (last 10 %) | φ peak ° | max abs x diff vs hankel µm | note |",
+            "|---|---:|---:|---:|---:|---:|---:|---|"]
     for who, r in [("hankel simulate", entry["hankel"])] + list(entry["peers"].items()):
         if r["status"] != "ok":
-            rows.append(f"| {who} | {r['status']} ({str(r.get('message')).replace('|', '/')}) | | | | | |")
+            rows.append(f"| {who} | {r['status']} ({str(r.get('message')).replace('|', '/')}) | | | | | | |")
             continue
-        def f(v):
-            return "—" if v is None else f"{v:.4g}"
+        note = f"nfev {r['nfev']}, rtol {r['rtol']}" if "nfev" in r else ""
         rows.append(f"| {who} | {f(r.get('time_s'))} | {f(r.get('wall_s'))} | {f(r.get('ratio_to_hankel'))} | "
-                    f"{f(r.get('x_peak_um_last_cycle'))} | {f(r.get('phi_peak_deg_last_cycle'))} | "
-                    f"{r.get('note', '') or ('nfev ' + str(r.get('nfev', '')) + ', rtol ' + str(r.get('rtol', '')))} |")
-    return (f"Sine {entry['settings']['freq_hz']} Hz, {entry['settings']['amplitude_v']} V, {entry['settings']['duration_s']} s, output at "
-                           f"{entry['settings']['fs']:.0f} Hz, from rest; alpha held at alpha_0; parameters data/hmf-2011.json.\n\n"
-                           + "\n".join(rows))
+                    f"{f(r.get('x_peak_um_last_10pct'))} | {f(r.get('phi_peak_deg_last_10pct'))} | "
+                    f"{f(r.get('max_abs_x_diff_vs_hankel_um'))} | {note} |")
+    st = entry["settings"]
+    return (f"Drive: {entry.get('drive')}; {st['duration_s']} s, output at {st['fs']:.0f} Hz, from rest. SciPy "
+            "side: the DESIGN.md equation of motion (fourbar, quadratic drag at alpha_0, no mount, no amplifier), "
+            "parameters data/hmf-2011.json.\n\n" + "\n".join(rows))
 
 
 if __name__ == "__main__":
