@@ -10,6 +10,7 @@ pub mod commands;
 pub mod error;
 pub mod output;
 pub mod plot;
+pub mod reproduce;
 
 pub use error::{CliError, CliResult, ErrorKind};
 
@@ -50,6 +51,8 @@ pub enum Command {
     Design(commands::design::Args),
     /// Validate a model on data: simulation and prediction fit, residual tests, SVG.
     Validate(commands::validate::Args),
+    /// The whole paper end to end: every figure as SVG, report.html, summary.json, models, logs.
+    Reproduce(reproduce::Args),
 }
 
 /// Runs a parsed command line. `argv` is the raw command line, recorded in provenance.
@@ -64,5 +67,6 @@ pub fn run(cli: &Cli, argv: &[String]) -> CliResult<()> {
         Command::Theory(a) => commands::theory::run(a, argv),
         Command::Design(a) => commands::design::run(a),
         Command::Validate(a) => commands::validate::run(a),
+        Command::Reproduce(a) => reproduce::run(a, argv),
     }
 }

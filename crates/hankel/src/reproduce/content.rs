@@ -1,0 +1,1005 @@
+//! What the output folder holds: the figures, the model files, `summary.json` and the report's
+//! text and tables, all built from [`Results`] (pure functions, no I/O).
+
+use super::figures::{Figure, bode_curve, bode_figure, curve, xy_figure};
+use super::report::{Block, Table, render};
+use super::study::{Spread, error_percent};
+use super::{AmplitudePoint, Results, Settings};
+use crate::commands::{fmt_g, provenance};
+use crate::error::{CliError, CliResult};
+use crate::output::finite_or_null;
+use crate::plot::singular_values::singular_values_svg;
+use crate::plot::time_series::{Panel, time_series_svg};
+use lti::{Model, StateSpace};
+use serde_json::{Value, json};
+
+/// The paper's numbers (§I, §II, §IV).
+pub const PAPER_P_T_HZ: f64 = 133.0;
+/// The identified resonance the paper states.
+pub const PAPER_P_I_HZ: f64 = 127.0;
+/// The earlier model of [1]: predicted and measured (Hz).
+pub const EARLIER_MODEL_HZ: (f64, f64) = (170.0, 110.0);
+
+/// A file of the output folder: its name and its bytes.
+pub type OutputFile = (String, Vec<u8>);
+
+/// File names of the model files.
+pub const MODEL_FILES: [&str; 4] = ["p_i_48.json", "p_i_4.json", "p_i_4_continuous.json", "p_t.json"];
+
+/// The CSV file a preset's log is written to (its sidecar adds `.json`).
+pub fn log_file(preset: &str) -> String {
+    format!("{preset}.csv")
+}
+
+fn f1(x: f64) -> String {
+    if x.is_finite() { format!("{x:.1}") } else { "–".into() }
+}
+
+fn f2(x: f64) -> String {
+    if x.is_finite() { format!("{x:.2}") } else { "–".into() }
+}
+
+fn f3(x: f64) -> String {
+    if x.is_finite() { format!("{x:.3}") } else { "–".into() }
+}
+
+fn opt_hz(r: Option<super::study::Resonance>) -> f64 {
+    r.map_or(f64::NAN, |r| r.freq_hz)
+}
+
+/// The headline comparison: `(quantity, this reproduction, the paper)` rows.
+pub fn headline_rows(
+    p_t_hz: f64,
+    p_i_hz: f64,
+    p_i_reduced_hz: f64,
+    order: usize,
+    reduced: usize,
+) -> Vec<Vec<String>> {
+    let (e_pred, e_meas) = EARLIER_MODEL_HZ;
+    vec![
+        vec!["resonance of P_T (|P_T| peak, Hz)".into(), f1(p_t_hz), fmt_g(PAPER_P_T_HZ)],
+        vec![format!("resonance of P_I, order {order} (|P_I| peak, Hz)"), f1(p_i_hz), fmt_g(PAPER_P_I_HZ)],
+        vec![format!("resonance of P_I, order {reduced}, continuous (Hz)"), f1(p_i_reduced_hz), "–".into()],
+        vec![
+            "error 100 (f_T − f_I)/f_I (%)".into(),
+            format!("{:+.1}", error_percent(p_t_hz, p_i_hz)),
+            format!("{:+.1} (\"approximately 5 %\")", error_percent(PAPER_P_T_HZ, PAPER_P_I_HZ)),
+        ],
+        vec![
+            "earlier model [1]: predicted vs measured (Hz), error (%)".into(),
+            "–".into(),
+            format!(
+                "{} vs {}: {:+.1} (\"roughly 50 %\")",
+                fmt_g(e_pred),
+                fmt_g(e_meas),
+                error_percent(e_pred, e_meas)
+            ),
+        ],
+    ]
+}
+
+/// A spread as JSON.
+pub fn spread_json(s: &Spread) -> Value {
+    json!({
+        "n": s.n,
+        "mean": finite_or_null(s.mean),
+        "std": finite_or_null(s.std),
+        "min": finite_or_null(s.min),
+        "max": finite_or_null(s.max),
+    })
+}
+
+/// The seed study's resonances and the errors of `P_T` against each.
+pub fn seed_spreads(peaks_hz: &[f64], p_t_hz: f64) -> (Spread, Spread) {
+    let errors: Vec<f64> = peaks_hz.iter().map(|&f| error_percent(p_t_hz, f)).collect();
+    (Spread::of(peaks_hz), Spread::of(&errors))
+}
+
+fn amplitude_json(a: &AmplitudePoint) -> Value {
+    match &a.outcome {
+        Err(e) => json!({ "amplitude_v_rms": a.amplitude_v, "error": e }),
+        Ok(o) => json!({
+            "amplitude_v_rms": a.amplitude_v,
+            "stroke_pp_deg": finite_or_null(o.stroke_pp_deg),
+            "phidot_rms_rad_s": finite_or_null(o.phidot_rms),
+            "p_i_peak_hz": o.peak.map(|r| r.freq_hz),
+            "p_i_peak_rel_dc_db": o.peak.map(|r| r.rel_dc_db),
+            "p_i_natural_frequency_hz": o.pole.map(|p| p.natural_frequency_hz),
+            "p_i_damping_ratio": o.pole.map(|p| p.damping_ratio),
+            "linearised_peak_hz": o.linearised_peak.map(|r| r.freq_hz),
+            "linearised_damping_ratio": o.linearised_pole.map(|p| p.damping_ratio),
+        }),
+    }
+}
+
+/// `summary.json`.
+pub fn summary(r: &Results) -> Value {
+    let s = &r.settings;
+    let h = &r.headline;
+    let d = &r.design;
+    let p_t_hz = d.p_t_peak.freq_hz;
+    let p_i_hz = h.peak.freq_hz;
+    let peaks: Vec<f64> = r.seeds.iter().map(|sp| sp.peak_hz).collect();
+    let (peak_spread, error_spread) = seed_spreads(&peaks, p_t_hz);
+    json!({
+        "format": "hankel-reproduce/1",
+        "quick": s.quick,
+        "p_t_peak_hz": p_t_hz,
+        "p_i_peak_hz": p_i_hz,
+        "error_percent": error_percent(p_t_hz, p_i_hz),
+        "p_i_reduced_continuous_peak_hz": h.reduced_continuous_peak.map(|p| p.freq_hz),
+        "p_i_reduced_peak_hz": h.reduced_peak.map(|p| p.freq_hz),
+        "p_i_peaks_hz": h.peaks_hz,
+        "p_i_resonance_pole": h.pole.map(|p| json!({
+            "natural_frequency_hz": p.natural_frequency_hz, "damping_ratio": p.damping_ratio })),
+        "order": h.identified.order,
+        "horizon": s.horizon,
+        "method": "MOESP",
+        "reduced_order": s.reduced_order,
+        "paper": {
+            "p_t_peak_hz": PAPER_P_T_HZ,
+            "p_i_peak_hz": PAPER_P_I_HZ,
+            "error_percent": error_percent(PAPER_P_T_HZ, PAPER_P_I_HZ),
+            "earlier_model": {
+                "predicted_hz": EARLIER_MODEL_HZ.0,
+                "measured_hz": EARLIER_MODEL_HZ.1,
+                "error_percent": error_percent(EARLIER_MODEL_HZ.0, EARLIER_MODEL_HZ.1),
+            },
+        },
+        "experiment": {
+            "preset": h.run.preset,
+            "excitation": "noise",
+            "amplitude_v_rms": h.run.config.amplitude_v,
+            "duration_s": h.run.config.duration_s,
+            "fs_hz": h.run.config.fs_hz,
+            "seed": h.run.config.seed,
+            "substeps": h.run.config.substeps,
+            "samples": h.run.log.len(),
+            "stroke_pp_deg": finite_or_null(h.stroke_pp_deg),
+            "phidot_rms_rad_s": finite_or_null(h.phidot_rms),
+        },
+        "identification": {
+            "method": "MOESP",
+            "order": h.identified.order,
+            "horizon": s.horizon,
+            "feedthrough": false,
+            "detrend": "mean",
+            "r_factor_path": format!("{:?}", h.identified.path),
+            "order_reason": h.identified.order_reason,
+            "singular_values": h.identified.singular_values,
+            "warnings": h.identified.warnings,
+            "reduction": {
+                "method": "balanced truncation (square root)",
+                "order": s.reduced_order,
+                "hankel_singular_values": h.reduction.hankel_singular_values,
+                "error_bound": finite_or_null(h.reduction.error_bound),
+            },
+            "conversion": "ZOH d2c",
+        },
+        "p_t": {
+            "m_eq_kg": d.p_t.m_eq,
+            "b_eq_n_s_per_m": d.p_t.b_eq,
+            "k_eq_n_per_m": d.p_t.k_eq,
+            "zeta": d.p_t.zeta,
+            "f_n_hz": d.p_t.f_n_hz,
+            "f_d_hz": finite_or_null(d.p_t.f_d_hz),
+            "f_peak_hz": d.p_t.f_peak_hz,
+            "alpha_deg": [30, 45, 60],
+            "alpha_peaks_hz": d.damping.iter().map(|(_, m)| m.f_peak_hz).collect::<Vec<_>>(),
+            "alpha_zeta": d.damping.iter().map(|(_, m)| m.zeta).collect::<Vec<_>>(),
+        },
+        "amplitude_study": {
+            "order": s.amplitude_order.0,
+            "horizon": s.amplitude_order.1,
+            "duration_s": s.amplitude_duration_s,
+            "seed": s.seed,
+            "points": r.amplitudes.iter().map(amplitude_json).collect::<Vec<_>>(),
+        },
+        "seed_spread": {
+            "order": h.identified.order,
+            "horizon": s.horizon,
+            "duration_s": s.duration_s,
+            "seeds": r.seeds.iter().map(|sp| sp.seed).collect::<Vec<_>>(),
+            "p_i_peaks_hz": peaks,
+            "p_i_peak_hz": spread_json(&peak_spread),
+            "error_percent": spread_json(&error_spread),
+        },
+        "actuator_bench": {
+            "order": s.bench_order.0,
+            "horizon": s.bench_order.1,
+            "duration_s": r.bench.run.config.duration_s,
+            "fs_hz": r.bench.run.config.fs_hz,
+            "flat_band_max_deviation_db_below_300_hz": r.bench.flat_band_dev_db,
+            "phase_at_100_hz_deg": r.bench.phase_100hz_deg,
+            "resonance_hz": r.bench.resonance.map(|p| p.freq_hz),
+        },
+        "design": {
+            "optimal_l3_um": d.l3_optimum.l3_m * 1e6,
+            "optimal_l3_f_d_hz": d.l3_optimum.f_d_hz,
+            "optimal_l3_characteristic_velocity_rad_s": d.l3_optimum.characteristic_velocity,
+            "unloaded_actuator_resonance_hz": d.actuator_resonance_hz,
+            "transmission_optimum_um": d.optimum.as_ref().map(|o| [o.fourbar.l1 * 1e6, o.fourbar.l2 * 1e6, o.fourbar.l3 * 1e6, o.fourbar.l4 * 1e6]),
+        },
+        "errata": d.errata.iter().map(|e| json!({
+            "location": e.location, "printed": e.printed, "recomputed": e.recomputed, "note": e.note })).collect::<Vec<_>>(),
+    })
+}
+
+/// The equivalent `hankel` commands of the headline pipeline and the design figures.
+pub fn commands(r: &Results) -> Vec<String> {
+    let s = &r.settings;
+    let c = &r.headline.run.config;
+    let b = &r.bench.run.config;
+    let (ao, ah) = s.amplitude_order;
+    let (bo, bh) = s.bench_order;
+    let log = log_file("hmf-2011");
+    vec![
+        "# Fig. 5 experiment and P_I".into(),
+        format!(
+            "hankel simulate --preset hmf-2011 --excitation noise --amplitude {} --duration {} --fs {} --seed {} --out {log}",
+            c.amplitude_v, c.duration_s, c.fs_hz, c.seed
+        ),
+        format!(
+            "hankel identify {log} --input u --output y --time-column t --detrend mean --method moesp --order {} --horizon {} --no-feedthrough --stream --svd-svg singular_values.svg --out p_i_48.json",
+            r.headline.identified.order, s.horizon
+        ),
+        format!("hankel reduce p_i_48.json --order {} --out p_i_4.json", s.reduced_order),
+        "hankel convert p_i_4.json --to continuous --method zoh --out p_i_4_continuous.json".into(),
+        "hankel theory --out p_t.json".into(),
+        "hankel bode p_i_48.json p_i_4.json --normalize-dc --svg fig05_p_i.svg".into(),
+        "hankel bode p_t.json p_i_48.json p_i_4_continuous.json --normalize-dc --svg fig15_p_t_vs_p_i.svg"
+            .into(),
+        "# Fig. 9: the actuator bench".into(),
+        format!(
+            "hankel simulate --preset actuator-bench --excitation noise --amplitude {} --duration {} --fs {} --seed {} --out {}",
+            b.amplitude_v,
+            b.duration_s,
+            b.fs_hz,
+            b.seed,
+            log_file("actuator-bench")
+        ),
+        format!(
+            "hankel identify {} --input u --output y --time-column t --detrend mean --order {bo} --horizon {bh} --no-feedthrough --stream --out bench.json",
+            log_file("actuator-bench")
+        ),
+        "# Design figures (Figs 11, 13, 16, 17, 18)".into(),
+        "hankel design transmission --optimize --svg fig11_transmission.svg".into(),
+        "hankel design drag --svg fig13_drag.svg".into(),
+        "hankel design damping --svg fig16_p_t_alpha.svg".into(),
+        format!(
+            "hankel design l3-sweep --l3-um {}:{} --points {} --svg-dir .",
+            fmt_g(s.l3_range.0 * 1e6),
+            fmt_g(s.l3_range.1 * 1e6),
+            s.l3_points
+        ),
+        "# Amplitude study: for each A in the table".into(),
+        format!(
+            "hankel simulate --preset hmf-2011 --excitation noise --amplitude A --duration {} --fs {} --seed {} --out a.csv",
+            s.amplitude_duration_s, s.fs_hz, s.seed
+        ),
+        format!(
+            "hankel identify a.csv --input u --output y --time-column t --detrend mean --order {ao} --horizon {ah} --no-feedthrough --stream --out a.json"
+        ),
+        "# Seed study: for each seed K in the table".into(),
+        format!(
+            "hankel simulate --preset hmf-2011 --excitation noise --duration {} --fs {} --seed K --out k.csv",
+            s.duration_s, s.fs_hz
+        ),
+        format!(
+            "hankel identify k.csv --input u --output y --time-column t --detrend mean --order {} --horizon {} --no-feedthrough --stream --out k.json",
+            r.headline.identified.order, s.horizon
+        ),
+    ]
+}
+
+fn bode_grid(fs_hz: f64) -> Vec<f64> {
+    lti::freq::log_space(10.0, 0.49 * fs_hz, 900)
+}
+
+/// Every figure of the report, in reading order.
+pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
+    let s = &r.settings;
+    let h = &r.headline;
+    let d = &r.design;
+    let n = h.identified.order;
+    let nr = s.reduced_order;
+    let grid = bode_grid(s.fs_hz);
+    let pk = |x: Option<super::study::Resonance>| x.map(|r| vec![r.freq_hz]).unwrap_or_default();
+    let mut figs = Vec::new();
+
+    // The experiment.
+    let t = h.run.log.column("t").unwrap_or(&[]);
+    let show = t.len().min((0.2 * s.fs_hz) as usize).max(2).min(t.len());
+    if show >= 2 {
+        let col = |name: &str, scale: f64| -> Vec<f64> {
+            h.run.log.column(name).map(|v| v[..show].iter().map(|x| x * scale).collect()).unwrap_or_default()
+        };
+        let panels = vec![
+            Panel { y_desc: "u at the D/A [V]".into(), curves: vec![("u".into(), col("u", 1.0))] },
+            Panel {
+                y_desc: "actuator tip [µm]".into(),
+                curves: vec![("y (laser)".into(), col("y", 1e6)), ("x (true)".into(), col("x_true", 1e6))],
+            },
+            Panel {
+                y_desc: "wing angle φ [deg]".into(),
+                curves: vec![("φ".into(), col("phi_true", 180.0 / std::f64::consts::PI))],
+            },
+        ];
+        figs.push(Figure::new(
+            "experiment.svg",
+            "The Fig. 5 experiment (first 0.2 s)",
+            format!(
+                "hmf-2011 virtual flapper driven by band-limited noise, {} V RMS at the D/A, {} s at {} Hz, seed {}; the laser reads the actuator tip (noise, 1 µm resolution, 16-bit A/D).",
+                h.run.config.amplitude_v, h.run.config.duration_s, h.run.config.fs_hz, h.run.config.seed
+            ),
+            time_series_svg("The Fig. 5 experiment (first 0.2 s)", &t[..show], &panels, 900),
+        )?);
+    }
+
+    figs.push(bode_figure(
+        "fig05_p_i.svg",
+        "Fig. 5: identified model P_I",
+        format!(
+            "P_I identified by MOESP (horizon {}, order {n}) and its balanced truncation to order {nr}, both discrete (dt = {} s), normalised to 0 dB at DC. Peaks marked: order {n} at {} Hz.",
+            s.horizon,
+            1.0 / s.fs_hz,
+            h.peaks_hz.iter().map(|f| format!("{f:.0}")).collect::<Vec<_>>().join(", ")
+        ),
+        &[
+            bode_curve(&format!("P_I, order {n}"), &h.identified.system, &grid, true, h.peaks_hz.clone())?,
+            bode_curve(&format!("P_I, order {nr}"), &h.reduction.system, &grid, true, pk(h.reduced_peak))?,
+        ],
+    )?);
+
+    figs.push(Figure::new(
+        "singular_values.svg",
+        "Singular values of the identification",
+        format!(
+            "Singular values of the weighted projection (MOESP, horizon {}): the first {n} states are kept (the paper's order); {}",
+            s.horizon, h.identified.order_reason
+        ),
+        singular_values_svg("Singular values (MOESP)", &h.identified.singular_values, Some(n), (900, 520)),
+    )?);
+    figs.push(Figure::new(
+        "hankel_singular_values.svg",
+        "Hankel singular values of P_I",
+        format!(
+            "Hankel singular values of the order-{n} P_I; balanced truncation keeps {nr}. Glover's bound on the H∞ error: {}.",
+            fmt_g(h.reduction.error_bound)
+        ),
+        singular_values_svg("Hankel singular values of P_I", &h.reduction.hankel_singular_values, Some(nr), (900, 520)),
+    )?);
+
+    // Fig. 9.
+    let bg = bode_grid(r.bench.run.config.fs_hz);
+    figs.push(bode_figure(
+        "fig09_actuator_bench.svg",
+        "Fig. 9: the actuator bench",
+        format!(
+            "actuator-bench preset (actuator tip pinned to a force sensor, clamp resonance): identified (MOESP, order {}, horizon {}, {} s at {} Hz) against the preset's exact linear model, DC-normalised. Flat within {:.2} dB below 300 Hz, phase {:.1}° at 100 Hz.",
+            s.bench_order.0,
+            s.bench_order.1,
+            r.bench.run.config.duration_s,
+            r.bench.run.config.fs_hz,
+            r.bench.flat_band_dev_db,
+            r.bench.phase_100hz_deg
+        ),
+        &[
+            bode_curve("identified", &r.bench.identified.system, &bg, true, pk(r.bench.resonance))?,
+            bode_curve("exact linear model", &r.bench.truth, &bg, true, vec![])?,
+        ],
+    )?);
+
+    // Fig. 11.
+    let mut tcurves = Vec::new();
+    for (name, fb, pts) in &d.transmission {
+        tcurves.push(curve(&format!("{name}: eq. 2"), pts.iter().map(|p| (p.0 * 1e6, p.1.to_degrees()))));
+        tcurves.push(curve(
+            &format!("{name}: lever x/L3 (L3 = {:.0} µm)", fb.l3 * 1e6),
+            pts.iter().map(|p| (p.0 * 1e6, p.2.to_degrees())),
+        ));
+    }
+    figs.push(xy_figure(
+        "fig11_transmission.svg",
+        "Fig. 11: fourbar transmission, exact and linear",
+        ("actuator displacement x [µm]", "wing angle φ [deg]"),
+        format!(
+            "φ(x) from eq. 2 (atan2 form) against the lever φ = x/L3 over ±250 µm, for the paper's nominal geometry (300, 500, 300, 630 µm), the paper's optimised one (312, 400, 291, 498 µm){}.",
+            d.optimum.as_ref().map_or(String::new(), |o| format!(
+                " and this program's Nelder–Mead optimum ({:.0}, {:.0}, {:.0}, {:.0} µm; cost {} against the nominal's {})",
+                o.fourbar.l1 * 1e6, o.fourbar.l2 * 1e6, o.fourbar.l3 * 1e6, o.fourbar.l4 * 1e6, fmt_g(o.cost), fmt_g(o.start_cost)))
+        ),
+        &tcurves,
+        &[],
+    )?);
+
+    // Fig. 13.
+    figs.push(xy_figure(
+        "fig13_drag.svg",
+        "Fig. 13: nonlinear and linearised drag over a period",
+        ("time [ms]", "drag force [µN]"),
+        "120° stroke at 100 Hz, α = 45° at mid-stroke and 90° at reversal; eq. 10 (nonlinear) against eq. 11 linearised at the peak velocity and α = 45° (magnitudes, as the paper plots them).".into(),
+        &[
+            curve("nonlinear (eq. 10)", d.drag.iter().map(|p| (p.t * 1e3, p.nonlinear * 1e6))),
+            curve("linearised (eq. 11)", d.drag.iter().map(|p| (p.t * 1e3, p.linearised * 1e6))),
+        ],
+        &[],
+    )?);
+
+    // Fig. 15.
+    let cgrid = lti::freq::log_space(10.0, 0.49 * s.fs_hz, 900);
+    figs.push(bode_figure(
+        "fig15_p_t_vs_p_i.svg",
+        "Fig. 15: P_T against P_I",
+        format!(
+            "P_T from Table I (eq. 17, b_eq from eq. 15) against P_I (order {n}, discrete) and its order-{nr} reduction in continuous time, all DC-normalised. Resonances: P_T {:.1} Hz, P_I {:.1} Hz.",
+            d.p_t_peak.freq_hz, h.peak.freq_hz
+        ),
+        &[
+            bode_curve("P_T (theory)", &d.p_t_system, &cgrid, true, vec![d.p_t_peak.freq_hz])?,
+            bode_curve(&format!("P_I, order {n}"), &h.identified.system, &grid, true, vec![h.peak.freq_hz])?,
+            bode_curve(
+                &format!("P_I, order {nr}, continuous"),
+                &h.reduced_continuous,
+                &cgrid,
+                true,
+                pk(h.reduced_continuous_peak),
+            )?,
+        ],
+    )?);
+
+    // Fig. 16.
+    let mut dcurves = Vec::new();
+    for (alpha, m) in &d.damping {
+        let sys = m.state_space_dc_normalised().map_err(|e| CliError::job(format!("Fig. 16: {e}")))?;
+        dcurves.push(bode_curve(
+            &format!("α = {alpha:.0}° (ζ = {:.3})", m.zeta),
+            &sys,
+            &cgrid,
+            false,
+            m.f_peak_hz.into_iter().collect(),
+        )?);
+    }
+    figs.push(bode_figure(
+        "fig16_p_t_alpha.svg",
+        "Fig. 16: P_T linearised at α = 30°, 45°, 60°",
+        "P_T with the drag linearised at φ̇₀ = 392 rad/s and α₀ = 30°, 45°, 60° (β fixed by Table I's b), DC-normalised.".into(),
+        &dcurves,
+    )?);
+
+    // Figs 17, 18.
+    let l3 = |f: fn(&fwmav::design::L3Point) -> f64| d.l3_sweep.iter().map(move |p| (p.l3_m * 1e6, f(p)));
+    let opt = d.l3_optimum.l3_m * 1e6;
+    let table_l3 = 1e6 / d.params.transmission_ratio;
+    let (lo, hi) = (s.l3_range.0 * 1e6, s.l3_range.1 * 1e6);
+    figs.push(xy_figure(
+        "fig17_fd_vs_l3.svg",
+        "Fig. 17: damped resonance against L3",
+        ("L3 [µm] (T = 1/L3)", "frequency [Hz]"),
+        format!(
+            "Eq. 20 with the square root's ratio the right way up: f_d = ω_d/2π of P_T against L3; the unloaded actuator's {:.0} Hz is the asymptote. Marked: Table I's T (L3 = {:.0} µm) and the velocity-optimal L3.",
+            d.actuator_resonance_hz, table_l3
+        ),
+        &[
+            curve("f_d (eq. 19-20)", l3(|p| p.f_d_hz)),
+            curve("f_n (eq. 18)", l3(|p| p.f_n_hz)),
+            curve("unloaded actuator", [(lo, d.actuator_resonance_hz), (hi, d.actuator_resonance_hz)]),
+        ],
+        &[(table_l3, "Table I".into()), (opt, format!("optimum {opt:.0} µm"))],
+    )?);
+    figs.push(xy_figure(
+        "fig18_velocity_vs_l3.svg",
+        "Fig. 18: characteristic wing velocity against L3",
+        ("L3 [µm] (T = 1/L3)", "φ̇_char = |φ|·ω_d [rad/s]"),
+        format!(
+            "Eq. 21 with the DC stroke amplitude at the blocked force: maximal at L3 = {opt:.1} µm (φ̇_char = {:.0} rad/s, f_d = {:.1} Hz).",
+            d.l3_optimum.characteristic_velocity, d.l3_optimum.f_d_hz
+        ),
+        &[curve("φ̇_char", l3(|p| p.characteristic_velocity))],
+        &[(table_l3, "Table I".into()), (opt, format!("optimum {opt:.0} µm"))],
+    )?);
+
+    // Beyond the paper: amplitude study.
+    let ok: Vec<(f64, &super::AmplitudeOutcome)> =
+        r.amplitudes.iter().filter_map(|a| a.outcome.as_ref().ok().map(|o| (a.amplitude_v, o))).collect();
+    let (a0, a1) = r.amplitudes.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), a| {
+        (lo.min(a.amplitude_v), hi.max(a.amplitude_v))
+    });
+    let flat = |v: f64| vec![(a0, v), (a1, v)];
+    let marker = [(h.run.config.amplitude_v, "Fig. 5 run".to_string())];
+    let (ao, ah) = s.amplitude_order;
+    figs.push(xy_figure(
+        "amplitude_resonance.svg",
+        "Resonance against drive amplitude",
+        ("noise drive [V RMS at the D/A]", "resonance [Hz]"),
+        format!(
+            "P_I (MOESP, order {ao}, horizon {ah}: enough to read the first resonance) at each drive level, {} s records, seed {}; beside P_T and the flapper linearised at each run's RMS wing velocity (statistical linearisation of the quadratic drag).",
+            s.amplitude_duration_s, s.seed
+        ),
+        &[
+            curve("P_I (identified)", ok.iter().filter_map(|(a, o)| o.peak.map(|p| (*a, p.freq_hz)))),
+            curve("flapper linearised at RMS φ̇", ok.iter().filter_map(|(a, o)| o.linearised_peak.map(|p| (*a, p.freq_hz)))),
+            curve("P_T (Table I)", flat(d.p_t_peak.freq_hz)),
+        ],
+        &marker,
+    )?);
+    figs.push(xy_figure(
+        "amplitude_damping.svg",
+        "Damping of the resonance against drive amplitude",
+        ("noise drive [V RMS at the D/A]", "damping ratio ζ"),
+        "Damping ratio of the pole pair behind the resonance: P_I's, the statistically linearised flapper's, and P_T's ζ (constant: linearised once at α = 45°, φ̇ = 392 rad/s).".into(),
+        &[
+            curve("P_I (identified)", ok.iter().filter_map(|(a, o)| o.pole.map(|p| (*a, p.damping_ratio)))),
+            curve("flapper linearised at RMS φ̇", ok.iter().filter_map(|(a, o)| o.linearised_pole.map(|p| (*a, p.damping_ratio)))),
+            curve("P_T (Table I)", flat(d.p_t.zeta)),
+        ],
+        &marker,
+    )?);
+
+    // Seed study overlay.
+    let band = lti::freq::log_space(40.0, 400.0, 500);
+    let mut scurves = vec![bode_curve("P_T", &d.p_t_system, &band, true, vec![])?];
+    for sp in &r.seeds {
+        scurves.push(bode_curve(
+            &format!("P_I seed {}", sp.seed),
+            &sp.system,
+            &band,
+            true,
+            vec![sp.peak_hz],
+        )?);
+    }
+    figs.push(bode_figure(
+        "seed_spread.svg",
+        "P_I over repeated experiments",
+        format!(
+            "P_I (order {n}, horizon {}) from {} experiments that differ only in the noise seed (excitation and sensor noise), DC-normalised, 40-400 Hz, with P_T.",
+            s.horizon,
+            r.seeds.len()
+        ),
+        &scurves,
+    )?);
+    Ok(figs)
+}
+
+fn model_file(system: &StateSpace, label: &str, argv: &[String], what: Value) -> Vec<u8> {
+    let mut m = Model::new(system.clone());
+    m.inputs = vec!["u".into()];
+    m.outputs = vec!["y".into()];
+    m.label = Some(label.into());
+    m.provenance = provenance(argv, what);
+    let mut text = m.to_json_string();
+    text.push('\n');
+    text.into_bytes()
+}
+
+fn settings_table(s: &Settings, r: &Results) -> Table {
+    let h = &r.headline;
+    let c = &h.run.config;
+    let rows = vec![
+        vec![
+            "experiment".into(),
+            format!(
+                "hmf-2011 virtual flapper, band-limited noise (0–{} Hz) at {} V RMS (the preset's default), {} s at {} Hz = {} samples, seed {}, {} RK4 steps per sample",
+                match &c.excitation {
+                    flapper::Excitation::Noise { f_max_hz, .. } => fmt_g(*f_max_hz),
+                    _ => "?".into(),
+                },
+                c.amplitude_v,
+                c.duration_s,
+                c.fs_hz,
+                h.run.log.len(),
+                c.seed,
+                c.substeps
+            ),
+        ],
+        vec![
+            "run".into(),
+            format!(
+                "stroke {:.0}° peak to peak, RMS wing velocity {:.0} rad/s",
+                h.stroke_pp_deg, h.phidot_rms
+            ),
+        ],
+        vec![
+            "identification".into(),
+            format!(
+                "MOESP, past = future horizon {}, order {} (fixed, as the paper), no feedthrough (the A/D samples y before u acts), means removed; R factor by the {:?} path",
+                s.horizon, h.identified.order, h.identified.path
+            ),
+        ],
+        vec![
+            "reduction".into(),
+            format!(
+                "balanced truncation (square root) to order {}; Glover's bound 2Σ discarded HSV = {}",
+                s.reduced_order,
+                fmt_g(h.reduction.error_bound)
+            ),
+        ],
+        vec!["conversion".into(), "zero-order-hold d2c (matrix logarithm)".into()],
+        vec![
+            "resonance".into(),
+            "frequency of the largest |G| peak in 40–400 Hz (refined between grid points)".into(),
+        ],
+        vec![
+            "variant".into(),
+            if s.quick {
+                "--quick: shorter records, lower order, fewer seeds and amplitudes".into()
+            } else {
+                "full".into()
+            },
+        ],
+    ];
+    Table::new("How the headline numbers were made", &["step", "settings"], rows)
+}
+
+fn table_i(r: &Results) -> Table {
+    let p = &r.design.params;
+    let mut rows: Vec<Vec<String>> = vec![
+        vec![
+            "actuator mass".into(),
+            "m_a".into(),
+            fmt_g(p.actuator_mass * 1e6),
+            "mg".into(),
+            "20".into(),
+            "–".into(),
+        ],
+        vec![
+            "wing inertia".into(),
+            "J_φ".into(),
+            fmt_g(p.wing_inertia * 1e12),
+            "mg·mm²".into(),
+            "45.3".into(),
+            "–".into(),
+        ],
+        vec![
+            "transmission ratio".into(),
+            "T".into(),
+            fmt_g(p.transmission_ratio),
+            "rad/m".into(),
+            "2,857".into(),
+            format!("1/L3 = {:.1}", 1.0 / p.fourbar.l3),
+        ],
+        vec![
+            "radius to centre of pressure".into(),
+            "r_cp".into(),
+            fmt_g(p.r_cp * 1e3),
+            "mm".into(),
+            "10.1".into(),
+            "–".into(),
+        ],
+        vec![
+            "aerodynamic damping".into(),
+            "b".into(),
+            fmt_g(p.aerodynamic_damping * 1e6),
+            "µN·s/rad".into(),
+            "2.91 µN·s/m".into(),
+            "unit: see errata".into(),
+        ],
+        vec![
+            "actuator stiffness".into(),
+            "k_a".into(),
+            fmt_g(p.actuator_stiffness),
+            "N/m".into(),
+            "300".into(),
+            "–".into(),
+        ],
+        vec![
+            "transmission stiffness".into(),
+            "k_t".into(),
+            fmt_g(p.flexure_stiffness * 1e6),
+            "µN·m/rad".into(),
+            "5.4872".into(),
+            "–".into(),
+        ],
+    ];
+    for d in &r.design.derived {
+        let (scale, unit) = match d.symbol.as_str() {
+            "m_eq" => (1e6, "mg"),
+            _ => (1.0, d.unit.as_str()),
+        };
+        rows.push(vec![
+            d.name.clone(),
+            d.symbol.clone(),
+            format!("{:.4}", d.recomputed * scale),
+            unit.into(),
+            fmt_g(d.table_value * scale),
+            format!("{:+.2} %", 100.0 * d.relative_difference),
+        ]);
+    }
+    Table::new(
+        "Table I (physical parameters) with the equivalent parameters recomputed from eq. 14–16",
+        &["parameter", "symbol", "used here", "unit", "printed", "recomputed vs printed"],
+        rows,
+    )
+}
+
+fn pt_table(r: &Results) -> Table {
+    let d = &r.design;
+    let mut rows = vec![vec![
+        "45° (Table I)".into(),
+        format!("{:.4}", d.p_t.b_eq),
+        f3(d.p_t.zeta),
+        f1(d.p_t.f_n_hz),
+        f1(d.p_t.f_d_hz),
+        d.p_t.f_peak_hz.map_or("–".into(), f1),
+    ]];
+    for (alpha, m) in &d.damping {
+        rows.push(vec![
+            format!("{alpha:.0}° (Fig. 16)"),
+            format!("{:.4}", m.b_eq),
+            f3(m.zeta),
+            f1(m.f_n_hz),
+            f1(m.f_d_hz),
+            m.f_peak_hz.map_or("–".into(), f1),
+        ]);
+    }
+    Table::new(
+        "P_T at φ̇₀ = 392 rad/s: natural (eq. 18), damped (eq. 19) and peak frequency ω_n√(1−2ζ²)",
+        &["α₀", "b_eq [N·s/m]", "ζ", "f_n [Hz]", "f_d [Hz]", "|P_T| peak [Hz]"],
+        rows,
+    )
+}
+
+fn amplitude_table(r: &Results) -> Table {
+    let p_t = r.design.p_t_peak.freq_hz;
+    let rows = r
+        .amplitudes
+        .iter()
+        .map(|a| match &a.outcome {
+            Err(e) => vec![
+                fmt_g(a.amplitude_v),
+                format!("not identified: {e}"),
+                "".into(),
+                "".into(),
+                "".into(),
+                "".into(),
+                "".into(),
+                "".into(),
+            ],
+            Ok(o) => {
+                let f = opt_hz(o.peak);
+                vec![
+                    fmt_g(a.amplitude_v),
+                    f1(o.stroke_pp_deg),
+                    f1(o.phidot_rms),
+                    f1(f),
+                    o.pole.map_or("–".into(), |p| f3(p.damping_ratio)),
+                    f1(opt_hz(o.linearised_peak)),
+                    o.linearised_pole.map_or("–".into(), |p| f3(p.damping_ratio)),
+                    format!("{:+.1}", error_percent(p_t, f)),
+                ]
+            }
+        })
+        .collect();
+    let (o, h) = r.settings.amplitude_order;
+    Table::new(
+        &format!(
+            "P_I against drive amplitude (order {o}, horizon {h}); P_T: {p_t:.1} Hz, ζ = {:.3}",
+            r.design.p_t.zeta
+        ),
+        &[
+            "drive [V RMS]",
+            "stroke [° p-p]",
+            "RMS φ̇ [rad/s]",
+            "P_I resonance [Hz]",
+            "P_I ζ",
+            "linearised flapper [Hz]",
+            "linearised ζ",
+            "P_T error vs P_I [%]",
+        ],
+        rows,
+    )
+}
+
+fn seed_table(r: &Results) -> Table {
+    let p_t = r.design.p_t_peak.freq_hz;
+    let mut rows: Vec<Vec<String>> = r
+        .seeds
+        .iter()
+        .map(|sp| {
+            vec![sp.seed.to_string(), f2(sp.peak_hz), format!("{:+.2}", error_percent(p_t, sp.peak_hz))]
+        })
+        .collect();
+    let peaks: Vec<f64> = r.seeds.iter().map(|sp| sp.peak_hz).collect();
+    let (ps, es) = seed_spreads(&peaks, p_t);
+    for (name, a, b) in [
+        ("mean", ps.mean, es.mean),
+        ("std (n − 1)", ps.std, es.std),
+        ("min", ps.min, es.min),
+        ("max", ps.max, es.max),
+    ] {
+        rows.push(vec![name.into(), f2(a), format!("{b:+.2}")]);
+    }
+    Table::new(
+        &format!(
+            "Resonance of P_I (order {}, horizon {}) over {} noise seeds, and P_T's error against each",
+            r.headline.identified.order,
+            r.settings.horizon,
+            r.seeds.len()
+        ),
+        &["seed", "P_I resonance [Hz]", "error of P_T [%]"],
+        rows,
+    )
+}
+
+fn errata_table(r: &Results) -> Table {
+    Table::new(
+        "Misprints and inconsistencies of the paper (values recomputed from Table I by fwmav::theory::errata_for)",
+        &["where", "printed", "recomputed", "note"],
+        r.design
+            .errata
+            .iter()
+            .map(|e| vec![e.location.clone(), e.printed.clone(), e.recomputed.clone(), e.note.clone()])
+            .collect(),
+    )
+}
+
+/// The report's blocks.
+pub fn blocks(r: &Results) -> Vec<Block> {
+    let s = &r.settings;
+    let h = &r.headline;
+    let d = &r.design;
+    let p_t = d.p_t_peak.freq_hz;
+    let p_i = h.peak.freq_hz;
+    let peaks: Vec<f64> = r.seeds.iter().map(|sp| sp.peak_hz).collect();
+    let (ps, es) = seed_spreads(&peaks, p_t);
+    let mut b = vec![
+        Block::Paragraph(
+            "Reproduction of B. M. Finio, N. O. Pérez-Arancibia and R. J. Wood, \"System identification and a linear time-invariant model of an insect-sized flapping-wing micro air vehicle\" (2011), with the virtual flapper in place of the robot. Question: does the linear lumped-parameter model P_T (Table I) predict the resonance of the nonlinear actuator-transmission-wing system as identified from input/output data (P_I)?".into(),
+        ),
+        Block::Heading("Headline".into()),
+        Block::Table(Table::new(
+            "Resonance of P_T and of P_I",
+            &["quantity", "this reproduction", "paper"],
+            headline_rows(p_t, p_i, opt_hz(h.reduced_continuous_peak), h.identified.order, s.reduced_order),
+        )),
+        Block::Paragraph(format!(
+            "P_T's resonance is the frequency of its magnitude peak, ω_n√(1−2ζ²)/2π = {:.1} Hz (ζ = {:.3}; f_n = {:.1} Hz, f_d = {:.1} Hz), which is the paper's 133 Hz. P_I's is {:.1} Hz, so P_T is off by {:+.1} %. Over {} noise seeds P_I's resonance is {:.2} ± {:.2} Hz (min {:.2}, max {:.2}), and P_T's error {:+.2} ± {:.2} %: the error is read against that spread.",
+            p_t, d.p_t.zeta, d.p_t.f_n_hz, d.p_t.f_d_hz, p_i, error_percent(p_t, p_i), ps.n, ps.mean, ps.std, ps.min, ps.max, es.mean, es.std
+        )),
+        Block::Table(settings_table(s, r)),
+        Block::Heading("How it was made".into()),
+        Block::Paragraph(
+            "Each number can be remade with the hankel commands below (the same presets, seeds and settings; `hankel reproduce` runs them in-process, the seed and amplitude experiments on two threads).".into(),
+        ),
+        Block::Commands(commands(r)),
+        Block::Heading("The experiment and the identified model P_I".into()),
+        Block::Figure("experiment.svg".into()),
+        Block::Figure("fig05_p_i.svg".into()),
+        Block::Figure("singular_values.svg".into()),
+        Block::Figure("hankel_singular_values.svg".into()),
+        Block::Heading("The actuator".into()),
+        Block::Figure("fig09_actuator_bench.svg".into()),
+        Block::Heading("The theoretical model P_T".into()),
+        Block::Table(table_i(r)),
+        Block::Table(pt_table(r)),
+        Block::Figure("fig11_transmission.svg".into()),
+        Block::Figure("fig13_drag.svg".into()),
+        Block::Heading("Comparison".into()),
+        Block::Figure("fig15_p_t_vs_p_i.svg".into()),
+        Block::Figure("fig16_p_t_alpha.svg".into()),
+        Block::Heading("Implications for design".into()),
+        Block::Figure("fig17_fd_vs_l3.svg".into()),
+        Block::Figure("fig18_velocity_vs_l3.svg".into()),
+        Block::Heading("Beyond the paper: drive amplitude".into()),
+        Block::Paragraph(
+            "The drag is quadratic in the wing velocity, so the damping that a linear model sees grows with the stroke. P_I is identified at each drive level (up to about the 120° stroke of the paper's typical kinematics; a higher level drives the fourbar out of its range) and compared with P_T, which is linearised once, and with the flapper linearised at each run's RMS wing velocity.".into(),
+        ),
+        Block::Table(amplitude_table(r)),
+        Block::Figure("amplitude_resonance.svg".into()),
+        Block::Figure("amplitude_damping.svg".into()),
+        Block::Heading("Beyond the paper: repeated experiments".into()),
+        Block::Table(seed_table(r)),
+        Block::Figure("seed_spread.svg".into()),
+        Block::Heading("Misprints found".into()),
+        Block::Table(errata_table(r)),
+        Block::Heading("Files".into()),
+        Block::Paragraph(format!(
+            "Models (hankel-model/1): {}. Simulated logs: {} and {} with their .json sidecars. Every figure is also a separate .svg; summary.json holds the key numbers.",
+            MODEL_FILES.join(", "),
+            log_file("hmf-2011"),
+            log_file("actuator-bench")
+        )),
+    ];
+    if !h.identified.warnings.is_empty() {
+        b.push(Block::Paragraph(format!("Identification warnings: {}", h.identified.warnings.join("; "))));
+    }
+    b
+}
+
+/// Every in-memory file of the output folder (`name`, bytes) and the summary.
+pub fn build(r: &Results, argv: &[String]) -> CliResult<(Vec<OutputFile>, Value)> {
+    let s = &r.settings;
+    let h = &r.headline;
+    let figs = figures(r)?;
+    let summary = summary(r);
+    let html =
+        render("hankel reproduce: a linear model of an insect-sized flapping-wing robot", &blocks(r), &figs)
+            .map_err(CliError::job)?;
+    let mut files: Vec<OutputFile> = Vec::new();
+    for f in &figs {
+        let mut svg = super::report::inline_svg(&f.svg).to_string();
+        svg.push('\n');
+        files.push((f.file.clone(), svg.into_bytes()));
+    }
+    let data = json!([{ "file": log_file("hmf-2011") }]);
+    files.push((
+        MODEL_FILES[0].into(),
+        model_file(
+            &h.identified.system,
+            &format!("P_I (order {})", h.identified.order),
+            argv,
+            json!({
+            "method": "moesp", "order": h.identified.order, "horizon": s.horizon, "detrend": "mean",
+            "feedthrough": false, "data": data, "singular_values": h.identified.singular_values }),
+        ),
+    ));
+    files.push((
+        MODEL_FILES[1].into(),
+        model_file(
+            &h.reduction.system,
+            &format!("P_I (order {})", s.reduced_order),
+            argv,
+            json!({
+            "reduced_from": MODEL_FILES[0], "method": "balanced truncation (square root)",
+            "hankel_singular_values": h.reduction.hankel_singular_values,
+            "error_bound": finite_or_null(h.reduction.error_bound) }),
+        ),
+    ));
+    files.push((
+        MODEL_FILES[2].into(),
+        model_file(
+            &h.reduced_continuous,
+            &format!("P_I (order {}, continuous)", s.reduced_order),
+            argv,
+            json!({
+            "converted_from": MODEL_FILES[1], "method": "zoh" }),
+        ),
+    ));
+    files.push((
+        MODEL_FILES[3].into(),
+        model_file(
+            &r.design.p_t_system,
+            "P_T",
+            argv,
+            json!({
+            "model": "P_T = (F_b/V_max)/(m_eq s^2 + b_eq s + k_eq), m/V", "params": "hmf-2011 (Table I)",
+            "alpha_deg": 45, "phidot_rad_s": 392 }),
+        ),
+    ));
+    let mut text =
+        serde_json::to_string_pretty(&summary).map_err(|e| CliError::job(format!("summary.json: {e}")))?;
+    text.push('\n');
+    files.push(("summary.json".into(), text.into_bytes()));
+    files.push(("report.html".into(), html.into_bytes()));
+    Ok((files, summary))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_headline_table_states_both_errors() {
+        let rows = headline_rows(132.7, 128.0, 130.0, 48, 4);
+        assert_eq!(rows.len(), 5);
+        assert_eq!(rows[0][1], "132.7");
+        assert_eq!(rows[1][2], "127");
+        // (132.7 − 128)/128 = +3.7 %; the paper's (133 − 127)/127 = +4.7 %; [1]'s (170 − 110)/110 = +54.5 %.
+        assert_eq!(rows[3][1], "+3.7");
+        assert!(rows[3][2].starts_with("+4.7"), "{}", rows[3][2]);
+        assert!(rows[4][2].contains("+54.5"), "{}", rows[4][2]);
+        assert_eq!(headline_rows(f64::NAN, 1.0, f64::NAN, 48, 4)[0][1], "–");
+    }
+
+    #[test]
+    fn seed_spreads_are_of_the_peaks_and_of_the_errors() {
+        let (p, e) = seed_spreads(&[125.0, 130.0, 135.0], 132.0);
+        assert!((p.mean - 130.0).abs() < 1e-12 && (p.std - 5.0).abs() < 1e-12);
+        assert_eq!((p.min, p.max), (125.0, 135.0));
+        // Errors 100(132 − f)/f: +5.6 %, +1.54 %, −2.22 %.
+        assert!((e.max - 100.0 * 7.0 / 125.0).abs() < 1e-12);
+        assert!((e.min - 100.0 * -3.0 / 135.0).abs() < 1e-12);
+        let j = spread_json(&Spread::of(&[]));
+        assert!(j["mean"].is_null() && j["n"] == 0);
+    }
+}
