@@ -1,5 +1,39 @@
 //! # flapper — the virtual flapper
+//!
+//! A time-domain simulation of the Harvard Microrobotic Fly's single-wing flapper (Finio,
+//! Pérez-Arancibia & Wood 2011, Fig. 3): a high-voltage amplifier drives a piezoelectric
+//! actuator, whose tip drives the fourbar transmission and the wing; the wing pitches passively
+//! and meets quadratic quasi-steady drag; the airframe is a compliant mount; a laser measures the
+//! actuator tip and a double-cantilever beam the lift. It produces the input/output logs from
+//! which `P_I` is identified, without a robot.
+//!
+//! - [`plant`]: the equations of motion (derived in its module docs) and their right-hand side;
+//! - [`excitation`]: chirp, Schroeder multisine, PRBS, band-limited noise, sine;
+//! - [`integrator`]: fixed-step RK4 with zero-order-hold input;
+//! - [`preset`]: parameter sets (`hmf-2011`, `linear`, `actuator-bench`) with sources;
+//! - [`simulate()`]: one run, returning a [`Log`] (CSV + JSON sidecar);
+//! - [`linear`]: the exact linear model of a preset ([`linear_model`]) for tests and comparison.
+//!
+//! ```no_run
+//! let preset = flapper::Preset::load("hmf-2011")?;
+//! let config = flapper::SimulationConfig::from_preset(&preset);
+//! let log = flapper::simulate(&preset, &config, &mut |_| {})?;
+//! log.to_csv(&mut std::io::stdout()).unwrap();
+//! # Ok::<(), flapper::Error>(())
+//! ```
+
 pub mod error;
 pub mod excitation;
 pub mod integrator;
+pub mod linear;
+pub mod log;
+pub mod plant;
+pub mod preset;
+pub mod simulate;
+
 pub use error::{Error, Result};
+pub use excitation::{Excitation, ExcitationKind, Sweep};
+pub use linear::{equivalent_damping, linear_model, linear_model_with_damping};
+pub use log::Log;
+pub use preset::Preset;
+pub use simulate::{AccuracyReport, SimulationConfig, simulate, step_halving_check};

@@ -1,0 +1,106 @@
+//! The simulation log: named columns of samples, written as CSV with a JSON sidecar.
+//!
+//! Numbers are written with Rust's shortest round-trip formatting of `f64` (`{}`), so reading
+//! the CSV back gives the identical bits, and the same simulation gives the same bytes.
+
+use serde_json::Value;
+use std::io::{self, Write};
+
+/// A table of equally long, named columns, and a JSON description of how it was made.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Log {
+    names: Vec<String>,
+    columns: Vec<Vec<f64>>,
+    /// Sidecar: preset name and every parameter, seed, excitation, version.
+    pub metadata: Value,
+}
+
+impl Log {
+    /// An empty log with the given column names, each with room for `capacity` rows.
+    pub fn new(names: &[&str], capacity: usize) -> Log {
+        Log {
+            names: names.iter().map(|s| s.to_string()).collect(),
+            columns: names.iter().map(|_| Vec::with_capacity(capacity)).collect(),
+            metadata: Value::Null,
+        }
+    }
+
+    /// Appends one row (one value per column, in column order).
+    #[inline]
+    pub fn push_row(&mut self, row: &[f64]) {
+        debug_assert_eq!(row.len(), self.columns.len());
+        for (c, v) in self.columns.iter_mut().zip(row) {
+            c.push(*v);
+        }
+    }
+
+    /// Column names in order.
+    pub fn names(&self) -> &[String] {
+        &self.names
+    }
+
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        self.columns.first().map_or(0, Vec::len)
+    }
+
+    /// Whether the log has no rows.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// A column by name.
+    pub fn column(&self, name: &str) -> Option<&[f64]> {
+        self.names.iter().position(|n| n == name).map(|i| self.columns[i].as_slice())
+    }
+
+    /// Writes the CSV: a header line of names, then one line per row.
+    pub fn to_csv(&self, out: &mut impl Write) -> io::Result<()> {
+        let mut w = io::BufWriter::new(out);
+        writeln!(w, "{}", self.names.join(","))?;
+        let mut line = String::with_capacity(24 * self.names.len());
+        for r in 0..self.len() {
+            line.clear();
+            for (i, c) in self.columns.iter().enumerate() {
+                if i > 0 {
+                    line.push(',');
+                }
+                use std::fmt::Write as _;
+                // Display of f64 is the shortest string that parses back to the same value.
+                let _ = write!(line, "{}", c[r]);
+            }
+            line.push('\n');
+            w.write_all(line.as_bytes())?;
+        }
+        w.flush()
+    }
+
+    /// The sidecar as pretty JSON text.
+    pub fn metadata_json(&self) -> String {
+        serde_json::to_string_pretty(&self.metadata).unwrap_or_else(|_| "null".into())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_round_trips_exactly() {
+        let mut log = Log::new(&["t", "y"], 3);
+        let vals = [0.1 + 0.2, 1e-300, -123456.789e-17, f64::MIN_POSITIVE, 1.0 / 3.0];
+        for v in vals {
+            log.push_row(&[v, -v]);
+        }
+        let mut buf = Vec::new();
+        log.to_csv(&mut buf).unwrap();
+        let text = String::from_utf8(buf).unwrap();
+        let mut lines = text.lines();
+        assert_eq!(lines.next(), Some("t,y"));
+        for (line, v) in lines.zip(vals) {
+            let mut f = line.split(',').map(|s| s.parse::<f64>().unwrap());
+            assert_eq!(f.next().unwrap().to_bits(), v.to_bits());
+            assert_eq!(f.next().unwrap().to_bits(), (-v).to_bits());
+        }
+    }
+}

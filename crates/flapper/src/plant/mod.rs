@@ -1,0 +1,741 @@
+//! The nonlinear plant: actuator, fourbar transmission, wing, compliant mount and sensors.
+//!
+//! ## Equation of motion (one mechanical coordinate, plus the mount)
+//!
+//! `x` is the actuator tip's deflection relative to the airframe (the transmission's input) and
+//! `φ = g(x)` the flapping angle, `φ̇ = g'(x) ẋ`. Without a mount the kinetic and potential
+//! energies are
+//!
+//! ```text
+//! K = ½ m_a ẋ² + ½ J_φ g'(x)² ẋ²,        U = ½ k_a x² + ½ k_t g(x)²
+//! ```
+//!
+//! and Lagrange's equation `d/dt ∂K/∂ẋ − ∂K/∂x + ∂U/∂x = Q` gives, with
+//! `d/dt (J g'² ẋ) = J g'² ẍ + 2 J g' g'' ẋ²` and `∂K/∂x = J g' g'' ẋ²`,
+//!
+//! ```text
+//! (m_a + J_φ g'²) ẍ + J_φ g' g'' ẋ² + k_a x + k_t g g' + g' r_cp F_D(φ̇, α) = F_a(t)
+//! ```
+//!
+//! The generalised drag force is `g' r_cp F_D`: the drag `F_D` acts at `r_cp`, its moment about
+//! the flapping axis is `r_cp F_D`, and a moment `M` on `φ` does the virtual work
+//! `M δφ = M g' δx`. With `g = T x` and `F_D = b φ̇` this is eq. 13–17:
+//! `m_eq = m_a + T² J_φ`, `b_eq = T² r_cp b`, `k_eq = k_a + T² k_t`.
+//!
+//! ## The mount (compliant "mechanical ground")
+//!
+//! The paper's identified `P_I` has a second resonance near 750 Hz that the one-degree-of-freedom
+//! model lacks (§II: "vibration of components that are considered mechanical ground ... such as
+//! the airframe"). Here the airframe — carrying the actuator's base and the transmission's ground
+//! pivot — is a mass `m_m` on a spring `k_m` and damper `c_m` to the lab, moving by `z` along the
+//! actuator's stroke. The tip's absolute velocity is `ż + ẋ`; the wing rotates about a pivot on the
+//! airframe (its translational inertia is neglected with its mass). So
+//!
+//! ```text
+//! K = ½ m_a (ẋ + ż)² + ½ J_φ g'² ẋ² + ½ m_m ż²,     U = ½ k_a x² + ½ k_t g² + ½ k_m z²
+//! ```
+//!
+//! and, since the actuator force acts between base and tip (virtual work `F_a δx`),
+//!
+//! ```text
+//! [m_a + J g'²   m_a      ] [ẍ]   [F_a − J g' g'' ẋ² − k_a x − k_t g g' − g' r_cp F_D − b_a ẋ]
+//! [m_a           m_a + m_m] [z̈] = [−c_m ż − k_m z                                             ]
+//! ```
+//!
+//! **The laser is fixed to the lab and measures the tip relative to the lab, `x + z`**, so the
+//! mount mode appears in the measured output directly.
+//!
+//! For the actuator bench (`Load::ForceSensor`, Fig. 8) there is no transmission; the tip is held
+//! by a force sensor of stiffness `k_s` fixed to the lab, adding `U_s = ½ k_s (x + z)²`, and the
+//! mount is the clamp holding the actuator's base. The measured force is `k_s (x + z)`.
+//!
+//! ## Actuator and amplifier
+//!
+//! The amplifier is first order: `V̇ = 2π f_a (clip(G u, ±V_lim) − V)`. The actuator is a force
+//! source behind its spring and mass: `F_a = F_b (V − h)/V_max`, optionally
+//! - saturated: `F_a ← F_s tanh(F_a/F_s)`;
+//! - hysteretic (Bouc–Wen, rate independent): `ḣ = a V̇ − β |V̇| h − γ V̇ |h|`;
+//! - softened by the field: `k_a(V) = k_a (1 − κ |V|/V_max)`.
+//!
+//! ## Wing
+//!
+//! Drag and lift are quasi-steady (fwmav::aero, Dickinson's `C_D`, `C_L`):
+//! `F_D = ½ρβ C_D(α) φ̇|φ̇|`, `F_L = ½ρβ C_L(α) φ̇²`. The angle of attack is either prescribed,
+//! or from the **quasi-static passive rotation**: the pitch inertia is neglected (eq. 7–9: the
+//! pitching mode holds 1/47 of the flapping mode's kinetic energy), so the hinge spring balances
+//! the aerodynamic moment of the normal force `F_N = ½ρβ C_N(α) φ̇²`, `C_N = √(C_L² + C_D²)`,
+//! acting `d_cp` behind the pitch axis:
+//!
+//! ```text
+//! k_ψ (π/2 − α) = ½ρβ C_N(α) φ̇² d_cp        (α = 90°: wing vertical, no rotation)
+//! ```
+//!
+//! whose root `α(|φ̇|)` is tabulated (bisection per node, cubic Hermite in between).
+//!
+//! ## Lift sensor
+//!
+//! The double-cantilever beam is `ÿ + 2ζω ẏ + ω² y = ω² F_v` on the vertical force
+//! `F_v = F_L − m_w z̈_w`, the lift plus the inertial reaction of the wing's centre of mass, which
+//! sits `d_w` behind the pitch axis at height `z_w = −d_w sin α`. To avoid `α̈`, the state is
+//! `q = y + ω² m_w z_w`, which obeys `q̈ + 2ζω q̇ + ω² q = ω² F_L + 2ζω³ m_w ż_w + ω⁴ m_w z_w`
+//! with `ż_w = −d_w cos α · α̇` and `α̇ = α'(|φ̇|) sign(φ̇) φ̈`.
+
+pub(crate) mod tables;
+
+use crate::error::{Error, Result};
+use crate::preset::{Drag, Load, Preset, SensorKind, Transmission, WingRotation};
+use fwmav::aero;
+use std::f64::consts::{FRAC_PI_2, PI};
+use tables::QuinticTable;
+
+/// Number of state variables.
+pub const STATES: usize = 10;
+/// Indices into the state vector.
+pub mod idx {
+    /// Tip deflection relative to the airframe (m).
+    pub const X: usize = 0;
+    /// Its velocity (m/s).
+    pub const XD: usize = 1;
+    /// Mount displacement relative to the lab (m).
+    pub const Z: usize = 2;
+    /// Its velocity (m/s).
+    pub const ZD: usize = 3;
+    /// Amplifier output voltage (V).
+    pub const V: usize = 4;
+    /// Bouc–Wen hysteresis variable (V).
+    pub const H: usize = 5;
+    /// Output sensor filter state 1 (the filtered measurement).
+    pub const S1: usize = 6;
+    /// Output sensor filter state 2 (its rate, second order only).
+    pub const S2: usize = 7;
+    /// Lift sensor state `q` (N).
+    pub const Q: usize = 8;
+    /// Its rate (N/s).
+    pub const QD: usize = 9;
+}
+
+/// The plant's state vector.
+pub type State = [f64; STATES];
+
+/// Everything the plant computes at one instant besides the derivative.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Signals {
+    /// Flapping angle (rad).
+    pub phi: f64,
+    /// Flapping velocity (rad/s).
+    pub phidot: f64,
+    /// Angle of attack (rad).
+    pub alpha: f64,
+    /// Drag (N), signed with `φ̇`.
+    pub drag: f64,
+    /// Lift (N).
+    pub lift: f64,
+    /// Actuator force (N).
+    pub actuator_force: f64,
+    /// The measured physical quantity before the sensor (m or N).
+    pub measured: f64,
+    /// Lift-sensor reading before noise (N).
+    pub lift_sensor: f64,
+}
+
+#[derive(Debug, Clone)]
+enum Kinematics {
+    /// No transmission (actuator bench).
+    None,
+    Linear(f64),
+    Table(QuinticTable<1>),
+}
+
+#[derive(Debug, Clone)]
+enum Aero {
+    Off,
+    Linear {
+        damping: f64,
+    },
+    /// Quasi-static wing: table of [α, drag magnitude, lift] in |φ̇|, plus the exact model beyond.
+    QuasiStatic {
+        table: QuinticTable<4>,
+        wing: WingModel,
+    },
+    Prescribed {
+        omega: f64,
+        phase: f64,
+        wing: WingModel,
+    },
+}
+
+/// Coefficients of the quasi-steady wing.
+#[derive(Debug, Clone, Copy)]
+struct WingModel {
+    half_rho_beta: f64,
+    hinge_stiffness: f64,
+    hinge_cp_offset: f64,
+}
+
+impl WingModel {
+    fn normal_coefficient(alpha: f64) -> f64 {
+        aero::lift_coefficient(alpha).hypot(aero::drag_coefficient(alpha))
+    }
+
+    /// Quasi-static angle of attack at flapping speed `s = |φ̇|` (bisection: the balance is
+    /// monotone in α because `C_N` increases with α on [0, 90°]).
+    fn quasi_static_alpha(&self, s: f64) -> f64 {
+        let moment = self.half_rho_beta * s * s * self.hinge_cp_offset;
+        if moment == 0.0 {
+            return FRAC_PI_2;
+        }
+        let f = |a: f64| self.hinge_stiffness * (FRAC_PI_2 - a) - moment * Self::normal_coefficient(a);
+        if f(0.0) <= 0.0 {
+            return 0.0;
+        }
+        let (mut lo, mut hi) = (0.0, FRAC_PI_2);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if f(mid) > 0.0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        0.5 * (lo + hi)
+    }
+
+    /// `dα/ds` by implicit differentiation of the balance.
+    fn quasi_static_alpha_slope(&self, s: f64, alpha: f64) -> f64 {
+        if alpha <= 0.0 || s == 0.0 {
+            return 0.0;
+        }
+        let k = self.half_rho_beta * self.hinge_cp_offset;
+        let eps = 1e-6;
+        let cn = Self::normal_coefficient(alpha);
+        let dcn =
+            (Self::normal_coefficient(alpha + eps) - Self::normal_coefficient(alpha - eps)) / (2.0 * eps);
+        -2.0 * k * cn * s / (self.hinge_stiffness + k * s * s * dcn)
+    }
+
+    /// [α, |drag|, lift, sin α] and their derivatives in `s`.
+    fn quasi_static(&self, s: f64) -> [(f64, f64); 4] {
+        let a = self.quasi_static_alpha(s);
+        let da = self.quasi_static_alpha_slope(s, a);
+        let eps = 1e-6;
+        let dcd = (aero::drag_coefficient(a + eps) - aero::drag_coefficient(a - eps)) / (2.0 * eps);
+        let dcl = (aero::lift_coefficient(a + eps) - aero::lift_coefficient(a - eps)) / (2.0 * eps);
+        let cd = aero::drag_coefficient(a);
+        let cl = aero::lift_coefficient(a);
+        let q = self.half_rho_beta;
+        [
+            (a, da),
+            (q * cd * s * s, q * (dcd * da * s * s + 2.0 * cd * s)),
+            (q * cl * s * s, q * (dcl * da * s * s + 2.0 * cl * s)),
+            (a.sin(), a.cos() * da),
+        ]
+    }
+}
+
+/// The wing's instantaneous aerodynamic state.
+#[derive(Debug, Clone, Copy)]
+struct WingState {
+    alpha: f64,
+    drag: f64,
+    lift: f64,
+    sin_alpha: f64,
+    dsin_alpha_dphidot: f64,
+    sin_alpha_rate_t: f64,
+}
+
+impl WingState {
+    fn rigid(drag: f64) -> Self {
+        WingState {
+            alpha: FRAC_PI_2,
+            drag,
+            lift: 0.0,
+            sin_alpha: 1.0,
+            dsin_alpha_dphidot: 0.0,
+            sin_alpha_rate_t: 0.0,
+        }
+    }
+}
+
+/// The amplifier over one sample interval: the input is held, so the first-order amplifier's
+/// output is exact, `V(t) = V* + (V₀ − V*) e^{−ω_a (t − t₀)}`, `V* = clip(G u)`.
+///
+/// The RK4 stages only ever ask for `V` at multiples of half a substep after `t₀`; the decay
+/// factors there are computed once per run ([`DecayTable`]), which saves an `exp` per stage.
+#[derive(Debug, Clone, Copy)]
+pub struct Drive<'a> {
+    t0: f64,
+    v0: f64,
+    target: f64,
+    omega: f64,
+    decay: Option<&'a DecayTable>,
+}
+
+/// `e^{−ω_a τ}` at `τ = j·h/2`, `j = 0, 1, …, 2·substeps`.
+#[derive(Debug, Clone)]
+pub struct DecayTable {
+    half_step: f64,
+    inv_half_step: f64,
+    factors: Vec<f64>,
+}
+
+impl DecayTable {
+    /// The table for bandwidth `omega` (rad/s), substep `h` and `substeps` per interval.
+    pub fn new(omega: f64, h: f64, substeps: usize) -> DecayTable {
+        let half_step = 0.5 * h;
+        DecayTable {
+            half_step,
+            inv_half_step: 1.0 / half_step,
+            factors: (0..=2 * substeps).map(|j| (-omega * half_step * j as f64).exp()).collect(),
+        }
+    }
+}
+
+impl Drive<'_> {
+    /// A constant voltage (amplifier settled), for tests.
+    pub fn constant(v: f64) -> Drive<'static> {
+        Drive { t0: 0.0, v0: v, target: v, omega: 0.0, decay: None }
+    }
+
+    /// `(V, V̇)` at time `t`.
+    #[inline]
+    pub fn voltage(&self, t: f64) -> (f64, f64) {
+        let tau = t - self.t0;
+        let e = match self.decay {
+            Some(d) => {
+                let j = (tau * d.inv_half_step + 0.5).max(0.0) as usize;
+                match d.factors.get(j) {
+                    // Exactly a stage time (up to rounding of t): use the stored factor.
+                    Some(f) if (tau - j as f64 * d.half_step).abs() <= 1e-9 * d.half_step => *f,
+                    _ => (-self.omega * tau).exp(),
+                }
+            }
+            None => (-self.omega * tau).exp(),
+        };
+        let dv = (self.v0 - self.target) * e;
+        (self.target + dv, -self.omega * dv)
+    }
+}
+
+/// The sensor's linear low-pass filter, advanced exactly over a step `h` for an input that is
+/// the cubic Hermite interpolant of the measured quantity `m` and its rate `ṁ` at both ends:
+/// `s(h) = Φ s(0) + Σ_j Γ_j c_j` with `c = [m₀, h ṁ₀, m₁, h ṁ₁]`. `Φ` and `Γ_j` are computed
+/// once by integrating the filter with a very fine RK4 step. This keeps a filter far faster than
+/// the mechanics out of the RK4 step (whose stability would otherwise bound the step).
+#[derive(Debug, Clone)]
+pub struct SensorFilter {
+    phi: [[f64; 2]; 2],
+    gamma: [[f64; 4]; 2],
+}
+
+impl SensorFilter {
+    /// The filter of order 1 or 2 with bandwidth `omega` (rad/s), for step `h` (s).
+    pub fn new(order: u32, omega: f64, h: f64) -> SensorFilter {
+        let rhs = move |s: &[f64; 2], m: f64| -> [f64; 2] {
+            if order == 1 {
+                [omega * (m - s[0]), 0.0]
+            } else {
+                [s[1], omega * omega * (m - s[0]) - std::f64::consts::SQRT_2 * omega * s[1]]
+            }
+        };
+        let fine = 2000;
+        let dh = h / fine as f64;
+        let run = |s0: [f64; 2], input: &dyn Fn(f64) -> f64| -> [f64; 2] {
+            let mut s = s0;
+            for i in 0..fine {
+                let t = i as f64 * dh;
+                let k1 = rhs(&s, input(t));
+                let s2 = [s[0] + 0.5 * dh * k1[0], s[1] + 0.5 * dh * k1[1]];
+                let k2 = rhs(&s2, input(t + 0.5 * dh));
+                let s3 = [s[0] + 0.5 * dh * k2[0], s[1] + 0.5 * dh * k2[1]];
+                let k3 = rhs(&s3, input(t + 0.5 * dh));
+                let s4 = [s[0] + dh * k3[0], s[1] + dh * k3[1]];
+                let k4 = rhs(&s4, input(t + dh));
+                for j in 0..2 {
+                    s[j] += dh / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
+                }
+            }
+            s
+        };
+        let zero = |_t: f64| 0.0;
+        let c0 = run([1.0, 0.0], &zero);
+        let c1 = if order == 1 { [0.0, 0.0] } else { run([0.0, 1.0], &zero) };
+        let basis: [Box<dyn Fn(f64) -> f64>; 4] = [
+            Box::new(move |t: f64| {
+                let x = t / h;
+                1.0 - 3.0 * x * x + 2.0 * x * x * x
+            }),
+            Box::new(move |t: f64| {
+                let x = t / h;
+                x - 2.0 * x * x + x * x * x
+            }),
+            Box::new(move |t: f64| {
+                let x = t / h;
+                3.0 * x * x - 2.0 * x * x * x
+            }),
+            Box::new(move |t: f64| {
+                let x = t / h;
+                -x * x + x * x * x
+            }),
+        ];
+        let g: Vec<[f64; 2]> = basis.iter().map(|b| run([0.0, 0.0], b.as_ref())).collect();
+        SensorFilter {
+            phi: [[c0[0], c1[0]], [c0[1], c1[1]]],
+            gamma: [[g[0][0], g[1][0], g[2][0], g[3][0]], [g[0][1], g[1][1], g[2][1], g[3][1]]],
+        }
+    }
+
+    /// Advances the filter state `(s₁, s₂)` over one step.
+    #[inline]
+    pub fn advance(&self, s1: &mut f64, s2: &mut f64, c: [f64; 4]) {
+        let (a, b) = (*s1, *s2);
+        let g = &self.gamma;
+        *s1 = self.phi[0][0] * a
+            + self.phi[0][1] * b
+            + g[0][0] * c[0]
+            + g[0][1] * c[1]
+            + g[0][2] * c[2]
+            + g[0][3] * c[3];
+        *s2 = self.phi[1][0] * a
+            + self.phi[1][1] * b
+            + g[1][0] * c[0]
+            + g[1][1] * c[1]
+            + g[1][2] * c[2]
+            + g[1][3] * c[3];
+    }
+}
+
+/// The plant with every parameter resolved to a number, ready to integrate.
+#[derive(Debug, Clone)]
+pub struct Plant {
+    m_a: f64,
+    k_a: f64,
+    b_a: f64,
+    j_phi: f64,
+    k_t: f64,
+    r_cp: f64,
+    k_s: f64,
+    mount: Option<(f64, f64, f64)>,
+    force_per_volt: f64,
+    v_max: f64,
+    saturation: Option<f64>,
+    hysteresis: Option<(f64, f64, f64)>,
+    softening: f64,
+    amp_gain: f64,
+    amp_limit: f64,
+    amp_omega: f64,
+    sensor_kind: SensorKind,
+    sensor_order: u32,
+    sensor_omega: f64,
+    lift_sensor: Option<(f64, f64)>,
+    wing_mass: f64,
+    wing_cm: f64,
+    kinematics: Kinematics,
+    aero: Aero,
+    x_range: (f64, f64),
+}
+
+/// Speeds beyond the table are evaluated exactly (slowly); the table covers typical strokes.
+const AERO_TABLE_SPEED: f64 = 6000.0;
+const AERO_TABLE_CELLS: usize = 1200;
+const FOURBAR_CELLS: usize = 1000;
+
+impl Plant {
+    /// Builds the plant of a preset (tabulating the fourbar and the wing).
+    pub fn new(preset: &Preset) -> Result<Plant> {
+        let p = &preset.physical;
+        let cfg = &preset.plant;
+        let wing = WingModel {
+            half_rho_beta: 0.5 * p.air_density * p.wing_coefficient,
+            hinge_stiffness: p.hinge_stiffness,
+            hinge_cp_offset: p.hinge_cp_offset,
+        };
+        let (kinematics, x_range) = match (cfg.load, cfg.transmission) {
+            (Load::ForceSensor { .. }, _) => (Kinematics::None, (f64::NEG_INFINITY, f64::INFINITY)),
+            (Load::Wing, Transmission::Linear { ratio }) => {
+                (Kinematics::Linear(ratio), (f64::NEG_INFINITY, f64::INFINITY))
+            }
+            (Load::Wing, Transmission::Fourbar) => {
+                let fb = p.fourbar;
+                if !fb.assembles(0.0) {
+                    return Err(Error::Config("the fourbar does not assemble at x = 0".into()));
+                }
+                // The assembly limits, by bisection outward from 0; the table stops short of them
+                // because g' grows without bound there.
+                let limit = |dir: f64| {
+                    let (mut inside, mut outside) = (0.0, dir * 1e-6);
+                    while fb.assembles(outside) && outside.abs() < 1.0 {
+                        inside = outside;
+                        outside *= 2.0;
+                    }
+                    for _ in 0..100 {
+                        let mid = 0.5 * (inside + outside);
+                        if fb.assembles(mid) {
+                            inside = mid;
+                        } else {
+                            outside = mid;
+                        }
+                    }
+                    inside
+                };
+                let (lo, hi) = (0.98 * limit(-1.0), 0.98 * limit(1.0));
+                let table = QuinticTable::new(lo, hi, FOURBAR_CELLS, |x| {
+                    [(fb.phi(x), fb.dphi_dx(x), fb.d2phi_dx2(x))]
+                });
+                (Kinematics::Table(table), (lo, hi))
+            }
+        };
+        let aero = match (cfg.load, cfg.drag) {
+            (Load::ForceSensor { .. }, _) | (_, Drag::Off) => Aero::Off,
+            (_, Drag::Linear { damping }) => Aero::Linear { damping },
+            (_, Drag::Quadratic) => match cfg.wing_rotation {
+                WingRotation::QuasiStatic => Aero::QuasiStatic {
+                    table: QuinticTable::new(0.0, AERO_TABLE_SPEED, AERO_TABLE_CELLS, |s| {
+                        // Second derivatives by central differences of the analytic slopes.
+                        let d = 1e-3 * s.max(1.0);
+                        let (lo, mid, hi) =
+                            (wing.quasi_static(s - d), wing.quasi_static(s), wing.quasi_static(s + d));
+                        std::array::from_fn(|k| (mid[k].0, mid[k].1, (hi[k].1 - lo[k].1) / (2.0 * d)))
+                    }),
+                    wing,
+                },
+                WingRotation::Prescribed { frequency_hz, phase_rad } => {
+                    Aero::Prescribed { omega: 2.0 * PI * frequency_hz, phase: phase_rad, wing }
+                }
+            },
+        };
+        let sensor = &preset.sensor;
+        Ok(Plant {
+            m_a: p.actuator_mass,
+            k_a: p.actuator_stiffness,
+            b_a: cfg.actuator_damping,
+            j_phi: if matches!(kinematics, Kinematics::None) { 0.0 } else { p.wing_inertia },
+            k_t: p.flexure_stiffness,
+            r_cp: p.r_cp,
+            k_s: match cfg.load {
+                Load::ForceSensor { stiffness } => stiffness,
+                Load::Wing => 0.0,
+            },
+            mount: preset.mount.map(|m| (m.mass, m.stiffness, m.damping)),
+            force_per_volt: p.blocked_force / p.blocked_force_voltage,
+            v_max: p.blocked_force_voltage,
+            saturation: cfg.force_saturation,
+            hysteresis: cfg.hysteresis.map(|h| (h.a, h.beta_per_v, h.gamma_per_v)),
+            softening: cfg.softening.unwrap_or(0.0),
+            amp_gain: preset.amplifier.gain,
+            amp_limit: preset.amplifier.voltage_limit.unwrap_or(f64::INFINITY),
+            amp_omega: 2.0 * PI * preset.amplifier.bandwidth_hz,
+            sensor_kind: sensor.kind,
+            sensor_order: sensor.filter_order,
+            sensor_omega: 2.0 * PI * sensor.bandwidth_hz,
+            lift_sensor: preset.lift_sensor.map(|l| (2.0 * PI * l.natural_frequency_hz, l.damping_ratio)),
+            wing_mass: cfg.wing_mass,
+            wing_cm: cfg.wing_cm_offset,
+            kinematics,
+            aero,
+            x_range,
+        })
+    }
+
+    /// The measured quantity (m or N) and its rate at state `s`.
+    #[inline]
+    pub fn measured(&self, s: &State) -> (f64, f64) {
+        let (tip, tipd) = (s[idx::X] + s[idx::Z], s[idx::XD] + s[idx::ZD]);
+        match self.sensor_kind {
+            SensorKind::Laser => (tip, tipd),
+            SensorKind::Force => (self.k_s * tip, self.k_s * tipd),
+        }
+    }
+
+    /// The sensor filter for an integration step `h` (s).
+    pub fn sensor_filter(&self, h: f64) -> SensorFilter {
+        SensorFilter::new(self.sensor_order, self.sensor_omega, h)
+    }
+
+    /// The range of `x` the transmission model covers (m).
+    pub fn x_range(&self) -> (f64, f64) {
+        self.x_range
+    }
+
+    /// `(g, g', g'')` at `x`.
+    #[inline]
+    fn kinematics(&self, x: f64) -> (f64, f64, f64) {
+        match &self.kinematics {
+            Kinematics::None => (0.0, 0.0, 0.0),
+            Kinematics::Linear(t) => (t * x, *t, 0.0),
+            Kinematics::Table(tab) => tab.eval(x)[0],
+        }
+    }
+
+    /// The wing at flapping velocity `phidot`: angle of attack, drag (signed), lift, `sin α` and
+    /// `d(sin α)/dt` per unit `φ̈` (`d sin α/dφ̇`; for the prescribed rotation, the explicit time
+    /// rate is returned in `WingState::sin_alpha_rate_t`).
+    #[inline]
+    fn wing(&self, t: f64, phidot: f64) -> WingState {
+        match &self.aero {
+            Aero::Off => WingState::rigid(0.0),
+            Aero::Linear { damping } => WingState::rigid(damping * phidot),
+            Aero::QuasiStatic { table, wing } => {
+                let s = phidot.abs();
+                let [a, d, l, sa] = if s <= table.x_end() {
+                    table.eval(s).map(|(p, dp, _)| (p, dp))
+                } else {
+                    wing.quasi_static(s)
+                };
+                WingState {
+                    alpha: a.0,
+                    drag: d.0 * phidot.signum(),
+                    lift: l.0,
+                    sin_alpha: sa.0,
+                    dsin_alpha_dphidot: sa.1 * phidot.signum(),
+                    sin_alpha_rate_t: 0.0,
+                }
+            }
+            Aero::Prescribed { omega, phase, wing } => {
+                let (sn, cs) = (omega * t + phase).sin_cos();
+                let alpha = FRAC_PI_2 - 0.25 * PI * cs.abs();
+                let alpha_rate = 0.25 * PI * cs.signum() * sn * omega;
+                let q = wing.half_rho_beta;
+                WingState {
+                    alpha,
+                    drag: q * aero::drag_coefficient(alpha) * phidot * phidot.abs(),
+                    lift: q * aero::lift_coefficient(alpha) * phidot * phidot,
+                    sin_alpha: alpha.sin(),
+                    dsin_alpha_dphidot: 0.0,
+                    sin_alpha_rate_t: alpha.cos() * alpha_rate,
+                }
+            }
+        }
+    }
+
+    /// The drag (N) at flapping velocity `phidot` and time `t`.
+    pub fn drag_at(&self, t: f64, phidot: f64) -> f64 {
+        self.wing(t, phidot).drag
+    }
+
+    /// The angle of attack (rad) at flapping velocity `phidot` and time `t`.
+    pub fn alpha_at(&self, t: f64, phidot: f64) -> f64 {
+        self.wing(t, phidot).alpha
+    }
+
+    /// The drive over one sample interval starting at `t0` with amplifier voltage `v0`.
+    pub fn drive<'a>(&self, t0: f64, v0: f64, u: f64, decay: Option<&'a DecayTable>) -> Drive<'a> {
+        Drive { t0, v0, target: self.amplifier_target(u), omega: self.amp_omega, decay }
+    }
+
+    /// The amplifier's decay factors for substep `h`.
+    pub fn decay_table(&self, h: f64, substeps: usize) -> DecayTable {
+        DecayTable::new(self.amp_omega, h, substeps)
+    }
+
+    /// The amplifier's target voltage for drive `u`.
+    #[inline]
+    fn amplifier_target(&self, u: f64) -> f64 {
+        (self.amp_gain * u).clamp(-self.amp_limit, self.amp_limit)
+    }
+
+    /// The actuator force and the (field-dependent) actuator stiffness at voltage `v`.
+    #[inline]
+    fn actuator(&self, v: f64, s: &State) -> (f64, f64) {
+        let mut f = self.force_per_volt * (v - s[idx::H]);
+        if let Some(fs) = self.saturation {
+            f = fs * (f / fs).tanh();
+        }
+        let k = self.k_a * (1.0 - self.softening * v.abs() / self.v_max);
+        (f, k)
+    }
+
+    /// The derivative of the integrated states and the instantaneous signals at `(t, s)` under
+    /// `drive`. The amplifier voltage comes from the drive (exact), the sensor filter is advanced
+    /// outside (see [`SensorFilter`]); their derivatives are set to zero here.
+    #[inline]
+    pub fn evaluate(&self, t: f64, drive: &Drive<'_>, s: &State, ds: &mut State) -> Signals {
+        let (x, xd) = (s[idx::X], s[idx::XD]);
+        let (z, zd) = (s[idx::Z], s[idx::ZD]);
+        let (g, g1, g2) = self.kinematics(x);
+        let phidot = g1 * xd;
+        let wing = self.wing(t, phidot);
+        let (alpha, drag, lift) = (wing.alpha, wing.drag, wing.lift);
+        let (v, vdot) = drive.voltage(t);
+        let (fa, k_a) = self.actuator(v, s);
+        let tip = x + z;
+        let q1 = fa
+            - self.j_phi * g1 * g2 * xd * xd
+            - k_a * x
+            - self.k_t * g * g1
+            - g1 * self.r_cp * drag
+            - self.b_a * xd
+            - self.k_s * tip;
+        let m11 = self.m_a + self.j_phi * g1 * g1;
+        let (xdd, zdd) = match self.mount {
+            None => (q1 / m11, 0.0),
+            Some((m_m, k_m, c_m)) => {
+                let q2 = -c_m * zd - k_m * z - self.k_s * tip;
+                let m22 = self.m_a + m_m;
+                let inv_det = 1.0 / (m11 * m22 - self.m_a * self.m_a);
+                ((m22 * q1 - self.m_a * q2) * inv_det, (m11 * q2 - self.m_a * q1) * inv_det)
+            }
+        };
+        ds[idx::X] = xd;
+        ds[idx::XD] = xdd;
+        ds[idx::Z] = zd;
+        ds[idx::ZD] = zdd;
+        ds[idx::V] = 0.0;
+        ds[idx::H] = match self.hysteresis {
+            None => 0.0,
+            Some((a, beta, gamma)) => {
+                let h = s[idx::H];
+                a * vdot - beta * vdot.abs() * h - gamma * vdot * h.abs()
+            }
+        };
+        let measured = self.measured(s).0;
+        ds[idx::S1] = 0.0;
+        ds[idx::S2] = 0.0;
+        let z_w = -self.wing_cm * wing.sin_alpha;
+        let lift_sensor = match self.lift_sensor {
+            None => {
+                ds[idx::Q] = 0.0;
+                ds[idx::QD] = 0.0;
+                0.0
+            }
+            Some((w, zeta)) => {
+                let phiddot = g2 * xd * xd + g1 * xdd;
+                let zd_w = -self.wing_cm * (wing.dsin_alpha_dphidot * phiddot + wing.sin_alpha_rate_t);
+                let mw = self.wing_mass;
+                ds[idx::Q] = s[idx::QD];
+                ds[idx::QD] = w * w * (lift - s[idx::Q]) - 2.0 * zeta * w * s[idx::QD]
+                    + 2.0 * zeta * w * w * w * mw * zd_w
+                    + w.powi(4) * mw * z_w;
+                s[idx::Q] - w * w * mw * z_w
+            }
+        };
+        Signals { phi: g, phidot, alpha, drag, lift, actuator_force: fa, measured, lift_sensor }
+    }
+
+    /// The state at rest with zero drive (the lift sensor's `q` offset by the wing's weight arm).
+    pub fn rest_state(&self) -> State {
+        let mut s = [0.0; STATES];
+        if let Some((w, _)) = self.lift_sensor {
+            let sin_alpha = self.wing(0.0, 0.0).sin_alpha;
+            s[idx::Q] = w * w * self.wing_mass * (-self.wing_cm * sin_alpha);
+        }
+        s
+    }
+
+    /// Mechanical energy `K + U` (J) of the actuator, transmission, wing, mount and force sensor.
+    pub fn mechanical_energy(&self, s: &State) -> f64 {
+        let (x, xd, z, zd) = (s[idx::X], s[idx::XD], s[idx::Z], s[idx::ZD]);
+        let (g, g1, _) = self.kinematics(x);
+        let (_, k_a) = self.actuator(s[idx::V], s);
+        let (m_m, k_m) = self.mount.map(|(m, k, _)| (m, k)).unwrap_or((0.0, 0.0));
+        0.5 * self.m_a * (xd + zd).powi(2)
+            + 0.5 * self.j_phi * (g1 * xd).powi(2)
+            + 0.5 * m_m * zd * zd
+            + 0.5 * k_a * x * x
+            + 0.5 * self.k_t * g * g
+            + 0.5 * k_m * z * z
+            + 0.5 * self.k_s * (x + z).powi(2)
+    }
+}
+
+#[cfg(test)]
+mod tests;

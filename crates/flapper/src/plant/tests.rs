@@ -1,0 +1,147 @@
+use super::*;
+use crate::integrator::rk4_step;
+use crate::preset::{Drag, Preset};
+
+fn conservative_hmf(with_mount: bool) -> Plant {
+    let mut preset = Preset::builtin("hmf-2011").unwrap();
+    preset.plant.drag = Drag::Off;
+    preset.plant.actuator_damping = 0.0;
+    preset.plant.hysteresis = None;
+    preset.plant.softening = None;
+    preset.lift_sensor = None;
+    preset.mount = if with_mount {
+        preset.mount.map(|mut m| {
+            m.damping = 0.0;
+            m
+        })
+    } else {
+        None
+    };
+    Plant::new(&preset).unwrap()
+}
+
+fn integrate(plant: &Plant, s: &mut State, h: f64, steps: usize) {
+    let drive = Drive::constant(0.0);
+    let f = |t: f64, x: &State, dx: &mut State| {
+        plant.evaluate(t, &drive, x, dx);
+    };
+    for i in 0..steps {
+        rk4_step(&f, i as f64 * h, h, s);
+    }
+}
+
+/// Drive and damping off, large stroke through the nonlinear fourbar: `K + U` is constant.
+/// 1000 periods of the ~130 Hz mode (7.6 s) at h = 10 µs.
+#[test]
+fn energy_is_conserved_over_1000_periods() {
+    let plant = conservative_hmf(false);
+    let mut s = plant.rest_state();
+    s[idx::X] = 200e-6; // φ ≈ 40°, well into the nonlinear range of the fourbar
+    let e0 = plant.mechanical_energy(&s);
+    let h = 1e-5;
+    let mut worst: f64 = 0.0;
+    for _ in 0..100 {
+        integrate(&plant, &mut s, h, 7_600);
+        worst = worst.max(((plant.mechanical_energy(&s) - e0) / e0).abs());
+    }
+    assert!(worst < 1e-6, "relative energy drift {worst:e}");
+}
+
+/// The same with the compliant mount (the 750 Hz mode), over 100 periods of the main mode.
+#[test]
+fn energy_is_conserved_with_the_mount() {
+    let plant = conservative_hmf(true);
+    let mut s = plant.rest_state();
+    s[idx::X] = 150e-6;
+    s[idx::ZD] = 0.02;
+    let e0 = plant.mechanical_energy(&s);
+    integrate(&plant, &mut s, 2.5e-6, 300_000);
+    let drift = ((plant.mechanical_energy(&s) - e0) / e0).abs();
+    assert!(drift < 1e-6, "relative energy drift {drift:e}");
+}
+
+/// Halving the step divides the error by about 2⁴ = 16 (full nonlinear plant: exact fourbar,
+/// quadratic drag with the quasi-static wing, mount, lift sensor). The error is the largest
+/// deviation of `x` at 50 checkpoints over 20 ms from a 32× finer reference.
+#[test]
+fn rk4_converges_at_fourth_order_on_the_plant() {
+    let preset = Preset::builtin("hmf-2011").unwrap();
+    let plant = Plant::new(&preset).unwrap();
+    let drive = Drive::constant(150.0);
+    let f = |t: f64, x: &State, dx: &mut State| {
+        plant.evaluate(t, &drive, x, dx);
+    };
+    let checkpoints = 50;
+    let run = |steps_per_checkpoint: usize| -> Vec<f64> {
+        let mut s = plant.rest_state();
+        let h = 0.02 / (checkpoints * steps_per_checkpoint) as f64;
+        let mut out = Vec::new();
+        for c in 0..checkpoints {
+            for i in 0..steps_per_checkpoint {
+                rk4_step(&f, (c * steps_per_checkpoint + i) as f64 * h, h, &mut s);
+            }
+            out.push(s[idx::X]);
+        }
+        out
+    };
+    let reference = run(32 * 8);
+    let err = |n: usize| run(n).iter().zip(&reference).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    let (e1, e2) = (err(2), err(4));
+    let ratio = e1 / e2;
+    eprintln!("RK4 error ratio on halving the step: {ratio:.2} ({e1:e} → {e2:e})");
+    assert!((13.0..19.0).contains(&ratio), "error ratio {ratio} ({e1:e} → {e2:e})");
+}
+
+/// The tabulated fourbar matches fwmav's exact kinematics.
+#[test]
+fn fourbar_table_matches_the_exact_kinematics() {
+    let preset = Preset::builtin("hmf-2011").unwrap();
+    let plant = Plant::new(&preset).unwrap();
+    let fb = preset.physical.fourbar;
+    for i in 0..=400 {
+        let x = -300e-6 + 650e-6 * i as f64 / 400.0;
+        let (g, g1, g2) = plant.kinematics(x);
+        assert!((g - fb.phi(x)).abs() < 1e-9, "phi at {x}");
+        assert!((g1 - fb.dphi_dx(x)).abs() < 1e-6 * fb.dphi_dx(x).abs(), "g' at {x}");
+        assert!((g2 - fb.d2phi_dx2(x)).abs() < 1e-4 * (fb.d2phi_dx2(x).abs() + 1e6), "g'' at {x}");
+    }
+    // The linear lever of eq. 6: g'(0) = 1/L3.
+    assert!((plant.kinematics(0.0).1 - 1.0 / fb.l3).abs() < 1e-6);
+}
+
+/// The quasi-static wing balances the hinge at the paper's operating point: the fwmav hinge
+/// stiffness was chosen to give α = 45° at φ̇₀ = 392 rad/s.
+#[test]
+fn quasi_static_wing_pitches_to_45_degrees_at_the_operating_point() {
+    let preset = Preset::builtin("hmf-2011").unwrap();
+    let plant = Plant::new(&preset).unwrap();
+    let alpha = plant.alpha_at(0.0, preset.physical.operating_phidot).to_degrees();
+    assert!((alpha - 45.0).abs() < 0.5, "alpha {alpha}");
+    assert_eq!(plant.alpha_at(0.0, 0.0), FRAC_PI_2);
+    // Drag has the sign of the motion and the Dickinson magnitude.
+    let phidot = 300.0;
+    let a = plant.alpha_at(0.0, phidot);
+    let expected =
+        fwmav::aero::drag_force(preset.physical.air_density, preset.physical.wing_coefficient, a, phidot);
+    assert!((plant.drag_at(0.0, phidot) - expected).abs() < 1e-6 * expected);
+    assert!((plant.drag_at(0.0, -phidot) + expected).abs() < 1e-6 * expected);
+}
+
+/// The exact sensor filter step agrees with the filter's step response.
+#[test]
+fn sensor_filter_step_response() {
+    // First order: s(h) = 1 − e^{−ωh} for a unit step held from 0 (m0 = m1 = 1, rates 0).
+    let w = 2.0 * PI * 1000.0;
+    let h = 1e-4;
+    let f = SensorFilter::new(1, w, h);
+    let (mut a, mut b) = (0.0, 0.0);
+    f.advance(&mut a, &mut b, [1.0, 0.0, 1.0, 0.0]);
+    assert!((a - (1.0 - (-w * h).exp())).abs() < 1e-12, "{a}");
+    // Second-order Butterworth: the step response at t = h.
+    let f = SensorFilter::new(2, w, h);
+    let (mut a, mut b) = (0.0, 0.0);
+    f.advance(&mut a, &mut b, [1.0, 0.0, 1.0, 0.0]);
+    let (sg, wd) = (w / 2f64.sqrt(), w / 2f64.sqrt());
+    let exact = 1.0 - (-sg * h).exp() * ((wd * h).cos() + sg / wd * (wd * h).sin());
+    assert!((a - exact).abs() < 1e-12, "{a} vs {exact}");
+}

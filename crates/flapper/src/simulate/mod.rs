@@ -1,0 +1,276 @@
+//! Running the virtual flapper: excitation → amplifier → plant → sensors → A/D, sample by sample.
+//!
+//! The drive `u_k` (D/A output, V) is held over `[t_k, t_{k+1})` (zero-order hold) and the plant
+//! is integrated over the interval by `substeps` RK4 steps. Two linear parts, much faster than
+//! the mechanics, are advanced exactly instead of by RK4 (whose stability would otherwise bound
+//! the step): the first-order amplifier, whose held input makes its output an exponential known
+//! in closed form, and the sensor's low-pass filter, advanced over each substep by its exact
+//! response to the cubic Hermite interpolant of its input (see `plant::SensorFilter`). The sample `y_k` is read at `t_k`,
+//! before `u_k` acts (a strictly proper sampled system, as an A/D converter sees it):
+//!
+//! ```text
+//! y_k = ADC( gain · Q_res( s₁(t_k) + n_k ) ) / gain
+//! ```
+//!
+//! where `s₁` is the sensor's filter output, `n_k` white Gaussian noise, `Q_res` rounding to the
+//! sensor's resolution and `ADC` rounding to the converter's step `2·range/2^bits` with clipping
+//! to its range. The noise generator is seeded from the same seed as the excitation (a different
+//! stream), so a run is a pure function of (preset, configuration).
+
+use crate::error::{Error, Result};
+use crate::excitation::{Excitation, ExcitationKind};
+use crate::integrator::rk4_step;
+use crate::log::Log;
+use crate::plant::{Plant, STATES, State, idx};
+use crate::preset::Preset;
+use rand::SeedableRng;
+use rand::rngs::Xoshiro256PlusPlus;
+use rand_distr::{Distribution, StandardNormal};
+use serde_json::json;
+
+/// One experiment: signal, amplitude, duration, sampling, seed and integration substeps.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimulationConfig {
+    /// The drive signal.
+    pub excitation: Excitation,
+    /// Amplitude at the D/A (V): peak for deterministic signals, RMS for noise.
+    pub amplitude_v: f64,
+    /// Record length (s).
+    pub duration_s: f64,
+    /// Sampling frequency (Hz).
+    pub fs_hz: f64,
+    /// Seed of the excitation and of the sensor noise.
+    pub seed: u64,
+    /// RK4 steps per sample.
+    pub substeps: usize,
+}
+
+impl SimulationConfig {
+    /// The preset's defaults with its default excitation.
+    pub fn from_preset(preset: &Preset) -> SimulationConfig {
+        Self::for_kind(preset, preset.simulation.excitation)
+    }
+
+    /// The preset's defaults with the given excitation kind (band and amplitude from the preset).
+    pub fn for_kind(preset: &Preset, kind: ExcitationKind) -> SimulationConfig {
+        let d = preset.excitation_default(kind);
+        SimulationConfig {
+            excitation: d.excitation.clone(),
+            amplitude_v: d.amplitude_v,
+            duration_s: preset.simulation.duration_s,
+            fs_hz: preset.simulation.fs_hz,
+            seed: preset.simulation.seed,
+            substeps: preset.simulation.substeps,
+        }
+    }
+
+    /// Number of samples.
+    pub fn samples(&self) -> usize {
+        (self.duration_s * self.fs_hz).round() as usize
+    }
+
+    fn validate(&self) -> Result<()> {
+        if !(self.fs_hz.is_finite() && self.fs_hz > 0.0) {
+            return Err(Error::Config(format!("fs {} Hz must be > 0", self.fs_hz)));
+        }
+        if !(self.duration_s.is_finite() && self.duration_s > 0.0) || self.samples() < 2 {
+            return Err(Error::Config(format!(
+                "duration {} s at {} Hz gives fewer than 2 samples",
+                self.duration_s, self.fs_hz
+            )));
+        }
+        if self.substeps == 0 {
+            return Err(Error::Config("substeps must be >= 1".into()));
+        }
+        self.excitation.validate(self.fs_hz)
+    }
+}
+
+/// Column names of the log, in order.
+pub const COLUMNS: [&str; 16] = [
+    "t",
+    "u",
+    "y",
+    "y_clean",
+    "x_true",
+    "tip_true",
+    "z_mount",
+    "phi_true",
+    "phidot_true",
+    "alpha_true",
+    "drag",
+    "lift",
+    "lift_sensor",
+    "voltage",
+    "actuator_force",
+    "hysteresis",
+];
+
+/// Column descriptions for the sidecar.
+fn column_descriptions(preset: &Preset) -> serde_json::Value {
+    let unit = preset.output_unit();
+    json!({
+        "t": "time (s)",
+        "u": "drive at the D/A, into the amplifier (V)",
+        "y": format!("measured output after noise, sensor resolution and A/D ({unit}): {}", match preset.sensor.kind {
+            crate::preset::SensorKind::Laser => "laser on the actuator tip, relative to the lab",
+            crate::preset::SensorKind::Force => "force sensor holding the actuator tip",
+        }),
+        "y_clean": format!("sensor filter output before noise and quantisation ({unit})"),
+        "x_true": "actuator tip deflection relative to the airframe, the transmission input (m)",
+        "tip_true": "actuator tip relative to the lab, x + z (m)",
+        "z_mount": "airframe (mount) displacement relative to the lab (m)",
+        "phi_true": "flapping angle (rad)",
+        "phidot_true": "flapping velocity (rad/s)",
+        "alpha_true": "angle of attack (rad; 90 deg = wing vertical)",
+        "drag": "aerodynamic drag, signed with phidot (N)",
+        "lift": "quasi-steady lift (N)",
+        "lift_sensor": "lift sensor reading: beam dynamics on lift plus the wing's inertial reaction, with noise (N)",
+        "voltage": "amplifier output at the actuator (V)",
+        "actuator_force": "actuator force F_a (N)",
+        "hysteresis": "Bouc-Wen hysteresis variable (V)",
+    })
+}
+
+/// Quantises `v` to multiples of `step` (no-op for `step == 0`).
+#[inline]
+fn quantise(v: f64, step: f64) -> f64 {
+    if step > 0.0 { (v / step).round() * step } else { v }
+}
+
+/// Simulates the preset under `config`; `progress` receives the completed fraction in [0, 1].
+pub fn simulate(preset: &Preset, config: &SimulationConfig, progress: &mut dyn FnMut(f64)) -> Result<Log> {
+    config.validate()?;
+    let n = config.samples();
+    let dt = 1.0 / config.fs_hz;
+    let u = config.excitation.generate(config.amplitude_v, config.fs_hz, n, config.seed)?;
+    let plant = Plant::new(preset)?;
+    let (x_lo, x_hi) = plant.x_range();
+    let mut state: State = plant.rest_state();
+    let mut noise_rng = Xoshiro256PlusPlus::seed_from_u64(config.seed ^ 0x6a09_e667_f3bc_c908);
+    let mut lift_rng = Xoshiro256PlusPlus::seed_from_u64(config.seed ^ 0xbb67_ae85_84ca_a73b);
+    let sensor = preset.sensor;
+    let adc_step = preset.adc.map(|a| (2.0 * a.range_v / 2f64.powi(a.bits as i32), a.range_v));
+    let lift_noise = preset.lift_sensor.map_or(0.0, |l| l.noise_rms);
+    let mut log = Log::new(&COLUMNS, n);
+    let report_every = (n / 100).max(1);
+    let h = dt / config.substeps as f64;
+    let filter = plant.sensor_filter(h);
+    let decay = plant.decay_table(h, config.substeps);
+    let mut scratch = [0.0; STATES];
+    for (k, &uk) in u.iter().enumerate() {
+        let t = k as f64 * dt;
+        let drive = plant.drive(t, state[idx::V], uk, Some(&decay));
+        let sig = plant.evaluate(t, &drive, &state, &mut scratch);
+        let clean = state[idx::S1];
+        let mut y = clean;
+        if sensor.noise_rms > 0.0 {
+            let w: f64 = StandardNormal.sample(&mut noise_rng);
+            y += sensor.noise_rms * w;
+        }
+        y = quantise(y, sensor.resolution);
+        if let Some((step, range)) = adc_step {
+            let volts = (sensor.gain * y).clamp(-range, range);
+            y = quantise(volts, step) / sensor.gain;
+        }
+        let mut lift_reading = sig.lift_sensor;
+        if lift_noise > 0.0 {
+            let w: f64 = StandardNormal.sample(&mut lift_rng);
+            lift_reading += lift_noise * w;
+        }
+        log.push_row(&[
+            t,
+            uk,
+            y,
+            clean,
+            state[idx::X],
+            state[idx::X] + state[idx::Z],
+            state[idx::Z],
+            sig.phi,
+            sig.phidot,
+            sig.alpha,
+            sig.drag,
+            sig.lift,
+            lift_reading,
+            state[idx::V],
+            sig.actuator_force,
+            state[idx::H],
+        ]);
+        let f = |tt: f64, s: &[f64; STATES], ds: &mut [f64; STATES]| {
+            plant.evaluate(tt, &drive, s, ds);
+        };
+        for j in 0..config.substeps {
+            let (m0, md0) = plant.measured(&state);
+            rk4_step(&f, t + j as f64 * h, h, &mut state);
+            let (m1, md1) = plant.measured(&state);
+            let (mut s1, mut s2) = (state[idx::S1], state[idx::S2]);
+            filter.advance(&mut s1, &mut s2, [m0, h * md0, m1, h * md1]);
+            state[idx::S1] = s1;
+            state[idx::S2] = s2;
+        }
+        state[idx::V] = drive.voltage(t + dt).0;
+        if !state.iter().all(|v| v.is_finite()) {
+            return Err(Error::Diverged { t: t + dt });
+        }
+        if state[idx::X] < x_lo || state[idx::X] > x_hi {
+            return Err(Error::Config(format!(
+                "at t = {:.6} s the actuator tip reached x = {:.1} um, outside the fourbar's range [{:.1}, {:.1}] um; reduce the amplitude",
+                t + dt,
+                state[idx::X] * 1e6,
+                x_lo * 1e6,
+                x_hi * 1e6
+            )));
+        }
+        if k % report_every == 0 {
+            progress(k as f64 / n as f64);
+        }
+    }
+    progress(1.0);
+    log.metadata = json!({
+        "format": "flapper-log/1",
+        "generator": format!("flapper {}", env!("CARGO_PKG_VERSION")),
+        "preset": preset.name,
+        "description": preset.description,
+        "parameters": preset.document,
+        "seed": config.seed,
+        "excitation": config.excitation,
+        "amplitude_v": config.amplitude_v,
+        "amplitude_meaning": if config.excitation.kind() == ExcitationKind::Noise { "RMS" } else { "peak" },
+        "duration_s": config.duration_s,
+        "fs_hz": config.fs_hz,
+        "samples": n,
+        "substeps": config.substeps,
+        "integrator": "classical RK4, fixed step, zero-order-hold input",
+        "output_unit": preset.output_unit(),
+        "columns": column_descriptions(preset),
+    });
+    Ok(log)
+}
+
+/// The result of the step-halving accuracy check.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AccuracyReport {
+    /// Largest difference of the noise-free output between `substeps` and `2·substeps`.
+    pub max_abs_difference: f64,
+    /// RMS of the noise-free output (for scale).
+    pub output_rms: f64,
+    /// `max_abs_difference / output_rms`.
+    pub relative: f64,
+}
+
+/// Runs the configuration twice, with `substeps` and `2·substeps`, and compares the noise-free
+/// output `y_clean`. For RK4 the error of the coarser run is about 16/15 of the difference.
+pub fn step_halving_check(preset: &Preset, config: &SimulationConfig) -> Result<AccuracyReport> {
+    let coarse = simulate(preset, config, &mut |_| {})?;
+    let mut fine_cfg = config.clone();
+    fine_cfg.substeps *= 2;
+    let fine = simulate(preset, &fine_cfg, &mut |_| {})?;
+    let (a, b) = (coarse.column("y_clean").unwrap_or_default(), fine.column("y_clean").unwrap_or_default());
+    let max_abs_difference = a.iter().zip(b).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
+    let output_rms = (b.iter().map(|v| v * v).sum::<f64>() / b.len().max(1) as f64).sqrt();
+    Ok(AccuracyReport {
+        max_abs_difference,
+        output_rms,
+        relative: if output_rms > 0.0 { max_abs_difference / output_rms } else { 0.0 },
+    })
+}
