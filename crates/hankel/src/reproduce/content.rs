@@ -391,13 +391,16 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
     )?);
 
     // Fig. 11.
+    // Each geometry's eq. 2, and the nominal lever (the optimised levers differ from it by < 4 %).
     let mut tcurves = Vec::new();
-    for (name, fb, pts) in &d.transmission {
+    for (i, (name, fb, pts)) in d.transmission.iter().enumerate() {
         tcurves.push(curve(&format!("{name}: eq. 2"), pts.iter().map(|p| (p.0 * 1e6, p.1.to_degrees()))));
-        tcurves.push(curve(
-            &format!("{name}: lever x/L3 (L3 = {:.0} µm)", fb.l3 * 1e6),
-            pts.iter().map(|p| (p.0 * 1e6, p.2.to_degrees())),
-        ));
+        if i == 0 {
+            tcurves.push(curve(
+                &format!("{name}: lever x/L3 (L3 = {:.0} µm)", fb.l3 * 1e6),
+                pts.iter().map(|p| (p.0 * 1e6, p.2.to_degrees())),
+            ));
+        }
     }
     figs.push(xy_figure(
         "fig11_transmission.svg",
