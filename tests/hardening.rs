@@ -634,3 +634,57 @@ fn constant_input_advice_names_no_impossible_horizon() {
     assert!(text.contains("not persistently exciting"), "{text}");
     assert!(!text.contains("at most 0 block rows"), "{text}");
 }
+
+/// The bounded-memory figure: `hankel identify` (order 4, s = 10) on a 10⁷-sample SISO CSV
+/// (about 280 MB, written under target/hardening/) must peak below 200 MB resident. Long and
+/// large, so not in CI: `cargo test --release --test hardening -- --ignored ten_million`.
+#[test]
+#[ignore = "writes a 280 MB file and reads it three times; run by hand"]
+fn ten_million_rows_are_identified_in_bounded_memory() {
+    use std::io::{BufWriter, Write};
+    if !Path::new("/usr/bin/time").exists() {
+        eprintln!("/usr/bin/time is missing; skipped");
+        return;
+    }
+    let dir = repo_root().join("target/hardening");
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("ten_million.csv");
+    if !csv.exists() {
+        let part = dir.join("ten_million.csv.part");
+        let mut w = BufWriter::new(std::fs::File::create(&part).unwrap());
+        writeln!(w, "t,u,y").unwrap();
+        // Two resonances (|z| = 0.98 at 0.3 rad, 0.95 at 1.1 rad) driven by white noise.
+        let (a1, b1) = (2.0 * 0.98 * 0.3f64.cos(), -0.98f64 * 0.98);
+        let (a2, b2) = (2.0 * 0.95 * 1.1f64.cos(), -0.95f64 * 0.95);
+        let (mut p, mut q) = ([0.0f64; 2], [0.0f64; 2]);
+        let mut rng = Rng(1);
+        for k in 0..10_000_000u64 {
+            let u = rng.next();
+            let x1 = a1 * p[0] + b1 * p[1] + u;
+            let x2 = a2 * q[0] + b2 * q[1] + u;
+            p = [x1, p[0]];
+            q = [x2, q[0]];
+            let y = 0.05 * x1 + 0.2 * x2 + 0.01 * rng.next();
+            writeln!(w, "{:.4},{u:.6},{y:.6}", k as f64 * 1e-4).unwrap();
+        }
+        w.flush().unwrap();
+        drop(w);
+        std::fs::rename(&part, &csv).unwrap();
+    }
+    let out = Command::new("/usr/bin/time")
+        .arg("-v")
+        .arg(hankel_bin())
+        .args(["identify", csv.to_str().unwrap(), "--input", "u", "--output", "y", "--fs", "10000"])
+        .args(["--order", "4", "--horizon", "10", "--out", dir.join("ten_million.json").to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = stderr(&out);
+    assert!(out.status.success(), "{err}");
+    let kb: u64 = err
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("Maximum resident set size (kbytes): "))
+        .and_then(|v| v.trim().parse().ok())
+        .expect("peak RSS in /usr/bin/time's report");
+    eprintln!("peak RSS {:.1} MB\n{err}", kb as f64 / 1024.0);
+    assert!(kb < 200 * 1024, "peak RSS {kb} kB");
+}
