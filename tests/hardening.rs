@@ -90,6 +90,7 @@ fn fixtures() -> Scratch {
     s.write("continuous.json", &model("[[-1]]", "[[1]]", "[[1]]", "[[0]]", "null"));
     s.write("empty.json", "");
     s.write("params_bad.json", "{\"physical\": ");
+    std::fs::copy(repo_root().join("data/linear.json"), s.file("preset.json")).unwrap();
     // The result file every case aims at exists beforehand and must come out byte-identical.
     s.write("out.json", "OLD RESULT\n");
     s.write("out.csv", "OLD RESULT\n");
@@ -265,6 +266,9 @@ const CASES: &[Case] = &[
     case("simulate --preset linear --amplitude nan --out out.csv", 2, "--amplitude"),
     case("simulate --preset linear --out no/such/log.csv", 2, "does not exist"),
     case("simulate --preset linear --duration 0.05 --out /dev/full", 1, "writing /dev/full failed"),
+    case("simulate --params preset.json --out preset.json", 2, "refusing to overwrite an input"),
+    case("theory --params preset.json --out ./preset.json", 2, "refusing to overwrite an input"),
+    case("design l3-sweep --params preset.json --csv preset.json", 2, "refusing to overwrite an input"),
     case("theory --params params_bad.json --out out.json", 2, "params_bad.json"),
     case("theory --params m.json --out out.json", 2, "m.json"),
     case("theory --alpha 100 --out out.json", 2, "--alpha: expected an angle of attack in (0, 90) degrees"),
