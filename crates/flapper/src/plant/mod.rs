@@ -569,18 +569,15 @@ impl Plant {
     /// The wing at flapping velocity `phidot`: angle of attack, drag (signed), lift, `sin α` and
     /// `d(sin α)/dt` per unit `φ̈` (`d sin α/dφ̇`; for the prescribed rotation, the explicit time
     /// rate is returned in `WingState::sin_alpha_rate_t`).
-    #[inline]
+    #[inline(always)]
     fn wing(&self, t: f64, phidot: f64) -> WingState {
         match &self.aero {
             Aero::Off => WingState::rigid(0.0),
             Aero::Linear { damping } => WingState::rigid(damping * phidot),
             Aero::QuasiStatic { table, wing } => {
                 let s = phidot.abs();
-                let [a, d, l, sa] = if s <= table.x_end() {
-                    table.eval(s).map(|(p, dp, _)| (p, dp))
-                } else {
-                    wing.quasi_static(s)
-                };
+                let [a, d, l, sa] =
+                    if s <= table.x_end() { table.eval_first(s) } else { wing.quasi_static(s) };
                 WingState {
                     alpha: a.0,
                     drag: d.0 * phidot.signum(),

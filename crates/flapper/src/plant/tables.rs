@@ -58,8 +58,25 @@ impl<const K: usize> QuinticTable<K> {
         self.x_end
     }
 
+    /// `[(p, p')]` at `x` (cheaper than [`QuinticTable::eval`] when `p''` is not needed).
+    #[inline(always)]
+    pub fn eval_first(&self, x: f64) -> [(f64, f64); K] {
+        let u = (x - self.x0) * self.inv_h;
+        let last = self.coefs.len() - 1;
+        let i = if u <= 0.0 { 0 } else { (u as usize).min(last) };
+        let t = u - i as f64;
+        let cell = &self.coefs[i];
+        let ih = self.inv_h;
+        std::array::from_fn(|k| {
+            let c = &cell[k];
+            let p = c[0] + t * (c[1] + t * (c[2] + t * (c[3] + t * (c[4] + t * c[5]))));
+            let dp = c[1] + t * (2.0 * c[2] + t * (3.0 * c[3] + t * (4.0 * c[4] + t * 5.0 * c[5])));
+            (p, dp * ih)
+        })
+    }
+
     /// `[(p, p', p'')]` at `x`; outside the range the end cells are extrapolated.
-    #[inline]
+    #[inline(always)]
     pub fn eval(&self, x: f64) -> [(f64, f64, f64); K] {
         let u = (x - self.x0) * self.inv_h;
         let last = self.coefs.len() - 1;
