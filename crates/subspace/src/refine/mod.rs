@@ -16,6 +16,15 @@
 //! default), so that channels in different units weigh alike and `V/N` is a sum of squared
 //! normalised errors; with it off, `σ_r = 1`.
 //!
+//! # First step: the linear part
+//!
+//! For fixed `A` and `C` the output is *linear* in `B`, `D` and the `x0`, so the best of these for
+//! the start's `A`, `C` is a linear least-squares problem (SLICOT IB01CD's, here on the weighted
+//! criterion). Its regressors are exactly the Jacobian's columns for `B`, `D`, `x0`, so it costs
+//! one Jacobian; it is solved first (through an SVD of the column-scaled columns, dropping singular
+//! values below `10⁻¹²` of the largest), and kept when it lowers `V`. It moves the start close to
+//! the optimum in most of its coordinates and avoids some poor local minima of the full problem.
+//!
 //! # Levenberg–Marquardt
 //!
 //! With the residual `r(θ) = (y − ŷ(θ))/σ` and its Jacobian `J = ∂ŷ/∂θ / σ` ([`sensitivity`]
@@ -42,7 +51,9 @@
 //!
 //! It stops when an accepted step decreases `V` by less than [`RefineOptions::tolerance`]
 //! (relative), when the step is smaller than `tolerance·(‖θ‖ + tolerance)`, when `V` is at the
-//! rounding level of `Σ(y/σ)²`, when no damping gives a decrease, or after
+//! rounding level of `Σ(y/σ)²`, when no damping gives a decrease (the stop reason says so when
+//! the last refused step was one that left the unit circle: the output-error optimum then lies
+//! at or beyond the stability boundary, and the result has a pole just inside it), or after
 //! [`RefineOptions::max_iterations`] Jacobians. `V` never increases; the start's `x0` are the least-squares ones
 //! ([`crate::validate::estimate_initial_state`]), so [`Refined::initial_cost`] is the best
 //! the start model can do, and a refinement that finds nothing better returns the start.
@@ -193,6 +204,8 @@ pub struct Refined {
     pub output_scale: Vec<f64>,
     /// `V` at the start and after each accepted step (non-increasing).
     pub cost_history: Vec<f64>,
+    /// The spectral radius of the refined `A` (below 1 when the start was stable).
+    pub spectral_radius: f64,
 }
 
 /// Initial damping relative to the largest `s_q²` (Nielsen's τ).
@@ -251,8 +264,28 @@ pub fn refine_output_error(
 
     let mut cost = initial_cost;
     let mut cost_history = vec![initial_cost];
+    // First the exact least-squares B, D and x0 for the start's A and C (a linear problem).
+    {
+        let mats = lay.matrices(&theta, &d_fixed);
+        let aug = jacobian_and_residual(&lay, &mats, &theta, experiments, &scale);
+        let cols = lay.linear_parameters();
+        if let Some(delta) = linear_least_squares(&aug, &cols) {
+            let mut trial = theta.clone();
+            for (&q, d) in cols.iter().zip(&delta) {
+                trial[q] += d;
+            }
+            let trial_cost = residuals(&lay, &lay.matrices(&trial, &d_fixed), &trial, experiments, &scale).1;
+            if trial_cost < cost {
+                theta = trial;
+                cost = trial_cost;
+                cost_history.push(cost);
+            }
+        }
+    }
     let mut lambda: Option<f64> = None;
     let mut nu = 2.0;
+    // Whether the last refused step was refused for an unstable A.
+    let mut refused_unstable = false;
     let mut iterations = 0;
     let params = lay.len();
     let tol = options.tolerance;
@@ -304,7 +337,10 @@ pub fn refine_output_error(
             }
             let step = delta.iter().map(|t| t * t).sum::<f64>().sqrt();
             if step <= tol * (theta_norm + tol) {
-                break 'outer format!("the step ({step:.3e}) is below the tolerance relative to ‖θ‖");
+                break 'outer format!(
+                    "the step ({step:.3e}) is below the tolerance relative to ‖θ‖{}",
+                    boundary_note(refused_unstable)
+                );
             }
             let trial: Vec<f64> = theta.iter().zip(&delta).map(|(t, d)| t + d).collect();
             let trial_mats = lay.matrices(&trial, &d_fixed);
@@ -326,6 +362,7 @@ pub fn refine_output_error(
                 cost_history.push(cost);
                 *lam *= (1.0 - (2.0 * gain - 1.0).powi(3)).max(1.0 / 3.0);
                 nu = 2.0;
+                refused_unstable = false;
                 if relative < tol {
                     break 'outer format!(
                         "the relative cost decrease ({relative:.3e}) is below the tolerance"
@@ -333,10 +370,14 @@ pub fn refine_output_error(
                 }
                 break;
             }
+            refused_unstable = !stable_ok;
             *lam *= nu;
             nu *= 2.0;
             if *lam > DAMPING_LIMIT * s_max2 {
-                break 'outer "no step decreases the cost (the damping reached its limit)".to_string();
+                break 'outer format!(
+                    "no step decreases the cost (the damping reached its limit){}",
+                    boundary_note(refused_unstable)
+                );
             }
         }
     };
@@ -352,6 +393,7 @@ pub fn refine_output_error(
     )
     .map_err(|e| RefineError::Numerical(e.to_string()))?;
     let x0 = (0..experiments.len()).map(|e| lay.x0(&theta, e).to_vec()).collect();
+    let spectral_radius = spectral_radius(&mats.a, n)?;
     Ok(Refined {
         system,
         x0,
@@ -361,7 +403,41 @@ pub fn refine_output_error(
         stop_reason,
         output_scale: scale,
         cost_history,
+        spectral_radius,
     })
+}
+
+/// The least-squares `δ` of `r ≈ J_S δ` for the columns `S` of `[J | r]` (minimum norm, singular
+/// values below `1e-12 σ_max` of the column-scaled `J_S` dropped); `None` if the SVD fails.
+fn linear_least_squares(aug: &Mat<f64>, cols: &[usize]) -> Option<Vec<f64>> {
+    let k = cols.len();
+    let rhs = aug.ncols() - 1;
+    let mut sub = Mat::from_fn(aug.nrows(), k + 1, |i, j| aug[(i, if j < k { cols[j] } else { rhs })]);
+    let mut norms = vec![1.0; k];
+    for (q, cn) in norms.iter_mut().enumerate() {
+        let norm = sub.col(q).norm_l2();
+        if norm > 0.0 && norm.is_finite() {
+            *cn = norm;
+            sub.col_mut(q).iter_mut().for_each(|v| *v /= norm);
+        }
+    }
+    let r = sub.qr().thin_R().to_owned();
+    let rk = r.as_ref().submatrix(0, 0, k, k).to_owned();
+    let svd = rk.thin_svd().ok()?;
+    let (u, v, s) = (svd.U(), svd.V(), svd.S().column_vector());
+    let smax = if k > 0 { s[0] } else { 0.0 };
+    let mut delta = vec![0.0; k];
+    for q in 0..k {
+        if s[q] <= 1e-12 * smax || s[q] == 0.0 {
+            continue;
+        }
+        let coef = (0..k).map(|i| u[(i, q)] * r[(i, k)]).sum::<f64>() / s[q];
+        for (i, d) in delta.iter_mut().enumerate() {
+            *d += v[(i, q)] * coef;
+        }
+    }
+    delta.iter_mut().zip(&norms).for_each(|(d, n)| *d /= n);
+    Some(delta)
 }
 
 /// The least-squares `x0` of each experiment for the weighted criterion: that of the model and
@@ -381,6 +457,14 @@ fn weighted_initial_states(
             Ok(estimate_initial_state(&weighed, &exp)?)
         })
         .collect()
+}
+
+fn boundary_note(refused_unstable: bool) -> &'static str {
+    if refused_unstable {
+        "; the last refused step left the unit circle: the optimum lies at or beyond the stability boundary"
+    } else {
+        ""
+    }
 }
 
 /// `σ_r` per output over all experiments (1 when scaling is off or the output is constant).

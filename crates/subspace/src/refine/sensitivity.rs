@@ -56,6 +56,13 @@ impl Layout {
     fn x0_at(&self, e: usize) -> usize {
         self.system_len() + e * self.n
     }
+    /// The parameters in which `ŷ` is linear when `A` and `C` are fixed: `B`, `D` and the `x0`.
+    pub fn linear_parameters(&self) -> Vec<usize> {
+        let (n, m, p) = (self.n, self.m, self.p);
+        let b = n * n..n * (n + m);
+        let d = if self.feedthrough { n * (n + m + p)..n * (n + m + p) + p * m } else { 0..0 };
+        b.chain(d).chain(self.system_len()..self.len()).collect()
+    }
     /// All parameters.
     pub fn len(&self) -> usize {
         self.system_len() + self.experiments * self.n

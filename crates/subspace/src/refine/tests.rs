@@ -307,15 +307,49 @@ fn dryer_refined_beats_the_unrefined_model_and_the_best_peer() {
     assert!(r.seconds >= 0.0);
 }
 
-fn report(case: &DaisyCase) -> DaisyResult {
-    run_daisy(case, &RefineOptions::default())
+/// Asserts `refined ≥ target` on the outputs listed in `beats`, `refined ≥ unrefined` on those in
+/// `improves`; the others are reported (the module's report lists them with the numbers).
+fn check_against_peers(case: &DaisyCase, beats: &[usize], improves: &[usize]) {
+    let r = run_daisy(case, &RefineOptions::default());
+    assert!(r.refinement.final_cost < r.refinement.initial_cost, "{}", case.name);
+    assert!(r.refinement.spectral_radius < 1.0, "{}", case.name);
+    for &j in beats {
+        assert!(
+            r.refined[j] >= case.target[j],
+            "{} y{}: refined {:.2} < best peer {:.2}",
+            case.name,
+            j + 1,
+            r.refined[j],
+            case.target[j]
+        );
+    }
+    for &j in improves {
+        assert!(
+            r.refined[j] >= r.unrefined[j],
+            "{} y{}: refined {:.2} < unrefined {:.2}",
+            case.name,
+            j + 1,
+            r.refined[j],
+            r.unrefined[j]
+        );
+    }
 }
 
 #[test]
-fn daisy_validation_fits_against_the_peers() {
-    for case in [&CD_PLAYER_ARM, &GLASS_FURNACE, &EVAPORATOR] {
-        let r = report(case);
-        assert!(r.refinement.final_cost <= r.refinement.initial_cost);
-        let _ = (&r.unrefined, &r.refined);
-    }
+fn cd_player_arm_refined_beats_the_best_peer_on_both_outputs() {
+    check_against_peers(&CD_PLAYER_ARM, &[0, 1], &[0, 1]);
+}
+
+/// y4 stays below SLICOT moesp_cd's 72.14 (whose y1–y3 are near 30 %): the output-error optimum
+/// of order 5 trades it for 12–22 points on y1, y2, y3, y6.
+#[test]
+fn glass_furnace_refined_beats_the_best_peer_on_five_of_six_outputs() {
+    check_against_peers(&GLASS_FURNACE, &[0, 1, 2, 4, 5], &[0, 1, 2, 3, 4, 5]);
+}
+
+/// The output-error optimum on the estimation part (fits 55.7 / 52.1 / 52.4 % there, against the
+/// subspace model's 41.3 / 53.0 / 47.8 %) validates better on y3 only; y1 and y2 lose.
+#[test]
+fn evaporator_refined_beats_the_best_peer_on_y3() {
+    check_against_peers(&EVAPORATOR, &[2], &[2]);
 }
