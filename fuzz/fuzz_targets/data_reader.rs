@@ -28,7 +28,11 @@ fuzz_target!(|data: &[u8]| {
     let time = if choice & 0x10 == 0 {
         TimeBase::SampleRate(1000.0)
     } else {
-        TimeBase::TimeColumn(if choice & 0x20 == 0 { ColumnSpec::Index(3) } else { ColumnSpec::Name("t".into()) })
+        TimeBase::TimeColumn(if choice & 0x20 == 0 {
+            ColumnSpec::Index(3)
+        } else {
+            ColumnSpec::Name("t".into())
+        })
     };
     let range = (choice & 0x40 != 0).then_some(SampleRange { first: 2, last: 5 });
     let opts = LoadOptions { inputs: vec![col(choice)], outputs: vec![col(choice >> 2)], time, range };
