@@ -135,6 +135,11 @@ pub fn summary(r: &Results) -> Value {
         "order": h.identified.order,
         "horizon": s.horizon,
         "method": "MOESP",
+        "p_i_unstable_poles": {
+            "count": h.unstable_count,
+            "natural_frequencies_hz": h.unstable.iter().map(|p| p.natural_frequency_hz).collect::<Vec<_>>(),
+            "damping_ratios": h.unstable.iter().map(|p| p.damping_ratio).collect::<Vec<_>>(),
+        },
         "reduced_order": s.reduced_order,
         "paper": {
             "p_t_peak_hz": PAPER_P_T_HZ,
@@ -612,8 +617,19 @@ fn settings_table(s: &Settings, r: &Results) -> Table {
         vec![
             "reduction".into(),
             format!(
-                "balanced truncation (square root) to order {}; Glover's bound 2Σ discarded HSV = {}",
+                "balanced truncation (square root) to order {} of P_I's stable part{}; Glover's bound 2Σ discarded HSV = {}",
                 s.reduced_order,
+                if h.unstable_count == 0 {
+                    String::new()
+                } else {
+                    let lo = h.unstable.iter().map(|p| p.natural_frequency_hz).fold(f64::INFINITY, f64::min);
+                    format!(
+                        " (MOESP left {} unstable poles, all at {:.0} Hz or above with |ζ| ≤ {:.3}: noise modes where the 0–2 kHz excitation has little power; they are dropped by a stable/unstable additive decomposition)",
+                        h.unstable_count,
+                        lo,
+                        h.unstable.iter().map(|p| p.damping_ratio.abs()).fold(0.0, f64::max)
+                    )
+                },
                 fmt_g(h.reduction.error_bound)
             ),
         ],
@@ -717,17 +733,14 @@ fn table_i(r: &Results) -> Table {
 
 fn pt_table(r: &Results) -> Table {
     let d = &r.design;
-    let mut rows = vec![vec![
-        "45° (Table I)".into(),
-        format!("{:.4}", d.p_t.b_eq),
-        f3(d.p_t.zeta),
-        f1(d.p_t.f_n_hz),
-        f1(d.p_t.f_d_hz),
-        d.p_t.f_peak_hz.map_or("–".into(), f1),
-    ]];
+    let mut rows = Vec::new();
     for (alpha, m) in &d.damping {
         rows.push(vec![
-            format!("{alpha:.0}° (Fig. 16)"),
+            if *alpha == 45.0 {
+                "45° (Table I; Figs 15, 16)".to_string()
+            } else {
+                format!("{alpha:.0}° (Fig. 16)")
+            },
             format!("{:.4}", m.b_eq),
             f3(m.zeta),
             f1(m.f_n_hz),
@@ -1004,5 +1017,58 @@ mod tests {
         assert!((e.min - 100.0 * -3.0 / 135.0).abs() < 1e-12);
         let j = spread_json(&Spread::of(&[]));
         assert!(j["mean"].is_null() && j["n"] == 0);
+    }
+
+    #[test]
+    fn a_short_run_builds_every_file_and_a_consistent_summary() {
+        let settings = Settings {
+            duration_s: 1.0,
+            order: 12,
+            horizon: 20,
+            seeds: 2,
+            amplitudes_v: vec![0.5, 1.0],
+            amplitude_duration_s: 1.0,
+            amplitude_order: (8, 20),
+            bench_duration_s: 0.5,
+            bench_order: (6, 15),
+            l3_points: 41,
+            ..Settings::quick()
+        };
+        let r = super::super::compute(&settings).unwrap();
+        let argv: Vec<String> = ["hankel", "reproduce", "--quick"].map(String::from).into();
+        let (files, summary) = build(&r, &argv).unwrap();
+        let names: Vec<&str> = files.iter().map(|(n, _)| n.as_str()).collect();
+        for want in MODEL_FILES
+            .iter()
+            .chain(["summary.json", "report.html", "fig05_p_i.svg", "fig15_p_t_vs_p_i.svg"].iter())
+        {
+            assert!(names.contains(want), "{want} missing from {names:?}");
+        }
+        // summary.json is the printed summary, and its numbers hang together.
+        let (_, text) = files.iter().find(|(n, _)| n == "summary.json").unwrap();
+        assert_eq!(
+            std::str::from_utf8(text).unwrap(),
+            format!("{}\n", serde_json::to_string_pretty(&summary).unwrap())
+        );
+        let (p_t, p_i) = (summary["p_t_peak_hz"].as_f64().unwrap(), summary["p_i_peak_hz"].as_f64().unwrap());
+        assert!((p_t - 132.70).abs() < 0.01, "{p_t}");
+        assert_eq!(summary["error_percent"].as_f64().unwrap(), error_percent(p_t, p_i));
+        assert_eq!(summary["order"], 12);
+        assert_eq!(summary["seed_spread"]["seeds"], json!([1, 2]));
+        assert_eq!(summary["seed_spread"]["p_i_peaks_hz"][0].as_f64(), Some(p_i));
+        assert_eq!(summary["amplitude_study"]["points"].as_array().unwrap().len(), 2);
+        assert_eq!(summary["errata"].as_array().unwrap().len(), r.design.errata.len());
+        // The report shows every figure that was drawn, and each model file loads.
+        let (_, html) = files.iter().find(|(n, _)| n == "report.html").unwrap();
+        let html = std::str::from_utf8(html).unwrap();
+        for (name, bytes) in &files {
+            if name.ends_with(".svg") {
+                assert!(html.contains(std::str::from_utf8(bytes).unwrap().trim()), "{name} not inlined");
+            }
+            if MODEL_FILES.contains(&name.as_str()) {
+                let m = Model::from_json_str(std::str::from_utf8(bytes).unwrap()).unwrap();
+                assert_eq!(m.provenance["command"], "hankel reproduce --quick");
+            }
+        }
     }
 }

@@ -151,6 +151,8 @@ pub struct Headline {
     pub pole: Option<ModalPole>,
     /// `P_I`'s unstable poles (upper half plane and real), dropped before the reduction.
     pub unstable: Vec<ModalPole>,
+    /// How many unstable poles `P_I` has.
+    pub unstable_count: usize,
     /// `P_I`'s other prominent peaks up to 2 kHz (Hz).
     pub peaks_hz: Vec<f64>,
     /// Stroke peak to peak (deg) and RMS wing velocity (rad/s) of the run.
@@ -304,7 +306,7 @@ fn headline(p: &Progress, s: &Settings, preset: &Preset) -> CliResult<Headline> 
         },
         || study::identify_log(&run, s.order, s.horizon),
     )?;
-    let (reduction, reduced_continuous) = p.stage(
+    let (reduction, reduced_continuous, unstable_count) = p.stage(
         |_| {
             format!(
                 "reduce P_I to order {} (balanced truncation) and convert to continuous time (ZOH)",
@@ -314,13 +316,13 @@ fn headline(p: &Progress, s: &Settings, preset: &Preset) -> CliResult<Headline> 
         || {
             // MOESP may return unstable noise modes (above 1 kHz here); balanced truncation keeps
             // unstable poles whole, so the reduction is of P_I's stable part.
-            let (stable, _) = study::stable_part(&identified.system)?;
+            let (stable, dropped) = study::stable_part(&identified.system)?;
             let red = balanced_truncation(&stable, s.reduced_order, TruncationMethod::SquareRoot)
                 .map_err(|e| CliError::job(format!("reducing P_I to order {}: {e}", s.reduced_order)))?;
             let c = red.system.d2c(lti::convert::Discretization::Zoh).map_err(|e| {
                 CliError::job(format!("converting P_I (order {}) to continuous time: {e}", s.reduced_order))
             })?;
-            Ok((red, c))
+            Ok((red, c, dropped))
         },
     )?;
     let unstable: Vec<ModalPole> = identified
@@ -342,6 +344,7 @@ fn headline(p: &Progress, s: &Settings, preset: &Preset) -> CliResult<Headline> 
         reduced_continuous_peak: study::first_resonance(&reduced_continuous, RESONANCE_BAND_HZ)?,
         pole: study::resonance_pole(&identified.system, peak.freq_hz)?,
         unstable,
+        unstable_count,
         peaks_hz: study::prominent_peaks(&identified.system, (20.0, nyquist.min(2000.0)), 30.0)?,
         stroke_pp_deg: run
             .log
