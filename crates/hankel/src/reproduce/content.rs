@@ -381,7 +381,7 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
         "fig09_actuator_bench.svg",
         "Fig. 9: the actuator bench",
         format!(
-            "actuator-bench preset (actuator tip pinned to a force sensor, clamp resonance): identified (MOESP, order {}, horizon {}, {} s at {} Hz) against the preset's exact linear model, DC-normalised. Flat within {:.2} dB below 300 Hz, phase {:.1}° at 100 Hz.",
+            "actuator-bench preset (actuator tip pinned to a force sensor, clamp resonance): identified (MOESP, order {}, horizon {}, {} s at {} Hz) against the preset's exact linear model sampled by ZOH at the same rate, DC-normalised. Flat within {:.2} dB below 300 Hz, phase {:.1}° at 100 Hz.",
             s.bench_order.0,
             s.bench_order.1,
             r.bench.run.config.duration_s,
@@ -391,7 +391,7 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
         ),
         &[
             bode_curve("identified", &r.bench.identified.system, &bg, true, pk(r.bench.resonance))?,
-            bode_curve("exact linear model", &r.bench.truth, &bg, true, vec![])?,
+            bode_curve("exact linear model (ZOH)", &r.bench.truth, &bg, true, vec![])?,
         ],
     )?);
 

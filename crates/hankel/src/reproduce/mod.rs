@@ -167,7 +167,7 @@ pub struct Bench {
     pub run: Run,
     /// The identified model.
     pub identified: Identified,
-    /// The preset's exact linear model.
+    /// The preset's exact linear model, ZOH-sampled at the bench's rate.
     pub truth: StateSpace,
     /// Largest deviation of the DC-normalised magnitude from 0 dB below 300 Hz.
     pub flat_band_dev_db: f64,
@@ -377,7 +377,10 @@ fn bench(p: &Progress, s: &Settings) -> CliResult<Bench> {
         |_| format!("identify the actuator bench: MOESP, order {order}, horizon {horizon}"),
         || study::identify_log(&run, order, horizon),
     )?;
+    // The exact linear model sampled as the A/D sees it (ZOH, y_k before u_k acts), so that its
+    // phase is comparable with the identified discrete model's.
     let truth = flapper::linear_model(&preset)
+        .and_then(|c| Ok(c.c2d(1.0 / fs, lti::convert::Discretization::Zoh)?))
         .map_err(|e| CliError::job(format!("actuator-bench linear model: {e}")))?;
     let low = lti::freq::log_space(10.0, 300.0, 200);
     let fr = identified
