@@ -618,11 +618,9 @@ fn data_reader_regressions() {
     }
 }
 
-/// Reported to the owner of `subspace::identify` (not fixed here, the file is being edited): for
-/// a constant input the advice reads "a shorter horizon (at most 0 block rows here)", but no
-/// horizon helps a constant input, and 0 block rows is not a horizon at all.
+/// For a constant input no horizon helps, so the advice must not suggest one (it once read "a
+/// shorter horizon (at most 0 block rows here)").
 #[test]
-#[ignore = "subspace::identify: the persistence-of-excitation advice suggests 0 block rows"]
 fn constant_input_advice_names_no_impossible_horizon() {
     use faer::Mat;
     use subspace::data::Experiment;

@@ -540,14 +540,23 @@ impl Identification {
             _ => f64::INFINITY,
         };
         if rank < nu {
+            // A window of 2s' samples is supported when the input is persistently exciting of
+            // order 2s', i.e. when 2s'·m ≤ rank; a shorter horizon helps only if such an s' ≥ 1 exists.
+            let supported_horizon = (rank / m.max(1)) / 2;
+            let advice = if supported_horizon >= 1 {
+                format!(
+                    "Use a richer input or a shorter horizon (at most {supported_horizon} block rows here)."
+                )
+            } else {
+                "No horizon helps: the input carries (almost) no excitation (e.g. it is constant); use a richer input."
+                    .to_string()
+            };
             return Err(IdentifyError::NotPersistentlyExciting(format!(
                 "the input block [U_f; U_p] of the R factor ({nu}×{nu}, {m} input(s) over a window of {} samples) \
                  has numerical rank {rank} (condition {input_condition:.2e}); the input must be persistently exciting \
-                 of order {} (e.g. not constant, not a single sinusoid). Use a richer input or a shorter horizon \
-                 (at most {} block rows here).",
+                 of order {} (e.g. not constant, not a single sinusoid). {advice}",
                 past + future,
                 past + future,
-                (rank / m.max(1)) / 2
             )));
         }
 
