@@ -58,6 +58,33 @@
 //! ([`crate::validate::estimate_initial_state`]), so [`Refined::initial_cost`] is the best
 //! the start model can do, and a refinement that finds nothing better returns the start.
 //!
+//! # On the DaISy sets
+//!
+//! Validation fit % per output (least-squares `x0` on the validation part, raw data), MOESP start
+//! with the literature's order and horizon, default options; "peers" is the better of SLICOT and
+//! SIPPY per output (`scripts/results/daisy_peers.md`); the tests check these numbers.
+//!
+//! ```text
+//! set            output   peers   MOESP   refined
+//! dryer          y1       89.16   88.97   91.28   (estimation = validation, 1:1000)
+//! CD player arm  y1       67.55   57.88   68.29
+//!                y2       76.41   69.92   79.36
+//! glass furnace  y1…y6    40.94 39.68 40.86 72.14 72.99 46.15
+//!                  MOESP  37.30 35.58 36.78 66.45 69.71 43.01
+//!                refined  59.10 53.53 52.95 70.09 73.73 65.64
+//! evaporator     y1…y3    56.85 52.11 54.22
+//!                  MOESP  45.84 51.76 49.57
+//!                refined  43.57 48.14 59.66
+//! ```
+//!
+//! On the glass furnace and the evaporator every subspace start (MOESP, N4SID, CVA; `B`, `D` from
+//! the states or by simulation least squares) converges to the same minimum, so the outputs that
+//! lose (glass furnace y4, evaporator y1, y2) are the output-error criterion's verdict at this
+//! order, not a failure of the search: that minimum fits the estimation part better on every
+//! output (evaporator 55.7 / 52.1 / 52.4 % against 41.3 / 53.0 / 47.8 %) but validates worse on
+//! those. The CD arm has several minima (from N4SID: 76.31 / 82.28 %), with a pole pressed against
+//! the unit circle by the stability constraint.
+//!
 //! # Cost
 //!
 //! A Jacobian costs `N n³(n + m)` multiply-adds for the sensitivities and `2 N p P²` for the QR

@@ -353,3 +353,64 @@ fn glass_furnace_refined_beats_the_best_peer_on_five_of_six_outputs() {
 fn evaporator_refined_beats_the_best_peer_on_y3() {
     check_against_peers(&EVAPORATOR, &[2], &[2]);
 }
+
+#[test]
+#[ignore = "exploration: prints the refinement from several subspace starts"]
+fn explore_daisy_starts() {
+    use crate::identify::BdMethod;
+    let r2 = |v: Vec<f64>| v.iter().map(|v| (v * 100.0).round() / 100.0).collect::<Vec<_>>();
+    for case in [&GLASS_FURNACE, &EVAPORATOR, &CD_PLAYER_ARM] {
+        let est = load(case, case.estimation);
+        let val = load(case, case.validation);
+        for method in [Method::Moesp, Method::N4sid, Method::Cva] {
+            for bd in [BdMethod::States, BdMethod::SimulationError] {
+                let id = Identification::builder()
+                    .method(method)
+                    .horizon(case.horizon)
+                    .order(Order::Fixed(case.order))
+                    .bd_method(bd)
+                    .build()
+                    .unwrap()
+                    .run(std::slice::from_ref(&est), 1.0)
+                    .unwrap();
+                let r =
+                    refine_output_error(&id.system, std::slice::from_ref(&est), &RefineOptions::default())
+                        .unwrap();
+                eprintln!(
+                    "{} {method} {bd:?}: start val {:?}; refined cost {:.4e} val {:?} rho {:.6}",
+                    case.name,
+                    r2(validation_fit(&id.system, &val)),
+                    r.final_cost,
+                    r2(validation_fit(&r.system, &val)),
+                    r.spectral_radius
+                );
+            }
+        }
+    }
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig { cases: 8, ..Default::default() })]
+
+    /// Whatever the system, start, noise and iteration budget: the cost never rises, the history
+    /// is non-increasing, and a stable start gives a stable result.
+    #[test]
+    fn cost_is_monotone_for_random_problems(
+        seed in 0u64..1000,
+        noise in 0.0f64..0.5,
+        max_iterations in 1usize..20,
+        scale_outputs in proptest::bool::ANY,
+    ) {
+        let (truth, start) = true_and_perturbed(seed);
+        let mut rng = StdRng::seed_from_u64(seed + 1);
+        let u = gaussian(&mut rng, 200, 2, 1.0);
+        let y = truth.simulate(&u, None).unwrap() + gaussian(&mut rng, 200, 2, noise);
+        let exp = Experiment { u, y, source: "random".into() };
+        let opts = RefineOptions { max_iterations, scale_outputs, ..RefineOptions::default() };
+        let out = refine_output_error(&start, &[exp], &opts).unwrap();
+        proptest::prop_assert!(out.final_cost <= out.initial_cost);
+        proptest::prop_assert!(out.cost_history.windows(2).all(|w| w[1] <= w[0]));
+        proptest::prop_assert!(out.spectral_radius < 1.0);
+        proptest::prop_assert!(out.iterations <= max_iterations);
+    }
+}
