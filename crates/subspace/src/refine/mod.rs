@@ -27,7 +27,7 @@
 //!
 //! # Levenberg–Marquardt
 //!
-//! With the residual `r(θ) = (y − ŷ(θ))/σ` and its Jacobian `J = ∂ŷ/∂θ / σ` ([`sensitivity`]
+//! With the residual `r(θ) = (y − ŷ(θ))/σ` and its Jacobian `J = ∂ŷ/∂θ / σ` (the `sensitivity` submodule
 //! computes `J` by simulating the forward sensitivity equations, about one simulation per
 //! parameter), a step `δ` minimises the linearised cost plus a damping term,
 //!
