@@ -806,6 +806,36 @@ fn amplitude_table(r: &Results) -> Table {
     )
 }
 
+/// The amplitude study's order against the headline order at the Fig. 5 amplitude.
+fn low_order_check(r: &Results) -> String {
+    let h = &r.headline;
+    let (o, hz) = r.settings.amplitude_order;
+    let same = r.amplitudes.iter().find(|a| a.amplitude_v == h.run.config.amplitude_v);
+    match same.and_then(|a| a.outcome.as_ref().ok()).and_then(|o| o.peak) {
+        Some(p) => {
+            let diff = p.freq_hz - h.peak.freq_hz;
+            let peaks: Vec<f64> = r.seeds.iter().map(|sp| sp.peak_hz).collect();
+            let std = Spread::of(&peaks).std;
+            let verdict = if diff.abs() <= 2.0 * std {
+                "within twice the seed study's standard deviation, so the low order is enough to read the first resonance"
+            } else {
+                "more than twice the seed study's standard deviation: read the amplitude trend, not the absolute value"
+            };
+            format!(
+                "At the Fig. 5 amplitude ({} V RMS) the order-{o} model (horizon {hz}, {} s) puts the resonance at {:.2} Hz, the order-{} model (horizon {}, {} s) at {:.2} Hz: a difference of {diff:+.2} Hz, {verdict} (σ = {std:.2} Hz).",
+                h.run.config.amplitude_v,
+                r.settings.amplitude_duration_s,
+                p.freq_hz,
+                h.identified.order,
+                r.settings.horizon,
+                r.settings.duration_s,
+                h.peak.freq_hz,
+            )
+        }
+        None => "The amplitude study has no identified point at the Fig. 5 amplitude.".into(),
+    }
+}
+
 fn seed_table(r: &Results) -> Table {
     let p_t = r.design.p_t_peak.freq_hz;
     let mut rows: Vec<Vec<String>> = r
@@ -901,6 +931,7 @@ pub fn blocks(r: &Results) -> Vec<Block> {
             "The drag is quadratic in the wing velocity, so the damping that a linear model sees grows with the stroke. P_I is identified at each drive level (up to about the 120° stroke of the paper's typical kinematics; a higher level drives the fourbar out of its range) and compared with P_T, which is linearised once, and with the flapper linearised at each run's RMS wing velocity.".into(),
         ),
         Block::Table(amplitude_table(r)),
+        Block::Paragraph(low_order_check(r)),
         Block::Figure("amplitude_resonance.svg".into()),
         Block::Figure("amplitude_damping.svg".into()),
         Block::Heading("Beyond the paper: repeated experiments".into()),

@@ -548,7 +548,14 @@ fn compute_with(s: &Settings, p: &Progress) -> CliResult<Results> {
     // The costliest first, so that two workers finish together.
     let mut jobs = vec![Job::Headline];
     jobs.extend((1..s.seeds as u64).map(|k| Job::Seed(s.seed + k)));
-    jobs.extend(s.amplitudes_v.iter().rev().map(|&a| Job::Amplitude(a)));
+    // The Fig. 5 amplitude joins the series, so the low order can be checked against order 48.
+    let mut amplitudes = s.amplitudes_v.clone();
+    let fig5 = study::noise_config(&preset, s.duration_s, s.fs_hz, s.seed, None).amplitude_v;
+    if !amplitudes.contains(&fig5) {
+        amplitudes.push(fig5);
+    }
+    amplitudes.sort_by(f64::total_cmp);
+    jobs.extend(amplitudes.iter().rev().map(|&a| Job::Amplitude(a)));
     jobs.push(Job::Bench);
     jobs.push(Job::Design);
     let next = AtomicUsize::new(0);
