@@ -1087,7 +1087,8 @@ mod tests {
         assert_eq!(summary["order"], 12);
         assert_eq!(summary["seed_spread"]["seeds"], json!([1, 2]));
         assert_eq!(summary["seed_spread"]["p_i_peaks_hz"][0].as_f64(), Some(p_i));
-        assert_eq!(summary["amplitude_study"]["points"].as_array().unwrap().len(), 2);
+        // The two levels and the Fig. 5 amplitude (the preset's default).
+        assert_eq!(summary["amplitude_study"]["points"].as_array().unwrap().len(), 3);
         assert_eq!(summary["errata"].as_array().unwrap().len(), r.design.errata.len());
         // The report shows every figure that was drawn, and each model file loads.
         let (_, html) = files.iter().find(|(n, _)| n == "report.html").unwrap();
