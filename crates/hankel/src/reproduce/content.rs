@@ -1088,7 +1088,8 @@ mod tests {
         assert_eq!(summary["seed_spread"]["seeds"], json!([1, 2]));
         assert_eq!(summary["seed_spread"]["p_i_peaks_hz"][0].as_f64(), Some(p_i));
         // The two levels and the Fig. 5 amplitude (the preset's default).
-        assert_eq!(summary["amplitude_study"]["points"].as_array().unwrap().len(), 3);
+        let want = 2 + usize::from(![0.5, 1.0].contains(&r.headline.run.config.amplitude_v));
+        assert_eq!(summary["amplitude_study"]["points"].as_array().unwrap().len(), want);
         assert_eq!(summary["errata"].as_array().unwrap().len(), r.design.errata.len());
         // The report shows every figure that was drawn, and each model file loads.
         let (_, html) = files.iter().find(|(n, _)| n == "report.html").unwrap();
