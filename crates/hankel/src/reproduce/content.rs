@@ -248,6 +248,7 @@ pub fn commands(r: &Results) -> Vec<String> {
             "hankel identify {log} --input u --output y --time-column t --detrend mean --method moesp --order {} --horizon {} --no-feedthrough --stream --svd-svg singular_values.svg --out p_i_48.json",
             r.headline.identified.order, s.horizon
         ),
+        "# (reproduce reduces P_I's stable part; `hankel reduce` keeps unstable poles whole, so it needs an order-48 P_I without unstable poles)".into(),
         format!("hankel reduce p_i_48.json --order {} --out p_i_4.json", s.reduced_order),
         "hankel convert p_i_4.json --to continuous --method zoh --out p_i_4_continuous.json".into(),
         "hankel theory --out p_t.json".into(),
