@@ -129,6 +129,9 @@ pub fn summary(r: &Results) -> Value {
         "error_percent": error_percent(p_t_hz, p_i_hz),
         "p_i_reduced_continuous_peak_hz": h.reduced_continuous_peak.map(|p| p.freq_hz),
         "p_i_reduced_peak_hz": h.reduced_peak.map(|p| p.freq_hz),
+        "p_i_reduced_modes": modes_json(&h.reduction.system),
+        "p_i_reduced_plus_two_order": h.reduction_plus_two.system.order(),
+        "p_i_reduced_plus_two_modes": modes_json(&h.reduction_plus_two.system),
         "p_i_peaks_hz": h.peaks_hz,
         "p_i_resonance_pole": h.pole.map(|p| json!({
             "natural_frequency_hz": p.natural_frequency_hz, "damping_ratio": p.damping_ratio })),
@@ -342,18 +345,22 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
         )?);
     }
 
+    let nr2 = h.reduction_plus_two.system.order();
     figs.push(bode_figure(
         "fig05_p_i.svg",
         "Fig. 5: identified model P_I",
         format!(
-            "P_I identified by MOESP (horizon {}, order {n}) and its balanced truncation to order {nr}, both discrete (dt = {} s), normalised to 0 dB at DC. Peaks marked: order {n} at {} Hz.",
+            "P_I identified by MOESP (horizon {}, order {n}) and the balanced truncations of its stable part to orders {nr} and {nr2}, all discrete (dt = {} s), normalised to 0 dB at DC. Peaks marked: order {n} at {} Hz. Modes kept at order {nr}: {}; at order {nr2}: {}. A mode with damping near zero that the order-{n} fit placed in the noise can outrank a real mode by its Hankel singular value, which is why both truncations are shown.",
             s.horizon,
             1.0 / s.fs_hz,
-            h.peaks_hz.iter().map(|f| format!("{f:.0}")).collect::<Vec<_>>().join(", ")
+            h.peaks_hz.iter().map(|f| format!("{f:.0}")).collect::<Vec<_>>().join(", "),
+            mode_list(&h.reduction.system),
+            mode_list(&h.reduction_plus_two.system),
         ),
         &[
             bode_curve(&format!("P_I, order {n}"), &h.identified.system, &grid, true, h.peaks_hz.clone())?,
             bode_curve(&format!("P_I, order {nr}"), &h.reduction.system, &grid, true, pk(h.reduced_peak))?,
+            bode_curve(&format!("P_I, order {nr2}"), &h.reduction_plus_two.system, &grid, true, Vec::new())?,
         ],
     )?);
 
@@ -1105,4 +1112,32 @@ mod tests {
             }
         }
     }
+}
+
+/// The oscillatory modes of a model (upper-half-plane poles): natural frequency and damping.
+fn modes(sys: &StateSpace) -> Vec<(f64, f64)> {
+    sys.poles()
+        .map(|poles| {
+            poles
+                .into_iter()
+                .filter(|p| p.value.im > 0.0)
+                .filter_map(|p| Some((p.natural_frequency_hz?, p.damping_ratio?)))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// "132 Hz (ζ 0.160), 467 Hz (ζ 0.000)" for a caption.
+fn mode_list(sys: &StateSpace) -> String {
+    let list: Vec<String> = modes(sys).iter().map(|(f, z)| format!("{f:.0} Hz (ζ {z:.4})")).collect();
+    if list.is_empty() { "none oscillatory".into() } else { list.join(", ") }
+}
+
+fn modes_json(sys: &StateSpace) -> serde_json::Value {
+    serde_json::Value::Array(
+        modes(sys)
+            .into_iter()
+            .map(|(f, z)| serde_json::json!({"natural_frequency_hz": f, "damping_ratio": z}))
+            .collect(),
+    )
 }

@@ -139,6 +139,10 @@ pub struct Headline {
     pub identified: Identified,
     /// The balanced truncation to the reduced order.
     pub reduction: Reduction,
+    /// The balanced truncation to two more states than the reduced order: at order 48 MOESP also
+    /// fits lightly damped noise modes whose Hankel singular values can outrank a real mode's, so
+    /// the report shows which modes each truncation keeps.
+    pub reduction_plus_two: Reduction,
     /// The reduced model in continuous time (ZOH).
     pub reduced_continuous: StateSpace,
     /// Resonance of `P_I` (full order).
@@ -306,7 +310,7 @@ fn headline(p: &Progress, s: &Settings, preset: &Preset) -> CliResult<Headline> 
         },
         || study::identify_log(&run, s.order, s.horizon),
     )?;
-    let (reduction, reduced_continuous, unstable_count) = p.stage(
+    let (reduction, reduction_plus_two, reduced_continuous, unstable_count) = p.stage(
         |_| {
             format!(
                 "reduce P_I to order {} (balanced truncation) and convert to continuous time (ZOH)",
@@ -317,12 +321,16 @@ fn headline(p: &Progress, s: &Settings, preset: &Preset) -> CliResult<Headline> 
             // MOESP may return unstable noise modes (above 1 kHz here); balanced truncation keeps
             // unstable poles whole, so the reduction is of P_I's stable part.
             let (stable, dropped) = study::stable_part(&identified.system)?;
-            let red = balanced_truncation(&stable, s.reduced_order, TruncationMethod::SquareRoot)
-                .map_err(|e| CliError::job(format!("reducing P_I to order {}: {e}", s.reduced_order)))?;
+            let truncate = |order: usize| {
+                balanced_truncation(&stable, order, TruncationMethod::SquareRoot)
+                    .map_err(|e| CliError::job(format!("reducing P_I to order {order}: {e}")))
+            };
+            let red = truncate(s.reduced_order)?;
+            let red_plus_two = truncate(s.reduced_order + 2)?;
             let c = red.system.d2c(lti::convert::Discretization::Zoh).map_err(|e| {
                 CliError::job(format!("converting P_I (order {}) to continuous time: {e}", s.reduced_order))
             })?;
-            Ok((red, c, dropped))
+            Ok((red, red_plus_two, c, dropped))
         },
     )?;
     let unstable: Vec<ModalPole> = identified
@@ -354,6 +362,7 @@ fn headline(p: &Progress, s: &Settings, preset: &Preset) -> CliResult<Headline> 
         run,
         identified,
         reduction,
+        reduction_plus_two,
         reduced_continuous,
         peak,
     })

@@ -198,7 +198,10 @@ pub fn nearest_semidefinite(s: &Mat<f64>) -> Result<Mat<f64>, IdentifyError> {
 
 /// Initial state of each experiment by least squares, `y_k − ŷ_k(x0 = 0) = C A^k x0`, with the
 /// condition number of each problem. The regressor rows `C A^k` are generated on the fly; rows
-/// after `‖C A^k‖` has decayed below `1e-12 ‖C‖` cannot change `x0` and are skipped.
+/// after `‖C A^k‖` has decayed below `1e-12 ‖C‖` cannot change `x0` and are skipped. For an
+/// unstable `A` (a high-order estimate may have noise poles just outside the unit circle) the
+/// rows grow instead; the fit stops once they exceed `1e6 ‖C‖`, before the free response and the
+/// simulated state overflow, so `x0` is fitted on the stretch where the model is still usable.
 pub fn initial_states(
     experiments: &[Experiment],
     a: &Mat<f64>,
@@ -247,7 +250,8 @@ pub fn initial_states(
             }
             std::mem::swap(&mut x, &mut xn);
             cak = &cak * a;
-            if cak.norm_l2() < 1e-12 * cnorm {
+            let growth = cak.norm_l2() / cnorm;
+            if !(1e-12..=1e6).contains(&growth) {
                 break;
             }
         }
