@@ -35,7 +35,8 @@ impl Scratch {
         static COUNTER: AtomicUsize = AtomicUsize::new(0);
         let exe = std::env::current_exe().unwrap();
         let base = exe.parent().unwrap().parent().unwrap().join("e2e-scratch");
-        let dir = base.join(format!("{name}-{}-{}", std::process::id(), COUNTER.fetch_add(1, Ordering::SeqCst)));
+        let dir =
+            base.join(format!("{name}-{}-{}", std::process::id(), COUNTER.fetch_add(1, Ordering::SeqCst)));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
         Self(dir)
