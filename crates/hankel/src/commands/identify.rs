@@ -18,6 +18,7 @@ use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use subspace::identify::{BdMethod, Identification, IdentifyError, Method, Order, RFactorPath};
+use subspace::refine::{RefineOptions, refine_output_error};
 
 /// The weighting of the subspace method.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -94,8 +95,13 @@ pub struct Args {
     /// Label of the model (legends, CSV column names).
     #[arg(long, value_name = "NAME")]
     pub label: Option<String>,
+    /// Refine the subspace estimate by minimising the simulation (output) error with
+    /// Levenberg–Marquardt over A, B, C, D and x0 (MATLAB's Focus 'simulation' followed by `oe`);
+    /// the Kalman gain of the subspace model no longer fits and is dropped.
+    #[arg(long)]
+    pub refine: bool,
     /// Read the data in passes without holding them in memory (automatic for records over
-    /// 64 MB; not with `--bd simulation-error`, which needs the data).
+    /// 64 MB; not with `--bd simulation-error` or `--refine`, which need the data).
     #[arg(long)]
     pub stream: bool,
     /// The identified model file.
@@ -186,9 +192,9 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     let settings = builder.build().map_err(identify_err)?;
 
     let bytes: u64 = args.data.iter().filter_map(|p| std::fs::metadata(p).ok()).map(|m| m.len()).sum();
-    let streamable = args.bd == BdArg::States;
+    let streamable = args.bd == BdArg::States && !args.refine;
     if args.stream && !streamable {
-        return Err(CliError::input("--stream: --bd simulation-error needs the data in memory"));
+        return Err(CliError::input("--stream: --bd simulation-error and --refine need the data in memory"));
     }
     let mut streamed = None;
     let mut load_s = 0.0;
@@ -197,6 +203,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         streamed =
             identify_streamed(&args.data, &args.columns, &settings, args.horizon, &order, identify_err)?;
     }
+    let mut refined = None;
     let (id, set, how_read) = match streamed {
         Some(s) => {
             let set = DataSummary {
@@ -223,6 +230,13 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
                 .collect();
             check_outputs_not_zero(&data.output_names, &peaks, args.columns.detrend.into())?;
             let id = settings.run(&data.experiments, data.dt).map_err(identify_err)?;
+            if args.refine {
+                let options = RefineOptions { feedthrough: !args.no_feedthrough, ..RefineOptions::default() };
+                refined = Some(
+                    refine_output_error(&id.system, &data.experiments, &options)
+                        .map_err(|e| CliError::job(format!("output-error refinement: {e}")))?,
+                );
+            }
             let set = DataSummary {
                 experiments: data.experiments.len(),
                 samples: data.experiments.iter().map(|e| e.n_samples()).sum(),
@@ -252,6 +266,14 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     };
     let horizons = (id.explanation.past, id.explanation.future);
     let mut model = id.model();
+    if let Some(r) = &refined {
+        model.system = r.system.clone();
+        model.x0 = r.x0.first().cloned();
+        // K and the noise covariances belong to the subspace (A, C); after refinement they would
+        // describe another model.
+        model.kalman_gain = None;
+        model.noise_covariance = None;
+    }
     model.inputs = set.input_names.clone();
     model.outputs = set.output_names.clone();
     model.label = args.label.clone();
@@ -278,6 +300,13 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             "singular_values": id.singular_values,
             "x0_per_experiment": id.x0,
             "warnings": id.warnings,
+            "refine": refined.as_ref().map(|r| json!({
+                "criterion": "output error (simulation), outputs scaled by their standard deviation",
+                "initial_cost": r.initial_cost,
+                "final_cost": r.final_cost,
+                "iterations": r.iterations,
+                "stop_reason": r.stop_reason,
+            })),
         }),
     );
 
@@ -329,7 +358,16 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             report.push_str(&format!("warning: {w}\n"));
         }
     }
-    let stable = id.system.is_stable().ok();
+    if let Some(r) = &refined {
+        report.push_str(&format!(
+            "refined by output error: cost {} -> {} in {} iteration(s) ({})\n",
+            super::fmt_g(r.initial_cost),
+            super::fmt_g(r.final_cost),
+            r.iterations,
+            r.stop_reason
+        ));
+    }
+    let stable = model.system.is_stable().ok();
     if stable == Some(false) {
         report.push_str("note: the identified model is unstable (try --stable or another order)\n");
     }
@@ -347,6 +385,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             "samples": samples,
             "out": args.out.display().to_string(),
             "warnings": id.warnings,
+            "refined": refined.as_ref().map(|r| json!({"initial_cost": r.initial_cost, "final_cost": r.final_cost, "iterations": r.iterations})),
             "timing": {"load_s": load_s, "identify_s": identify_s},
         }));
     } else {
