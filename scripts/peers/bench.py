@@ -46,6 +46,8 @@ ID_PEERS = [
     ("nfoursid:po-moesp", "nfoursid", "po-moesp", "moesp"),
 ]
 HANKEL_METHODS = ["moesp", "n4sid", "cva"]
+# The DaISy table also shows MOESP followed by `--refine` (output-error refinement).
+DAISY_HANKEL_METHODS = HANKEL_METHODS + ["moesp+refine"]
 
 
 def repeats_for(first_s):
@@ -151,7 +153,9 @@ def hankel_identify(csv, val_csv, m, l_, n, s, method, work, limit, true_poles, 
     outs = ",".join(f"y{i + 1}" for i in range(l_))
     model = work / f"{Path(csv).stem}.hankel-{method}.json"
     args = ["identify", str(csv), "--input", ins, "--output", outs, "--fs", str(FS), "--order", str(n),
-            "--horizon", str(s), "--method", method, "--detrend", "none", "--json", "--out", str(model)]
+            "--horizon", str(s), "--method", method.split("+")[0], "--detrend", "none", "--json", "--out", str(model)]
+    if method.endswith("+refine"):
+        args.append("--refine")
     walls, timings = [], []
     res = None
     for _ in range(repeats):
@@ -259,7 +263,7 @@ def daisy_hankel(work, limit):
         gen_data.write_csv(val_csv, uv, yv)
         target = peers["sets"][name]["best"]["target"]
         entry = {"target": target}
-        for method in HANKEL_METHODS:
+        for method in DAISY_HANKEL_METHODS:
             r = hankel_identify(est_csv, val_csv, ue.shape[1], ye.shape[1], cfg["n"], cfg["s"], method, work,
                                 limit, None, uv, yv, repeats=1)
             if r["status"] == "ok":
@@ -499,12 +503,12 @@ def markdown(res):
             label = ""
     if res.get("daisy_hankel"):
         L += ["", "## DaISy: hankel against the better of SLICOT and SIPPY (per output)", "",
-              "| set | target fit % | hankel moesp | hankel n4sid | hankel cva | `hankel validate` fit of the moesp model |",
-              "|---|---|---|---|---|---|"]
+              "| set | target fit % | hankel moesp | hankel n4sid | hankel cva | hankel moesp --refine | `hankel validate` fit of the moesp model |",
+              "|---|---|---|---|---|---|---|"]
         for name, e in res["daisy_hankel"].items():
             cells = []
-            for meth in HANKEL_METHODS:
-                r = e[meth]
+            for meth in DAISY_HANKEL_METHODS:
+                r = e.get(meth, {"status": "not run"})
                 if r["status"] == "ok":
                     cells.append(fits(r) + (" ✓" if r.get("meets_target") else " ✗")
                                  + ("" if r.get("stable") else " (unstable)"))
