@@ -112,7 +112,42 @@ pub fn observability_gramian(sys: &StateSpace) -> Result<Mat<f64>> {
     }
 }
 
-fn require_stable(sys: &StateSpace, what: &str) -> Result<()> {
+/// Both Gramians of a stable model in the coordinates of one real Schur form `A = U T Uᵀ`:
+/// `P̃ = Uᵀ P U` and `Q̃ = Uᵀ Q U`, given `B̃ = Uᵀ B` and `C̃ = C U`.
+///
+/// The controllability equation is `T P̃ Tᵀ − P̃ + B̃ B̃ᵀ = 0` (resp. `T P̃ + P̃ Tᵀ + B̃ B̃ᵀ = 0`). The
+/// observability equation `Tᵀ Q̃ T − Q̃ + C̃ᵀ C̃ = 0` has the lower quasi-triangular `Tᵀ`; with the
+/// reversal permutation `J` (`J² = I`), `T' = J Tᵀ J` is upper quasi-triangular again and
+/// `Q' = J Q̃ J` solves `T' Q' T'ᵀ − Q' + J C̃ᵀ C̃ J = 0`, so no second Schur form is needed.
+/// Stability is the caller's business (the eigenvalues are on the diagonal of `T`).
+pub(crate) fn schur_gramians(
+    t: &Mat<f64>,
+    b: &Mat<f64>,
+    c: &Mat<f64>,
+    discrete: bool,
+) -> Result<(Mat<f64>, Mat<f64>)> {
+    let n = t.nrows();
+    let solve = |tt: &Mat<f64>, rhs: &Mat<f64>| {
+        if discrete {
+            solve_quasi_triangular_stein(tt, rhs)
+        } else {
+            solve_quasi_triangular_lyapunov(tt, rhs)
+        }
+    };
+    let bbt = -(b * b.transpose());
+    let p = solve(t, &bbt)?;
+    let t_rev = Mat::from_fn(n, n, |i, j| t[(n - 1 - j, n - 1 - i)]);
+    let ctc_rev = Mat::from_fn(n, n, |i, j| {
+        let (i, j) = (n - 1 - i, n - 1 - j);
+        -(0..c.nrows()).map(|k| c[(k, i)] * c[(k, j)]).sum::<f64>()
+    });
+    let q_rev = solve(&t_rev, &ctc_rev)?;
+    let sym = |x: &Mat<f64>| Mat::from_fn(n, n, |i, j| 0.5 * (x[(i, j)] + x[(j, i)]));
+    let q = Mat::from_fn(n, n, |i, j| 0.5 * (q_rev[(n - 1 - i, n - 1 - j)] + q_rev[(n - 1 - j, n - 1 - i)]));
+    Ok((sym(&p), q))
+}
+
+pub(crate) fn require_stable(sys: &StateSpace, what: &str) -> Result<()> {
     if sys.is_stable()? {
         return Ok(());
     }

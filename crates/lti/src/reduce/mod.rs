@@ -69,8 +69,8 @@
 //! error `G − G_r = G_s − G_{s,r}` is stable). Poles on the stability boundary count as unstable.
 
 use crate::error::{Error, Result};
-use crate::lyapunov::{controllability_gramian, observability_gramian, solve_quasi_triangular_sylvester};
-use crate::schur::{real_schur, reorder_stable_first};
+use crate::lyapunov::{require_stable, schur_gramians, solve_quasi_triangular_sylvester};
+use crate::schur::{RealSchur, real_schur, reorder_stable_first};
 use crate::statespace::StateSpace;
 use faer::linalg::solvers::Solve;
 use faer::{Mat, Side};
@@ -107,7 +107,20 @@ const NEGLIGIBLE_HSV: f64 = 1e-12;
 /// Errors with [`Error::Unstable`] for an unstable model (reduce it with [`balanced_truncation`],
 /// which splits off the unstable part).
 pub fn hankel_singular_values(sys: &StateSpace) -> Result<Vec<f64>> {
-    Ok(BalancingFactors::new(sys)?.sigma)
+    let schur = real_schur(sys.a())?;
+    if schur.eigenvalues().into_iter().any(|z| !is_stable_pole(sys, z)) {
+        require_stable(sys, "controllability Gramian")?;
+        return Err(Error::Unstable("the Hankel singular values exist only for a stable model".into()));
+    }
+    Ok(BalancingFactors::new(sys, &schur)?.sigma)
+}
+
+/// Strict stability of one pole in the model's time domain (poles on the boundary are unstable).
+fn is_stable_pole(sys: &StateSpace, z: faer::c64) -> bool {
+    match sys.dt() {
+        None => z.re < 0.0,
+        Some(_) => z.norm() < 1.0,
+    }
 }
 
 /// Balanced truncation to `order` states (the square-root or balancing-free square-root method).
@@ -131,7 +144,9 @@ enum Kind {
     Residualise,
 }
 
-/// The Gramian factors and the SVD `L_oᵀ L_c = U Σ Vᵀ` of a stable model.
+/// The Gramian factors and the SVD `L_oᵀ L_c = U Σ Vᵀ` of a stable model, all in the coordinates
+/// of the real Schur form `A = Q_s T Q_sᵀ` (`L_c = Q_s L̃_c`, `L_o = Q_s L̃_o`, and
+/// `L_oᵀ L_c = L̃_oᵀ L̃_c`: the SVD and the Hankel singular values are the same).
 struct BalancingFactors {
     lc: Mat<f64>,
     lo: Mat<f64>,
@@ -141,7 +156,7 @@ struct BalancingFactors {
 }
 
 impl BalancingFactors {
-    fn new(sys: &StateSpace) -> Result<Self> {
+    fn new(sys: &StateSpace, schur: &RealSchur) -> Result<Self> {
         let n = sys.order();
         if n == 0 {
             let empty = Mat::zeros(0, 0);
@@ -153,8 +168,11 @@ impl BalancingFactors {
                 sigma: vec![],
             });
         }
-        let lc = gramian_factor(&controllability_gramian(sys)?, "controllability")?;
-        let lo = gramian_factor(&observability_gramian(sys)?, "observability")?;
+        let bt = schur.q.transpose() * sys.b();
+        let ct = sys.c() * &schur.q;
+        let (p, q) = schur_gramians(&schur.t, &bt, &ct, sys.dt().is_some())?;
+        let lc = gramian_factor(&p, "controllability")?;
+        let lo = gramian_factor(&q, "observability")?;
         let m = lo.transpose() * &lc;
         let svd = m
             .svd()
@@ -189,14 +207,11 @@ fn reduce(sys: &StateSpace, order: usize, kind: Kind) -> Result<Reduction> {
             "the reduced order ({order}) must be less than the model's order ({n})"
         )));
     }
-    let stable = |z: faer::c64| match sys.dt() {
-        None => z.re < 0.0,
-        Some(_) => z.norm() < 1.0,
-    };
+    let stable = |z: faer::c64| is_stable_pole(sys, z);
     let schur = real_schur(sys.a())?;
     let n_unstable = schur.eigenvalues().into_iter().filter(|z| !stable(*z)).count();
     if n_unstable == 0 {
-        let (a, b, c, d, hsv, bound) = reduce_stable(sys, order, kind)?;
+        let (a, b, c, d, hsv, bound) = reduce_stable(sys, &schur, order, kind)?;
         let system = StateSpace::new(a, b, c, d, sys.dt())?;
         return Ok(Reduction {
             system,
@@ -231,8 +246,10 @@ fn reduce(sys: &StateSpace, order: usize, kind: Kind) -> Result<Reduction> {
     let c2 = Mat::from_fn(p, nu, |i, j| ct[(i, ns + j)]);
     let bs = &b1 - &x * &b2;
     let cu = &c1 * &x + &c2;
-    let stable_part = StateSpace::new(t11, bs, c1, sys.d().clone(), sys.dt())?;
-    let (ar, br, cr, dr, hsv, bound) = reduce_stable(&stable_part, order - nu, kind)?;
+    let stable_part = StateSpace::new(t11.clone(), bs, c1, sys.d().clone(), sys.dt())?;
+    // T11 is already in real Schur form
+    let stable_schur = RealSchur { q: Mat::identity(ns, ns), t: t11 };
+    let (ar, br, cr, dr, hsv, bound) = reduce_stable(&stable_part, &stable_schur, order - nu, kind)?;
     let r = ar.nrows();
     let a_new = Mat::from_fn(r + nu, r + nu, |i, j| match (i < r, j < r) {
         (true, true) => ar[(i, j)],
@@ -251,9 +268,10 @@ type Realisation = (Mat<f64>, Mat<f64>, Mat<f64>, Mat<f64>);
 type Reduced = (Mat<f64>, Mat<f64>, Mat<f64>, Mat<f64>, Vec<f64>, f64);
 
 /// Reduces a stable model to `r` states (`r = 0` allowed: only the static part remains).
-fn reduce_stable(sys: &StateSpace, r: usize, kind: Kind) -> Result<Reduced> {
+/// `schur` is a real Schur form of `sys.a()`; the projection is built and applied in its coordinates.
+fn reduce_stable(sys: &StateSpace, schur: &RealSchur, r: usize, kind: Kind) -> Result<Reduced> {
     let n = sys.order();
-    let f = BalancingFactors::new(sys)?;
+    let f = BalancingFactors::new(sys, schur)?;
     let sigma1 = f.sigma.first().copied().unwrap_or(0.0);
     let n_min = f.sigma.iter().filter(|&&s| s > NEGLIGIBLE_HSV * sigma1).count();
     if r > n_min {
@@ -267,7 +285,9 @@ fn reduce_stable(sys: &StateSpace, r: usize, kind: Kind) -> Result<Reduced> {
     }
     let bound = 2.0 * f.sigma[r..].iter().sum::<f64>();
     let hsv = f.sigma.clone();
-    let (a, b, c, d) = (sys.a(), sys.b(), sys.c(), sys.d());
+    let (a, d) = (&schur.t, sys.d());
+    let b = &(schur.q.transpose() * sys.b());
+    let c = &(sys.c() * &schur.q);
     let (wl_t, wr) = match kind {
         Kind::Truncate(TruncationMethod::SquareRoot) => square_root_projection(&f, r),
         Kind::Truncate(TruncationMethod::BalancingFreeSquareRoot) => balancing_free_projection(&f, r)?,
@@ -351,6 +371,7 @@ fn residualise(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::lyapunov::{controllability_gramian, observability_gramian};
     use crate::schur::tests::{eigen_mismatch, random_matrix};
     use faer::c64;
     use proptest::prelude::*;
