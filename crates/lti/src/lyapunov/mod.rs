@@ -192,16 +192,20 @@ fn solve_small(mut k: Vec<Vec<f64>>, mut rhs: Vec<f64>, what: &str) -> Result<Ve
     let kmax = k.iter().flatten().fold(0.0f64, |acc, v| acc.max(v.abs()));
     let smin = (1e3 * f64::EPSILON * kmax).max(f64::MIN_POSITIVE * 1e3);
     if solve_complete_pivoting(&mut k, &mut rhs, smin) {
-        return Err(Error::Numerical(format!(
-            "the {what} equation is singular or nearly so: {}",
-            match what {
-                "Lyapunov" => "two eigenvalues of A sum to zero (λᵢ + λⱼ ≈ 0)",
-                "Stein" => "two eigenvalues of A have product one (λᵢ λⱼ ≈ 1)",
-                _ => "the two coefficient matrices share an eigenvalue (S and −T)",
-            }
-        )));
+        return Err(singular(what));
     }
     Ok(rhs)
+}
+
+fn singular(what: &str) -> Error {
+    Error::Numerical(format!(
+        "the {what} equation is singular or nearly so: {}",
+        match what {
+            "Lyapunov" => "two eigenvalues of A sum to zero (λᵢ + λⱼ ≈ 0)",
+            "Stein" => "two eigenvalues of A have product one (λᵢ λⱼ ≈ 1)",
+            _ => "the two coefficient matrices share an eigenvalue (S and −T)",
+        }
+    ))
 }
 
 fn block(m: &Mat<f64>, (r0, nr): (usize, usize), (c0, nc): (usize, usize)) -> Mat<f64> {
@@ -226,86 +230,167 @@ fn add_kron(k: &mut [Vec<f64>], p: &Mat<f64>, r: &Mat<f64>, w: f64) {
 
 /// `T Y + Y Tᵀ = C` with `T` upper quasi-triangular.
 pub(crate) fn solve_quasi_triangular_lyapunov(t: &Mat<f64>, c: &Mat<f64>) -> Result<Mat<f64>> {
-    let n = t.nrows();
-    let bl = blocks(t);
-    let mut y = Mat::<f64>::zeros(n, n);
-    for &bj in bl.iter().rev() {
-        let (j0, nj) = bj;
-        let tjj = block(t, bj, bj);
-        for &bi in bl.iter().rev() {
-            let (i0, ni) = bi;
-            let tii = block(t, bi, bi);
-            let mut rhs = block(c, bi, bj);
-            for jj in 0..nj {
-                for ii in 0..ni {
-                    let mut s = 0.0;
-                    for k in i0 + ni..n {
-                        s += t[(i0 + ii, k)] * y[(k, j0 + jj)];
-                    }
-                    for l in j0 + nj..n {
-                        s += y[(i0 + ii, l)] * t[(j0 + jj, l)];
-                    }
-                    rhs[(ii, jj)] -= s;
-                }
-            }
-            let m = ni * nj;
-            let mut k = vec![vec![0.0; m]; m];
-            add_kron(&mut k, &tii, &Mat::<f64>::identity(nj, nj), 1.0);
-            add_kron(&mut k, &Mat::<f64>::identity(ni, ni), &tjj, 1.0);
-            let x = solve_small(k, (0..m).map(|p| rhs[(p % ni, p / ni)]).collect(), "Lyapunov")?;
-            for p in 0..m {
-                y[(i0 + p % ni, j0 + p / ni)] = x[p];
-            }
-        }
-    }
-    Ok(y)
+    solve_quasi_triangular(t, c, Equation::Lyapunov)
 }
 
 /// `T Y Tᵀ − Y = C` with `T` upper quasi-triangular.
 pub(crate) fn solve_quasi_triangular_stein(t: &Mat<f64>, c: &Mat<f64>) -> Result<Mat<f64>> {
+    solve_quasi_triangular(t, c, Equation::Stein)
+}
+
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Equation {
+    Lyapunov,
+    Stein,
+}
+
+/// Bartels–Stewart back substitution for both equations, on column-major slices without
+/// allocations in the loops. Block column `J` (last to first) starts from
+/// `V_:J = Σ_{L>J} Y_:L T_JLᵀ` (axpys of known columns of `Y`) and a work column block `W = C_:J`;
+/// each solved block `Y_IJ` is then pushed upwards into `W` (`W_0..I,J −= T_0..I,I Z_IJ`, with
+/// `Z_IJ = Y_IJ` for Lyapunov and `Z_IJ = Y_IJ T_JJᵀ + V_IJ` for Stein), so that when block row `I` is
+/// reached `W_IJ` already holds `C_IJ − Σ_{K>I} T_IK Z_KJ`.
+fn solve_quasi_triangular(t: &Mat<f64>, c: &Mat<f64>, eq: Equation) -> Result<Mat<f64>> {
     let n = t.nrows();
     let bl = blocks(t);
-    let mut y = Mat::<f64>::zeros(n, n);
-    for &bj in bl.iter().rev() {
-        let (j0, nj) = bj;
-        let tjj = block(t, bj, bj);
-        // V = Σ_{L>J} Y_:L T_JLᵀ over the already known block columns
-        let v = Mat::from_fn(n, nj, |r, jj| (j0 + nj..n).map(|l| y[(r, l)] * t[(j0 + jj, l)]).sum::<f64>());
-        // Z_KJ = Y_KJ T_JJᵀ + V_KJ, filled in as the rows K become known
-        let mut z = Mat::<f64>::zeros(n, nj);
-        for &bi in bl.iter().rev() {
-            let (i0, ni) = bi;
-            let tii = block(t, bi, bi);
-            let mut rhs = block(c, bi, bj);
-            for jj in 0..nj {
-                for ii in 0..ni {
-                    let mut s = 0.0;
-                    for k in i0..i0 + ni {
-                        s += t[(i0 + ii, k)] * v[(k, jj)];
+    let tv: Vec<f64> = (0..n * n).map(|p| t[(p % n, p / n)]).collect();
+    let mut y = vec![0.0; n * n];
+    let mut v = vec![0.0; 2 * n];
+    let mut w = vec![0.0; 2 * n];
+    let what = if eq == Equation::Stein { "Stein" } else { "Lyapunov" };
+    for &(j0, nj) in bl.iter().rev() {
+        let tjj = |a: usize, b: usize| tv[j0 + a + n * (j0 + b)];
+        for jj in 0..nj {
+            let vcol = &mut v[jj * n..(jj + 1) * n];
+            vcol.fill(0.0);
+            for l in j0 + nj..n {
+                let coef = tv[j0 + jj + n * l];
+                if coef != 0.0 {
+                    for (vr, yr) in vcol.iter_mut().zip(&y[l * n..(l + 1) * n]) {
+                        *vr += coef * yr;
                     }
-                    for k in i0 + ni..n {
-                        s += t[(i0 + ii, k)] * z[(k, jj)];
-                    }
-                    rhs[(ii, jj)] -= s;
                 }
             }
-            let m = ni * nj;
-            let mut k = vec![vec![0.0; m]; m];
-            add_kron(&mut k, &tii, &tjj, 1.0);
-            add_kron(&mut k, &Mat::<f64>::identity(ni, ni), &Mat::<f64>::identity(nj, nj), -1.0);
-            let x = solve_small(k, (0..m).map(|p| rhs[(p % ni, p / ni)]).collect(), "Stein")?;
-            for p in 0..m {
-                y[(i0 + p % ni, j0 + p / ni)] = x[p];
+            let wcol = &mut w[jj * n..(jj + 1) * n];
+            for (r, wr) in wcol.iter_mut().enumerate() {
+                *wr = c[(r, j0 + jj)];
             }
-            for ii in 0..ni {
-                for jj in 0..nj {
-                    let yt: f64 = (0..nj).map(|l| y[(i0 + ii, j0 + l)] * tjj[(jj, l)]).sum();
-                    z[(i0 + ii, jj)] = yt + v[(i0 + ii, jj)];
+            if eq == Equation::Lyapunov {
+                for (wr, vr) in wcol.iter_mut().zip(&v[jj * n..(jj + 1) * n]) {
+                    *wr -= vr;
+                }
+            }
+        }
+        for &(i0, ni) in bl.iter().rev() {
+            let tii = |a: usize, b: usize| tv[i0 + a + n * (i0 + b)];
+            let m = ni * nj;
+            let mut rhs = [0.0; 4];
+            let mut k = [[0.0; 4]; 4];
+            for jj in 0..nj {
+                for ii in 0..ni {
+                    let p = ii + ni * jj;
+                    rhs[p] = w[i0 + ii + n * jj];
+                    if eq == Equation::Stein {
+                        for kk in 0..ni {
+                            rhs[p] -= tii(ii, kk) * v[i0 + kk + n * jj];
+                        }
+                    }
+                    for ll in 0..nj {
+                        for mm in 0..ni {
+                            let q = mm + ni * ll;
+                            let (dii, djj) = (f64::from(u8::from(ii == mm)), f64::from(u8::from(jj == ll)));
+                            k[p][q] = match eq {
+                                // (T_II X T_JJᵀ − X)_{ii,jj} = Σ T_II[ii,mm] X[mm,ll] T_JJ[jj,ll] − X[ii,jj]
+                                Equation::Stein => tii(ii, mm) * tjj(jj, ll) - dii * djj,
+                                Equation::Lyapunov => tii(ii, mm) * djj + dii * tjj(jj, ll),
+                            };
+                        }
+                    }
+                }
+            }
+            solve_tiny(&mut k, &mut rhs, m, what)?;
+            let mut z = [[0.0; 2]; 2];
+            for jj in 0..nj {
+                for ii in 0..ni {
+                    y[i0 + ii + n * (j0 + jj)] = rhs[ii + ni * jj];
+                }
+            }
+            for jj in 0..nj {
+                for ii in 0..ni {
+                    z[ii][jj] = match eq {
+                        Equation::Lyapunov => rhs[ii + ni * jj],
+                        Equation::Stein => {
+                            (0..nj).map(|l| rhs[ii + ni * l] * tjj(jj, l)).sum::<f64>() + v[i0 + ii + n * jj]
+                        }
+                    };
+                }
+            }
+            for jj in 0..nj {
+                let wcol = &mut w[jj * n..jj * n + i0];
+                for (ii, zrow) in z.iter().enumerate().take(ni) {
+                    let coef = zrow[jj];
+                    if coef != 0.0 {
+                        let tcol = &tv[n * (i0 + ii)..n * (i0 + ii) + i0];
+                        for (wr, tr) in wcol.iter_mut().zip(tcol) {
+                            *wr -= coef * tr;
+                        }
+                    }
                 }
             }
         }
     }
-    Ok(y)
+    Ok(Mat::from_fn(n, n, |i, j| y[i + n * j]))
+}
+
+/// Solves the `m × m` (m ≤ 4) system `K x = rhs` in place by Gaussian elimination with complete
+/// pivoting; errors when a pivot falls below `1e3·ε·max|K|` (a (nearly) singular equation).
+fn solve_tiny(k: &mut [[f64; 4]; 4], rhs: &mut [f64; 4], m: usize, what: &str) -> Result<()> {
+    let kmax = k.iter().take(m).flat_map(|row| row[..m].iter()).fold(0.0f64, |acc, v| acc.max(v.abs()));
+    let smin = (1e3 * f64::EPSILON * kmax).max(f64::MIN_POSITIVE * 1e3);
+    let mut col_perm = [0usize, 1, 2, 3];
+    for step in 0..m {
+        let (mut pi, mut pj, mut best) = (step, step, -1.0);
+        for (i, row) in k.iter().enumerate().take(m).skip(step) {
+            for (j, val) in row.iter().enumerate().take(m).skip(step) {
+                if val.abs() > best {
+                    best = val.abs();
+                    pi = i;
+                    pj = j;
+                }
+            }
+        }
+        k.swap(step, pi);
+        rhs.swap(step, pi);
+        if pj != step {
+            for row in k.iter_mut() {
+                row.swap(step, pj);
+            }
+            col_perm.swap(step, pj);
+        }
+        let piv = k[step][step];
+        if piv.abs() < smin {
+            return Err(singular(what));
+        }
+        for i in step + 1..m {
+            let f = k[i][step] / piv;
+            if f != 0.0 {
+                let pivot_row = k[step];
+                for (x, p) in k[i][step..m].iter_mut().zip(&pivot_row[step..m]) {
+                    *x -= f * p;
+                }
+                rhs[i] -= f * rhs[step];
+            }
+        }
+    }
+    let mut x = [0.0; 4];
+    for i in (0..m).rev() {
+        let s: f64 = (i + 1..m).map(|j| k[i][j] * x[j]).sum();
+        x[i] = (rhs[i] - s) / k[i][i];
+    }
+    for (pos, &orig) in col_perm.iter().enumerate().take(m) {
+        rhs[orig] = x[pos];
+    }
+    Ok(())
 }
 
 /// Solves `S X + X T = C` with `S` (m×m) and `T` (n×n) both upper quasi-triangular (e.g. Schur
