@@ -1029,6 +1029,34 @@ pub fn build(r: &Results, argv: &[String]) -> CliResult<(Vec<OutputFile>, Value)
     Ok((files, summary))
 }
 
+/// The oscillatory modes of a model (upper-half-plane poles): natural frequency and damping.
+fn modes(sys: &StateSpace) -> Vec<(f64, f64)> {
+    sys.poles()
+        .map(|poles| {
+            poles
+                .into_iter()
+                .filter(|p| p.value.im > 0.0)
+                .filter_map(|p| Some((p.natural_frequency_hz?, p.damping_ratio?)))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// "132 Hz (ζ 0.160), 467 Hz (ζ 0.000)" for a caption.
+fn mode_list(sys: &StateSpace) -> String {
+    let list: Vec<String> = modes(sys).iter().map(|(f, z)| format!("{f:.0} Hz (ζ {z:.4})")).collect();
+    if list.is_empty() { "none oscillatory".into() } else { list.join(", ") }
+}
+
+fn modes_json(sys: &StateSpace) -> serde_json::Value {
+    serde_json::Value::Array(
+        modes(sys)
+            .into_iter()
+            .map(|(f, z)| serde_json::json!({"natural_frequency_hz": f, "damping_ratio": z}))
+            .collect(),
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1112,32 +1140,4 @@ mod tests {
             }
         }
     }
-}
-
-/// The oscillatory modes of a model (upper-half-plane poles): natural frequency and damping.
-fn modes(sys: &StateSpace) -> Vec<(f64, f64)> {
-    sys.poles()
-        .map(|poles| {
-            poles
-                .into_iter()
-                .filter(|p| p.value.im > 0.0)
-                .filter_map(|p| Some((p.natural_frequency_hz?, p.damping_ratio?)))
-                .collect()
-        })
-        .unwrap_or_default()
-}
-
-/// "132 Hz (ζ 0.160), 467 Hz (ζ 0.000)" for a caption.
-fn mode_list(sys: &StateSpace) -> String {
-    let list: Vec<String> = modes(sys).iter().map(|(f, z)| format!("{f:.0} Hz (ζ {z:.4})")).collect();
-    if list.is_empty() { "none oscillatory".into() } else { list.join(", ") }
-}
-
-fn modes_json(sys: &StateSpace) -> serde_json::Value {
-    serde_json::Value::Array(
-        modes(sys)
-            .into_iter()
-            .map(|(f, z)| serde_json::json!({"natural_frequency_hz": f, "damping_ratio": z}))
-            .collect(),
-    )
 }
