@@ -355,8 +355,12 @@ fn standardise_block(t: &mut Mat<f64>, q: &mut Mat<f64>, i: usize) {
 
 /// Francis double-shift QR on an upper Hessenberg `h` (LAPACK `dlahqr` with `wantt = wantz = true`),
 /// accumulating the transformations into `q`. On return `h` is the standardised Schur form.
-fn francis_qr(h: &mut Mat<f64>, q: &mut Mat<f64>) -> Result<()> {
-    let n = h.nrows();
+fn francis_qr(hm: &mut Mat<f64>, qm: &mut Mat<f64>) -> Result<()> {
+    let n = hm.nrows();
+    // column-major working copies: `h[i + n * j]` (no per-access stride arithmetic or double bounds check)
+    let mut h: Vec<f64> = (0..n * n).map(|p| hm[(p % n, p / n)]).collect();
+    let mut q: Vec<f64> = (0..n * n).map(|p| qm[(p % n, p / n)]).collect();
+    let mut blocks_2x2 = Vec::new();
     if n == 0 {
         return Ok(());
     }
@@ -364,11 +368,11 @@ fn francis_qr(h: &mut Mat<f64>, q: &mut Mat<f64>) -> Result<()> {
         return Ok(());
     }
     for j in 0..n.saturating_sub(3) {
-        h[(j + 2, j)] = 0.0;
-        h[(j + 3, j)] = 0.0;
+        h[j + 2 + n * (j)] = 0.0;
+        h[j + 3 + n * (j)] = 0.0;
     }
     if n >= 3 {
-        h[(n - 1, n - 3)] = 0.0;
+        h[n - 1 + n * (n - 3)] = 0.0;
     }
     const DAT1: f64 = 0.75;
     const DAT2: f64 = -0.4375;
@@ -387,23 +391,23 @@ fn francis_qr(h: &mut Mat<f64>, q: &mut Mat<f64>) -> Result<()> {
             // look for a single small subdiagonal element
             let mut k = iu;
             while k > l {
-                if h[(k, k - 1)].abs() <= smlnum {
+                if h[k + n * (k - 1)].abs() <= smlnum {
                     break;
                 }
-                let mut tst = h[(k - 1, k - 1)].abs() + h[(k, k)].abs();
+                let mut tst = h[k - 1 + n * (k - 1)].abs() + h[k + n * (k)].abs();
                 if tst == 0.0 {
                     if k >= l + 2 {
-                        tst += h[(k - 1, k - 2)].abs();
+                        tst += h[k - 1 + n * (k - 2)].abs();
                     }
                     if k < iu {
-                        tst += h[(k + 1, k)].abs();
+                        tst += h[k + 1 + n * (k)].abs();
                     }
                 }
-                if h[(k, k - 1)].abs() <= ulp * tst {
-                    let ab = h[(k, k - 1)].abs().max(h[(k - 1, k)].abs());
-                    let ba = h[(k, k - 1)].abs().min(h[(k - 1, k)].abs());
-                    let aa = h[(k, k)].abs().max((h[(k - 1, k - 1)] - h[(k, k)]).abs());
-                    let bb = h[(k, k)].abs().min((h[(k - 1, k - 1)] - h[(k, k)]).abs());
+                if h[k + n * (k - 1)].abs() <= ulp * tst {
+                    let ab = h[k + n * (k - 1)].abs().max(h[k - 1 + n * (k)].abs());
+                    let ba = h[k + n * (k - 1)].abs().min(h[k - 1 + n * (k)].abs());
+                    let aa = h[k + n * (k)].abs().max((h[k - 1 + n * (k - 1)] - h[k + n * (k)]).abs());
+                    let bb = h[k + n * (k)].abs().min((h[k - 1 + n * (k - 1)] - h[k + n * (k)]).abs());
                     let s = aa + ab;
                     if ba * (ab / s) <= smlnum.max(ulp * (bb * (aa / s))) {
                         break;
@@ -413,7 +417,7 @@ fn francis_qr(h: &mut Mat<f64>, q: &mut Mat<f64>) -> Result<()> {
             }
             l = k;
             if l > 0 {
-                h[(l, l - 1)] = 0.0;
+                h[l + n * (l - 1)] = 0.0;
             }
             if l + 1 >= iu {
                 converged = true;
@@ -423,22 +427,22 @@ fn francis_qr(h: &mut Mat<f64>, q: &mut Mat<f64>) -> Result<()> {
             // shifts
             let (h11, h12, h21, h22);
             if kdefl.is_multiple_of(2 * KEXSH) {
-                let s = h[(iu, iu - 1)].abs() + h[(iu - 1, iu - 2)].abs();
-                h11 = DAT1 * s + h[(iu, iu)];
+                let s = h[iu + n * (iu - 1)].abs() + h[iu - 1 + n * (iu - 2)].abs();
+                h11 = DAT1 * s + h[iu + n * (iu)];
                 h12 = DAT2 * s;
                 h21 = s;
                 h22 = h11;
             } else if kdefl.is_multiple_of(KEXSH) {
-                let s = h[(l + 1, l)].abs() + h[(l + 2, l + 1)].abs();
-                h11 = DAT1 * s + h[(l, l)];
+                let s = h[l + 1 + n * (l)].abs() + h[l + 2 + n * (l + 1)].abs();
+                h11 = DAT1 * s + h[l + n * (l)];
                 h12 = DAT2 * s;
                 h21 = s;
                 h22 = h11;
             } else {
-                h11 = h[(iu - 1, iu - 1)];
-                h21 = h[(iu, iu - 1)];
-                h12 = h[(iu - 1, iu)];
-                h22 = h[(iu, iu)];
+                h11 = h[iu - 1 + n * (iu - 1)];
+                h21 = h[iu + n * (iu - 1)];
+                h12 = h[iu - 1 + n * (iu)];
+                h22 = h[iu + n * (iu)];
             }
             let s = h11.abs() + h12.abs() + h21.abs() + h22.abs();
             let (rt1r, rt1i, rt2r, rt2i);
@@ -469,13 +473,13 @@ fn francis_qr(h: &mut Mat<f64>, q: &mut Mat<f64>) -> Result<()> {
             let mut m = iu - 2;
             let mut v = [0.0f64; 3];
             loop {
-                let mut h21s = h[(m + 1, m)];
-                let s = (h[(m, m)] - rt2r).abs() + rt2i.abs() + h21s.abs();
+                let mut h21s = h[m + 1 + n * (m)];
+                let s = (h[m + n * (m)] - rt2r).abs() + rt2i.abs() + h21s.abs();
                 h21s /= s;
-                v[0] =
-                    h21s * h[(m, m + 1)] + (h[(m, m)] - rt1r) * ((h[(m, m)] - rt2r) / s) - rt1i * (rt2i / s);
-                v[1] = h21s * (h[(m, m)] + h[(m + 1, m + 1)] - rt1r - rt2r);
-                v[2] = h21s * h[(m + 2, m + 1)];
+                v[0] = h21s * h[m + n * (m + 1)] + (h[m + n * (m)] - rt1r) * ((h[m + n * (m)] - rt2r) / s)
+                    - rt1i * (rt2i / s);
+                v[1] = h21s * (h[m + n * (m)] + h[m + 1 + n * (m + 1)] - rt1r - rt2r);
+                v[2] = h21s * h[m + 2 + n * (m + 1)];
                 let s = v[0].abs() + v[1].abs() + v[2].abs();
                 v[0] /= s;
                 v[1] /= s;
@@ -483,8 +487,9 @@ fn francis_qr(h: &mut Mat<f64>, q: &mut Mat<f64>) -> Result<()> {
                 if m == l {
                     break;
                 }
-                let h00 = h[(m, m - 1)].abs() * (v[1].abs() + v[2].abs());
-                let h11 = v[0].abs() * (h[(m - 1, m - 1)].abs() + h[(m, m)].abs() + h[(m + 1, m + 1)].abs());
+                let h00 = h[m + n * (m - 1)].abs() * (v[1].abs() + v[2].abs());
+                let h11 = v[0].abs()
+                    * (h[m - 1 + n * (m - 1)].abs() + h[m + n * (m)].abs() + h[m + 1 + n * (m + 1)].abs());
                 if h00 <= ulp * h11 {
                     break;
                 }
@@ -495,58 +500,55 @@ fn francis_qr(h: &mut Mat<f64>, q: &mut Mat<f64>) -> Result<()> {
                 let nr = 3.min(iu - k + 1);
                 if k > m {
                     for r in 0..nr {
-                        v[r] = h[(k + r, k - 1)];
+                        v[r] = h[k + r + n * (k - 1)];
                     }
                 }
                 let (beta, t1) = householder(v[0], &mut v[1..nr]);
                 v[0] = beta;
                 if k > m {
-                    h[(k, k - 1)] = beta;
-                    h[(k + 1, k - 1)] = 0.0;
+                    h[k + n * (k - 1)] = beta;
+                    h[k + 1 + n * (k - 1)] = 0.0;
                     if k + 2 <= iu {
-                        h[(k + 2, k - 1)] = 0.0;
+                        h[k + 2 + n * (k - 1)] = 0.0;
                     }
                 } else if m > l {
-                    h[(k, k - 1)] *= 1.0 - t1;
+                    h[k + n * (k - 1)] *= 1.0 - t1;
                 }
                 let v2 = v[1];
                 let t2 = t1 * v2;
                 if nr == 3 {
                     let v3 = v[2];
                     let t3 = t1 * v3;
-                    for j in k..n {
-                        let sum = h[(k, j)] + v2 * h[(k + 1, j)] + v3 * h[(k + 2, j)];
-                        h[(k, j)] -= sum * t1;
-                        h[(k + 1, j)] -= sum * t2;
-                        h[(k + 2, j)] -= sum * t3;
+                    for col in h[n * k..].chunks_exact_mut(n) {
+                        let sum = col[k] + v2 * col[k + 1] + v3 * col[k + 2];
+                        col[k] -= sum * t1;
+                        col[k + 1] -= sum * t2;
+                        col[k + 2] -= sum * t3;
                     }
-                    for j in 0..=(k + 3).min(iu) {
-                        let sum = h[(j, k)] + v2 * h[(j, k + 1)] + v3 * h[(j, k + 2)];
-                        h[(j, k)] -= sum * t1;
-                        h[(j, k + 1)] -= sum * t2;
-                        h[(j, k + 2)] -= sum * t3;
-                    }
-                    for j in 0..n {
-                        let sum = q[(j, k)] + v2 * q[(j, k + 1)] + v3 * q[(j, k + 2)];
-                        q[(j, k)] -= sum * t1;
-                        q[(j, k + 1)] -= sum * t2;
-                        q[(j, k + 2)] -= sum * t3;
+                    let rows = (k + 3).min(iu) + 1;
+                    for (mat, rows) in [(&mut h, rows), (&mut q, n)] {
+                        let (c0, rest) = mat[n * k..n * (k + 3)].split_at_mut(n);
+                        let (c1, c2) = rest.split_at_mut(n);
+                        for ((x, y), z) in c0[..rows].iter_mut().zip(&mut c1[..rows]).zip(&mut c2[..rows]) {
+                            let sum = *x + v2 * *y + v3 * *z;
+                            *x -= sum * t1;
+                            *y -= sum * t2;
+                            *z -= sum * t3;
+                        }
                     }
                 } else {
-                    for j in k..n {
-                        let sum = h[(k, j)] + v2 * h[(k + 1, j)];
-                        h[(k, j)] -= sum * t1;
-                        h[(k + 1, j)] -= sum * t2;
+                    for col in h[n * k..].chunks_exact_mut(n) {
+                        let sum = col[k] + v2 * col[k + 1];
+                        col[k] -= sum * t1;
+                        col[k + 1] -= sum * t2;
                     }
-                    for j in 0..=iu {
-                        let sum = h[(j, k)] + v2 * h[(j, k + 1)];
-                        h[(j, k)] -= sum * t1;
-                        h[(j, k + 1)] -= sum * t2;
-                    }
-                    for j in 0..n {
-                        let sum = q[(j, k)] + v2 * q[(j, k + 1)];
-                        q[(j, k)] -= sum * t1;
-                        q[(j, k + 1)] -= sum * t2;
+                    for (mat, rows) in [(&mut h, iu + 1), (&mut q, n)] {
+                        let (c0, c1) = mat[n * k..n * (k + 2)].split_at_mut(n);
+                        for (x, y) in c0[..rows].iter_mut().zip(&mut c1[..rows]) {
+                            let sum = *x + v2 * *y;
+                            *x -= sum * t1;
+                            *y -= sum * t2;
+                        }
                     }
                 }
             }
@@ -558,7 +560,7 @@ fn francis_qr(h: &mut Mat<f64>, q: &mut Mat<f64>) -> Result<()> {
             )));
         }
         if l + 1 == iu {
-            standardise_block(h, q, l);
+            blocks_2x2.push(l);
         }
         kdefl = 0;
         i = l as isize - 1;
@@ -566,8 +568,15 @@ fn francis_qr(h: &mut Mat<f64>, q: &mut Mat<f64>) -> Result<()> {
     // clean the strictly lower part below the block structure
     for j in 0..n {
         for i in j + 2..n {
-            h[(i, j)] = 0.0;
+            h[i + n * j] = 0.0;
         }
+    }
+    *hm = Mat::from_fn(n, n, |i, j| h[i + n * j]);
+    *qm = Mat::from_fn(n, n, |i, j| q[i + n * j]);
+    // Standardising a deflated 2×2 block acts on its two rows and columns only, so it commutes
+    // with the later sweeps (which act on rows and columns above it) and can be done last.
+    for l in blocks_2x2 {
+        standardise_block(hm, qm, l);
     }
     Ok(())
 }
