@@ -193,49 +193,61 @@ fn householder(alpha: f64, x: &mut [f64]) -> (f64, f64) {
 }
 
 /// Householder reduction to upper Hessenberg form: returns `(H, Q)` with `A = Q H Qᵀ`.
+///
+/// Works on column-major copies; every update is an axpy or a dot product over contiguous
+/// column slices (`P H` column by column, `H P` and `Q P` as `w = Σ_r v_r h_{:,k+1+r}` followed by
+/// rank-one column updates).
 fn hessenberg(a: &Mat<f64>) -> (Mat<f64>, Mat<f64>) {
     let n = a.nrows();
-    let mut h = a.clone();
-    let mut q = Mat::<f64>::identity(n, n);
     if n < 3 {
-        return (h, q);
+        return (a.clone(), Mat::<f64>::identity(n, n));
+    }
+    let mut h: Vec<f64> = (0..n * n).map(|p| a[(p % n, p / n)]).collect();
+    let mut q = vec![0.0; n * n];
+    for i in 0..n {
+        q[i + n * i] = 1.0;
     }
     let mut v = vec![0.0; n];
+    let mut w = vec![0.0; n];
     for k in 0..n - 2 {
-        let alpha = h[(k + 1, k)];
-        let mut x: Vec<f64> = (k + 2..n).map(|i| h[(i, k)]).collect();
-        let (beta, tau) = householder(alpha, &mut x);
+        let alpha = h[k + 1 + n * k];
+        let (beta, tau) = householder(alpha, &mut h[k + 2 + n * k..n * (k + 1)]);
         if tau == 0.0 {
             continue;
         }
         let m = n - k - 1; // length of v, acting on rows/cols k+1..n
         v[0] = 1.0;
-        v[1..m].copy_from_slice(&x);
-        // H ← P H (rows k+1.., columns k..)
-        for j in k..n {
-            let s: f64 = (0..m).map(|r| v[r] * h[(k + 1 + r, j)]).sum();
-            let s = s * tau;
-            for r in 0..m {
-                h[(k + 1 + r, j)] -= s * v[r];
+        v[1..m].copy_from_slice(&h[k + 2 + n * k..n * (k + 1)]);
+        let v = &v[..m];
+        // H ← P H (rows k+1.., columns k+1..; column k is set below)
+        for col in h[n * (k + 1)..].chunks_exact_mut(n) {
+            let part = &mut col[k + 1..];
+            let s = tau * part.iter().zip(v).map(|(x, y)| x * y).sum::<f64>();
+            for (x, y) in part.iter_mut().zip(v) {
+                *x -= s * y;
             }
         }
         // H ← H P and Q ← Q P (columns k+1..)
-        for i in 0..n {
-            let s: f64 = (0..m).map(|r| h[(i, k + 1 + r)] * v[r]).sum::<f64>() * tau;
-            for r in 0..m {
-                h[(i, k + 1 + r)] -= s * v[r];
+        for mat in [&mut h, &mut q] {
+            w.fill(0.0);
+            for (col, &vr) in mat[n * (k + 1)..].chunks_exact(n).zip(v) {
+                for (x, y) in w.iter_mut().zip(col) {
+                    *x += vr * y;
+                }
             }
-            let s: f64 = (0..m).map(|r| q[(i, k + 1 + r)] * v[r]).sum::<f64>() * tau;
-            for r in 0..m {
-                q[(i, k + 1 + r)] -= s * v[r];
+            for (col, &vr) in mat[n * (k + 1)..].chunks_exact_mut(n).zip(v) {
+                let f = tau * vr;
+                for (x, y) in col.iter_mut().zip(&w) {
+                    *x -= f * y;
+                }
             }
         }
-        h[(k + 1, k)] = beta;
-        for i in k + 2..n {
-            h[(i, k)] = 0.0;
+        h[k + 1 + n * k] = beta;
+        for x in &mut h[k + 2 + n * k..n * (k + 1)] {
+            *x = 0.0;
         }
     }
-    (h, q)
+    (Mat::from_fn(n, n, |i, j| h[i + n * j]), Mat::from_fn(n, n, |i, j| q[i + n * j]))
 }
 
 /// Applies the plane rotation `[c s; −s c]` to rows `r1, r2` of `m` over columns `cols`.
