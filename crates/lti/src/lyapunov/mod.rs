@@ -258,6 +258,9 @@ fn solve_quasi_triangular(t: &Mat<f64>, c: &Mat<f64>, eq: Equation) -> Result<Ma
     let mut v = vec![0.0; 2 * n];
     let mut w = vec![0.0; 2 * n];
     let what = if eq == Equation::Stein { "Stein" } else { "Lyapunov" };
+    // a symmetric C gives a symmetric Y: the blocks below the diagonal are the transposes of blocks
+    // of block columns already solved
+    let symmetric = (0..n).all(|j| (0..j).all(|i| c[(i, j)] == c[(j, i)]));
     for &(j0, nj) in bl.iter().rev() {
         let tjj = |a: usize, b: usize| tv[j0 + a + n * (j0 + b)];
         for jj in 0..nj {
@@ -286,7 +289,8 @@ fn solve_quasi_triangular(t: &Mat<f64>, c: &Mat<f64>, eq: Equation) -> Result<Ma
             let m = ni * nj;
             let mut rhs = [0.0; 4];
             let mut k = [[0.0; 4]; 4];
-            for jj in 0..nj {
+            let mirrored = symmetric && i0 > j0;
+            for jj in (0..nj).filter(|_| !mirrored) {
                 for ii in 0..ni {
                     let p = ii + ni * jj;
                     rhs[p] = w[i0 + ii + n * jj];
@@ -308,7 +312,15 @@ fn solve_quasi_triangular(t: &Mat<f64>, c: &Mat<f64>, eq: Equation) -> Result<Ma
                     }
                 }
             }
-            solve_tiny(&mut k, &mut rhs, m, what)?;
+            if mirrored {
+                for jj in 0..nj {
+                    for ii in 0..ni {
+                        rhs[ii + ni * jj] = y[j0 + jj + n * (i0 + ii)];
+                    }
+                }
+            } else {
+                solve_tiny(&mut k, &mut rhs, m, what)?;
+            }
             let mut z = [[0.0; 2]; 2];
             for jj in 0..nj {
                 for ii in 0..ni {
