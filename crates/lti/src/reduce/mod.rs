@@ -651,6 +651,40 @@ mod tests {
         assert!(spa.system.is_stable().unwrap());
     }
 
+    /// The one-Schur-form path (observability equation through the reversed transpose) agrees with
+    /// Gramians solved separately from the public solvers (a second Schur form, of `Aᵀ`), on an
+    /// order-48 discrete model with poles near the unit circle.
+    #[test]
+    fn hankel_singular_values_match_separately_solved_gramians() {
+        let mut rng = StdRng::seed_from_u64(48);
+        let n = 48;
+        let a0 = random_matrix(&mut rng, n, n);
+        let rho = a0.eigenvalues().unwrap().iter().map(|z| z.norm()).fold(0.0, f64::max);
+        let a = Mat::from_fn(n, n, |i, j| a0[(i, j)] * 0.99 / rho);
+        let sys = StateSpace::discrete(
+            a,
+            random_matrix(&mut rng, n, 1),
+            random_matrix(&mut rng, 1, n),
+            Mat::zeros(1, 1),
+            0.1,
+        )
+        .unwrap();
+        let hsv = hankel_singular_values(&sys).unwrap();
+        let lc = gramian_factor(&controllability_gramian(&sys).unwrap(), "c").unwrap();
+        let lo = gramian_factor(&observability_gramian(&sys).unwrap(), "o").unwrap();
+        let reference = (lo.transpose() * &lc).singular_values().unwrap();
+        for i in 0..n {
+            assert!(
+                (hsv[i] - reference[i]).abs() <= 1e-9 * reference[0],
+                "σ{} = {} vs {}",
+                i + 1,
+                hsv[i],
+                reference[i]
+            );
+        }
+        assert!(hsv[3] > 1e-3 * hsv[0]);
+    }
+
     // ---------- unstable models, arguments ----------
 
     fn random_stable(rng: &mut StdRng, n: usize, m: usize, p: usize, discrete: bool) -> StateSpace {
