@@ -1,7 +1,7 @@
 //! The Bode plot: magnitude in dB (top) and phase in degrees (bottom) against frequency in Hz on a
 //! logarithmic axis, several responses overlaid with a legend, resonant peaks marked.
 
-use super::{color, finite_range, finite_segments, plot_err};
+use super::{color, draw_legend, finite_range, finite_segments, plot_err};
 use plotters::prelude::*;
 
 /// One frequency response to draw.
@@ -83,13 +83,7 @@ pub fn bode_svg(title: &str, curves: &[BodeCurve], size: (u32, u32)) -> Result<S
                 }
             }
         }
-        mag.configure_series_labels()
-            .label_font(("sans-serif", 14))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::LowerLeft)
-            .draw()
-            .map_err(plot_err)?;
+        draw_legend(&mut mag, SeriesLabelPosition::LowerLeft)?;
 
         let mut phase = ChartBuilder::on(&panels[1])
             .margin(10)

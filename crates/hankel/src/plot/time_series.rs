@@ -1,6 +1,6 @@
 //! Measured against simulated signals: one panel per channel sharing the time axis.
 
-use super::{color, decimate, finite_range, plot_err};
+use super::{color, decimate, draw_legend, finite_range, plot_err};
 use plotters::prelude::*;
 
 /// One panel: a y-axis label (with unit) and its curves `(legend, values)`.
@@ -59,14 +59,7 @@ pub fn time_series_svg(title: &str, t: &[f64], panels: &[Panel], width: u32) -> 
                     .label(label.clone())
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
             }
-            chart
-                .configure_series_labels()
-                .label_font(("sans-serif", 14))
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .position(SeriesLabelPosition::UpperRight)
-                .draw()
-                .map_err(plot_err)?;
+            draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         }
         root.present().map_err(plot_err)?;
     }

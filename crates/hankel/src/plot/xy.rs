@@ -1,7 +1,7 @@
 //! A plain line chart: one or more curves `y(x)` with axis descriptions and a legend, optional
 //! vertical markers (e.g. an optimum).
 
-use super::{color, finite_range, finite_segments, plot_err};
+use super::{color, draw_legend, finite_range, finite_segments, plot_err};
 use plotters::prelude::*;
 
 /// One curve.
@@ -82,13 +82,7 @@ pub fn xy_svg(
                 .map_err(plot_err)?;
         }
         if curves.len() > 1 {
-            chart
-                .configure_series_labels()
-                .label_font(("sans-serif", 14))
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .draw()
-                .map_err(plot_err)?;
+            draw_legend(&mut chart, SeriesLabelPosition::MiddleRight)?;
         }
         root.present().map_err(plot_err)?;
     }
