@@ -58,14 +58,19 @@ impl<const K: usize> QuinticTable<K> {
         self.x_end
     }
 
-    /// `[(p, p')]` at `x` (cheaper than [`QuinticTable::eval`] when `p''` is not needed).
+    /// The cell holding `x` (the end cells beyond the range) and the local coordinate `t` in it.
     #[inline(always)]
-    pub fn eval_first(&self, x: f64) -> [(f64, f64); K] {
+    fn cell(&self, x: f64) -> (&[[f64; 6]; K], f64) {
         let u = (x - self.x0) * self.inv_h;
         let last = self.coefs.len() - 1;
         let i = if u <= 0.0 { 0 } else { (u as usize).min(last) };
-        let t = u - i as f64;
-        let cell = &self.coefs[i];
+        (&self.coefs[i], u - i as f64)
+    }
+
+    /// `[(p, p')]` at `x` (cheaper than [`QuinticTable::eval`] when `p''` is not needed).
+    #[inline(always)]
+    pub fn eval_first(&self, x: f64) -> [(f64, f64); K] {
+        let (cell, t) = self.cell(x);
         let ih = self.inv_h;
         std::array::from_fn(|k| {
             let c = &cell[k];
@@ -78,11 +83,7 @@ impl<const K: usize> QuinticTable<K> {
     /// `[(p, p', p'')]` at `x`; outside the range the end cells are extrapolated.
     #[inline(always)]
     pub fn eval(&self, x: f64) -> [(f64, f64, f64); K] {
-        let u = (x - self.x0) * self.inv_h;
-        let last = self.coefs.len() - 1;
-        let i = if u <= 0.0 { 0 } else { (u as usize).min(last) };
-        let t = u - i as f64;
-        let cell = &self.coefs[i];
+        let (cell, t) = self.cell(x);
         let ih = self.inv_h;
         std::array::from_fn(|k| {
             let c = &cell[k];
