@@ -28,29 +28,33 @@ fn fit_of(s: &Scratch, model: &str) -> f64 {
     v["experiments"][0]["outputs"][0]["simulation_fit_percent"].as_f64().expect("simulation_fit_percent")
 }
 
+/// Runs `hankel identify` on the dryer (order 4) with `extra` flags, writing `out`.
+fn identify_dryer(s: &Scratch, out: &str, extra: &[&str]) -> std::process::Output {
+    let data = repo_root().join("data/daisy/dryer.dat");
+    let mut args = vec![
+        "identify",
+        data.to_str().unwrap(),
+        "--input",
+        "1",
+        "--output",
+        "2",
+        "--fs",
+        "12.5",
+        "--order",
+        "4",
+    ];
+    args.extend(extra);
+    args.extend(["--out", out]);
+    run(s.path(), &args)
+}
+
 #[test]
 fn refinement_lifts_the_dryer_fit_above_the_peers() {
     let s = Scratch::new("refine");
-    let data = repo_root().join("data/daisy/dryer.dat");
-    for (name, extra) in [("plain.json", None), ("refined.json", Some("--refine"))] {
-        let mut args = vec![
-            "identify",
-            data.to_str().unwrap(),
-            "--input",
-            "1",
-            "--output",
-            "2",
-            "--fs",
-            "12.5",
-            "--order",
-            "4",
-            "--horizon",
-            "15",
-            "--out",
-            name,
-        ];
-        args.extend(extra);
-        let out = run(s.path(), &args);
+    for (name, extra) in
+        [("plain.json", &["--horizon", "15"][..]), ("refined.json", &["--horizon", "15", "--refine"])]
+    {
+        let out = identify_dryer(&s, name, extra);
         assert!(out.status.success(), "{}", stderr(&out));
     }
     let plain = fit_of(&s, "plain.json");
@@ -69,26 +73,7 @@ fn refinement_lifts_the_dryer_fit_above_the_peers() {
 #[test]
 fn refinement_needs_the_data_in_memory() {
     let s = Scratch::new("refine-stream");
-    let data = repo_root().join("data/daisy/dryer.dat");
-    let out = run(
-        s.path(),
-        &[
-            "identify",
-            data.to_str().unwrap(),
-            "--input",
-            "1",
-            "--output",
-            "2",
-            "--fs",
-            "12.5",
-            "--order",
-            "4",
-            "--refine",
-            "--stream",
-            "--out",
-            "m.json",
-        ],
-    );
+    let out = identify_dryer(&s, "m.json", &["--refine", "--stream"]);
     assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
     assert!(stderr(&out).contains("--refine"), "{}", stderr(&out));
     assert!(!s.file("m.json").exists());
