@@ -5,7 +5,8 @@
 //! ([`freq`]), time simulation ([`simulate`]), conversions between continuous and discrete time
 //! ([`convert`]), matrix functions ([`matfun`]), the real Schur form ([`schur`]), Lyapunov and
 //! Stein equations ([`lyapunov`]), the discrete Riccati equation and Kalman gain ([`riccati`]),
-//! model reduction ([`reduce`]), the model file `hankel-model/1` ([`model_file`]) and fit metrics
+//! model reduction ([`reduce`]), random stable systems with known poles and their excitation
+//! ([`random`]), the model file `hankel-model/1` ([`model_file`]) and fit metrics
 //! ([`metrics`]).
 //!
 //! Matrices are [`faer::Mat<f64>`]; all quantities are in SI units.
@@ -18,6 +19,7 @@ pub mod matfun;
 pub mod metrics;
 pub mod model_file;
 pub mod poles;
+pub mod random;
 pub mod reduce;
 pub mod riccati;
 pub mod schur;
