@@ -42,8 +42,11 @@ pub enum Command {
     Identify(commands::identify::Args),
     /// Reduce a model: balanced truncation or singular perturbation, Hankel singular values.
     Reduce(commands::reduce::Args),
-    /// Run the virtual flapper and log its input and output (CSV and JSON sidecar).
+    /// Run the virtual flapper, or a model file (--model), and log its input and output (CSV and
+    /// JSON sidecar).
     Simulate(commands::simulate::Args),
+    /// A random stable discrete-time model with known poles (drss), as a model file.
+    RandomModel(commands::random_model::Args),
     /// The theoretical model P_T of the flapper from physical parameters; Table I and errata.
     Theory(commands::theory::Args),
     /// Design studies with P_T: l3-sweep (Figs 17, 18), transmission (Fig. 11), drag (Fig. 13),
@@ -64,6 +67,7 @@ pub fn run(cli: &Cli, argv: &[String]) -> CliResult<()> {
         Command::Identify(a) => commands::identify::run(a, argv),
         Command::Reduce(a) => commands::reduce::run(a, argv),
         Command::Simulate(a) => commands::simulate::run(a, argv),
+        Command::RandomModel(a) => commands::random_model::run(a, argv),
         Command::Theory(a) => commands::theory::run(a, argv),
         Command::Design(a) => commands::design::run(a),
         Command::Validate(a) => commands::validate::run(a),

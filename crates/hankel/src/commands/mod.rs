@@ -9,9 +9,11 @@ pub mod data_args;
 pub mod design;
 pub mod identify;
 pub mod identify_stream;
+pub mod random_model;
 pub mod reduce;
 pub mod show;
 pub mod simulate;
+pub mod simulate_model;
 pub mod theory;
 pub mod validate;
 

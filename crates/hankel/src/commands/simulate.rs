@@ -2,6 +2,10 @@
 //! [--amplitude V] [--duration S] [--fs HZ] [--seed N] --out LOG.csv`: one run of the virtual
 //! flapper (`flapper::simulate`).
 //!
+//! With `--model MODEL.json --samples N [--input white|prbs] [--noise REL]` it simulates a
+//! discrete-time model file instead (see [`super::simulate_model`]); the flapper options are then
+//! refused.
+//!
 //! Writes `LOG.csv` (columns `t, u, y, ...`, see the sidecar) and the sidecar `LOG.csv.json` with
 //! the preset, the excitation, the seed and the column descriptions, plus the command line. The
 //! same arguments give the same bytes. A progress bar on stderr accompanies long runs when stderr
@@ -65,9 +69,21 @@ pub struct Args {
     /// Sampling frequency in Hz (default: the preset's).
     #[arg(long, value_name = "HZ")]
     pub fs: Option<f64>,
-    /// Seed of the excitation and the sensor noise (default: the preset's).
+    /// Seed of the excitation and the sensor noise (default: the preset's; 0 with --model).
     #[arg(long, value_name = "N")]
     pub seed: Option<u64>,
+    /// Simulate this discrete-time model file (hankel-model/1) instead of the flapper.
+    #[arg(long, value_name = "MODEL.json")]
+    pub model: Option<PathBuf>,
+    /// With --model: the record length in samples.
+    #[arg(long, value_name = "N")]
+    pub samples: Option<usize>,
+    /// With --model: the input signal (default white).
+    #[arg(long, value_enum, value_name = "SIGNAL")]
+    pub input: Option<super::simulate_model::InputArg>,
+    /// With --model: output noise, relative to each output's standard deviation (default 0).
+    #[arg(long, value_name = "REL")]
+    pub noise: Option<f64>,
     /// RK4 steps per sample (default: the preset's).
     #[arg(long, value_name = "K")]
     pub substeps: Option<usize>,
@@ -104,6 +120,17 @@ const PROGRESS_THRESHOLD: usize = 20_000;
 
 /// Runs `hankel simulate`.
 pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
+    if let Some(model) = &args.model {
+        return super::simulate_model::run(args, model, argv);
+    }
+    let model_only = super::simulate_model::model_only_flags(args);
+    if !model_only.is_empty() {
+        return Err(CliError::input(format!(
+            "{} appl{} only with --model MODEL.json (simulating a model file), not to the flapper",
+            model_only.join(", "),
+            if model_only.len() == 1 { "ies" } else { "y" }
+        )));
+    }
     let sidecar = sidecar_path(&args.out);
     let inputs: Vec<&Path> = args.params.iter().map(PathBuf::as_path).collect();
     check_output_paths(&[&args.out, &sidecar], &inputs)?;
