@@ -43,6 +43,18 @@
 //! (used by the stable/unstable split of model reduction) is solved the same way, block columns first
 //! to last: `S_II X_IJ + X_IJ T_JJ = C_IJ − Σ_{K>I} S_IK X_KJ − Σ_{L<J} X_IL T_LJ`.
 //!
+//! # Cholesky factors (Hammarling)
+//!
+//! With `Q = B Bᵀ ⪰ 0` and a stable `A` the solution is positive semidefinite, `X = S Sᵀ`, and
+//! Hammarling's method computes the triangular `S` directly, block by block from the bottom of the
+//! Schur form: the last diagonal block of `S` from a 1×1 or 2×2 equation, the column above it from
+//! a quasi-triangular Sylvester equation, and what remains is the same problem one block smaller
+//! with an updated factor of `B`'s width ([`solve_continuous_lyapunov_factor`],
+//! [`solve_stein_factor`], [`controllability_gramian_factor`], [`observability_gramian_factor`]).
+//! `S Sᵀ` is semidefinite by construction, and its small singular values, which decide the Hankel
+//! singular values at the bottom, are not lost to rounding as they are when `X` is formed first and
+//! factored afterwards. It costs about `n³/3` flops after the Schur form, a third of Bartels–Stewart.
+//!
 //! # Gramians
 //!
 //! For a stable model `(A, B, C)` the controllability Gramian `P` and the observability Gramian
@@ -56,6 +68,8 @@
 //! `xᵀ P⁻¹ x` is the least input energy that steers the state from 0 to `x`, and `xᵀ Q x` the output
 //! energy released from the initial state `x`; balanced truncation ([`crate::reduce`]) drops the states
 //! that are both hard to reach and hard to observe.
+
+mod hammarling;
 
 use crate::error::{Error, Result};
 use crate::schur::{blocks, real_schur, solve_complete_pivoting};
@@ -112,39 +126,90 @@ pub fn observability_gramian(sys: &StateSpace) -> Result<Mat<f64>> {
     }
 }
 
-/// Both Gramians of a stable model in the coordinates of one real Schur form `A = U T Uᵀ`:
-/// `P̃ = Uᵀ P U` and `Q̃ = Uᵀ Q U`, given `B̃ = Uᵀ B` and `C̃ = C U`.
+/// Hammarling's method for `A X + X Aᵀ + B Bᵀ = 0` with a stable `A` (`Re λ < 0`): the upper-triangular
+/// `S` with `X = S Sᵀ`, computed without forming `X` (see the module documentation).
 ///
-/// The controllability equation is `T P̃ Tᵀ − P̃ + B̃ B̃ᵀ = 0` (resp. `T P̃ + P̃ Tᵀ + B̃ B̃ᵀ = 0`). The
-/// observability equation `Tᵀ Q̃ T − Q̃ + C̃ᵀ C̃ = 0` has the lower quasi-triangular `Tᵀ`; with the
-/// reversal permutation `J` (`J² = I`), `T' = J Tᵀ J` is upper quasi-triangular again and
-/// `Q' = J Q̃ J` solves `T' Q' T'ᵀ − Q' + J C̃ᵀ C̃ J = 0`, so no second Schur form is needed.
-/// Stability is the caller's business (the eigenvalues are on the diagonal of `T`).
-pub(crate) fn schur_gramians(
+/// Errors: sizes that do not fit ([`Error::Dimension`]), a non-finite entry ([`Error::NotFinite`]), an
+/// unstable `A` ([`Error::Unstable`]).
+pub fn solve_continuous_lyapunov_factor(a: &Mat<f64>, b: &Mat<f64>) -> Result<Mat<f64>> {
+    solve_factor(a, b, false)
+}
+
+/// Hammarling's method for the Stein equation `A X Aᵀ − X + B Bᵀ = 0` with a stable `A` (`|λ| < 1`): the
+/// upper-triangular `S` with `X = S Sᵀ`. Errors as [`solve_continuous_lyapunov_factor`].
+pub fn solve_stein_factor(a: &Mat<f64>, b: &Mat<f64>) -> Result<Mat<f64>> {
+    solve_factor(a, b, true)
+}
+
+/// The upper-triangular Cholesky factor `S` of the controllability Gramian, `P = S Sᵀ`, by
+/// Hammarling's method. Errors with [`Error::Unstable`] for an unstable model.
+pub fn controllability_gramian_factor(sys: &StateSpace) -> Result<Mat<f64>> {
+    solve_factor(sys.a(), sys.b(), sys.dt().is_some())
+}
+
+/// The upper-triangular Cholesky factor `R` of the observability Gramian, `Q = R Rᵀ`, by
+/// Hammarling's method on `Aᵀ` and `Cᵀ`. Errors with [`Error::Unstable`] for an unstable model.
+pub fn observability_gramian_factor(sys: &StateSpace) -> Result<Mat<f64>> {
+    solve_factor(&sys.a().transpose().to_owned(), &sys.c().transpose().to_owned(), sys.dt().is_some())
+}
+
+fn solve_factor(a: &Mat<f64>, b: &Mat<f64>, discrete: bool) -> Result<Mat<f64>> {
+    let n = a.nrows();
+    let name = if discrete { "Stein" } else { "Lyapunov" };
+    if a.ncols() != n || b.nrows() != n {
+        return Err(Error::Dimension(format!(
+            "the {name} factor needs A square and B with as many rows, got A {}×{} and B {}×{}",
+            a.nrows(),
+            a.ncols(),
+            b.nrows(),
+            b.ncols()
+        )));
+    }
+    for j in 0..b.ncols() {
+        for i in 0..n {
+            if !b[(i, j)].is_finite() {
+                return Err(Error::NotFinite("B", i, j));
+            }
+        }
+    }
+    let schur = real_schur(a)?;
+    let u = hammarling::factor_quasi_triangular(&schur.t, &(schur.q.transpose() * b), discrete)?;
+    // X = (Q U)(Q U)ᵀ; make the factor triangular again: with J the reversal, J (Q U)ᵀ J = Q₂ R gives
+    // Q U = (J Rᵀ J)(J Q₂ᵀ J), and J Rᵀ J is upper triangular
+    let m = &schur.q * &u;
+    let flipped = Mat::from_fn(n, n, |i, j| m[(n - 1 - j, n - 1 - i)]);
+    let qr = flipped.qr();
+    let r = qr.thin_R();
+    Ok(Mat::from_fn(n, n, |i, j| {
+        // (J Rᵀ J)[i][j] = R[n−1−j][n−1−i], with the sign making the diagonal nonnegative
+        let (ri, rj) = (n - 1 - j, n - 1 - i);
+        let sign = if r[(ri, ri)] < 0.0 { -1.0 } else { 1.0 };
+        if ri <= rj { sign * r[(ri, rj)] } else { 0.0 }
+    }))
+}
+
+/// The Cholesky factors of both Gramians of a stable model in the coordinates of one real Schur
+/// form `A = U T Uᵀ`, given `B̃ = Uᵀ B` and `C̃ = C U`: upper-triangular `S` with `P̃ = S Sᵀ` and
+/// lower-triangular `R` with `Q̃ = R Rᵀ`.
+///
+/// The observability equation `Tᵀ Q̃ T − Q̃ + C̃ᵀ C̃ = 0` (resp. `Tᵀ Q̃ + Q̃ T + C̃ᵀ C̃ = 0`) has the lower
+/// quasi-triangular `Tᵀ`; with the reversal permutation `J` (`J² = I`), `T' = J Tᵀ J` is upper
+/// quasi-triangular again and `Q' = J Q̃ J` solves the same kind of equation with `T'` and the factor
+/// `J C̃ᵀ`, so no second Schur form is needed: `Q' = U' U'ᵀ` gives `R = J U' J`. Stability is checked
+/// on the diagonal blocks of `T` ([`Error::Unstable`]).
+pub(crate) fn schur_gramian_factors(
     t: &Mat<f64>,
     b: &Mat<f64>,
     c: &Mat<f64>,
     discrete: bool,
 ) -> Result<(Mat<f64>, Mat<f64>)> {
     let n = t.nrows();
-    let solve = |tt: &Mat<f64>, rhs: &Mat<f64>| {
-        if discrete {
-            solve_quasi_triangular_stein(tt, rhs)
-        } else {
-            solve_quasi_triangular_lyapunov(tt, rhs)
-        }
-    };
-    let bbt = -(b * b.transpose());
-    let p = solve(t, &bbt)?;
+    let s = hammarling::factor_quasi_triangular(t, b, discrete)?;
     let t_rev = Mat::from_fn(n, n, |i, j| t[(n - 1 - j, n - 1 - i)]);
-    let ctc_rev = Mat::from_fn(n, n, |i, j| {
-        let (i, j) = (n - 1 - i, n - 1 - j);
-        -(0..c.nrows()).map(|k| c[(k, i)] * c[(k, j)]).sum::<f64>()
-    });
-    let q_rev = solve(&t_rev, &ctc_rev)?;
-    let sym = |x: &Mat<f64>| Mat::from_fn(n, n, |i, j| 0.5 * (x[(i, j)] + x[(j, i)]));
-    let q = Mat::from_fn(n, n, |i, j| 0.5 * (q_rev[(n - 1 - i, n - 1 - j)] + q_rev[(n - 1 - j, n - 1 - i)]));
-    Ok((sym(&p), q))
+    let ct_rev = Mat::from_fn(n, c.nrows(), |i, j| c[(j, n - 1 - i)]);
+    let u_rev = hammarling::factor_quasi_triangular(&t_rev, &ct_rev, discrete)?;
+    let r = Mat::from_fn(n, n, |i, j| u_rev[(n - 1 - i, n - 1 - j)]);
+    Ok((s, r))
 }
 
 pub(crate) fn require_stable(sys: &StateSpace, what: &str) -> Result<()> {

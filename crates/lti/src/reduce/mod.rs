@@ -10,10 +10,12 @@
 //! input–output map: `σᵢ²` is the output energy obtained from the unit-energy past input that is best
 //! at exciting direction `i`. Forming `P Q` squares the condition number, so we factor instead,
 //! `P = L_c L_cᵀ`, `Q = L_o L_oᵀ`, and take the singular values of `L_oᵀ L_c`:
-//! `(L_oᵀ L_c)ᵀ(L_oᵀ L_c) = L_cᵀ Q L_c`, which is similar to `P Q`. (The factors are the symmetric
-//! square roots `V Λ^{1/2}` from the eigendecomposition of each Gramian, which tolerate the
-//! rounding-level negative eigenvalues of a semidefinite Gramian where a Cholesky factorisation
-//! would fail.)
+//! `(L_oᵀ L_c)ᵀ(L_oᵀ L_c) = L_cᵀ Q L_c`, which is similar to `P Q`. The factors are the triangular
+//! Cholesky factors computed directly by Hammarling's method ([`crate::lyapunov`]), never from the
+//! Gramians themselves: forming `P` and then factoring it would fail (Cholesky) or lose the small
+//! Hankel singular values to rounding (eigendecomposition) when `P` is semidefinite or nearly so. As in
+//! SLICOT's AB09AD, both factors come from one real Schur form `A = U T Uᵀ`: `L_c` is upper and `L_o`
+//! lower triangular in its coordinates, so `L_oᵀ L_c` is upper triangular.
 //!
 //! # Balanced truncation
 //!
@@ -69,11 +71,11 @@
 //! error `G − G_r = G_s − G_{s,r}` is stable). Poles on the stability boundary count as unstable.
 
 use crate::error::{Error, Result};
-use crate::lyapunov::{require_stable, schur_gramians, solve_quasi_triangular_sylvester};
+use crate::lyapunov::{require_stable, schur_gramian_factors, solve_quasi_triangular_sylvester};
 use crate::schur::{RealSchur, real_schur, reorder_stable_first};
 use crate::statespace::StateSpace;
+use faer::Mat;
 use faer::linalg::solvers::Solve;
-use faer::{Mat, Side};
 
 /// How the truncating projection is built (see the module documentation).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -170,9 +172,7 @@ impl BalancingFactors {
         }
         let bt = schur.q.transpose() * sys.b();
         let ct = sys.c() * &schur.q;
-        let (p, q) = schur_gramians(&schur.t, &bt, &ct, sys.dt().is_some())?;
-        let lc = gramian_factor(&p, "controllability")?;
-        let lo = gramian_factor(&q, "observability")?;
+        let (lc, lo) = schur_gramian_factors(&schur.t, &bt, &ct, sys.dt().is_some())?;
         let m = lo.transpose() * &lc;
         let svd = m
             .svd()
@@ -183,8 +183,11 @@ impl BalancingFactors {
 }
 
 /// A square root `L` with `G = L Lᵀ` of a symmetric positive semidefinite Gramian: `V Λ^{1/2}` from
-/// its eigendecomposition, with rounding-level negative eigenvalues set to zero.
+/// its eigendecomposition, with rounding-level negative eigenvalues set to zero (the reference the
+/// tests hold Hammarling's factors to).
+#[cfg(test)]
 fn gramian_factor(g: &Mat<f64>, which: &str) -> Result<Mat<f64>> {
+    use faer::Side;
     let n = g.nrows();
     let evd = g
         .self_adjoint_eigen(Side::Lower)

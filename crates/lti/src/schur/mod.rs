@@ -159,7 +159,7 @@ pub(crate) fn blocks(t: &Mat<f64>) -> Vec<(usize, usize)> {
 }
 
 /// The eigenvalues of one diagonal block (positive imaginary part first).
-fn block_eigenvalues(t: &Mat<f64>, start: usize, size: usize) -> Vec<c64> {
+pub(crate) fn block_eigenvalues(t: &Mat<f64>, start: usize, size: usize) -> Vec<c64> {
     if size == 1 {
         return vec![c64::new(t[(start, start)], 0.0)];
     }
@@ -178,7 +178,7 @@ fn block_eigenvalues(t: &Mat<f64>, start: usize, size: usize) -> Vec<c64> {
 
 /// Householder vector of `[alpha; x]` (LAPACK `dlarfg`): returns `(beta, tau)` and overwrites `x`
 /// with `v[1..]` (with `v[0] = 1`) so that `(I − τ v vᵀ)[alpha; x] = [beta; 0]`.
-fn householder(alpha: f64, x: &mut [f64]) -> (f64, f64) {
+pub(crate) fn householder(alpha: f64, x: &mut [f64]) -> (f64, f64) {
     let xnorm = x.iter().map(|v| v * v).sum::<f64>().sqrt();
     if xnorm == 0.0 {
         return (alpha, 0.0);
