@@ -25,6 +25,8 @@ use subspace::refine::{RefineOptions, refine_output_error};
 pub enum MethodArg {
     /// MOESP (SLICOT IB01AD METH='M').
     Moesp,
+    /// MOESP with past inputs only as instruments (PI-MOESP): output-error, no noise states.
+    PiMoesp,
     /// N4SID, the unweighted oblique projection.
     N4sid,
     /// Canonical variate analysis.
@@ -35,6 +37,7 @@ impl MethodArg {
     fn method(self) -> Method {
         match self {
             MethodArg::Moesp => Method::Moesp,
+            MethodArg::PiMoesp => Method::PiMoesp,
             MethodArg::N4sid => Method::N4sid,
             MethodArg::Cva => Method::Cva,
         }
@@ -42,6 +45,7 @@ impl MethodArg {
     fn name(self) -> &'static str {
         match self {
             MethodArg::Moesp => "moesp",
+            MethodArg::PiMoesp => "pi-moesp",
             MethodArg::N4sid => "n4sid",
             MethodArg::Cva => "cva",
         }

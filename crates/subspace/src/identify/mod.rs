@@ -1,4 +1,4 @@
-//! Subspace identification (MOESP, N4SID, CVA) of a discrete-time model
+//! Subspace identification (MOESP, PI-MOESP, N4SID, CVA) of a discrete-time model
 //! `x[k+1] = A x[k] + B u[k] + K e[k]`, `y[k] = C x[k] + D u[k] + e[k]` from input/output data.
 //!
 //! # The data equation
@@ -34,6 +34,8 @@
 //! projection `O = Y_f /_{U_f} W_p = Γ_f X̂_f`. The methods differ in the weights of `W1 O W2`
 //! (see [`weights`]): MOESP decomposes `L32` (SLICOT's choice, whose singular values this module
 //! reproduces), N4SID `O` itself, CVA the canonical correlations `(Y_f Π⊥ Y_fᵀ)^{−1/2} L32`.
+//! PI-MOESP keeps only the past *inputs* as instruments (the `U_p` columns of `L32`): coloured
+//! output noise, which the past outputs carry, then adds no states.
 //!
 //! # Step 3: the order
 //!
@@ -120,6 +122,9 @@ pub enum IdentifyError {
 pub enum Method {
     /// MOESP with past inputs and outputs as instruments (SLICOT METH='M').
     Moesp,
+    /// MOESP with past inputs only as instruments (Verhaegen's PI-MOESP): an output-error
+    /// estimator whose `A` carries no noise dynamics.
+    PiMoesp,
     /// N4SID: the unweighted oblique projection.
     N4sid,
     /// Canonical variate analysis.
@@ -130,6 +135,7 @@ impl fmt::Display for Method {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {
             Method::Moesp => "MOESP",
+            Method::PiMoesp => "PI-MOESP",
             Method::N4sid => "N4SID",
             Method::Cva => "CVA",
         })

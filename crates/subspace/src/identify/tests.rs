@@ -336,13 +336,76 @@ fn markov_mimo(sys: &StateSpace, count: usize) -> Vec<f64> {
     out
 }
 
+/// Output noise with a resonance of its own (white noise through a lightly damped second-order
+/// filter at another frequency), as vibrations of a test stand add to a sensor reading.
+fn add_resonant_noise(rng: &mut Rng, e: &mut Experiment, relative: f64, pole: c64) {
+    let (a1, a2) = (2.0 * pole.re, -pole.norm_sqr());
+    let n = e.y.nrows();
+    let mut v = vec![0.0; n];
+    for k in 0..n {
+        let past = if k >= 2 {
+            a1 * v[k - 1] + a2 * v[k - 2]
+        } else if k == 1 {
+            a1 * v[0]
+        } else {
+            0.0
+        };
+        v[k] = past + rng.normal();
+    }
+    let rms = |x: &mut dyn Iterator<Item = f64>| {
+        let (s, c) = x.fold((0.0, 0usize), |(s, c), z| (s + z * z, c + 1));
+        (s / c as f64).sqrt()
+    };
+    let sy = rms(&mut e.y.col_as_slice(0).iter().copied());
+    let sv = rms(&mut v.iter().copied());
+    for k in 0..n {
+        e.y[(k, 0)] += relative * sy / sv * v[k];
+    }
+}
+
 #[test]
-fn n4sid_and_cva_recover_the_poles_of_noise_free_data() {
+fn pi_moesp_sees_only_the_input_driven_dynamics_under_resonant_output_noise() {
+    // A second-order system at θ = 0.6 rad, output noise at θ = 1.8 rad with |z| = 0.98 and 30 %
+    // of the output's RMS. The past outputs carry the noise resonance, so PO-MOESP's singular
+    // values show it as two more states; the past inputs do not, so PI-MOESP's show two states
+    // and its poles are those of the system.
+    let mut rng = Rng(7);
+    let truth = c64::from_polar(0.9, 0.6);
+    let a = Mat::from_fn(2, 2, |i, j| match (i, j) {
+        (0, 0) | (1, 1) => truth.re,
+        (0, 1) => truth.im,
+        _ => -truth.im,
+    });
+    let sys = StateSpace::discrete(
+        a,
+        Mat::from_fn(2, 1, |i, _| [1.0, 0.5][i]),
+        Mat::from_fn(1, 2, |_, j| [1.0, -0.3][j]),
+        Mat::zeros(1, 1),
+        1.0,
+    )
+    .unwrap();
+    let mut e = simulate(&mut rng, &sys, 20_000, 0.0);
+    add_resonant_noise(&mut rng, &mut e, 0.3, c64::from_polar(0.98, 1.8));
+    let exps = std::slice::from_ref(&e);
+    let pi = identify(Method::PiMoesp, exps, 10, Order::Auto { max: Some(6) });
+    assert_eq!(pi.order, 2, "PI-MOESP: {} {:?}", pi.order_reason, &pi.singular_values[..6]);
+    let err = pole_error(&pi.system, &[truth, truth.conj()]);
+    assert!(err < 0.01, "PI-MOESP pole error {err:e}");
+    let po = identify(Method::Moesp, exps, 10, Order::Auto { max: Some(6) });
+    assert_eq!(po.order, 4, "PO-MOESP: {} {:?}", po.order_reason, &po.singular_values[..6]);
+    let est = system::eigenvalues(po.system.a()).unwrap();
+    let noise_pole = c64::from_polar(0.98, 1.8);
+    let nearest = est.iter().map(|z| (z - noise_pole).norm()).fold(f64::INFINITY, f64::min);
+    assert!(nearest < 0.02, "PO-MOESP should model the noise resonance: {est:?}");
+}
+
+#[test]
+fn n4sid_cva_and_pi_moesp_recover_the_poles_of_noise_free_data() {
     for seed in [1u64, 2, 3] {
         let mut rng = Rng(seed);
         let (sys, poles) = random_system(&mut rng, 4, 2, 2, (0.3, 0.9), 0.05);
         let e = simulate(&mut rng, &sys, 1500, 0.0);
-        for method in [Method::N4sid, Method::Cva] {
+        for method in [Method::N4sid, Method::Cva, Method::PiMoesp] {
             let id = identify(method, std::slice::from_ref(&e), 6, Order::Auto { max: None });
             assert_eq!(id.order, 4, "{method}: {}", id.order_reason);
             let err = pole_error(&id.system, &poles);

@@ -16,8 +16,17 @@
 //! | method | `W1` | `W2` | matrix decomposed (coordinates) |
 //! |---|---|---|---|
 //! | MOESP (SLICOT METH='M') | `I` | `Π_{U_f⊥}` | `L32` (`l f × (m+l) p`) |
+//! | PI-MOESP | `I` | `Π_{U_f⊥}`, instruments `U_p` only | the first `m p` columns of `L32` |
 //! | N4SID | `I` | `I` | `[L32 L22⁺ L21, L32 L22⁺ L22]` (`l f × (2m+l)·…`) |
 //! | CVA | `(Y_f Π_{U_f⊥} Y_fᵀ)^{−1/2}` | `Π_{U_f⊥}` | `W1 L32`, `W1⁻² = L32 L32ᵀ + L33 L33ᵀ` |
+//!
+//! PI-MOESP (Verhaegen 1992) keeps only the columns of `L32` that belong to `U_p`: because `U_p`
+//! comes before `Y_p` in the factorisation, those columns are the part of `Y_f` that the past
+//! *inputs* explain, and none of it is noise, whatever its colour, as long as the noise is
+//! independent of the input. So `A` carries only the input-driven dynamics: an output-error
+//! estimate. PO-MOESP (past outputs too) also sees noise with dynamics of its own (a resonance of
+//! the test stand, nonlinear distortion) and spends states on it; its estimate is more efficient
+//! when the noise is white, PI-MOESP's is the one to reduce when it is not.
 //!
 //! For MOESP the matrix is SLICOT IB01ND's `[R_24; R_34]ᵀ`, so the singular values are SLICOT's.
 //! For CVA they are the canonical correlations between future outputs and the past (both with
@@ -80,6 +89,15 @@ pub fn weighted_projection(
             "MOESP (past inputs and outputs as instruments, SLICOT METH='M'): W1 = I, W2 = Π⊥(U_f); \
              the SVD is of L32, the part of the future outputs Y_f that is explained by the past W_p = [U_p; Y_p] \
              once the future inputs U_f are projected out"
+                .to_string(),
+        ),
+        Method::PiMoesp => (
+            block(l, k, mf, lf, blocks.mp),
+            None,
+            "PI-MOESP (past inputs only as instruments, Verhaegen 1992): W1 = I, W2 = Π⊥(U_f) restricted to U_p; \
+             the SVD is of the first m·p columns of L32, the part of the future outputs Y_f that the past inputs U_p \
+             explain once the future inputs U_f are projected out. Output noise of any colour is uncorrelated with \
+             U_p, so only the input-driven (deterministic) dynamics stand above the noise floor"
                 .to_string(),
         ),
         Method::N4sid => {
