@@ -86,3 +86,76 @@ fn the_linear_preset_is_identified_to_its_own_poles() {
         );
     }
 }
+
+/// The peaks (Hz, dB) that `hankel bode --normalize-dc --json` reports for one model file.
+fn bode_peaks(dir: &std::path::Path, model: &str) -> Vec<(f64, f64)> {
+    let out = run(dir, &["bode", model, "--normalize-dc", "--json"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&out)).unwrap();
+    v["models"][0]["channels"][0]["peaks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| (p["freq_hz"].as_f64().unwrap(), p["magnitude_db"].as_f64().unwrap()))
+        .collect()
+}
+
+/// The paper's Fig. 5, by the commands the README gives: the `hmf-2011` flapper driven by
+/// band-limited noise at the preset's default amplitude, identified at order 48 (horizon 60) and
+/// reduced to order 4, shows the paper's two prominent peaks, near 127 Hz (wing) and near 750 Hz
+/// (airframe), in both models.
+#[test]
+fn the_fig5_experiment_shows_both_peaks_at_order_48_and_after_reduction_to_4() {
+    let s = Scratch::new("fig5");
+    let steps: [&[&str]; 3] = [
+        &[
+            "simulate",
+            "--preset",
+            "hmf-2011",
+            "--excitation",
+            "noise",
+            "--duration",
+            "10",
+            "--fs",
+            "10000",
+            "--out",
+            "fly.csv",
+        ],
+        &[
+            "identify",
+            "fly.csv",
+            "--input",
+            "u",
+            "--output",
+            "y",
+            "--time-column",
+            "t",
+            "--method",
+            "pi-moesp",
+            "--order",
+            "48",
+            "--horizon",
+            "60",
+            "--no-feedthrough",
+            "--out",
+            "p_i.json",
+        ],
+        &["reduce", "p_i.json", "--order", "4", "--drop-unstable", "--out", "p_i4.json"],
+    ];
+    for args in steps {
+        let out = run(s.path(), args);
+        assert!(out.status.success(), "{args:?}: {}", stderr(&out));
+    }
+    for model in ["p_i.json", "p_i4.json"] {
+        let peaks = bode_peaks(s.path(), model);
+        eprintln!("{model}: {peaks:?}");
+        let near = |lo: f64, hi: f64| peaks.iter().any(|&(f, _)| (lo..=hi).contains(&f));
+        assert!(near(115.0, 140.0), "{model}: no wing peak near 127 Hz in {peaks:?}");
+        assert!(near(700.0, 800.0), "{model}: no airframe peak near 750 Hz in {peaks:?}");
+        // The wing resonance is the highest peak, as in the paper (about +10 dB over DC).
+        let top = peaks.iter().cloned().fold((0.0, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a });
+        assert!((115.0..=140.0).contains(&top.0), "{model}: highest peak at {} Hz", top.0);
+    }
+    let reduced = modes_of_file(&s.file("p_i4.json"));
+    assert_eq!(reduced.len(), 2, "order 4 should be two lightly damped modes: {reduced:?}");
+}

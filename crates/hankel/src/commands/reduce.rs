@@ -4,7 +4,9 @@
 //! Prints the Hankel singular values of the (stable part of the) model, which states are kept,
 //! and Glover's bound `‖G − G_r‖∞ ≤ 2 Σ_{i>r} σᵢ`. Truncation is exact at `s = ∞`, singular
 //! perturbation (residualisation) keeps the DC gain. An unstable part is kept whole and counts in
-//! `R`. The reduced model keeps names and label (unless `--label`); a Kalman gain, noise
+//! `R`, unless `--drop-unstable` asks for the stable part `G_s` of `G = G_s + G_u` alone: an
+//! identified high-order model's unstable poles are often noise modes far outside the band the
+//! experiment excited, and keeping them whole would leave no room for the real modes. The reduced model keeps names and label (unless `--label`); a Kalman gain, noise
 //! covariances and `x0` belong to the full state and are not carried over.
 
 use super::{fmt_e, load_model, lti_err, model_label, provenance, sha256_file};
@@ -12,8 +14,9 @@ use crate::error::{CliError, CliResult};
 use crate::output::{check_output_paths, print_json, write_all_atomic};
 use crate::plot::singular_values::singular_values_svg;
 use clap::{Args as ClapArgs, ValueEnum};
-use lti::Model;
+use lti::faer::Mat;
 use lti::reduce::{TruncationMethod, balanced_truncation, singular_perturbation};
+use lti::{Model, StateSpace};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 
@@ -56,6 +59,10 @@ pub struct Args {
     /// Write the Hankel singular values as an SVG plot with the order marked.
     #[arg(long, value_name = "FILE")]
     pub svg: Option<PathBuf>,
+    /// Reduce the stable part only, dropping the unstable part (the additive decomposition
+    /// G = G_s + G_u); for identified models whose unstable poles are noise modes
+    #[arg(long)]
+    pub drop_unstable: bool,
     /// The reduced model file.
     #[arg(long, value_name = "OUT.json")]
     pub out: PathBuf,
@@ -73,11 +80,22 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     check_output_paths(&outs, &[&args.model])?;
     let model = load_model(&args.model)?;
     let file = args.model.display().to_string();
-    let sys = &model.system;
+    let (stable, dropped) = if args.drop_unstable {
+        stable_part(&model.system).map_err(|e| lti_err(&file, e))?
+    } else {
+        (model.system.clone(), 0)
+    };
+    let dropped_poles = if dropped > 0 { unstable_pole_list(&model.system, &file)? } else { String::new() };
+    let sys = &stable;
     if args.order == 0 || args.order >= sys.order() {
         return Err(CliError::input(format!(
-            "--order: expected 1 ≤ R < {} (the order of {file}), got {}",
+            "--order: expected 1 ≤ R < {} (the order of {file}{}), got {}",
             sys.order(),
+            if dropped > 0 {
+                format!("'s stable part, {dropped} unstable pole(s) dropped")
+            } else {
+                String::new()
+            },
             args.order
         )));
     }
@@ -102,10 +120,11 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             "operation": "reduce",
             "method": args.method.name(),
             "order": args.order,
-            "original_order": sys.order(),
+            "original_order": model.system.order(),
             "hankel_singular_values": hsv,
             "error_bound": reduction.error_bound,
             "unstable_states_kept": reduction.unstable_states_kept,
+            "unstable_states_dropped": dropped,
             "source": {"file": file, "sha256": sha256_file(&args.model)?, "provenance": model.provenance},
         }),
     );
@@ -135,10 +154,15 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     text.push_str(&format!(
         "{}: order {} -> {} by {}\n",
         model_label(&model, &args.model),
-        sys.order(),
+        model.system.order(),
         args.order,
         args.method.name()
     ));
+    if dropped > 0 {
+        text.push_str(&format!(
+            "  {dropped} unstable pole(s) dropped (--drop-unstable; pairs listed once), the stable part reduced: {dropped_poles}\n"
+        ));
+    }
     if reduction.unstable_states_kept > 0 {
         text.push_str(&format!(
             "  {} unstable state(s) kept unchanged; the Hankel singular values are those of the stable part\n",
@@ -162,7 +186,8 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         eprint!("{text}");
         print_json(&json!({
             "order": args.order,
-            "original_order": sys.order(),
+            "original_order": model.system.order(),
+            "unstable_states_dropped": dropped,
             "method": args.method.name(),
             "hankel_singular_values": hsv,
             "error_bound": reduction.error_bound,
@@ -174,4 +199,88 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     }
     eprintln!("wrote {}", args.out.display());
     Ok(())
+}
+
+/// The unstable poles of a model as "f Hz (ζ z)" (or the pole itself when it has no frequency).
+fn unstable_pole_list(sys: &StateSpace, file: &str) -> CliResult<String> {
+    let poles = sys.poles().map_err(|e| lti_err(file, e))?;
+    let unstable = |z: lti::faer::c64| match sys.dt() {
+        None => z.re >= 0.0,
+        Some(_) => z.norm() >= 1.0,
+    };
+    let list: Vec<String> = poles
+        .iter()
+        .filter(|p| unstable(p.value) && p.value.im >= 0.0)
+        .map(|p| match (p.natural_frequency_hz, p.damping_ratio) {
+            (Some(f), Some(z)) => format!("{f:.1} Hz (ζ {z:.4})"),
+            _ => format!("{:.4}{:+.4}j", p.value.re, p.value.im),
+        })
+        .collect();
+    Ok(list.join(", "))
+}
+
+/// The stable part `G_s` of the additive decomposition `G = G_s + G_u` (stable + unstable), and
+/// the number of unstable poles dropped.
+///
+/// The real Schur form is reordered stable-first, `Uᵀ A U = [T₁₁ T₁₂; 0 T₂₂]`; the Sylvester
+/// equation `T₁₁ X − X T₂₂ + T₁₂ = 0` decouples the blocks (`[I X; 0 I]`), and then
+/// `G_s = (T₁₁, B₁ − X B₂, C₁, D)`, `G_u = (T₂₂, B₂, C₁X + C₂, 0)`. A model without unstable poles
+/// is returned as it is.
+pub fn stable_part(sys: &StateSpace) -> Result<(StateSpace, usize), lti::Error> {
+    let stable = |z: lti::faer::c64| match sys.dt() {
+        None => z.re < 0.0,
+        Some(_) => z.norm() < 1.0,
+    };
+    let schur = lti::schur::real_schur(sys.a())?;
+    let (schur, ns) = lti::schur::reorder_stable_first(schur, stable)?;
+    let n = sys.order();
+    if ns == n {
+        return Ok((sys.clone(), 0));
+    }
+    let nu = n - ns;
+    let (t, u) = (&schur.t, &schur.q);
+    let t11 = Mat::from_fn(ns, ns, |i, j| t[(i, j)]);
+    let t12 = Mat::from_fn(ns, nu, |i, j| t[(i, ns + j)]);
+    let t22 = Mat::from_fn(nu, nu, |i, j| t[(ns + i, ns + j)]);
+    let x = lti::lyapunov::solve_quasi_triangular_sylvester(&t11, &(-&t22), &(-&t12))?;
+    let bt = u.transpose() * sys.b();
+    let ct = sys.c() * u;
+    let (m, p) = (sys.n_inputs(), sys.n_outputs());
+    let b1 = Mat::from_fn(ns, m, |i, j| bt[(i, j)]);
+    let b2 = Mat::from_fn(nu, m, |i, j| bt[(ns + i, j)]);
+    let c1 = Mat::from_fn(p, ns, |i, j| ct[(i, j)]);
+    let bs = &b1 - &x * &b2;
+    let g = StateSpace::new(t11, bs, c1, sys.d().clone(), sys.dt())?;
+    Ok((g, nu))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use lti::mat;
+
+    #[test]
+    fn the_stable_part_of_a_parallel_connection_is_its_stable_branch() {
+        // G = 1/(s + 1) + 2/(s − 3) + 1 in a coupled (non-diagonal) basis.
+        let a = mat(&[&[-1.0, 0.0], &[0.0, 3.0]]);
+        let t = mat(&[&[1.0, 2.0], &[0.5, 1.5]]);
+        let t_inv = mat(&[&[3.0, -4.0], &[-1.0, 2.0]]);
+        let g = StateSpace::continuous(
+            &t * &a * &t_inv,
+            &t * mat(&[&[1.0], &[2.0]]),
+            mat(&[&[1.0, 1.0]]) * &t_inv,
+            mat(&[&[1.0]]),
+        )
+        .unwrap();
+        let (gs, dropped) = stable_part(&g).unwrap();
+        assert_eq!((dropped, gs.order()), (1, 1));
+        let want =
+            StateSpace::continuous(mat(&[&[-1.0]]), mat(&[&[1.0]]), mat(&[&[1.0]]), mat(&[&[1.0]])).unwrap();
+        let f = [0.01, 0.3, 2.0, 40.0];
+        let (a, b) = (gs.freq_response(&f).unwrap(), want.freq_response(&f).unwrap());
+        for k in 0..f.len() {
+            assert!((a.value(k, 0, 0) - b.value(k, 0, 0)).norm() < 1e-12);
+        }
+        assert_eq!(stable_part(&want).unwrap().1, 0);
+    }
 }

@@ -3,7 +3,7 @@
 
 use super::figures::{Figure, bode_curve, bode_figure, curve, xy_figure};
 use super::report::{Block, Table, render};
-use super::study::{Spread, error_percent};
+use super::study::{P_I_METHOD, Spread, error_percent};
 use super::{AmplitudePoint, Results, Settings};
 use crate::commands::{fmt_g, provenance};
 use crate::error::{CliError, CliResult};
@@ -130,14 +130,13 @@ pub fn summary(r: &Results) -> Value {
         "p_i_reduced_continuous_peak_hz": h.reduced_continuous_peak.map(|p| p.freq_hz),
         "p_i_reduced_peak_hz": h.reduced_peak.map(|p| p.freq_hz),
         "p_i_reduced_modes": modes_json(&h.reduction.system),
-        "p_i_reduced_plus_two_order": h.reduction_plus_two.system.order(),
-        "p_i_reduced_plus_two_modes": modes_json(&h.reduction_plus_two.system),
         "p_i_peaks_hz": h.peaks_hz,
+        "p_i_reduced_peaks_hz": h.reduced_peaks_hz,
         "p_i_resonance_pole": h.pole.map(|p| json!({
             "natural_frequency_hz": p.natural_frequency_hz, "damping_ratio": p.damping_ratio })),
         "order": h.identified.order,
         "horizon": s.horizon,
-        "method": "MOESP",
+        "method": P_I_METHOD.to_string(),
         "p_i_unstable_poles": {
             "count": h.unstable_count,
             "natural_frequencies_hz": h.unstable.iter().map(|p| p.natural_frequency_hz).collect::<Vec<_>>(),
@@ -167,7 +166,7 @@ pub fn summary(r: &Results) -> Value {
             "phidot_rms_rad_s": finite_or_null(h.phidot_rms),
         },
         "identification": {
-            "method": "MOESP",
+            "method": P_I_METHOD.to_string(),
             "order": h.identified.order,
             "horizon": s.horizon,
             "feedthrough": false,
@@ -345,22 +344,20 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
         )?);
     }
 
-    let nr2 = h.reduction_plus_two.system.order();
     figs.push(bode_figure(
         "fig05_p_i.svg",
         "Fig. 5: identified model P_I",
         format!(
-            "P_I identified by MOESP (horizon {}, order {n}) and the balanced truncations of its stable part to orders {nr} and {nr2}, all discrete (dt = {} s), normalised to 0 dB at DC. Peaks marked: order {n} at {} Hz. Modes kept at order {nr}: {}; at order {nr2}: {}. A mode with damping near zero that the order-{n} fit placed in the noise can outrank a real mode by its Hankel singular value, which is why both truncations are shown.",
+            "P_I identified by {P_I_METHOD} (horizon {}, order {n}) and the balanced truncation of its stable part to order {nr}, both discrete (dt = {} s), normalised to 0 dB at DC. Peaks marked: order {n} at {} Hz; order {nr} at {} Hz. Modes kept at order {nr}: {}. The paper's P_I has its two prominent peaks near 127 Hz and 750 Hz.",
             s.horizon,
             1.0 / s.fs_hz,
             h.peaks_hz.iter().map(|f| format!("{f:.0}")).collect::<Vec<_>>().join(", "),
+            h.reduced_peaks_hz.iter().map(|f| format!("{f:.0}")).collect::<Vec<_>>().join(", "),
             mode_list(&h.reduction.system),
-            mode_list(&h.reduction_plus_two.system),
         ),
         &[
             bode_curve(&format!("P_I, order {n}"), &h.identified.system, &grid, true, h.peaks_hz.clone())?,
-            bode_curve(&format!("P_I, order {nr}"), &h.reduction.system, &grid, true, pk(h.reduced_peak))?,
-            bode_curve(&format!("P_I, order {nr2}"), &h.reduction_plus_two.system, &grid, true, Vec::new())?,
+            bode_curve(&format!("P_I, order {nr}"), &h.reduction.system, &grid, true, h.reduced_peaks_hz.clone())?,
         ],
     )?);
 
@@ -368,10 +365,10 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
         "singular_values.svg",
         "Singular values of the identification",
         format!(
-            "Singular values of the weighted projection (MOESP, horizon {}): the first {n} states are kept (the paper's order); {}",
+            "Singular values of the weighted projection ({P_I_METHOD}, horizon {}): the first {n} states are kept (the paper's order); {}",
             s.horizon, h.identified.order_reason
         ),
-        singular_values_svg("Singular values (MOESP)", &h.identified.singular_values, Some(n), (900, 520)),
+        singular_values_svg(&format!("Singular values ({P_I_METHOD})"), &h.identified.singular_values, Some(n), (900, 520)),
     )?);
     figs.push(Figure::new(
         "hankel_singular_values.svg",
@@ -529,7 +526,7 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
         "Resonance against drive amplitude",
         ("noise drive [V RMS at the D/A]", "resonance [Hz]"),
         format!(
-            "P_I (MOESP, order {ao}, horizon {ah}: enough to read the first resonance) at each drive level, {} s records, seed {}; beside P_T and the flapper linearised at each run's RMS wing velocity (statistical linearisation of the quadratic drag).",
+            "P_I ({P_I_METHOD}, order {ao}, horizon {ah}: enough to read the first resonance) at each drive level, {} s records, seed {}; beside P_T and the flapper linearised at each run's RMS wing velocity (statistical linearisation of the quadratic drag).",
             s.amplitude_duration_s, s.seed
         ),
         &[
@@ -618,7 +615,7 @@ fn settings_table(s: &Settings, r: &Results) -> Table {
         vec![
             "identification".into(),
             format!(
-                "MOESP, past = future horizon {}, order {} (fixed, as the paper), no feedthrough (the A/D samples y before u acts), means removed; R factor by the {:?} path",
+                "{P_I_METHOD} (past inputs as instruments: the distortion of the quadratic drag and the fourbar is output noise with dynamics, which past outputs would carry into the model), past = future horizon {}, order {} (fixed, as the paper), no feedthrough (the A/D samples y before u acts), means removed; R factor by the {:?} path",
                 s.horizon, h.identified.order, h.identified.path
             ),
         ],
@@ -632,7 +629,7 @@ fn settings_table(s: &Settings, r: &Results) -> Table {
                 } else {
                     let lo = h.unstable.iter().map(|p| p.natural_frequency_hz).fold(f64::INFINITY, f64::min);
                     format!(
-                        " (MOESP left {} unstable poles, all at {:.0} Hz or above with |ζ| ≤ {:.3}: noise modes where the 0–2 kHz excitation has little power; they are dropped by a stable/unstable additive decomposition)",
+                        " (the order-48 fit has {} unstable poles, all at {:.0} Hz or above with |ζ| ≤ {:.3}: noise modes where the 0–2 kHz excitation has little power; they are dropped by a stable/unstable additive decomposition)",
                         h.unstable_count,
                         lo,
                         h.unstable.iter().map(|p| p.damping_ratio.abs()).fold(0.0, f64::max)

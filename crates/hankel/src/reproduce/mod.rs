@@ -39,7 +39,7 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 use study::{ModalPole, RESONANCE_BAND_HZ, Resonance, Run};
-use subspace::identify::Identified;
+use subspace::identify::{Identified, Method};
 
 /// Arguments of `hankel reproduce`.
 #[derive(Debug, ClapArgs)]
@@ -139,10 +139,6 @@ pub struct Headline {
     pub identified: Identified,
     /// The balanced truncation to the reduced order.
     pub reduction: Reduction,
-    /// The balanced truncation to two more states than the reduced order: at order 48 MOESP also
-    /// fits lightly damped noise modes whose Hankel singular values can outrank a real mode's, so
-    /// the report shows which modes each truncation keeps.
-    pub reduction_plus_two: Reduction,
     /// The reduced model in continuous time (ZOH).
     pub reduced_continuous: StateSpace,
     /// Resonance of `P_I` (full order).
@@ -159,6 +155,8 @@ pub struct Headline {
     pub unstable_count: usize,
     /// `P_I`'s other prominent peaks up to 2 kHz (Hz).
     pub peaks_hz: Vec<f64>,
+    /// The prominent peaks of the reduced model (Hz).
+    pub reduced_peaks_hz: Vec<f64>,
     /// Stroke peak to peak (deg) and RMS wing velocity (rad/s) of the run.
     pub stroke_pp_deg: f64,
     /// RMS flapping velocity (rad/s).
@@ -306,11 +304,17 @@ fn headline(p: &Progress, s: &Settings, preset: &Preset) -> CliResult<Headline> 
     )?;
     let identified = p.stage(
         |id: &Identified| {
-            format!("identify P_I: MOESP, order {}, horizon {} ({:?} path)", id.order, s.horizon, id.path)
+            format!(
+                "identify P_I: {}, order {}, horizon {} ({:?} path)",
+                study::P_I_METHOD,
+                id.order,
+                s.horizon,
+                id.path
+            )
         },
-        || study::identify_log(&run, s.order, s.horizon),
+        || study::identify_log(&run, study::P_I_METHOD, s.order, s.horizon),
     )?;
-    let (reduction, reduction_plus_two, reduced_continuous, unstable_count) = p.stage(
+    let (reduction, reduced_continuous, unstable_count) = p.stage(
         |_| {
             format!(
                 "reduce P_I to order {} (balanced truncation) and convert to continuous time (ZOH)",
@@ -318,19 +322,19 @@ fn headline(p: &Progress, s: &Settings, preset: &Preset) -> CliResult<Headline> 
             )
         },
         || {
-            // MOESP may return unstable noise modes (above 1 kHz here); balanced truncation keeps
-            // unstable poles whole, so the reduction is of P_I's stable part.
-            let (stable, dropped) = study::stable_part(&identified.system)?;
+            // At order 48 the fit has unstable noise modes where the excitation has little power;
+            // balanced truncation keeps unstable poles whole, so the reduction is of the stable part.
+            let (stable, dropped) = crate::commands::reduce::stable_part(&identified.system)
+                .map_err(|e| CliError::job(format!("stable/unstable split of P_I: {e}")))?;
             let truncate = |order: usize| {
                 balanced_truncation(&stable, order, TruncationMethod::SquareRoot)
                     .map_err(|e| CliError::job(format!("reducing P_I to order {order}: {e}")))
             };
             let red = truncate(s.reduced_order)?;
-            let red_plus_two = truncate(s.reduced_order + 2)?;
             let c = red.system.d2c(lti::convert::Discretization::Zoh).map_err(|e| {
                 CliError::job(format!("converting P_I (order {}) to continuous time: {e}", s.reduced_order))
             })?;
-            Ok((red, red_plus_two, c, dropped))
+            Ok((red, c, dropped))
         },
     )?;
     let unstable: Vec<ModalPole> = identified
@@ -354,6 +358,7 @@ fn headline(p: &Progress, s: &Settings, preset: &Preset) -> CliResult<Headline> 
         unstable,
         unstable_count,
         peaks_hz: study::prominent_peaks(&identified.system, (20.0, nyquist.min(2000.0)), 30.0)?,
+        reduced_peaks_hz: study::prominent_peaks(&reduction.system, (20.0, nyquist.min(2000.0)), 30.0)?,
         stroke_pp_deg: run
             .log
             .column("phi_true")
@@ -362,7 +367,6 @@ fn headline(p: &Progress, s: &Settings, preset: &Preset) -> CliResult<Headline> 
         run,
         identified,
         reduction,
-        reduction_plus_two,
         reduced_continuous,
         peak,
     })
@@ -384,7 +388,7 @@ fn bench(p: &Progress, s: &Settings) -> CliResult<Bench> {
     let (order, horizon) = s.bench_order;
     let identified = p.stage(
         |_| format!("identify the actuator bench: MOESP, order {order}, horizon {horizon}"),
-        || study::identify_log(&run, order, horizon),
+        || study::identify_log(&run, Method::Moesp, order, horizon),
     )?;
     // The exact linear model sampled as the A/D sees it (ZOH, y_k before u_k acts), so that its
     // phase is comparable with the identified discrete model's.
@@ -473,7 +477,7 @@ fn amplitude_point(p: &Progress, s: &Settings, preset: &Preset, amplitude_v: f64
     let outcome = (|| -> CliResult<AmplitudeOutcome> {
         let config = study::noise_config(preset, s.amplitude_duration_s, s.fs_hz, s.seed, Some(amplitude_v));
         let run = study::simulate(preset, &config)?;
-        let id = study::identify_log(&run, order, horizon)?;
+        let id = study::identify_log(&run, study::P_I_METHOD, order, horizon)?;
         let peak = study::first_resonance(&id.system, RESONANCE_BAND_HZ)?;
         let pole = match peak {
             Some(r) => study::resonance_pole(&id.system, r.freq_hz)?,
@@ -521,7 +525,7 @@ fn seed_point(p: &Progress, s: &Settings, preset: &Preset, seed: u64) -> CliResu
         || {
             let config = study::noise_config(preset, s.duration_s, s.fs_hz, seed, None);
             let run = study::simulate(preset, &config)?;
-            let id = study::identify_log(&run, s.order, s.horizon)?;
+            let id = study::identify_log(&run, study::P_I_METHOD, s.order, s.horizon)?;
             let peak = study::first_resonance(&id.system, RESONANCE_BAND_HZ)?.ok_or_else(|| {
                 CliError::job(format!("seed {seed}: P_I has no resonant peak in 40-400 Hz"))
             })?;

@@ -1,7 +1,7 @@
 //! The computations of `hankel reproduce`: each job is a pure function of its settings (presets,
 //! seeds, orders), so the jobs can run on any thread in any order and give the same numbers.
 //!
-//! - [`identify_log`]: MOESP on a simulated log (`u` → `y`, means removed), the order and horizon
+//! - [`identify_log`]: subspace identification (PI-MOESP for `P_I`) of a simulated log (`u` → `y`, means removed), the order and horizon
 //!   given; the Gram (correlation) path of `subspace`, falling back to the QR path.
 //! - [`first_resonance`]: the largest magnitude peak of a model inside a band — the "resonance"
 //!   the paper compares (the frequency of maximum `|G|`, not a pole's natural frequency).
@@ -19,6 +19,12 @@ use subspace::identify::{CorrelationAccumulator, Identification, Identified, Met
 /// The band in which the first (wing) resonance is looked for (Hz): above the low-frequency
 /// ripple a noisy high-order model may have, below the airframe's 750 Hz mode.
 pub const RESONANCE_BAND_HZ: (f64, f64) = (40.0, 400.0);
+
+/// The method that identifies `P_I` from the flapper's logs. PI-MOESP (past inputs as the only
+/// instruments) because the laser reading carries more than white noise: the quadratic drag and
+/// the fourbar turn the broadband drive into distortion with dynamics of its own, which PO-MOESP
+/// fits with lightly damped states that then outrank the 750 Hz mount mode in balanced truncation.
+pub const P_I_METHOD: Method = Method::PiMoesp;
 
 /// One simulated experiment: the preset, how it was driven, and the log.
 #[derive(Clone, Debug)]
@@ -79,12 +85,12 @@ pub fn experiment_of(run: &Run) -> CliResult<Experiment> {
     Ok(e)
 }
 
-/// MOESP identification of `order` states with equal past and future horizons `horizon`.
-pub fn identify_log(run: &Run, order: usize, horizon: usize) -> CliResult<Identified> {
+/// Identification of `order` states by `method` with equal past and future horizons `horizon`.
+pub fn identify_log(run: &Run, method: Method, order: usize, horizon: usize) -> CliResult<Identified> {
     let exp = experiment_of(run)?;
     let dt = 1.0 / run.config.fs_hz;
     let id = Identification::builder()
-        .method(Method::Moesp)
+        .method(method)
         .horizon(horizon)
         .order(Order::Fixed(order))
         .feedthrough(false)
@@ -101,42 +107,6 @@ pub fn identify_log(run: &Run, order: usize, horizon: usize) -> CliResult<Identi
             CliError::job(format!("identifying {} (order {order}, horizon {horizon}): {e}", exp.source))
         }),
     }
-}
-
-/// The stable part `G_s` of the additive decomposition `G = G_s + G_u` (stable + unstable), and
-/// the number of unstable poles dropped.
-///
-/// The real Schur form is reordered stable-first, `Uᵀ A U = [T₁₁ T₁₂; 0 T₂₂]`; the Sylvester
-/// equation `T₁₁ X − X T₂₂ + T₁₂ = 0` decouples the blocks (`[I X; 0 I]`), and then
-/// `G_s = (T₁₁, B₁ − X B₂, C₁, D)`, `G_u = (T₂₂, B₂, C₁X + C₂, 0)`. A model without unstable poles
-/// is returned as it is.
-pub fn stable_part(sys: &StateSpace) -> CliResult<(StateSpace, usize)> {
-    let err = |e: lti::Error| CliError::job(format!("stable/unstable split of P_I: {e}"));
-    let stable = |z: lti::faer::c64| match sys.dt() {
-        None => z.re < 0.0,
-        Some(_) => z.norm() < 1.0,
-    };
-    let schur = lti::schur::real_schur(sys.a()).map_err(err)?;
-    let (schur, ns) = lti::schur::reorder_stable_first(schur, stable).map_err(err)?;
-    let n = sys.order();
-    if ns == n {
-        return Ok((sys.clone(), 0));
-    }
-    let nu = n - ns;
-    let (t, u) = (&schur.t, &schur.q);
-    let t11 = Mat::from_fn(ns, ns, |i, j| t[(i, j)]);
-    let t12 = Mat::from_fn(ns, nu, |i, j| t[(i, ns + j)]);
-    let t22 = Mat::from_fn(nu, nu, |i, j| t[(ns + i, ns + j)]);
-    let x = lti::lyapunov::solve_quasi_triangular_sylvester(&t11, &(-&t22), &(-&t12)).map_err(err)?;
-    let bt = u.transpose() * sys.b();
-    let ct = sys.c() * u;
-    let (m, p) = (sys.n_inputs(), sys.n_outputs());
-    let b1 = Mat::from_fn(ns, m, |i, j| bt[(i, j)]);
-    let b2 = Mat::from_fn(nu, m, |i, j| bt[(ns + i, j)]);
-    let c1 = Mat::from_fn(p, ns, |i, j| ct[(i, j)]);
-    let bs = &b1 - &x * &b2;
-    let g = StateSpace::new(t11, bs, c1, sys.d().clone(), sys.dt()).map_err(err)?;
-    Ok((g, nu))
 }
 
 /// A peak of a model's magnitude response.
@@ -279,31 +249,6 @@ mod tests {
         assert!((p.natural_frequency_hz - f_n).abs() < 1e-9 && (p.damping_ratio - zeta).abs() < 1e-12);
         // Past ζ = 1/√2 there is no peak.
         assert!(first_resonance(&second_order(f_n, 0.8), RESONANCE_BAND_HZ).unwrap().is_none());
-    }
-
-    #[test]
-    fn the_stable_part_of_a_parallel_connection_is_its_stable_branch() {
-        // G = 1/(s + 1) + 2/(s − 3) + 1 in a coupled (non-diagonal) basis.
-        let a = mat(&[&[-1.0, 0.0], &[0.0, 3.0]]);
-        let t = mat(&[&[1.0, 2.0], &[0.5, 1.5]]);
-        let t_inv = mat(&[&[3.0, -4.0], &[-1.0, 2.0]]);
-        let g = StateSpace::continuous(
-            &t * &a * &t_inv,
-            &t * mat(&[&[1.0], &[2.0]]),
-            mat(&[&[1.0, 1.0]]) * &t_inv,
-            mat(&[&[1.0]]),
-        )
-        .unwrap();
-        let (gs, dropped) = stable_part(&g).unwrap();
-        assert_eq!((dropped, gs.order()), (1, 1));
-        let want =
-            StateSpace::continuous(mat(&[&[-1.0]]), mat(&[&[1.0]]), mat(&[&[1.0]]), mat(&[&[1.0]])).unwrap();
-        let f = [0.01, 0.3, 2.0, 40.0];
-        let (a, b) = (gs.freq_response(&f).unwrap(), want.freq_response(&f).unwrap());
-        for k in 0..f.len() {
-            assert!((a.value(k, 0, 0) - b.value(k, 0, 0)).norm() < 1e-12);
-        }
-        assert_eq!(stable_part(&want).unwrap().1, 0);
     }
 
     #[test]
