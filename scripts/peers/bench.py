@@ -148,6 +148,24 @@ def assess(a, b, c, d, uv, yv, true_poles):
     return rec
 
 
+def hankel_repeated(args, limit, repeats=5):
+    """Runs hankel `repeats` times (fewer if a run is slow): the median wall time of the process and
+    the median of its own `timing` (the computation alone, as the peers' in-process times are)."""
+    walls, timings, res = [], [], None
+    for _ in range(repeats):
+        res = hankel_cli.run(args, limit)
+        if res["status"] != "ok":
+            return res
+        walls.append(res["wall_s"])
+        t = hankel_cli.timing_seconds(res.get("json"))
+        if t is not None:
+            timings.append(t)
+        if res["wall_s"] > 20:
+            break
+    return {"status": "ok", "wall_s": statistics.median(walls), "runs": len(walls),
+            "time_s": statistics.median(timings) if timings else None, "json": res.get("json")}
+
+
 def hankel_identify(csv, val_csv, m, l_, n, s, method, work, limit, true_poles, uv, yv, repeats=3):
     ins = ",".join(f"u{i + 1}" for i in range(m))
     outs = ",".join(f"y{i + 1}" for i in range(l_))
@@ -347,9 +365,9 @@ def reduce_case(model_path, work, limit, r=4):
         return float(np.max(np.abs(g - freqresp(ar, br, cr, dr, dt, f))))
 
     out = work / f"order48_red{r}.json"
-    h = hankel_cli.run(["reduce", str(model_path), "--order", str(r), "--json", "--out", str(out)], limit)
+    h = hankel_repeated(["reduce", str(model_path), "--order", str(r), "--json", "--out", str(out)], limit)
     if h["status"] == "ok":
-        rec = {"status": "ok", "wall_s": h["wall_s"], "time_s": hankel_cli.timing_seconds(h.get("json")),
+        rec = {"status": "ok", "wall_s": h["wall_s"], "time_s": h["time_s"], "runs": h["runs"],
                "report": h.get("json")}
         try:
             ar, br, cr, dr, _ = hankel_cli.load_model(out)
@@ -416,10 +434,10 @@ def bode_case(model_path, work, limit, points=2000):
     a, b, c, d, dt = hankel_cli.load_model(model_path)
     entry = {"case": f"bode_order48_{points}pts", "points": points, "peers": {}}
     csv = work / "order48_bode.csv"
-    h = hankel_cli.run(["bode", str(model_path), "--points", str(points), "--csv", str(csv)], limit)
+    h = hankel_repeated(["bode", str(model_path), "--points", str(points), "--csv", str(csv), "--json"], limit)
     f = freq_grid(dt, points)
     if h["status"] == "ok":
-        rec = {"status": "ok", "wall_s": h["wall_s"], "time_s": None}
+        rec = {"status": "ok", "wall_s": h["wall_s"], "time_s": h["time_s"], "runs": h["runs"]}
         try:
             f, mag = read_bode_csv(csv)
             if mag is not None:
@@ -436,7 +454,7 @@ def bode_case(model_path, work, limit, points=2000):
         mag, _ph = res.pop("result")
         ref = np.abs(freqresp(a, b, c, d, dt, f))
         res["max_rel_mag_error_vs_direct_solve"] = float(np.max(np.abs(mag - ref) / ref))
-        ht = entry["hankel"].get("wall_s")
+        ht = entry["hankel"].get("time_s") or entry["hankel"].get("wall_s")
         if ht:
             res["ratio_to_hankel"] = res["time_s"] / ht
     entry["peers"]["python-control:frequency_response"] = res

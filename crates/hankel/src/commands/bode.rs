@@ -187,11 +187,15 @@ pub fn run(args: &Args) -> CliResult<()> {
 
     let mut summary = Vec::new();
     let mut curves = Vec::new();
+    // The frequency-response evaluation alone, for benchmarks (no file reading or plotting).
+    let mut response_s = 0.0;
     let mut report = String::new();
     for (m, label) in models.iter().zip(&labels) {
         let file = m.path.display().to_string();
         let sys = &m.model.system;
+        let started = std::time::Instant::now();
         let mut resp = sys.freq_response(&freqs).map_err(|e| lti_err(&file, e))?;
+        response_s += started.elapsed().as_secs_f64();
         let dc = if args.normalize_dc {
             let dc = sys.dc_gain().map_err(|e| CliError::input(format!("{file}: --normalize-dc: {e}")))?;
             resp = resp
@@ -300,6 +304,7 @@ pub fn run(args: &Args) -> CliResult<()> {
             "models": summary,
             "csv": args.csv.as_ref().map(|p| p.display().to_string()),
             "svg": args.svg.as_ref().map(|p| p.display().to_string()),
+            "timing": {"response_s": response_s},
         }));
     } else {
         crate::output::print_text(&report);

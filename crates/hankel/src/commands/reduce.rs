@@ -99,6 +99,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             args.order
         )));
     }
+    let started = std::time::Instant::now();
     let reduction = match args.method {
         Method::Truncation => balanced_truncation(sys, args.order, TruncationMethod::SquareRoot),
         Method::BalancingFree => {
@@ -107,6 +108,8 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         Method::SingularPerturbation => singular_perturbation(sys, args.order),
     }
     .map_err(|e| lti_err(&file, e))?;
+    // The reduction alone (stable/unstable split excluded), for benchmarks.
+    let reduce_s = started.elapsed().as_secs_f64();
     let hsv = &reduction.hankel_singular_values;
     let stable_kept = args.order - reduction.unstable_states_kept;
 
@@ -193,6 +196,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             "error_bound": reduction.error_bound,
             "unstable_states_kept": reduction.unstable_states_kept,
             "out": args.out.display().to_string(),
+            "timing": {"reduce_s": reduce_s},
         }));
     } else {
         crate::output::print_text(&text);
