@@ -32,7 +32,12 @@ ID_CASES = [
     ("mimo2x2_o6_N1e4", 2002, 6, 2, 2, 10**4, 0.1, 10, True),
     ("mimo2x2_o6_N1e5", 2002, 6, 2, 2, 10**5, 0.1, 10, False),
     ("siso48_s50_N1e5", 4848, 48, 1, 1, 10**5, 0.01, 50, False),
+    ("siso48_s50_N1e6", 4848, 48, 1, 1, 10**6, 0.01, 50, False),
 ]
+# Per-case time limits (s) below --limit: at N = 1e5, order 48, SLICOT took 25 s and SIPPY 22-27 s;
+# ten times the data would take minutes per peer, so they are shown as timed out after 120 s
+# rather than stretching the run by half an hour.
+CASE_LIMIT_S = {"siso48_s50_N1e6": 120.0}
 # the radius range of the true poles per case family
 RADII = {"siso48": (0.8, 0.98)}
 
@@ -619,7 +624,8 @@ def main():
             continue
         if only and case[0] not in only:
             continue
-        res["identification"].append(id_case(case, data_dir, work, args.limit))
+        limit = min(args.limit, CASE_LIMIT_S.get(case[0], args.limit))
+        res["identification"].append(id_case(case, data_dir, work, limit))
         write(res, out_dir)
     res["daisy_hankel"] = daisy_hankel(work, args.limit)
     write(res, out_dir)
