@@ -160,6 +160,11 @@ pub enum BdMethod {
     /// Simulation-error least squares jointly with each `x0` (SLICOT IB01CD); one pass over the
     /// data, `O(N m n³)`.
     SimulationError,
+    /// B, D by SLICOT IB01BD METH='C' / IB01PD's N4SID least squares: the states in an orthonormal
+    /// basis of `Γ`, the `N_i` blocks built from the estimated `Γ` itself, and `Q, Ry, S` from the
+    /// residual of the unconstrained regression (see [`system::b_d_n4sid`]). No pass over the data;
+    /// `x0` is fitted afterwards.
+    N4sid,
 }
 
 /// Settings, validated by [`IdentificationBuilder::build`].
@@ -421,6 +426,12 @@ impl fmt::Display for Explanation {
                 "6. B ({n}×{m}), D ({l}×{m}) and x0 by simulation-error least squares over all samples, condition number {:.3e}.",
                 self.bd_condition
             )?,
+            BdMethod::N4sid => writeln!(
+                f,
+                "6. B ({n}×{m}) and D ({l}×{m}) by SLICOT IB01PD's N4SID least squares on the state sequences in an orthonormal basis ({} equations), condition number {:.3e}.",
+                (n + l) * m * fu,
+                self.bd_condition
+            )?,
         }
         if !self.x0_conditions.is_empty() {
             let c: Vec<String> = self.x0_conditions.iter().map(|c| format!("{c:.3e}")).collect();
@@ -634,8 +645,24 @@ impl Identification {
         }
         let (a, c) = (ac.a.clone(), ac.c.clone());
 
-        let states =
-            system::b_d_from_states(rf, blocks, gamma.as_ref(), &a, &c, m, self.feedthrough, total_samples)?;
+        // B, D and the residual covariances from the R factor: the structured least squares on
+        // the given basis (States, also the covariances for SimulationError) or IB01PD's N4SID
+        // branch (N4sid), which also gives its own covariances.
+        let states = match self.bd_method {
+            BdMethod::N4sid => {
+                system::b_d_n4sid(rf, blocks, gamma.as_ref(), &a, &c, m, self.feedthrough, total_samples)?
+            }
+            _ => system::b_d_from_states(
+                rf,
+                blocks,
+                gamma.as_ref(),
+                &a,
+                &c,
+                m,
+                self.feedthrough,
+                total_samples,
+            )?,
+        };
         let (b, d, x0, x0_conditions, bd_condition) = match (self.bd_method, data) {
             (BdMethod::SimulationError, Some(exps)) => {
                 let fit = system::simulation_least_squares(exps, &a, &c, m, self.feedthrough)?;
@@ -696,7 +723,10 @@ impl Identification {
             order_reason: order_reason.clone(),
             ac_condition: ac.condition,
             stable_enforced,
-            bd_method: if data.is_some() { self.bd_method } else { BdMethod::States },
+            bd_method: match (self.bd_method, data) {
+                (BdMethod::SimulationError, None) => BdMethod::States,
+                (bd, _) => bd,
+            },
             bd_condition,
             x0_conditions,
             kalman,

@@ -184,6 +184,210 @@ pub fn b_d_from_states(
     Ok(BdEstimate { b, d, condition: sol.condition, covariance })
 }
 
+/// `B, D` and the noise covariances as SLICOT's IB01BD with METH='C' computes them: `A, C` come
+/// from MOESP (as everywhere in this module), then IB01PD's N4SID branch (METH='N', JOB='D')
+/// gives `B, D` from the state sequences, and its covariance step gives `Q, Ry, S`.
+///
+/// # The state sequences on the `R` factor
+///
+/// With `H = L Qᵀ` every block row of the data is a row block of `L` in the orthonormal
+/// coordinates `Qᵀ`. The future outputs `Y_f` (rows `k … k + lf` of `L`) truncated to their first
+/// `k` coordinates are `Z_i = Y_f / [U_f; W_p]`, their projection on all the past and future
+/// inputs and past outputs; the window shifted one step later gives `Z_{i+1}`, the last `l(f−1)`
+/// rows of `Y_f` truncated to `k + l` coordinates (the row space now also holds `y_i`, the first
+/// block row of `Y_f`). With `Γ` the extended observability matrix **in an orthonormal basis**
+/// (SLICOT takes the left singular vectors `U₁`; this function takes the left singular vectors of
+/// the given `Γ`, which span the same space, and maps the results back at the end) and
+/// `Γ_↑` its first `l(f−1)` rows,
+///
+/// ```text
+///   X_i = Γᵀ Z_i          (n × (k+l), zero beyond coordinate k),
+///   X_{i+1} = Γ_↑⁺ Z_{i+1}  (n × (k+l)),
+///   Y_{i|i} = rows k … k+l of L, first k + l coordinates.
+/// ```
+///
+/// # Q, Ry, S: the residual of the unconstrained regression
+///
+/// The state equations read `[X_{i+1}; Y_{i|i}] = [A; C] X_i + 𝒦 U_f + ρ` with `U_f = [L11 0]` in
+/// these coordinates. IB01PD solves this by least squares with `A, C` **and** `𝒦` free (`n + m f`
+/// regressors, `k + l` observations per row), and takes the covariances from its residual:
+/// `[Q S; Sᵀ Ry] = ρ ρᵀ / N` (`N` all samples). The residual is the projection of `[X_{i+1}; Y_{i|i}]`
+/// onto the orthogonal complement of the rows of `[X_i; U_f]`, so it does not depend on the `A, C`
+/// passed in.
+///
+/// # B, D: the structured least-squares problem
+///
+/// With the given `A, C`, the first `m f` coordinates of `E = [X_{i+1}; Y_{i|i}] − [A; C] X_i` are
+/// what the future inputs must explain: `E₁ = 𝒦(B, D) L11`. The model part `𝒦` is linear in
+/// `θ = [D; B]` (`(l+n) × m`). Writing `Γ⁺ = Γᵀ = [P_1 … P_f]` (`n × l` blocks),
+/// `Γ_↑⁺ = [M_1 … M_{f−1}]`, and
+///
+/// ```text
+///   𝒬 = [𝒬_1 … 𝒬_f] = [0  Γ_↑⁺; I_l  0] − [A; C] Γᵀ      ((n+l) × l f),
+///   N_i = [ 𝒬_i ,  Σ_{j>i} 𝒬_j Γ_{j−i−1} ]                ((n+l) × (l+n)),
+/// ```
+///
+/// where `Γ_q` is the `q`-th block row of `Γ_↑` (standing for `C A^q`: IB01PX uses the observability
+/// matrix from the SVD, not powers of the estimated `A`), the `i`-th block column of `𝒦` is
+/// `N_i θ`, and
+///
+/// ```text
+///   min over θ  ‖ E₁ − [N_1 θ, …, N_f θ] L11 ‖_F      ((n+l) m f equations, (l+n) m unknowns),
+/// ```
+///
+/// i.e. SLICOT's `T vec θ = vec K` with `T = Σ_i kron(L11(block i, :)ᵀ, N_i)` (IB01PX). The
+/// least-squares weighting by `L11` and the basis of the states matter here (the problem is
+/// overdetermined), which is why the basis is made orthonormal first: any orthogonal change of
+/// basis leaves the residual norm, hence `D` and the Markov parameters, unchanged.
+///
+/// Without feedthrough the `D` columns are dropped (`D = 0` exactly), where SLICOT would solve
+/// for both and discard `D`.
+#[allow(clippy::too_many_arguments)]
+pub fn b_d_n4sid(
+    rf: &RFactor,
+    blocks: Blocks,
+    gamma: MatRef<'_, f64>,
+    a: &Mat<f64>,
+    c: &Mat<f64>,
+    m: usize,
+    feedthrough: bool,
+    samples: usize,
+) -> Result<BdEstimate, IdentifyError> {
+    let lo = rf.lower.as_ref();
+    let (mf, k, lf) = (blocks.mf, blocks.k(), blocks.lf);
+    let (n, l) = (a.nrows(), c.nrows());
+    let f = lf / l;
+    let width = k + l;
+
+    // Orthonormal basis: Γ = U Σ Vᵀ, Γ T = U with T = V Σ⁻¹; states x_u = T⁻¹ x = Σ Vᵀ x.
+    let svd = gamma
+        .thin_svd()
+        .map_err(|e| IdentifyError::Numerical(format!("SVD of Γ for B and D did not converge: {e:?}")))?;
+    let sig: Vec<f64> = svd.S().column_vector().iter().copied().collect();
+    if sig.last().is_none_or(|&s| s <= 1e-13 * sig[0]) {
+        return Err(IdentifyError::Numerical(
+            "the extended observability matrix is rank deficient: no state basis for B and D".into(),
+        ));
+    }
+    let u = svd.U().to_owned();
+    let v = svd.V().to_owned();
+    let t = Mat::from_fn(n, n, |i, j| v[(i, j)] / sig[j]);
+    let t_inv = Mat::from_fn(n, n, |i, j| sig[i] * v[(j, i)]);
+    let a_u = &t_inv * a * &t;
+    let c_u = c * &t;
+
+    // State sequences and the one-step-ahead output row, all on k + l coordinates.
+    let mut zi = Mat::zeros(lf, width);
+    zi.submatrix_mut(0, 0, lf, k).copy_from(lo.submatrix(k, 0, lf, k));
+    let zi1 = block(lo, k + l, 0, lf - l, width);
+    let gamma_up = block(u.as_ref(), 0, 0, lf - l, n);
+    let pinv_up = lstsq(gamma_up.as_ref(), Mat::<f64>::identity(lf - l, lf - l).as_ref(), 1e-13, "Γ_↑⁺")?;
+    if pinv_up.rank < n {
+        return Err(IdentifyError::Numerical(format!(
+            "Γ_↑ has rank {} < n = {n} (condition {:.2e}): the horizon is too short for this order",
+            pinv_up.rank, pinv_up.condition
+        )));
+    }
+    let pinv_up = pinv_up.x;
+    let xi = u.transpose() * &zi;
+    let xi1 = &pinv_up * &zi1;
+    let yii = block(lo, k, 0, l, width);
+    let lhs = vstack(&[xi1.as_ref(), yii.as_ref()]);
+
+    // Covariances: residual of [X_{i+1}; Y_{i|i}] regressed freely on [X_i; U_f].
+    let mut uf = Mat::zeros(mf, width);
+    uf.submatrix_mut(0, 0, mf, mf).copy_from(lo.submatrix(0, 0, mf, mf));
+    let regressors = vstack(&[xi.as_ref(), uf.as_ref()]);
+    let free = lstsq(regressors.transpose(), lhs.transpose(), 1e-13, "the covariance regression")?;
+    let rho = &lhs - free.x.transpose() * &regressors;
+    let cov_u = (&rho * rho.transpose()) * (1.0 / samples as f64);
+
+    // The data side E₁ of the B, D problem.
+    let ac = vstack(&[a_u.as_ref(), c_u.as_ref()]);
+    let e = &lhs - &ac * &xi;
+    let e1 = block(e.as_ref(), 0, 0, n + l, mf);
+
+    // 𝒬 = [0 Γ_↑⁺; I 0] − [A; C] Γᵀ and the blocks N_i.
+    let mut qcal = -(&ac * u.transpose());
+    for j in 0..l {
+        qcal[(n + j, j)] += 1.0;
+    }
+    for i in 0..n {
+        for j in 0..lf - l {
+            qcal[(i, l + j)] += pinv_up[(i, j)];
+        }
+    }
+    let nblocks: Vec<Mat<f64>> = (0..f)
+        .map(|i| {
+            let mut ni = Mat::zeros(n + l, l + n);
+            ni.submatrix_mut(0, 0, n + l, l).copy_from(qcal.as_ref().submatrix(0, i * l, n + l, l));
+            let mut acc = Mat::<f64>::zeros(n + l, n);
+            for j in i + 1..f {
+                let q = j - i - 1;
+                acc +=
+                    qcal.as_ref().submatrix(0, j * l, n + l, l) * gamma_up.as_ref().submatrix(q * l, 0, l, n);
+            }
+            ni.submatrix_mut(0, l, n + l, n).copy_from(&acc);
+            ni
+        })
+        .collect();
+
+    // Unknowns: θ = [D; B] column by column; without feedthrough only the B rows.
+    let first_row = if feedthrough { 0 } else { l };
+    let per_col = l + n - first_row;
+    let n_theta = per_col * m;
+    let rows = (n + l) * mf;
+    let mut design = Mat::<f64>::zeros(rows, n_theta);
+    for q in 0..m {
+        for r in 0..per_col {
+            let col = q * per_col + r;
+            let theta_row = first_row + r;
+            // Unit θ at (theta_row, q): block i contributes N_i[:, theta_row] L11(i m + q, :).
+            for (i, ni) in nblocks.iter().enumerate() {
+                for cc in 0..mf {
+                    let w = lo[(i * m + q, cc)];
+                    if w == 0.0 {
+                        continue;
+                    }
+                    for p in 0..n + l {
+                        design[(cc * (n + l) + p, col)] += ni[(p, theta_row)] * w;
+                    }
+                }
+            }
+        }
+    }
+    let target = vec_of(e1.as_ref());
+    let rhs = Mat::from_fn(rows, 1, |i, _| target[i]);
+    let sol = lstsq(design.as_ref(), rhs.as_ref(), 1e-13, "B and D (N4SID)")?;
+    if sol.rank < n_theta {
+        return Err(IdentifyError::NotPersistentlyExciting(format!(
+            "the N4SID least-squares problem for B and D has rank {} < {n_theta} unknowns (condition {:.2e}): \
+             the future inputs do not excite every state",
+            sol.rank, sol.condition
+        )));
+    }
+    let theta =
+        Mat::from_fn(
+            l + n,
+            m,
+            |row, q| {
+                if row < first_row { 0.0 } else { sol.x[(q * per_col + row - first_row, 0)] }
+            },
+        );
+    let d = block(theta.as_ref(), 0, 0, l, m);
+    let b_u = block(theta.as_ref(), l, 0, n, m);
+
+    // Back to the basis of the given A, C: x = T x_u.
+    let b = &t * &b_u;
+    let mut tt = Mat::<f64>::zeros(n + l, n + l);
+    tt.submatrix_mut(0, 0, n, n).copy_from(&t);
+    for j in 0..l {
+        tt[(n + j, n + j)] = 1.0;
+    }
+    let covariance = &tt * &cov_u * tt.transpose();
+    Ok(BdEstimate { b, d, condition: sol.condition, covariance })
+}
+
 /// Symmetric part, eigenvalues clipped at zero (a covariance estimate must be semidefinite).
 pub fn nearest_semidefinite(s: &Mat<f64>) -> Result<Mat<f64>, IdentifyError> {
     let n = s.nrows();

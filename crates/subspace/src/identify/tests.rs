@@ -82,8 +82,84 @@ fn slicot_system(b: [f64; 4], d: f64) -> StateSpace {
     .unwrap()
 }
 
+/// SLICOT's printed IB01BD results (METH='C', JOB='A', JOBCK='K', NOBR = 15, N = 4).
+const SLICOT_B: [f64; 4] = [-0.2142, -0.1968, 0.0525, 0.0361];
+const SLICOT_D: f64 = -0.0041;
+const SLICOT_K: [f64; 4] = [-1.9513, -0.1867, 0.6348, -0.3486];
+const SLICOT_Q: [[f64; 4]; 4] = [
+    [0.0052, 0.0005, -0.0017, 0.0009],
+    [0.0005, 0.0000, -0.0002, 0.0001],
+    [-0.0017, -0.0002, 0.0006, -0.0003],
+    [0.0009, 0.0001, -0.0003, 0.0002],
+];
+const SLICOT_RY: f64 = 0.0012;
+const SLICOT_S: [f64; 4] = [-0.0025, -0.0002, 0.0008, -0.0005];
+
+/// `|got − printed| ≤ half a unit of the printed 4th decimal` (plus rounding of our own arithmetic).
+fn rounds_to(got: f64, printed: f64, what: &str) {
+    assert!(
+        (got - printed).abs() <= 0.5e-4 + 1e-9,
+        "{what}: {got:.6} does not round to SLICOT's {printed:.4}"
+    );
+}
+
 #[test]
 fn ib01bd_poles_feedthrough_markov_parameters_and_noise() {
+    let e = slicot_dryer("IB01BD.dat", 3);
+    let id = Identification::builder()
+        .horizon(15)
+        .order(Order::Fixed(4))
+        .bd_method(BdMethod::N4sid)
+        .build()
+        .unwrap()
+        .run(&[e], 1.0)
+        .unwrap();
+    let slicot = slicot_system(SLICOT_B, SLICOT_D);
+    // Eigenvalues of SLICOT's printed A: 0.4758 ± 0.2001j, 0.7455, 0.9611.
+    let want = sorted_poles(slicot.a());
+    let got = sorted_poles(id.system.a());
+    for (g, w) in got.iter().zip(&want) {
+        assert!((g - w).norm() < 5e-4, "poles {got:?} vs SLICOT {want:?}");
+    }
+    // Basis independent: D, the Markov parameters D, CB, CAB, …, Ry and C A^k K. SLICOT's values
+    // are computed from its printed (rounded) A, B, C, K, which moves them by up to
+    // Σ|C_i|·0.5e-4 + Σ|B_i|·0.5e-4 ≈ 1.2e-4 (more for K, whose entries are larger).
+    rounds_to(id.system.d()[(0, 0)], SLICOT_D, "D");
+    for (k, (g, w)) in markov(&id.system, 20).iter().zip(markov(&slicot, 20)).enumerate() {
+        assert!((g - w).abs() < 1.2e-4, "Markov parameter {k}: {g} vs SLICOT {w}");
+    }
+    let nc = id.noise_covariance.as_ref().unwrap();
+    rounds_to(nc.r[(0, 0)], SLICOT_RY, "Ry");
+    let k = id.kalman_gain.as_ref().expect("a Kalman gain");
+    let (mut xs, mut xm) = (Mat::from_fn(4, 1, |i, _| SLICOT_K[i]), k.clone());
+    for j in 0..10 {
+        let (hs, hm) = ((slicot.c() * &xs)[(0, 0)], (id.system.c() * &xm)[(0, 0)]);
+        assert!((hs - hm).abs() < 1.5e-4, "C A^{j} K: SLICOT {hs}, ours {hm}");
+        xs = slicot.a() * &xs;
+        xm = id.system.a() * &xm;
+    }
+    // SLICOT's state basis is that of the MOESP left singular vectors U₁ (Γ = U₁), ours is
+    // Γ = U₁ S₁^{1/2}: with x_slicot = ± S₁^{1/2} x (the signs of singular vectors are arbitrary;
+    // they are fixed by C) every printed matrix, basis dependent or not, must round to ours.
+    let root: Vec<f64> = id.singular_values[..4].iter().map(|s| s.sqrt()).collect();
+    let c = id.system.c();
+    let w: Vec<f64> = (0..4).map(|j| root[j] * (c[(0, j)] / root[j] * SLICOT_C[j]).signum()).collect();
+    let (a, b) = (id.system.a(), id.system.b());
+    for i in 0..4 {
+        rounds_to(c[(0, i)] / w[i], SLICOT_C[i], &format!("C[{i}]"));
+        rounds_to(w[i] * b[(i, 0)], SLICOT_B[i], &format!("B[{i}]"));
+        rounds_to(w[i] * k[(i, 0)], SLICOT_K[i], &format!("K[{i}]"));
+        rounds_to(w[i] * nc.s[(i, 0)], SLICOT_S[i], &format!("S[{i}]"));
+        for j in 0..4 {
+            rounds_to(w[i] * a[(i, j)] / w[j], SLICOT_A[i][j], &format!("A[{i}][{j}]"));
+            rounds_to(w[i] * nc.q[(i, j)] * w[j], SLICOT_Q[i][j], &format!("Q[{i}][{j}]"));
+        }
+    }
+    assert!(id.explanation.to_string().contains("N4SID least squares"));
+}
+
+#[test]
+fn ib01bd_data_by_the_states_path() {
     let e = slicot_dryer("IB01BD.dat", 3);
     let id =
         Identification::builder().horizon(15).order(Order::Fixed(4)).build().unwrap().run(&[e], 1.0).unwrap();
@@ -94,9 +170,10 @@ fn ib01bd_poles_feedthrough_markov_parameters_and_noise() {
     for (g, w) in got.iter().zip(&want) {
         assert!((g - w).norm() < 5e-4, "poles {got:?} vs SLICOT {want:?}");
     }
-    // D and the Markov parameters D, CB, CAB, … (basis independent). SLICOT's B, D come from its
-    // own N4SID least squares (IB01PD); ours weights the same equations by L11 and lands within
-    // 2.5e-4 of its D and 0.3 % of the largest Markov parameter.
+    // The default BdMethod::States, not SLICOT's computation (that is BdMethod::N4sid, the test
+    // above): the same equations on the scaled basis Γ = U₁ S₁^{1/2} with the N_i blocks from
+    // powers of the estimated A, landing within 2.5e-4 of SLICOT's D and 0.3 % of the largest
+    // Markov parameter.
     let d = id.system.d()[(0, 0)];
     assert!((d - -0.0041).abs() < 3e-4, "D = {d}");
     for (k, (g, w)) in markov(&id.system, 20).iter().zip(markov(&slicot, 20)).enumerate() {
@@ -568,4 +645,77 @@ fn a_streamed_record_gives_the_same_model_as_the_whole_record() {
         .fold(0.0, f64::max);
     assert!(diff < 1e-9);
     assert!(streamed.x0.is_empty());
+}
+
+/// Noise-free data satisfy the N4SID equations exactly, whatever the weighting (and so whatever the
+/// basis of Γ): the Markov parameters come out exact, with D = 0 kept exactly when asked.
+#[test]
+fn n4sid_b_d_are_exact_on_noise_free_mimo_data() {
+    let mut rng = Rng(11);
+    let (sys, _) = random_system(&mut rng, 4, 2, 2, (0.3, 0.85), 0.1);
+    let e = simulate(&mut rng, &sys, 800, 0.0);
+    for method in [Method::Moesp, Method::N4sid, Method::Cva] {
+        let id = Identification::builder()
+            .method(method)
+            .horizon(6)
+            .order(Order::Fixed(4))
+            .bd_method(BdMethod::N4sid)
+            .build()
+            .unwrap()
+            .run(std::slice::from_ref(&e), 1.0)
+            .unwrap();
+        let diff = markov_mimo(&sys, 10)
+            .iter()
+            .zip(markov_mimo(&id.system, 10))
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(diff < 1e-7, "{method}: Markov parameters off by {diff}");
+    }
+    let (a, b, c, _, dt) = sys.into_parts();
+    let strictly_proper = StateSpace::new(a, b, c, Mat::zeros(2, 2), dt).unwrap();
+    let e = simulate(&mut rng, &strictly_proper, 800, 0.0);
+    let id = Identification::builder()
+        .horizon(6)
+        .order(Order::Fixed(4))
+        .feedthrough(false)
+        .bd_method(BdMethod::N4sid)
+        .build()
+        .unwrap()
+        .run(std::slice::from_ref(&e), 1.0)
+        .unwrap();
+    assert!((0..2).all(|i| (0..2).all(|j| id.system.d()[(i, j)] == 0.0)));
+    let diff = markov_mimo(&strictly_proper, 10)
+        .iter()
+        .zip(markov_mimo(&id.system, 10))
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(diff < 1e-7, "without feedthrough: {diff}");
+}
+
+/// N4sid needs only the R factor, so a streamed record gives the model of the whole record.
+#[test]
+fn n4sid_b_d_work_on_a_streamed_record() {
+    let e = slicot_dryer("IB01BD.dat", 3);
+    let mut acc = CorrelationAccumulator::new(1, 1, 15, 15).unwrap();
+    for t in 0..1000 {
+        acc.push_sample(&[e.u[(t, 0)]], &[e.y[(t, 0)]]);
+    }
+    acc.end_experiment("stream").unwrap();
+    let settings = Identification::builder()
+        .horizon(15)
+        .order(Order::Fixed(4))
+        .bd_method(BdMethod::N4sid)
+        .build()
+        .unwrap();
+    let streamed = settings.run_accumulated(&acc, 1.0).unwrap();
+    let whole = settings.run(std::slice::from_ref(&e), 1.0).unwrap();
+    assert_eq!(streamed.explanation.bd_method, BdMethod::N4sid);
+    let diff = markov(&streamed.system, 10)
+        .iter()
+        .zip(markov(&whole.system, 10))
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(diff < 1e-9, "{diff}");
+    let (rs, rw) = (streamed.noise_covariance.unwrap().r[(0, 0)], whole.noise_covariance.unwrap().r[(0, 0)]);
+    assert!((rs - rw).abs() < 1e-12, "Ry {rs} vs {rw}");
 }
