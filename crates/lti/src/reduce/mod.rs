@@ -72,7 +72,7 @@
 
 use crate::error::{Error, Result};
 use crate::lyapunov::{require_stable, schur_gramian_factors, solve_quasi_triangular_sylvester};
-use crate::schur::{RealSchur, real_schur, reorder_stable_first};
+use crate::schur::{quasi_triangular_eigenvalues, real_schur, real_schur_applied, reorder_stable_first};
 use crate::statespace::StateSpace;
 use faer::Mat;
 use faer::linalg::solvers::Solve;
@@ -109,12 +109,30 @@ const NEGLIGIBLE_HSV: f64 = 1e-12;
 /// Errors with [`Error::Unstable`] for an unstable model (reduce it with [`balanced_truncation`],
 /// which splits off the unstable part).
 pub fn hankel_singular_values(sys: &StateSpace) -> Result<Vec<f64>> {
-    let schur = real_schur(sys.a())?;
-    if schur.eigenvalues().into_iter().any(|z| !is_stable_pole(sys, z)) {
+    let schur = SchurCoordinates::new(sys)?;
+    if quasi_triangular_eigenvalues(&schur.t).into_iter().any(|z| !is_stable_pole(sys, z)) {
         require_stable(sys, "controllability Gramian")?;
         return Err(Error::Unstable("the Hankel singular values exist only for a stable model".into()));
     }
-    Ok(BalancingFactors::new(sys, &schur)?.sigma)
+    Ok(BalancingFactors::new(&schur, sys.dt().is_some())?.sigma)
+}
+
+/// A model's `(T, B̃, C̃) = (Qᵀ A Q, Qᵀ B, C Q)` in the coordinates of a real Schur form of `A`.
+struct SchurCoordinates {
+    t: Mat<f64>,
+    b: Mat<f64>,
+    c: Mat<f64>,
+}
+
+impl SchurCoordinates {
+    /// One Schur decomposition that carries `[B Cᵀ]` along instead of forming `Q`.
+    fn new(sys: &StateSpace) -> Result<Self> {
+        let (n, m, p) = (sys.order(), sys.n_inputs(), sys.n_outputs());
+        let (b, c) = (sys.b(), sys.c());
+        let x = Mat::from_fn(n, m + p, |i, j| if j < m { b[(i, j)] } else { c[(j - m, i)] });
+        let (t, xt) = real_schur_applied(sys.a(), &x)?;
+        Ok(Self { t, b: Mat::from_fn(n, m, |i, j| xt[(i, j)]), c: Mat::from_fn(p, n, |i, j| xt[(j, m + i)]) })
+    }
 }
 
 /// Strict stability of one pole in the model's time domain (poles on the boundary are unstable).
@@ -158,8 +176,8 @@ struct BalancingFactors {
 }
 
 impl BalancingFactors {
-    fn new(sys: &StateSpace, schur: &RealSchur) -> Result<Self> {
-        let n = sys.order();
+    fn new(schur: &SchurCoordinates, discrete: bool) -> Result<Self> {
+        let n = schur.t.nrows();
         if n == 0 {
             let empty = Mat::zeros(0, 0);
             return Ok(Self {
@@ -170,9 +188,7 @@ impl BalancingFactors {
                 sigma: vec![],
             });
         }
-        let bt = schur.q.transpose() * sys.b();
-        let ct = sys.c() * &schur.q;
-        let (lc, lo) = schur_gramian_factors(&schur.t, &bt, &ct, sys.dt().is_some())?;
+        let (lc, lo) = schur_gramian_factors(&schur.t, &schur.b, &schur.c, discrete)?;
         let m = lo.transpose() * &lc;
         let svd = m
             .svd()
@@ -211,10 +227,10 @@ fn reduce(sys: &StateSpace, order: usize, kind: Kind) -> Result<Reduction> {
         )));
     }
     let stable = |z: faer::c64| is_stable_pole(sys, z);
-    let schur = real_schur(sys.a())?;
-    let n_unstable = schur.eigenvalues().into_iter().filter(|z| !stable(*z)).count();
+    let coords = SchurCoordinates::new(sys)?;
+    let n_unstable = quasi_triangular_eigenvalues(&coords.t).into_iter().filter(|z| !stable(*z)).count();
     if n_unstable == 0 {
-        let (a, b, c, d, hsv, bound) = reduce_stable(sys, &schur, order, kind)?;
+        let (a, b, c, d, hsv, bound) = reduce_stable(&coords, sys.d(), sys.dt().is_some(), order, kind)?;
         let system = StateSpace::new(a, b, c, d, sys.dt())?;
         return Ok(Reduction {
             system,
@@ -230,7 +246,8 @@ fn reduce(sys: &StateSpace, order: usize, kind: Kind) -> Result<Reduction> {
         )));
     }
     // split: Uᵀ A U = [T11 T12; 0 T22], T11 stable
-    let (schur, ns) = reorder_stable_first(schur, stable)?;
+    // the split needs the Schur vectors themselves
+    let (schur, ns) = reorder_stable_first(real_schur(sys.a())?, stable)?;
     let nu = n - ns;
     let t = &schur.t;
     let u = &schur.q;
@@ -249,10 +266,10 @@ fn reduce(sys: &StateSpace, order: usize, kind: Kind) -> Result<Reduction> {
     let c2 = Mat::from_fn(p, nu, |i, j| ct[(i, ns + j)]);
     let bs = &b1 - &x * &b2;
     let cu = &c1 * &x + &c2;
-    let stable_part = StateSpace::new(t11.clone(), bs, c1, sys.d().clone(), sys.dt())?;
     // T11 is already in real Schur form
-    let stable_schur = RealSchur { q: Mat::identity(ns, ns), t: t11 };
-    let (ar, br, cr, dr, hsv, bound) = reduce_stable(&stable_part, &stable_schur, order - nu, kind)?;
+    let stable_part = SchurCoordinates { t: t11, b: bs, c: c1 };
+    let (ar, br, cr, dr, hsv, bound) =
+        reduce_stable(&stable_part, sys.d(), sys.dt().is_some(), order - nu, kind)?;
     let r = ar.nrows();
     let a_new = Mat::from_fn(r + nu, r + nu, |i, j| match (i < r, j < r) {
         (true, true) => ar[(i, j)],
@@ -271,10 +288,16 @@ type Realisation = (Mat<f64>, Mat<f64>, Mat<f64>, Mat<f64>);
 type Reduced = (Mat<f64>, Mat<f64>, Mat<f64>, Mat<f64>, Vec<f64>, f64);
 
 /// Reduces a stable model to `r` states (`r = 0` allowed: only the static part remains).
-/// `schur` is a real Schur form of `sys.a()`; the projection is built and applied in its coordinates.
-fn reduce_stable(sys: &StateSpace, schur: &RealSchur, r: usize, kind: Kind) -> Result<Reduced> {
-    let n = sys.order();
-    let f = BalancingFactors::new(sys, schur)?;
+/// The model is given in real Schur coordinates; the projection is built and applied in them.
+fn reduce_stable(
+    schur: &SchurCoordinates,
+    d: &Mat<f64>,
+    discrete: bool,
+    r: usize,
+    kind: Kind,
+) -> Result<Reduced> {
+    let n = schur.t.nrows();
+    let f = BalancingFactors::new(schur, discrete)?;
     let sigma1 = f.sigma.first().copied().unwrap_or(0.0);
     let n_min = f.sigma.iter().filter(|&&s| s > NEGLIGIBLE_HSV * sigma1).count();
     if r > n_min {
@@ -288,9 +311,7 @@ fn reduce_stable(sys: &StateSpace, schur: &RealSchur, r: usize, kind: Kind) -> R
     }
     let bound = 2.0 * f.sigma[r..].iter().sum::<f64>();
     let hsv = f.sigma.clone();
-    let (a, d) = (&schur.t, sys.d());
-    let b = &(schur.q.transpose() * sys.b());
-    let c = &(sys.c() * &schur.q);
+    let (a, b, c) = (&schur.t, &schur.b, &schur.c);
     let (wl_t, wr) = match kind {
         Kind::Truncate(TruncationMethod::SquareRoot) => square_root_projection(&f, r),
         Kind::Truncate(TruncationMethod::BalancingFreeSquareRoot) => balancing_free_projection(&f, r)?,
@@ -302,7 +323,7 @@ fn reduce_stable(sys: &StateSpace, schur: &RealSchur, r: usize, kind: Kind) -> R
     match kind {
         Kind::Truncate(_) => Ok((ab, bb, cb, d.clone(), hsv, bound)),
         Kind::Residualise => {
-            let (ar, br, cr, dr) = residualise(&ab, &bb, &cb, d, r, sys.dt().is_some())?;
+            let (ar, br, cr, dr) = residualise(&ab, &bb, &cb, d, r, discrete)?;
             Ok((ar, br, cr, dr, hsv, bound))
         }
     }

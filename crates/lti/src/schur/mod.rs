@@ -65,11 +65,7 @@ pub struct RealSchur {
 impl RealSchur {
     /// The eigenvalues in the order of the diagonal of `T` (a complex pair: `+` then `−`).
     pub fn eigenvalues(&self) -> Vec<c64> {
-        let mut out = Vec::with_capacity(self.t.nrows());
-        for (start, size) in blocks(&self.t) {
-            out.extend(block_eigenvalues(&self.t, start, size));
-        }
-        out
+        quasi_triangular_eigenvalues(&self.t)
     }
 
     /// The diagonal blocks as `(first index, size)` with size 1 or 2.
@@ -98,9 +94,147 @@ pub fn real_schur(a: &Mat<f64>) -> Result<RealSchur> {
             }
         }
     }
-    let (mut h, mut q) = hessenberg(a);
-    francis_qr(&mut h, &mut q)?;
-    Ok(RealSchur { q, t: h })
+    let mut tr = Transforms::identity(n);
+    let mut h = hessenberg(a, &mut tr);
+    francis_qr(&mut h, &mut tr)?;
+    let Transforms::Vectors(q) = tr else { unreachable!("the transforms stay Schur vectors") };
+    Ok(RealSchur { q: Mat::from_fn(n, n, |i, j| q[i + n * j]), t: h })
+}
+
+/// The Schur form `T` of `A = Q T Qᵀ` together with `Qᵀ X` for a given `X` (n×m), without forming
+/// `Q`: each reflection and rotation is applied to the rows of `X` instead of the columns of `Q`.
+/// That is all balanced truncation needs (`Qᵀ B` and `(C Q)ᵀ = Qᵀ Cᵀ`), at a fraction of the cost.
+/// `A` is assumed square and finite (checked by the caller, as in [`real_schur`]).
+pub(crate) fn real_schur_applied(a: &Mat<f64>, x: &Mat<f64>) -> Result<(Mat<f64>, Mat<f64>)> {
+    let n = a.nrows();
+    let m = x.ncols();
+    let mut tr = Transforms::Applied((0..n * m).map(|p| x[(p % n, p / n)]).collect());
+    let mut h = hessenberg(a, &mut tr);
+    francis_qr(&mut h, &mut tr)?;
+    let Transforms::Applied(xt) = tr else { unreachable!("the transforms stay applied to X") };
+    Ok((h, Mat::from_fn(n, m, |i, j| xt[i + n * j])))
+}
+
+/// Where the orthogonal transformations of the Schur decomposition go: the columns of the Schur
+/// vectors `Q` (`Vectors`, n×n), or the rows of `Qᵀ X` for a given `X` (`Applied`, n×m), both
+/// column-major with `n` rows.
+enum Transforms {
+    Vectors(Vec<f64>),
+    Applied(Vec<f64>),
+}
+
+impl Transforms {
+    fn identity(n: usize) -> Self {
+        let mut q = vec![0.0; n * n];
+        for i in 0..n {
+            q[i + n * i] = 1.0;
+        }
+        Transforms::Vectors(q)
+    }
+
+    /// Applies the reflector `I − τ v vᵀ` acting on indices `start..start + v.len()`.
+    fn reflect(&mut self, n: usize, start: usize, v: &[f64], tau: f64, w: &mut [f64]) {
+        match self {
+            Transforms::Vectors(q) => {
+                // Q ← Q P: w = Q[:, range] v, Q[:, range] −= τ w vᵀ
+                w.fill(0.0);
+                for (col, &vr) in q[n * start..].chunks_exact(n).zip(v) {
+                    for (x, y) in w.iter_mut().zip(col) {
+                        *x += vr * y;
+                    }
+                }
+                for (col, &vr) in q[n * start..].chunks_exact_mut(n).zip(v) {
+                    let f = tau * vr;
+                    for (x, y) in col.iter_mut().zip(w.iter()) {
+                        *x -= f * y;
+                    }
+                }
+            }
+            Transforms::Applied(x) => {
+                for col in x.chunks_exact_mut(n) {
+                    let part = &mut col[start..start + v.len()];
+                    let s = tau * part.iter().zip(v).map(|(a, b)| a * b).sum::<f64>();
+                    for (a, b) in part.iter_mut().zip(v) {
+                        *a -= s * b;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The bulge-chasing reflector at `k` with `v = [1, v2, v3]` (`[1, v2]` when `three` is false)
+    /// and `t1 = τ, t2 = τ v2, t3 = τ v3`.
+    #[allow(clippy::too_many_arguments)]
+    fn reflect_small(
+        &mut self,
+        n: usize,
+        k: usize,
+        three: bool,
+        v2: f64,
+        v3: f64,
+        t1: f64,
+        t2: f64,
+        t3: f64,
+    ) {
+        match self {
+            Transforms::Vectors(q) => {
+                if three {
+                    let (c0, rest) = q[n * k..n * (k + 3)].split_at_mut(n);
+                    let (c1, c2) = rest.split_at_mut(n);
+                    for ((x, y), z) in c0.iter_mut().zip(c1.iter_mut()).zip(c2.iter_mut()) {
+                        let sum = *x + v2 * *y + v3 * *z;
+                        *x -= sum * t1;
+                        *y -= sum * t2;
+                        *z -= sum * t3;
+                    }
+                } else {
+                    let (c0, c1) = q[n * k..n * (k + 2)].split_at_mut(n);
+                    for (x, y) in c0.iter_mut().zip(c1.iter_mut()) {
+                        let sum = *x + v2 * *y;
+                        *x -= sum * t1;
+                        *y -= sum * t2;
+                    }
+                }
+            }
+            Transforms::Applied(x) => {
+                for col in x.chunks_exact_mut(n) {
+                    if three {
+                        let sum = col[k] + v2 * col[k + 1] + v3 * col[k + 2];
+                        col[k] -= sum * t1;
+                        col[k + 1] -= sum * t2;
+                        col[k + 2] -= sum * t3;
+                    } else {
+                        let sum = col[k] + v2 * col[k + 1];
+                        col[k] -= sum * t1;
+                        col[k + 1] -= sum * t2;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The plane rotation `[c s; −s c]` of indices `i, i + 1` (columns of `Q`, rows of `Qᵀ X`).
+    fn rotate(&mut self, n: usize, i: usize, cs: f64, sn: f64) {
+        let turn = |x: &mut f64, y: &mut f64| {
+            let (a, b) = (*x, *y);
+            *x = cs * a + sn * b;
+            *y = cs * b - sn * a;
+        };
+        match self {
+            Transforms::Vectors(q) => {
+                let (c0, c1) = q[n * i..n * (i + 2)].split_at_mut(n);
+                for (x, y) in c0.iter_mut().zip(c1.iter_mut()) {
+                    turn(x, y);
+                }
+            }
+            Transforms::Applied(x) => {
+                for col in x.chunks_exact_mut(n) {
+                    let (a, b) = col[i..i + 2].split_at_mut(1);
+                    turn(&mut a[0], &mut b[0]);
+                }
+            }
+        }
+    }
 }
 
 /// Reorders a real Schur form so that the eigenvalues for which `is_stable` holds come first.
@@ -139,6 +273,16 @@ pub fn reorder_stable_first(schur: RealSchur, is_stable: impl Fn(c64) -> bool) -
             return Err(Error::Numerical("reordering the Schur form did not terminate".into()));
         }
     }
+}
+
+/// The eigenvalues of a quasi-triangular matrix in the order of its diagonal (a complex pair: `+`
+/// then `−`).
+pub(crate) fn quasi_triangular_eigenvalues(t: &Mat<f64>) -> Vec<c64> {
+    let mut out = Vec::with_capacity(t.nrows());
+    for (start, size) in blocks(t) {
+        out.extend(block_eigenvalues(t, start, size));
+    }
+    out
 }
 
 /// The diagonal blocks of a quasi-triangular matrix as `(start, size)`.
@@ -183,7 +327,11 @@ pub(crate) fn householder(alpha: f64, x: &mut [f64]) -> (f64, f64) {
     if xnorm == 0.0 {
         return (alpha, 0.0);
     }
-    let beta = -alpha.signum() * alpha.hypot(xnorm);
+    // √(α² + ‖x‖²) without libm's slow `hypot` where the squares can neither overflow nor underflow
+    let big = alpha.abs().max(xnorm);
+    let norm =
+        if big < 1e150 && big > 1e-150 { (alpha * alpha + xnorm * xnorm).sqrt() } else { alpha.hypot(xnorm) };
+    let beta = -alpha.signum() * norm;
     let tau = (beta - alpha) / beta;
     let scale = 1.0 / (alpha - beta);
     for v in x.iter_mut() {
@@ -197,16 +345,12 @@ pub(crate) fn householder(alpha: f64, x: &mut [f64]) -> (f64, f64) {
 /// Works on column-major copies; every update is an axpy or a dot product over contiguous
 /// column slices (`P H` column by column, `H P` and `Q P` as `w = Σ_r v_r h_{:,k+1+r}` followed by
 /// rank-one column updates).
-fn hessenberg(a: &Mat<f64>) -> (Mat<f64>, Mat<f64>) {
+fn hessenberg(a: &Mat<f64>, tr: &mut Transforms) -> Mat<f64> {
     let n = a.nrows();
     if n < 3 {
-        return (a.clone(), Mat::<f64>::identity(n, n));
+        return a.clone();
     }
     let mut h: Vec<f64> = (0..n * n).map(|p| a[(p % n, p / n)]).collect();
-    let mut q = vec![0.0; n * n];
-    for i in 0..n {
-        q[i + n * i] = 1.0;
-    }
     let mut v = vec![0.0; n];
     let mut w = vec![0.0; n];
     for k in 0..n - 2 {
@@ -227,27 +371,26 @@ fn hessenberg(a: &Mat<f64>) -> (Mat<f64>, Mat<f64>) {
                 *x -= s * y;
             }
         }
-        // H ← H P and Q ← Q P (columns k+1..)
-        for mat in [&mut h, &mut q] {
-            w.fill(0.0);
-            for (col, &vr) in mat[n * (k + 1)..].chunks_exact(n).zip(v) {
-                for (x, y) in w.iter_mut().zip(col) {
-                    *x += vr * y;
-                }
-            }
-            for (col, &vr) in mat[n * (k + 1)..].chunks_exact_mut(n).zip(v) {
-                let f = tau * vr;
-                for (x, y) in col.iter_mut().zip(&w) {
-                    *x -= f * y;
-                }
+        // H ← H P (columns k+1..), and Q ← Q P
+        w.fill(0.0);
+        for (col, &vr) in h[n * (k + 1)..].chunks_exact(n).zip(v) {
+            for (x, y) in w.iter_mut().zip(col) {
+                *x += vr * y;
             }
         }
+        for (col, &vr) in h[n * (k + 1)..].chunks_exact_mut(n).zip(v) {
+            let f = tau * vr;
+            for (x, y) in col.iter_mut().zip(&w) {
+                *x -= f * y;
+            }
+        }
+        tr.reflect(n, k + 1, v, tau, &mut w);
         h[k + 1 + n * k] = beta;
         for x in &mut h[k + 2 + n * k..n * (k + 1)] {
             *x = 0.0;
         }
     }
-    (Mat::from_fn(n, n, |i, j| h[i + n * j]), Mat::from_fn(n, n, |i, j| q[i + n * j]))
+    Mat::from_fn(n, n, |i, j| h[i + n * j])
 }
 
 /// Applies the plane rotation `[c s; −s c]` to rows `r1, r2` of `m` over columns `cols`.
@@ -354,6 +497,13 @@ fn standardise_2x2(mut a: f64, mut b: f64, mut c: f64, mut d: f64) -> (f64, f64,
 
 /// Standardises the 2×2 block at `(i, i)` of `t` in place, updating the rest of `t` and `q`.
 fn standardise_block(t: &mut Mat<f64>, q: &mut Mat<f64>, i: usize) {
+    let (cs, sn) = standardise_block_of_t(t, i);
+    let n = t.nrows();
+    rotate_cols(q, i, i + 1, 0..n, cs, sn);
+}
+
+/// The part of [`standardise_block`] that acts on `t`; returns the rotation `(cs, sn)`.
+fn standardise_block_of_t(t: &mut Mat<f64>, i: usize) -> (f64, f64) {
     let n = t.nrows();
     let (a, b, c, d, cs, sn) = standardise_2x2(t[(i, i)], t[(i, i + 1)], t[(i + 1, i)], t[(i + 1, i + 1)]);
     t[(i, i)] = a;
@@ -362,16 +512,15 @@ fn standardise_block(t: &mut Mat<f64>, q: &mut Mat<f64>, i: usize) {
     t[(i + 1, i + 1)] = d;
     rotate_rows(t, i, i + 1, i + 2..n, cs, sn);
     rotate_cols(t, i, i + 1, 0..i, cs, sn);
-    rotate_cols(q, i, i + 1, 0..n, cs, sn);
+    (cs, sn)
 }
 
 /// Francis double-shift QR on an upper Hessenberg `h` (LAPACK `dlahqr` with `wantt = wantz = true`),
-/// accumulating the transformations into `q`. On return `h` is the standardised Schur form.
-fn francis_qr(hm: &mut Mat<f64>, qm: &mut Mat<f64>) -> Result<()> {
+/// applying the transformations to `tr`. On return `h` is the standardised Schur form.
+fn francis_qr(hm: &mut Mat<f64>, tr: &mut Transforms) -> Result<()> {
     let n = hm.nrows();
     // column-major working copies: `h[i + n * j]` (no per-access stride arithmetic or double bounds check)
     let mut h: Vec<f64> = (0..n * n).map(|p| hm[(p % n, p / n)]).collect();
-    let mut q: Vec<f64> = (0..n * n).map(|p| qm[(p % n, p / n)]).collect();
     let mut blocks_2x2 = Vec::new();
     if n == 0 {
         return Ok(());
@@ -538,8 +687,9 @@ fn francis_qr(hm: &mut Mat<f64>, qm: &mut Mat<f64>) -> Result<()> {
                         col[k + 2] -= sum * t3;
                     }
                     let rows = (k + 3).min(iu) + 1;
-                    for (mat, rows) in [(&mut h, rows), (&mut q, n)] {
-                        let (c0, rest) = mat[n * k..n * (k + 3)].split_at_mut(n);
+                    tr.reflect_small(n, k, true, v2, v3, t1, t2, t3);
+                    {
+                        let (c0, rest) = h[n * k..n * (k + 3)].split_at_mut(n);
                         let (c1, c2) = rest.split_at_mut(n);
                         for ((x, y), z) in c0[..rows].iter_mut().zip(&mut c1[..rows]).zip(&mut c2[..rows]) {
                             let sum = *x + v2 * *y + v3 * *z;
@@ -554,8 +704,10 @@ fn francis_qr(hm: &mut Mat<f64>, qm: &mut Mat<f64>) -> Result<()> {
                         col[k] -= sum * t1;
                         col[k + 1] -= sum * t2;
                     }
-                    for (mat, rows) in [(&mut h, iu + 1), (&mut q, n)] {
-                        let (c0, c1) = mat[n * k..n * (k + 2)].split_at_mut(n);
+                    tr.reflect_small(n, k, false, v2, 0.0, t1, t2, 0.0);
+                    {
+                        let rows = iu + 1;
+                        let (c0, c1) = h[n * k..n * (k + 2)].split_at_mut(n);
                         for (x, y) in c0[..rows].iter_mut().zip(&mut c1[..rows]) {
                             let sum = *x + v2 * *y;
                             *x -= sum * t1;
@@ -584,11 +736,11 @@ fn francis_qr(hm: &mut Mat<f64>, qm: &mut Mat<f64>) -> Result<()> {
         }
     }
     *hm = Mat::from_fn(n, n, |i, j| h[i + n * j]);
-    *qm = Mat::from_fn(n, n, |i, j| q[i + n * j]);
     // Standardising a deflated 2×2 block acts on its two rows and columns only, so it commutes
     // with the later sweeps (which act on rows and columns above it) and can be done last.
     for l in blocks_2x2 {
-        standardise_block(hm, qm, l);
+        let (cs, sn) = standardise_block_of_t(hm, l);
+        tr.rotate(n, l, cs, sn);
     }
     Ok(())
 }
@@ -836,6 +988,21 @@ pub(crate) mod tests {
                     assert!(mismatch < 1e-10, "eigenvalues differ from faer's by {mismatch:e} (n = {n})");
                 }
             }
+        }
+    }
+
+    #[test]
+    fn applying_the_transforms_equals_multiplying_by_the_schur_vectors() {
+        let mut rng = StdRng::seed_from_u64(9);
+        for n in [1, 2, 3, 8, 25, 48] {
+            let a = random_matrix(&mut rng, n, n);
+            let x = random_matrix(&mut rng, n, 3);
+            let s = real_schur(&a).unwrap();
+            let (t, qtx) = real_schur_applied(&a, &x).unwrap();
+            // the same reflections in the same order: the same T to the last bit
+            assert_eq!(t, s.t, "n = {n}");
+            let err = (&qtx - s.q.transpose() * &x).norm_max();
+            assert!(err < 1e-13 * n as f64, "‖Qᵀ X − applied‖ = {err:e} (n = {n})");
         }
     }
 
