@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import multiprocessing as mp
+import os
 import statistics
 import sys
 import time
@@ -51,8 +52,12 @@ ID_PEERS = [
     ("nfoursid:po-moesp", "nfoursid", "po-moesp", "moesp"),
 ]
 HANKEL_METHODS = ["moesp", "n4sid", "cva"]
-# The DaISy table also shows MOESP followed by `--refine` (output-error refinement).
-DAISY_HANKEL_METHODS = HANKEL_METHODS + ["moesp+refine"]
+# On DaISy, hankel runs as many configurations as the target takes peer variants: each weighting
+# (PI-MOESP too) with B, D from the states and by simulation error (`+sim`, `--bd simulation-error`),
+# and MOESP followed by `--refine` (output-error refinement; every start ends at the same minimum).
+DAISY_HANKEL_METHODS = [
+    f"{m}{bd}" for bd in ("", "+sim") for m in HANKEL_METHODS + ["pi-moesp"]
+] + ["moesp+refine"]
 
 
 def repeats_for(first_s):
@@ -177,7 +182,10 @@ def hankel_identify(csv, val_csv, m, l_, n, s, method, work, limit, true_poles, 
     model = work / f"{Path(csv).stem}.hankel-{method}.json"
     args = ["identify", str(csv), "--input", ins, "--output", outs, "--fs", str(FS), "--order", str(n),
             "--horizon", str(s), "--method", method.split("+")[0], "--detrend", "none", "--json", "--out", str(model)]
-    if method.endswith("+refine"):
+    options = method.split("+")[1:]
+    if "sim" in options:
+        args += ["--bd", "simulation-error"]
+    if "refine" in options:
         args.append("--refine")
     walls, timings = [], []
     res = None
@@ -498,6 +506,8 @@ def markdown(res):
         + ", ".join(f"{k} {v}" for k, v in res["versions"].items() if v)
         + f"; hankel: `{res['hankel_bin']}`" + (" (quick mode)" if res["quick"] else ""),
         "",
+        f"BLAS threads: OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS', 'unset')} (hankel computes on one "
+        "thread). "
         "Times: median of several runs (5 if a run takes < 1 s, 3 if < 20 s, else 1); for peers only the "
         "identification / reduction / response call, in-process; for hankel its own `timing` JSON (t hankel) and "
         "the wall time of the whole process (wall). ratio = peer time / hankel time (`timing` if given, else wall). "
@@ -526,8 +536,33 @@ def markdown(res):
             label = ""
     if res.get("daisy_hankel"):
         L += ["", "## DaISy: hankel against the better of SLICOT and SIPPY (per output)", "",
-              "| set | target fit % | hankel moesp | hankel n4sid | hankel cva | hankel moesp --refine | `hankel validate` fit of the moesp model |",
-              "|---|---|---|---|---|---|---|"]
+              "Per output: the target (the best of the trusted SLICOT and SIPPY variants, and which one), one "
+              "hankel configuration (`moesp+refine`), and the best of hankel's configurations (and which one), "
+              "the same kind of maximum the target takes.", "",
+              "| set | output | target | by | hankel moesp+refine | best hankel | by |",
+              "|---|---|---:|---|---:|---:|---|"]
+        peers_best = {}
+        try:
+            peers_best = {k: v["best"] for k, v in
+                          json.loads((HERE / "results" / "daisy_peers.json").read_text())["sets"].items()}
+        except Exception:
+            pass
+        for name, e in res["daisy_hankel"].items():
+            best = peers_best.get(name, {})
+            for j, t in enumerate(e["target"]):
+                who = max((v[j] for v in (best.get("slicot"), best.get("sippy")) if v and v[j]),
+                          key=lambda v: v["fit"], default={}).get("by", "")
+                ok = {m: r for m in DAISY_HANKEL_METHODS if (r := e.get(m, {})).get("status") == "ok"}
+                ref = ok.get("moesp+refine")
+                ref_fit = ref["fit"][j] if ref else None
+                top = max(ok.items(), key=lambda kv: kv[1]["fit"][j], default=(None, None))
+                top_fit = top[1]["fit"][j] if top[1] else None
+                mark = lambda f: "" if f is None or t is None else (" ✓" if f >= t - 1e-9 else " ✗")
+                L.append(f"| {name if j == 0 else ''} | y{j + 1} | {fnum(t, 4)} | {who} | "
+                         f"{fnum(ref_fit, 4)}{mark(ref_fit)} | {fnum(top_fit, 4)}{mark(top_fit)} | {top[0] or ''} |")
+        L += ["", "Every configuration, all outputs:", "",
+              "| set | target fit % | " + " | ".join(f"hankel {m}" for m in DAISY_HANKEL_METHODS) + " |",
+              "|---|---|" + "---|" * len(DAISY_HANKEL_METHODS)]
         for name, e in res["daisy_hankel"].items():
             cells = []
             for meth in DAISY_HANKEL_METHODS:
@@ -537,12 +572,10 @@ def markdown(res):
                                  + ("" if r.get("stable") else " (unstable)"))
                 else:
                     cells.append(r["status"])
-            hv = e["moesp"].get("hankel_validate_fit")
-            hv = " / ".join(f"{v:.2f}" for v in hv) if isinstance(hv, list) else str(hv or "—").replace("|", "/")
-            L.append(f"| {name} | " + " / ".join(fnum(t, 4) for t in e["target"]) + " | " + " | ".join(cells)
-                     + f" | {hv} |")
-        L += ["", "✓ = at least the target on every output; target = per output the best trusted SLICOT or SIPPY "
-              "variant. Peer details: results/daisy_peers.md."]
+            L.append(f"| {name} | " + " / ".join(fnum(t, 4) for t in e["target"]) + " | " + " | ".join(cells) + " |")
+        L += ["", "✓ = at least the target (on every output, in the second table); target = per output the best "
+              "trusted SLICOT or SIPPY variant. `+sim` = `--bd simulation-error`. Peer details: "
+              "results/daisy_peers.md."]
     for sec, key, errkey in (("Balanced truncation", "reduction", "max_abs_error_on_grid"),
                              ("Frequency response", "bode", "max_rel_mag_error_vs_direct_solve")):
         e = res.get(key)
