@@ -59,6 +59,8 @@ pub enum BdArg {
     States,
     /// Simulation-error least squares jointly with x0 (SLICOT IB01CD).
     SimulationError,
+    /// B, D by SLICOT IB01BD METH='C' / IB01PD's N4SID least squares (no second pass over the data).
+    N4sid,
 }
 
 /// Arguments of `hankel identify`.
@@ -189,6 +191,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         .bd_method(match args.bd {
             BdArg::States => BdMethod::States,
             BdArg::SimulationError => BdMethod::SimulationError,
+            BdArg::N4sid => BdMethod::N4sid,
         });
     if let Some(s) = args.horizon {
         builder = builder.horizon(s);
@@ -196,7 +199,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     let settings = builder.build().map_err(identify_err)?;
 
     let bytes: u64 = args.data.iter().filter_map(|p| std::fs::metadata(p).ok()).map(|m| m.len()).sum();
-    let streamable = args.bd == BdArg::States && !args.refine;
+    let streamable = args.bd != BdArg::SimulationError && !args.refine;
     if args.stream && !streamable {
         return Err(CliError::input("--stream: --bd simulation-error and --refine need the data in memory"));
     }
@@ -297,7 +300,11 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             "feedthrough": !args.no_feedthrough,
             "stable": args.stable,
             "read": how_read,
-            "bd_method": match args.bd { BdArg::States => "states", BdArg::SimulationError => "simulation-error" },
+            "bd_method": match args.bd {
+                BdArg::States => "states",
+                BdArg::SimulationError => "simulation-error",
+                BdArg::N4sid => "n4sid",
+            },
             "r_factor_path": path,
             "dt": set.dt,
             "data": files,
