@@ -279,6 +279,20 @@ pub struct DecayTable {
 }
 
 impl DecayTable {
+    /// `e^{−ω_a j h/2}`.
+    #[inline(always)]
+    pub fn factor(&self, j: usize) -> f64 {
+        self.factors[j]
+    }
+
+    /// `(V, V̇)` at `τ = j·h/2` into an interval that starts at `v0` and heads for `target`
+    /// (the same arithmetic as [`Drive::voltage`] at a stage time).
+    #[inline(always)]
+    pub fn voltage(&self, omega: f64, v0: f64, target: f64, j: usize) -> (f64, f64) {
+        let dv = (v0 - target) * self.factors[j];
+        (target + dv, -omega * dv)
+    }
+
     /// The table for bandwidth `omega` (rad/s), substep `h` and `substeps` per interval.
     pub fn new(omega: f64, h: f64, substeps: usize) -> DecayTable {
         let half_step = 0.5 * h;
@@ -614,6 +628,12 @@ impl Plant {
         self.wing(t, phidot).alpha
     }
 
+    /// The amplifier's bandwidth `ω_a` (rad/s) and its target voltage for drive `u` (V).
+    #[inline]
+    pub fn amplifier(&self, u: f64) -> (f64, f64) {
+        (self.amp_omega, self.amplifier_target(u))
+    }
+
     /// The drive over one sample interval starting at `t0` with amplifier voltage `v0`.
     pub fn drive<'a>(&self, t0: f64, v0: f64, u: f64, decay: Option<&'a DecayTable>) -> Drive<'a> {
         Drive { t0, v0, target: self.amplifier_target(u), omega: self.amp_omega, decay }
@@ -646,13 +666,20 @@ impl Plant {
     /// outside (see [`SensorFilter`]); their derivatives are set to zero here.
     #[inline]
     pub fn evaluate(&self, t: f64, drive: &Drive<'_>, s: &State, ds: &mut State) -> Signals {
+        let (v, vdot) = drive.voltage(t);
+        self.evaluate_at(t, v, vdot, s, ds)
+    }
+
+    /// [`Plant::evaluate`] with the amplifier output `(V, V̇)` at `t` given (the simulation
+    /// computes them once per sample for every RK4 stage).
+    #[inline(always)]
+    pub fn evaluate_at(&self, t: f64, v: f64, vdot: f64, s: &State, ds: &mut State) -> Signals {
         let (x, xd) = (s[idx::X], s[idx::XD]);
         let (z, zd) = (s[idx::Z], s[idx::ZD]);
         let (g, g1, g2) = self.kinematics(x);
         let phidot = g1 * xd;
         let wing = self.wing(t, phidot);
         let (alpha, drag, lift) = (wing.alpha, wing.drag, wing.lift);
-        let (v, vdot) = drive.voltage(t);
         let (fa, k_a) = self.actuator(v, s);
         let tip = x + z;
         let q1 = fa

@@ -19,7 +19,6 @@
 
 use crate::error::{Error, Result};
 use crate::excitation::{Excitation, ExcitationKind};
-use crate::integrator::rk4_step;
 use crate::log::Log;
 use crate::plant::{Plant, STATES, State, idx};
 use crate::preset::Preset;
@@ -132,10 +131,63 @@ fn column_descriptions(preset: &Preset) -> serde_json::Value {
     })
 }
 
+/// One classical RK4 step (as [`crate::integrator::rk4_step`], the same arithmetic in the same
+/// order) with the first stage's derivative `k1` given and the amplifier output `(V, V̇)` at the
+/// middle and the end of the step passed to the right-hand side `f(t, x, (V, V̇), ẋ)`.
+#[inline(always)]
+fn rk4_step_from_k1(
+    f: impl Fn(f64, &State, (f64, f64), &mut State),
+    t: f64,
+    h: f64,
+    [mid, end]: [(f64, f64); 2],
+    k1: &State,
+    x: &mut State,
+) {
+    let mut k2 = [0.0; STATES];
+    let mut k3 = [0.0; STATES];
+    let mut k4 = [0.0; STATES];
+    let mut stage = [0.0; STATES];
+    for i in 0..STATES {
+        stage[i] = x[i] + 0.5 * h * k1[i];
+    }
+    f(t + 0.5 * h, &stage, mid, &mut k2);
+    for i in 0..STATES {
+        stage[i] = x[i] + 0.5 * h * k2[i];
+    }
+    f(t + 0.5 * h, &stage, mid, &mut k3);
+    for i in 0..STATES {
+        stage[i] = x[i] + h * k3[i];
+    }
+    f(t + h, &stage, end, &mut k4);
+    for i in 0..STATES {
+        x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+    }
+}
+
+/// `v` rounded to the nearest integer, ties away from zero: `f64::round` without the libm call
+/// (the baseline x86-64 target has no rounding instruction). Exact: `v − trunc(v)` is exact.
+#[inline(always)]
+fn round_half_away(v: f64) -> f64 {
+    // |v| ≥ 2^52 is an integer already (and NaN/∞ pass through).
+    if v.is_nan() || v.abs() >= 4_503_599_627_370_496.0 {
+        return v;
+    }
+    let t = v as i64 as f64;
+    let frac = v - t;
+    let r = if frac >= 0.5 {
+        t + 1.0
+    } else if frac <= -0.5 {
+        t - 1.0
+    } else {
+        t
+    };
+    r.copysign(v)
+}
+
 /// Quantises `v` to multiples of `step` (no-op for `step == 0`).
 #[inline]
 fn quantise(v: f64, step: f64) -> f64 {
-    if step > 0.0 { (v / step).round() * step } else { v }
+    if step > 0.0 { round_half_away(v / step) * step } else { v }
 }
 
 /// Simulates the preset under `config`; `progress` receives the completed fraction in [0, 1].
@@ -157,11 +209,17 @@ pub fn simulate(preset: &Preset, config: &SimulationConfig, progress: &mut dyn F
     let h = dt / config.substeps as f64;
     let filter = plant.sensor_filter(h);
     let decay = plant.decay_table(h, config.substeps);
-    let mut scratch = [0.0; STATES];
+    // k1 of the first RK4 stage of a sample is the derivative at the sample instant, which is
+    // evaluated anyway for the logged signals: it is computed once.
+    let mut k1 = [0.0; STATES];
     for (k, &uk) in u.iter().enumerate() {
         let t = k as f64 * dt;
-        let drive = plant.drive(t, state[idx::V], uk, Some(&decay));
-        let sig = plant.evaluate(t, &drive, &state, &mut scratch);
+        let (omega, target) = plant.amplifier(uk);
+        let v0 = state[idx::V];
+        // The amplifier output at the stage times j·h/2 (exact, see `plant::Drive`).
+        let voltage = |j: usize| decay.voltage(omega, v0, target, j);
+        let (v, vdot) = voltage(0);
+        let sig = plant.evaluate_at(t, v, vdot, &state, &mut k1);
         let clean = state[idx::S1];
         let mut y = clean;
         if sensor.noise_rms > 0.0 {
@@ -196,19 +254,31 @@ pub fn simulate(preset: &Preset, config: &SimulationConfig, progress: &mut dyn F
             sig.actuator_force,
             state[idx::H],
         ]);
-        let f = |tt: f64, s: &[f64; STATES], ds: &mut [f64; STATES]| {
-            plant.evaluate(tt, &drive, s, ds);
-        };
         for j in 0..config.substeps {
+            let tj = t + j as f64 * h;
+            if j > 0 {
+                let (v, vdot) = voltage(2 * j);
+                plant.evaluate_at(tj, v, vdot, &state, &mut k1);
+            }
             let (m0, md0) = plant.measured(&state);
-            rk4_step(&f, t + j as f64 * h, h, &mut state);
+            let (mid, end) = (voltage(2 * j + 1), voltage(2 * j + 2));
+            rk4_step_from_k1(
+                |stage_t, stage, (v, vdot), ds| {
+                    plant.evaluate_at(stage_t, v, vdot, stage, ds);
+                },
+                tj,
+                h,
+                [mid, end],
+                &k1,
+                &mut state,
+            );
             let (m1, md1) = plant.measured(&state);
             let (mut s1, mut s2) = (state[idx::S1], state[idx::S2]);
             filter.advance(&mut s1, &mut s2, [m0, h * md0, m1, h * md1]);
             state[idx::S1] = s1;
             state[idx::S2] = s2;
         }
-        state[idx::V] = drive.voltage(t + dt).0;
+        state[idx::V] = voltage(2 * config.substeps).0;
         if !state.iter().all(|v| v.is_finite()) {
             return Err(Error::Diverged { t: t + dt });
         }
@@ -273,4 +343,53 @@ pub fn step_halving_check(preset: &Preset, config: &SimulationConfig) -> Result<
         output_rms,
         relative: if output_rms > 0.0 { max_abs_difference / output_rms } else { 0.0 },
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn round_half_away_matches_f64_round_at_the_edges() {
+        for v in [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.5,
+            -1.5,
+            2.5,
+            0.49999999999999994,
+            -0.49999999999999994,
+            0.3,
+            -0.3,
+            4503599627370495.5,
+            -4503599627370495.5,
+            4503599627370496.0,
+            1e300,
+            -1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::MIN_POSITIVE,
+            -f64::MIN_POSITIVE,
+        ] {
+            assert_eq!(round_half_away(v).to_bits(), v.round().to_bits(), "{v}");
+        }
+        assert!(round_half_away(f64::NAN).is_nan());
+    }
+
+    proptest! {
+        #[test]
+        fn round_half_away_is_f64_round(v in proptest::num::f64::ANY) {
+            prop_assume!(!v.is_nan());
+            prop_assert_eq!(round_half_away(v).to_bits(), v.round().to_bits());
+        }
+
+        #[test]
+        fn round_half_away_is_f64_round_near_halves(k in -1_000_000i64..1_000_000, d in -2i64..=2) {
+            let v = f64::from_bits((k as f64 + 0.5).to_bits().wrapping_add(d as u64));
+            prop_assert_eq!(round_half_away(v).to_bits(), v.round().to_bits());
+        }
+    }
 }
