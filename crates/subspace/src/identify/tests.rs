@@ -435,8 +435,8 @@ fn add_resonant_noise(rng: &mut Rng, e: &mut Experiment, relative: f64, pole: c6
     };
     let sy = rms(&mut e.y.col_as_slice(0).iter().copied());
     let sv = rms(&mut v.iter().copied());
-    for k in 0..n {
-        e.y[(k, 0)] += relative * sy / sv * v[k];
+    for (k, vk) in v.iter().enumerate() {
+        e.y[(k, 0)] += relative * sy / sv * vk;
     }
 }
 
