@@ -53,10 +53,11 @@ ID_PEERS = [
 ]
 HANKEL_METHODS = ["moesp", "n4sid", "cva"]
 # On DaISy, hankel runs as many configurations as the target takes peer variants: each weighting
-# (PI-MOESP too) with B, D from the states and by simulation error (`+sim`, `--bd simulation-error`),
+# (PI-MOESP too) with B, D from the states, by simulation error (`+sim`, `--bd simulation-error`) and
+# by SLICOT IB01BD's N4SID least squares (`+n4bd`, `--bd n4sid`),
 # and MOESP followed by `--refine` (output-error refinement; every start ends at the same minimum).
 DAISY_HANKEL_METHODS = [
-    f"{m}{bd}" for bd in ("", "+sim") for m in HANKEL_METHODS + ["pi-moesp"]
+    f"{m}{bd}" for bd in ("", "+sim", "+n4bd") for m in HANKEL_METHODS + ["pi-moesp"]
 ] + ["moesp+refine"]
 
 
@@ -185,6 +186,8 @@ def hankel_identify(csv, val_csv, m, l_, n, s, method, work, limit, true_poles, 
     options = method.split("+")[1:]
     if "sim" in options:
         args += ["--bd", "simulation-error"]
+    if "n4bd" in options:
+        args += ["--bd", "n4sid"]
     if "refine" in options:
         args.append("--refine")
     walls, timings = [], []
@@ -574,7 +577,7 @@ def markdown(res):
                     cells.append(r["status"])
             L.append(f"| {name} | " + " / ".join(fnum(t, 4) for t in e["target"]) + " | " + " | ".join(cells) + " |")
         L += ["", "✓ = at least the target (on every output, in the second table); target = per output the best "
-              "trusted SLICOT or SIPPY variant. `+sim` = `--bd simulation-error`. Peer details: "
+              "trusted SLICOT or SIPPY variant. `+sim` = `--bd simulation-error`, `+n4bd` = `--bd n4sid`. Peer details: "
               "results/daisy_peers.md."]
     for sec, key, errkey in (("Balanced truncation", "reduction", "max_abs_error_on_grid"),
                              ("Frequency response", "bode", "max_rel_mag_error_vs_direct_solve")):
