@@ -682,21 +682,28 @@ impl Plant {
         let (alpha, drag, lift) = (wing.alpha, wing.drag, wing.lift);
         let (fa, k_a) = self.actuator(v, s);
         let tip = x + z;
-        let q1 = fa
-            - self.j_phi * g1 * g2 * xd * xd
-            - k_a * x
-            - self.k_t * g * g1
-            - g1 * self.r_cp * drag
-            - self.b_a * xd
-            - self.k_s * tip;
+        // The generalised force on x is `q1 = q_rest − g' r_cp F_D`. The drag is the last input
+        // to be known in an RK4 stage (it needs φ̇, which needs the stage's ẋ, then a table
+        // lookup), so the accelerations are written as `(part without drag) − (coefficient)·F_D`
+        // with everything else computed while the drag is looked up.
+        let q_rest = fa - self.j_phi * g1 * g2 * xd * xd - k_a * x - self.k_t * g * g1
+            + (-self.b_a * xd - self.k_s * tip);
+        let drag_arm = g1 * self.r_cp;
         let m11 = self.m_a + self.j_phi * g1 * g1;
         let (xdd, zdd) = match self.mount {
-            None => (q1 / m11, 0.0),
+            None => {
+                let inv_m11 = 1.0 / m11;
+                (q_rest * inv_m11 - drag_arm * inv_m11 * drag, 0.0)
+            }
             Some((m_m, k_m, c_m)) => {
                 let q2 = -c_m * zd - k_m * z - self.k_s * tip;
                 let m22 = self.m_a + m_m;
                 let inv_det = 1.0 / (m11 * m22 - self.m_a * self.m_a);
-                ((m22 * q1 - self.m_a * q2) * inv_det, (m11 * q2 - self.m_a * q1) * inv_det)
+                let (bx, bz) = (m22 * inv_det * drag_arm, self.m_a * inv_det * drag_arm);
+                (
+                    (m22 * q_rest - self.m_a * q2) * inv_det - bx * drag,
+                    (m11 * q2 - self.m_a * q_rest) * inv_det + bz * drag,
+                )
             }
         };
         ds[idx::X] = xd;

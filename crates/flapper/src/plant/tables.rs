@@ -72,11 +72,10 @@ impl<const K: usize> QuinticTable<K> {
     pub fn eval_first(&self, x: f64) -> [(f64, f64); K] {
         let (cell, t) = self.cell(x);
         let ih = self.inv_h;
+        let (t2, t4) = powers(t);
         std::array::from_fn(|k| {
             let c = &cell[k];
-            let p = c[0] + t * (c[1] + t * (c[2] + t * (c[3] + t * (c[4] + t * c[5]))));
-            let dp = c[1] + t * (2.0 * c[2] + t * (3.0 * c[3] + t * (4.0 * c[4] + t * 5.0 * c[5])));
-            (p, dp * ih)
+            (value(c, t, t2, t4), slope(c, t, t2, t4) * ih)
         })
     }
 
@@ -85,14 +84,36 @@ impl<const K: usize> QuinticTable<K> {
     pub fn eval(&self, x: f64) -> [(f64, f64, f64); K] {
         let (cell, t) = self.cell(x);
         let ih = self.inv_h;
+        let (t2, t4) = powers(t);
         std::array::from_fn(|k| {
             let c = &cell[k];
-            let p = c[0] + t * (c[1] + t * (c[2] + t * (c[3] + t * (c[4] + t * c[5]))));
-            let dp = c[1] + t * (2.0 * c[2] + t * (3.0 * c[3] + t * (4.0 * c[4] + t * 5.0 * c[5])));
-            let ddp = 2.0 * c[2] + t * (6.0 * c[3] + t * (12.0 * c[4] + t * 20.0 * c[5]));
-            (p, dp * ih, ddp * ih * ih)
+            let ddp = (2.0 * c[2] + 6.0 * c[3] * t) + t2 * (12.0 * c[4] + 20.0 * c[5] * t);
+            (value(c, t, t2, t4), slope(c, t, t2, t4) * ih, ddp * ih * ih)
         })
     }
+}
+
+// The polynomials are evaluated by Estrin's scheme (pairs of terms, then powers of t) rather
+// than Horner's: the same work, but a dependency chain of three multiply-adds instead of five,
+// and these lookups sit on the critical path of every RK4 stage.
+
+/// `(t², t⁴)`.
+#[inline(always)]
+fn powers(t: f64) -> (f64, f64) {
+    let t2 = t * t;
+    (t2, t2 * t2)
+}
+
+/// `c₀ + c₁t + … + c₅t⁵`.
+#[inline(always)]
+fn value(c: &[f64; 6], t: f64, t2: f64, t4: f64) -> f64 {
+    (c[0] + c[1] * t) + t2 * (c[2] + c[3] * t) + t4 * (c[4] + c[5] * t)
+}
+
+/// `d/dt (c₀ + c₁t + … + c₅t⁵)`.
+#[inline(always)]
+fn slope(c: &[f64; 6], t: f64, t2: f64, t4: f64) -> f64 {
+    (c[1] + 2.0 * c[2] * t) + t2 * (3.0 * c[3] + 4.0 * c[4] * t) + t4 * (5.0 * c[5])
 }
 
 #[cfg(test)]
