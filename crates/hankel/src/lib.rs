@@ -38,7 +38,7 @@ pub enum Command {
     Bode(commands::bode::Args),
     /// Convert between continuous and discrete time (d2c / c2d by ZOH or Tustin).
     Convert(commands::convert::Args),
-    /// Identify a discrete-time state-space model from input/output data (MOESP, N4SID, CVA).
+    /// Identify a discrete-time state-space model from input/output data (MOESP, PI-MOESP, N4SID, CVA).
     Identify(commands::identify::Args),
     /// Reduce a model: balanced truncation or singular perturbation, Hankel singular values.
     Reduce(commands::reduce::Args),
