@@ -1,8 +1,9 @@
 //! Model reduction and Riccati benchmarks: balanced truncation 48 → 4 of a random stable discrete
-//! model (the size of the identified `P_I` in the main pipeline) and a DARE of order 48.
+//! model (the size of the identified `P_I` in the main pipeline), its Hankel singular values alone,
+//! the Schur form it starts from, and a DARE of order 48.
 
 use lti::faer::Mat;
-use lti::reduce::{TruncationMethod, balanced_truncation, singular_perturbation};
+use lti::reduce::{TruncationMethod, balanced_truncation, hankel_singular_values, singular_perturbation};
 use lti::riccati::{kalman_gain, solve_dare};
 use lti::{StateSpace, schur};
 use rand::rngs::StdRng;
@@ -58,4 +59,10 @@ fn kalman_gain_48(bencher: divan::Bencher) {
     let r = Mat::<f64>::identity(1, 1);
     let s = Mat::<f64>::zeros(48, 1);
     bencher.bench(|| kalman_gain(divan::black_box(sys.a()), sys.c(), &q, &r, &s).unwrap());
+}
+
+#[divan::bench]
+fn hankel_singular_values_48(bencher: divan::Bencher) {
+    let sys = random_discrete(48, 0.99);
+    bencher.bench(|| hankel_singular_values(divan::black_box(&sys)).unwrap());
 }

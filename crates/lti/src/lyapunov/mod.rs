@@ -424,6 +424,27 @@ fn solve_quasi_triangular(t: &Mat<f64>, c: &Mat<f64>, eq: Equation) -> Result<Ma
 fn solve_tiny(k: &mut [[f64; 4]; 4], rhs: &mut [f64; 4], m: usize, what: &str) -> Result<()> {
     let kmax = k.iter().take(m).flat_map(|row| row[..m].iter()).fold(0.0f64, |acc, v| acc.max(v.abs()));
     let smin = (1e3 * f64::EPSILON * kmax).max(f64::MIN_POSITIVE * 1e3);
+    if m == 2 {
+        // the same elimination written out: pivot on the largest entry, then the other one
+        let (pi, pj) = [(0, 0), (0, 1), (1, 0), (1, 1)]
+            .into_iter()
+            .fold((0, 0), |best, (i, j)| if k[i][j].abs() > k[best.0][best.1].abs() { (i, j) } else { best });
+        let (oi, oj) = (1 - pi, 1 - pj);
+        let piv = k[pi][pj];
+        if piv.abs() < smin {
+            return Err(singular(what));
+        }
+        let l = k[oi][pj] / piv;
+        let s22 = k[oi][oj] - l * k[pi][oj];
+        if s22.abs() < smin {
+            return Err(singular(what));
+        }
+        let x_oj = (rhs[oi] - l * rhs[pi]) / s22;
+        let x_pj = (rhs[pi] - k[pi][oj] * x_oj) / piv;
+        rhs[pj] = x_pj;
+        rhs[oj] = x_oj;
+        return Ok(());
+    }
     let mut col_perm = [0usize, 1, 2, 3];
     for step in 0..m {
         let (mut pi, mut pj, mut best) = (step, step, -1.0);

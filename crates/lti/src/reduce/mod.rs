@@ -70,12 +70,15 @@
 //! counts both, the Hankel singular values and the error bound are those of the stable part (the
 //! error `G − G_r = G_s − G_{s,r}` is stable). Poles on the stability boundary count as unstable.
 
+mod svd;
+
 use crate::error::{Error, Result};
 use crate::lyapunov::{require_stable, schur_gramian_factors, solve_quasi_triangular_sylvester};
 use crate::schur::{quasi_triangular_eigenvalues, real_schur, real_schur_applied, reorder_stable_first};
 use crate::statespace::StateSpace;
 use faer::Mat;
 use faer::linalg::solvers::Solve;
+use svd::svd_leading;
 
 /// How the truncating projection is built (see the module documentation).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -114,7 +117,7 @@ pub fn hankel_singular_values(sys: &StateSpace) -> Result<Vec<f64>> {
         require_stable(sys, "controllability Gramian")?;
         return Err(Error::Unstable("the Hankel singular values exist only for a stable model".into()));
     }
-    Ok(BalancingFactors::new(&schur, sys.dt().is_some())?.sigma)
+    Ok(BalancingFactors::new(&schur, sys.dt().is_some(), 0)?.sigma)
 }
 
 /// A model's `(T, B̃, C̃) = (Qᵀ A Q, Qᵀ B, C Q)` in the coordinates of a real Schur form of `A`.
@@ -164,7 +167,8 @@ enum Kind {
     Residualise,
 }
 
-/// The Gramian factors and the SVD `L_oᵀ L_c = U Σ Vᵀ` of a stable model, all in the coordinates
+/// The Gramian factors, all the singular values of `L_oᵀ L_c = U Σ Vᵀ` and its leading singular
+/// vectors (the columns of `u`, `v`) of a stable model, all in the coordinates
 /// of the real Schur form `A = Q_s T Q_sᵀ` (`L_c = Q_s L̃_c`, `L_o = Q_s L̃_o`, and
 /// `L_oᵀ L_c = L̃_oᵀ L̃_c`: the SVD and the Hankel singular values are the same).
 struct BalancingFactors {
@@ -176,7 +180,8 @@ struct BalancingFactors {
 }
 
 impl BalancingFactors {
-    fn new(schur: &SchurCoordinates, discrete: bool) -> Result<Self> {
+    /// `vectors`: how many leading singular vector pairs to compute.
+    fn new(schur: &SchurCoordinates, discrete: bool, vectors: usize) -> Result<Self> {
         let n = schur.t.nrows();
         if n == 0 {
             let empty = Mat::zeros(0, 0);
@@ -190,11 +195,8 @@ impl BalancingFactors {
         }
         let (lc, lo) = schur_gramian_factors(&schur.t, &schur.b, &schur.c, discrete)?;
         let m = lo.transpose() * &lc;
-        let svd = m
-            .svd()
-            .map_err(|e| Error::Numerical(format!("SVD of the Gramian factor product failed: {e:?}")))?;
-        let sigma = (0..n).map(|i| svd.S()[i].max(0.0)).collect();
-        Ok(Self { lc, lo, u: svd.U().to_owned(), v: svd.V().to_owned(), sigma })
+        let (sigma, u, v) = svd_leading(&m, vectors)?;
+        Ok(Self { lc, lo, u, v, sigma })
     }
 }
 
@@ -297,7 +299,9 @@ fn reduce_stable(
     kind: Kind,
 ) -> Result<Reduced> {
     let n = schur.t.nrows();
-    let f = BalancingFactors::new(schur, discrete)?;
+    // residualisation keeps all the non-negligible states in the balanced realisation first
+    let vectors = if matches!(kind, Kind::Residualise) { n } else { r };
+    let f = BalancingFactors::new(schur, discrete, vectors)?;
     let sigma1 = f.sigma.first().copied().unwrap_or(0.0);
     let n_min = f.sigma.iter().filter(|&&s| s > NEGLIGIBLE_HSV * sigma1).count();
     if r > n_min {
