@@ -713,6 +713,44 @@ mod tests {
         assert!(hsv[3] > 1e-3 * hsv[0]);
     }
 
+    /// A continuous SISO model in balanced form with prescribed Hankel singular values:
+    /// `A_ij = −b_i b_j / (σ_i + σ_j)`, `B = b`, `C = bᵀ` gives `A Σ + Σ Aᵀ + B Bᵀ = 0` and
+    /// `Aᵀ Σ + Σ A + Cᵀ C = 0` entry by entry (`A` is symmetric), so `P = Q = Σ`, and `A` is negative
+    /// definite (a Cauchy matrix scaled by `b`). A random orthogonal change of basis hides the
+    /// structure; Tustin's bilinear transform keeps the Hankel singular values, so the discrete
+    /// model must give the same ones.
+    #[test]
+    fn prescribed_hankel_singular_values_are_recovered() {
+        let mut rng = StdRng::seed_from_u64(77);
+        let sigma = [4.0, 2.0, 1.0, 0.3, 0.1, 0.03, 1e-2, 3e-3, 1e-3, 1e-4];
+        let n = sigma.len();
+        let b: Vec<f64> = (0..n).map(|_| rng.random_range(0.5..1.5)).collect();
+        let a = Mat::from_fn(n, n, |i, j| -b[i] * b[j] / (sigma[i] + sigma[j]));
+        let q = random_matrix(&mut rng, n, n).qr().compute_Q();
+        let sys = StateSpace::continuous(
+            q.transpose() * &a * &q,
+            q.transpose() * Mat::from_fn(n, 1, |i, _| b[i]),
+            Mat::from_fn(1, n, |_, j| b[j]) * &q,
+            Mat::zeros(1, 1),
+        )
+        .unwrap();
+        let discrete = sys.c2d(0.05, crate::convert::Discretization::Tustin { prewarp_hz: None }).unwrap();
+        for model in [&sys, &discrete] {
+            let hsv = hankel_singular_values(model).unwrap();
+            for (i, (got, want)) in hsv.iter().zip(&sigma).enumerate() {
+                assert!(
+                    (got - want).abs() <= 1e-12 * sigma[0] + 1e-9 * want,
+                    "σ{} = {got:e}, prescribed {want:e} (dt = {:?})",
+                    i + 1,
+                    model.dt()
+                );
+            }
+            let red = balanced_truncation(model, 3, TruncationMethod::SquareRoot).unwrap();
+            let bound = 2.0 * sigma[3..].iter().sum::<f64>();
+            assert!((red.error_bound - bound).abs() < 1e-10 * bound);
+        }
+    }
+
     // ---------- unstable models, arguments ----------
 
     fn random_stable(rng: &mut StdRng, n: usize, m: usize, p: usize, discrete: bool) -> StateSpace {
