@@ -524,6 +524,7 @@ mod tests {
         // on the boundary: a pole at z = −1
         let err = solve_stein_factor(&mat(&[&[-1.0]]), &mat(&[&[1.0]])).unwrap_err();
         assert!(matches!(err, Error::Unstable(_)), "{err}");
+        assert_eq!(solve_stein_factor(&Mat::zeros(0, 0), &Mat::zeros(0, 1)).unwrap().nrows(), 0);
         let err = solve_stein_factor(&Mat::identity(3, 3), &b).unwrap_err();
         assert!(matches!(err, Error::Dimension(_)), "{err}");
         let mut bad = b.clone();
