@@ -25,6 +25,13 @@ impl Log {
         }
     }
 
+    /// A log of the given columns (all of one length), in the order of `names`.
+    pub fn from_columns(names: &[&str], columns: Vec<Vec<f64>>) -> Log {
+        debug_assert_eq!(names.len(), columns.len());
+        debug_assert!(columns.iter().all(|c| c.len() == columns[0].len()));
+        Log { names: names.iter().map(|s| s.to_string()).collect(), columns, metadata: Value::Null }
+    }
+
     /// Appends one row (one value per column, in column order).
     #[inline]
     pub fn push_row(&mut self, row: &[f64]) {

@@ -63,8 +63,10 @@ impl<const K: usize> QuinticTable<K> {
     fn cell(&self, x: f64) -> (&[[f64; 6]; K], f64) {
         let u = (x - self.x0) * self.inv_h;
         let last = self.coefs.len() - 1;
-        let i = if u <= 0.0 { 0 } else { (u as usize).min(last) };
-        (&self.coefs[i], u - i as f64)
+        // Through i64: the baseline x86-64 target converts f64 ↔ i64 in one instruction but
+        // f64 ↔ u64 (usize) in several. Same values (u ≥ 0 here; NaN gives cell 0 either way).
+        let i = if u <= 0.0 { 0 } else { ((u as i64) as usize).min(last) };
+        (&self.coefs[i], u - i as i64 as f64)
     }
 
     /// `[(p, p')]` at `x` (cheaper than [`QuinticTable::eval`] when `p''` is not needed).

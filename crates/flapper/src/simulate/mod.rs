@@ -85,6 +85,9 @@ impl SimulationConfig {
     }
 }
 
+/// Rows per block handed from the page-touching thread to the simulation (64 KiB a column).
+const LOG_BLOCK_ROWS: usize = 8192;
+
 /// Column names of the log, in order.
 pub const COLUMNS: [&str; 16] = [
     "t",
@@ -133,16 +136,10 @@ fn column_descriptions(preset: &Preset) -> serde_json::Value {
 
 /// One classical RK4 step (as [`crate::integrator::rk4_step`], the same arithmetic in the same
 /// order) with the first stage's derivative `k1` given and the amplifier output `(V, V̇)` at the
-/// middle and the end of the step passed to the right-hand side `f(t, x, (V, V̇), ẋ)`.
+/// middle and the end of the step (called with the plant rather than a closure so that all three
+/// evaluations are inlined).
 #[inline(always)]
-fn rk4_step_from_k1(
-    f: impl Fn(f64, &State, (f64, f64), &mut State),
-    t: f64,
-    h: f64,
-    [mid, end]: [(f64, f64); 2],
-    k1: &State,
-    x: &mut State,
-) {
+fn rk4_step_from_k1(plant: &Plant, t: f64, h: f64, [mid, end]: [(f64, f64); 2], k1: &State, x: &mut State) {
     let mut k2 = [0.0; STATES];
     let mut k3 = [0.0; STATES];
     let mut k4 = [0.0; STATES];
@@ -150,15 +147,15 @@ fn rk4_step_from_k1(
     for i in 0..STATES {
         stage[i] = x[i] + 0.5 * h * k1[i];
     }
-    f(t + 0.5 * h, &stage, mid, &mut k2);
+    plant.evaluate_at(t + 0.5 * h, mid.0, mid.1, &stage, &mut k2);
     for i in 0..STATES {
         stage[i] = x[i] + 0.5 * h * k2[i];
     }
-    f(t + 0.5 * h, &stage, mid, &mut k3);
+    plant.evaluate_at(t + 0.5 * h, mid.0, mid.1, &stage, &mut k3);
     for i in 0..STATES {
         stage[i] = x[i] + h * k3[i];
     }
-    f(t + h, &stage, end, &mut k4);
+    plant.evaluate_at(t + h, end.0, end.1, &stage, &mut k4);
     for i in 0..STATES {
         x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
     }
@@ -204,7 +201,6 @@ pub fn simulate(preset: &Preset, config: &SimulationConfig, progress: &mut dyn F
     let sensor = preset.sensor;
     let adc_step = preset.adc.map(|a| (2.0 * a.range_v / 2f64.powi(a.bits as i32), a.range_v));
     let lift_noise = preset.lift_sensor.map_or(0.0, |l| l.noise_rms);
-    let mut log = Log::new(&COLUMNS, n);
     let report_every = (n / 100).max(1);
     let h = dt / config.substeps as f64;
     let filter = plant.sensor_filter(h);
@@ -212,7 +208,8 @@ pub fn simulate(preset: &Preset, config: &SimulationConfig, progress: &mut dyn F
     // k1 of the first RK4 stage of a sample is the derivative at the sample instant, which is
     // evaluated anyway for the logged signals: it is computed once.
     let mut k1 = [0.0; STATES];
-    for (k, &uk) in u.iter().enumerate() {
+    // One sample: the logged row at t_k, then the plant advanced to t_{k+1}.
+    let mut sample = |k: usize, uk: f64| -> Result<[f64; COLUMNS.len()]> {
         let t = k as f64 * dt;
         let (omega, target) = plant.amplifier(uk);
         let v0 = state[idx::V];
@@ -236,7 +233,7 @@ pub fn simulate(preset: &Preset, config: &SimulationConfig, progress: &mut dyn F
             let w: f64 = StandardNormal.sample(&mut lift_rng);
             lift_reading += lift_noise * w;
         }
-        log.push_row(&[
+        let row = [
             t,
             uk,
             y,
@@ -253,7 +250,7 @@ pub fn simulate(preset: &Preset, config: &SimulationConfig, progress: &mut dyn F
             state[idx::V],
             sig.actuator_force,
             state[idx::H],
-        ]);
+        ];
         for j in 0..config.substeps {
             let tj = t + j as f64 * h;
             if j > 0 {
@@ -262,16 +259,7 @@ pub fn simulate(preset: &Preset, config: &SimulationConfig, progress: &mut dyn F
             }
             let (m0, md0) = plant.measured(&state);
             let (mid, end) = (voltage(2 * j + 1), voltage(2 * j + 2));
-            rk4_step_from_k1(
-                |stage_t, stage, (v, vdot), ds| {
-                    plant.evaluate_at(stage_t, v, vdot, stage, ds);
-                },
-                tj,
-                h,
-                [mid, end],
-                &k1,
-                &mut state,
-            );
+            rk4_step_from_k1(&plant, tj, h, [mid, end], &k1, &mut state);
             let (m1, md1) = plant.measured(&state);
             let (mut s1, mut s2) = (state[idx::S1], state[idx::S2]);
             filter.advance(&mut s1, &mut s2, [m0, h * md0, m1, h * md1]);
@@ -279,7 +267,8 @@ pub fn simulate(preset: &Preset, config: &SimulationConfig, progress: &mut dyn F
             state[idx::S2] = s2;
         }
         state[idx::V] = voltage(2 * config.substeps).0;
-        if !state.iter().all(|v| v.is_finite()) {
+        // `v·0` is NaN exactly for a non-finite `v`: one test for the whole state.
+        if state.iter().fold(0.0, |acc, v| acc + v * 0.0).is_nan() {
             return Err(Error::Diverged { t: t + dt });
         }
         if state[idx::X] < x_lo || state[idx::X] > x_hi {
@@ -291,10 +280,58 @@ pub fn simulate(preset: &Preset, config: &SimulationConfig, progress: &mut dyn F
                 x_hi * 1e6
             )));
         }
-        if k % report_every == 0 {
-            progress(k as f64 / n as f64);
+        Ok(row)
+    };
+    // The log's 16 columns of n samples are fresh memory whose first touch costs a page fault
+    // per 4 KiB (on a VM, as much as the simulation itself). A helper thread touches the pages a
+    // block of rows ahead of the simulation and hands each block over; the values written are
+    // the same whatever the timing, and on one core the work is merely serialised.
+    let mut columns: Vec<Vec<f64>> = COLUMNS.iter().map(|_| vec![0.0; n]).collect();
+    let mut failure = None;
+    std::thread::scope(|scope| {
+        let (ready, blocks) = std::sync::mpsc::channel::<Vec<&mut [f64]>>();
+        let mut pieces: Vec<_> = columns.iter_mut().map(|c| c.chunks_mut(LOG_BLOCK_ROWS)).collect();
+        let groups: Vec<Vec<&mut [f64]>> = (0..n.div_ceil(LOG_BLOCK_ROWS))
+            .map(|_| pieces.iter_mut().filter_map(|p| p.next()).collect())
+            .collect();
+        scope.spawn(move || {
+            for mut group in groups {
+                for piece in group.iter_mut() {
+                    // One write per page (512 f64) is enough to fault it in.
+                    for v in piece.iter_mut().step_by(512) {
+                        *v = 0.0;
+                    }
+                }
+                if ready.send(group).is_err() {
+                    return; // the simulation stopped early
+                }
+            }
+        });
+        let mut k = 0;
+        'blocks: for mut group in blocks {
+            for r in 0..group[0].len() {
+                match sample(k, u[k]) {
+                    Ok(row) => {
+                        for (column, v) in group.iter_mut().zip(row) {
+                            column[r] = v;
+                        }
+                    }
+                    Err(e) => {
+                        failure = Some(e);
+                        break 'blocks;
+                    }
+                }
+                if k % report_every == 0 {
+                    progress(k as f64 / n as f64);
+                }
+                k += 1;
+            }
         }
+    });
+    if let Some(e) = failure {
+        return Err(e);
     }
+    let mut log = Log::from_columns(&COLUMNS, columns);
     progress(1.0);
     log.metadata = json!({
         "format": "flapper-log/1",
