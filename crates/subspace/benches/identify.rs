@@ -1,7 +1,8 @@
 //! Identification speed: the one-pass correlation step and the rest, separately.
 //!
 //! * N = 10⁶ samples, SISO, order 4, s = 10 (SLICOT's IB01AD + IB01BD take 0.04–0.19 s for this);
-//! * N = 10⁵ samples, SISO, order 48, s = 50 (the fly's P_I).
+//! * N = 10⁵ and 10⁶ samples, SISO, order 48, s = 50 (the fly's P_I);
+//! * N = 10⁵ samples, 2 inputs and 2 outputs, order 8, s = 10.
 //!
 //! Run with `cargo bench -p subspace --bench identify`.
 
@@ -65,6 +66,30 @@ fn experiment(n_samples: usize, modes: usize) -> Experiment {
 
 static LONG: LazyLock<Experiment> = LazyLock::new(|| experiment(1_000_000, 2));
 static WIDE: LazyLock<Experiment> = LazyLock::new(|| experiment(100_000, 24));
+static WIDE_LONG: LazyLock<Experiment> = LazyLock::new(|| experiment(1_000_000, 24));
+/// Two SISO records side by side: a 2×2 system of order 8 (block diagonal).
+static MIMO: LazyLock<Experiment> = LazyLock::new(|| {
+    let (a, b) = (experiment(100_000, 2), experiment(100_000, 2));
+    let (ab, bb) = (experiment_shifted(&b), &a);
+    let n = a.u.nrows();
+    Experiment {
+        u: Mat::from_fn(n, 2, |i, j| if j == 0 { bb.u[(i, 0)] } else { ab.u[(i, 0)] }),
+        y: Mat::from_fn(n, 2, |i, j| if j == 0 { bb.y[(i, 0)] } else { ab.y[(i, 0)] }),
+        source: "bench 2x2 N=100000 order 8".into(),
+    }
+});
+
+/// The same record delayed by a quarter of its length (circularly): a second, independent-looking
+/// input channel with the same statistics.
+fn experiment_shifted(e: &Experiment) -> Experiment {
+    let n = e.u.nrows();
+    let k = n / 4;
+    Experiment {
+        u: Mat::from_fn(n, 1, |i, _| e.u[((i + k) % n, 0)]),
+        y: Mat::from_fn(n, 1, |i, _| e.y[((i + k) % n, 0)]),
+        source: e.source.clone(),
+    }
+}
 
 #[divan::bench(sample_count = 5)]
 fn siso_1e6_s10_correlation_pass(bencher: divan::Bencher) {
@@ -106,4 +131,28 @@ fn siso_1e5_s50_correlation_pass(bencher: divan::Bencher) {
         acc.push_experiment(e).unwrap();
         divan::black_box(acc)
     });
+}
+
+#[divan::bench(sample_count = 3)]
+fn siso_1e6_order48_s50_full_run(bencher: divan::Bencher) {
+    let settings = Identification::builder().horizon(50).order(Order::Fixed(48)).build().unwrap();
+    let e = std::slice::from_ref(&*WIDE_LONG);
+    bencher.bench(|| divan::black_box(settings.run(e, 1.0).unwrap()));
+}
+
+#[divan::bench(sample_count = 10)]
+fn mimo2x2_1e5_s10_correlation_pass(bencher: divan::Bencher) {
+    let e = &*MIMO;
+    bencher.bench(|| {
+        let mut acc = CorrelationAccumulator::new(2, 2, 10, 10).unwrap();
+        acc.push_experiment(e).unwrap();
+        divan::black_box(acc)
+    });
+}
+
+#[divan::bench(sample_count = 10)]
+fn mimo2x2_1e5_s10_order8_full_run(bencher: divan::Bencher) {
+    let settings = Identification::builder().horizon(10).order(Order::Fixed(8)).build().unwrap();
+    let e = std::slice::from_ref(&*MIMO);
+    bencher.bench(|| divan::black_box(settings.run(e, 1.0).unwrap()));
 }

@@ -23,8 +23,10 @@
 //! (the second is the updating formula of SLICOT's IB01MD). So one pass that updates the `W` lagged
 //! sums per sample — `W (m+l)²` multiply-adds, the whole hot path — plus the first and last `W − 1`
 //! samples of the record give the exact Gram matrix. [`CorrelationAccumulator::push_sample`] keeps
-//! a ring buffer of the last `W` samples, so a record can be streamed; each experiment contributes
-//! its own `J_j` columns and is never joined to the next one.
+//! the last `W` samples, so a record can be streamed; it collects [`BLOCK`] samples and adds their
+//! products to the lagged sums as one matrix product (the windows of consecutive samples overlap,
+//! so they are a strided view of the sample history, not a copy). Each experiment contributes its
+//! own `J_j` columns and is never joined to the next one.
 //!
 //! ## The R factor
 //!
@@ -38,7 +40,12 @@
 
 use super::IdentifyError;
 use crate::data::Experiment;
-use faer::{Mat, MatRef, Side};
+use faer::linalg::matmul::matmul;
+use faer::{Accum, Mat, MatMut, MatRef, Par, Side};
+
+/// Samples per blocked update of the lagged sums: large enough for the matrix product to run at
+/// speed, small enough for the history (`(W + BLOCK)(m+l)` values) to stay in cache.
+pub const BLOCK: usize = 256;
 
 /// Which factorisation produced the `R` factor.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -69,9 +76,11 @@ pub struct CorrelationAccumulator {
     l: usize,
     past: usize,
     future: usize,
-    /// `2W` sample slots; sample `t` is written at slots `t mod W` and `t mod W + W`, so that
-    /// slots `(t mod W) + 1 ..= (t mod W) + W` hold the last `W` samples in time order.
-    ring: Vec<f64>,
+    /// `W + BLOCK` sample rows in time order: the last `W` samples before the pending block
+    /// (zeros before the experiment's start), then the `pending` samples not yet accumulated.
+    history: Vec<f64>,
+    /// Samples in `history` waiting for the next blocked update of `lagged`.
+    pending: usize,
     /// The first `W − 1` samples of the current experiment.
     head: Vec<f64>,
     /// Lagged sums of the current experiment, one column (length `W p`) per channel `c2`:
@@ -113,7 +122,8 @@ impl CorrelationAccumulator {
             l,
             past,
             future,
-            ring: vec![0.0; 2 * w * p],
+            history: vec![0.0; (w + BLOCK) * p],
+            pending: 0,
             head: Vec::with_capacity((w - 1) * p),
             lagged: vec![0.0; w * p * p],
             count: 0,
@@ -130,38 +140,48 @@ impl CorrelationAccumulator {
     }
 
     /// Adds one sample (`u_row`: `m` inputs, `y_row`: `l` outputs) to the current experiment.
-    /// The hot path: `W (m+l)²` multiply-adds.
+    /// `W (m+l)²` multiply-adds per sample, done [`BLOCK`] samples at a time as one matrix product.
     #[inline]
     pub fn push_sample(&mut self, u_row: &[f64], y_row: &[f64]) {
         debug_assert_eq!(u_row.len(), self.m);
         debug_assert_eq!(y_row.len(), self.l);
         let p = self.m + self.l;
-        let w = self.window();
-        let slot = self.count % w;
-        let mut sample = [0.0f64; 16];
-        let mut heap;
-        let sample: &mut [f64] = if p <= 16 {
-            &mut sample[..p]
-        } else {
-            heap = vec![0.0; p];
-            &mut heap[..]
-        };
-        sample[..self.m].copy_from_slice(u_row);
-        sample[self.m..].copy_from_slice(y_row);
-        self.ring[slot * p..(slot + 1) * p].copy_from_slice(sample);
-        self.ring[(slot + w) * p..(slot + w + 1) * p].copy_from_slice(sample);
-        if self.count < w - 1 {
-            self.head.extend_from_slice(sample);
+        let at = (self.window() + self.pending) * p;
+        // Element loops: a row is a few values, for which a `memcpy` call costs more than the copy.
+        let row = &mut self.history[at..at + p];
+        for (x, &v) in row.iter_mut().zip(u_row.iter().chain(y_row)) {
+            *x = v;
         }
-        let window = &self.ring[(slot + 1) * p..(slot + 1 + w) * p];
-        let wp = w * p;
-        for (c2, &wc) in sample.iter().enumerate() {
-            let col = &mut self.lagged[c2 * wp..(c2 + 1) * wp];
-            for (acc, &a) in col.iter_mut().zip(window) {
-                *acc += a * wc;
-            }
+        if self.count < self.window() - 1 {
+            self.head.extend_from_slice(&self.history[at..at + p]);
         }
         self.count += 1;
+        self.pending += 1;
+        if self.pending == BLOCK {
+            self.flush();
+        }
+    }
+
+    /// Adds the pending samples' products to the lagged sums. With `H` the history rows, sample
+    /// `k` of the block is row `W + k` and its window (the `W` samples ending with it) rows
+    /// `k + 1 ..= k + W`, which are contiguous: the windows are the columns of a strided view `Ω`
+    /// (`W p × b`, column stride `p`), the samples the rows of `S` (`b × p`), and
+    /// `lagged += Ω S` is one matrix product instead of `b` rank-one updates.
+    fn flush(&mut self) {
+        let b = self.pending;
+        if b == 0 {
+            return;
+        }
+        let p = self.m + self.l;
+        let w = self.window();
+        let wp = w * p;
+        let windows = MatRef::from_column_major_slice_with_stride(&self.history[p..(w + b) * p], wp, b, p);
+        let samples = MatRef::from_row_major_slice(&self.history[w * p..(w + b) * p], b, p);
+        let lagged = MatMut::from_column_major_slice_mut(&mut self.lagged, wp, p).transpose_mut();
+        matmul(lagged, Accum::Add, samples.transpose(), windows.transpose(), 1.0, Par::Seq);
+        // Keep the last W samples for the next block's windows.
+        self.history.copy_within(b * p..(w + b) * p, 0);
+        self.pending = 0;
     }
 
     /// Closes the current experiment: turns its lagged sums into its Gram matrix (exactly its
@@ -178,11 +198,11 @@ impl CorrelationAccumulator {
                 need: w,
             });
         }
+        self.flush();
         let j = n - w + 1;
         let wp = w * p;
         // The last W samples: window[i] = w_{N−W+i}.
-        let slot = (n - 1) % w;
-        let window = self.ring[(slot + 1) * p..(slot + 1 + w) * p].to_vec();
+        let window = self.history[..w * p].to_vec();
         let tail = |t: usize| -> &[f64] {
             let i = t - (n - w);
             &window[i * p..(i + 1) * p]
@@ -235,7 +255,8 @@ impl CorrelationAccumulator {
         self.experiments.push(ExperimentSummary { source: source.to_string(), samples: n, columns: j });
         self.count = 0;
         self.head.clear();
-        self.ring.iter_mut().for_each(|x| *x = 0.0);
+        self.history.iter_mut().for_each(|x| *x = 0.0);
+        self.pending = 0;
         self.lagged.iter_mut().for_each(|x| *x = 0.0);
         Ok(())
     }
