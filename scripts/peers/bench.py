@@ -52,12 +52,15 @@ ID_PEERS = [
     ("nfoursid:po-moesp", "nfoursid", "po-moesp", "moesp"),
 ]
 HANKEL_METHODS = ["moesp", "n4sid", "cva"]
+# The synthetic cases also run MOESP with `--stable`: at order 48 the data show about 35 states
+# above the noise floor, and the shift-invariance estimate of the extra ones can be unstable.
+ID_HANKEL_METHODS = HANKEL_METHODS + ["moesp+stable"]
 # On DaISy, hankel runs as many configurations as the target takes peer variants: each weighting
 # (PI-MOESP too) with B, D from the states, by simulation error (`+sim`, `--bd simulation-error`) and
 # by SLICOT IB01BD's N4SID least squares (`+n4bd`, `--bd n4sid`),
 # and MOESP followed by `--refine` (output-error refinement; every start ends at the same minimum).
 DAISY_HANKEL_METHODS = [
-    f"{m}{bd}" for bd in ("", "+sim", "+n4bd") for m in HANKEL_METHODS + ["pi-moesp"]
+    f"{m}{bd}" for bd in ("", "+sim", "+n4bd") for m in ["moesp", "n4sid", "cva", "pi-moesp"]
 ] + ["moesp+refine"]
 
 
@@ -190,6 +193,8 @@ def hankel_identify(csv, val_csv, m, l_, n, s, method, work, limit, true_poles, 
         args += ["--bd", "n4sid"]
     if "refine" in options:
         args.append("--refine")
+    if "stable" in options:
+        args.append("--stable")
     walls, timings = [], []
     res = None
     for _ in range(repeats):
@@ -246,7 +251,7 @@ def id_case(case, data_dir, work, limit, run_peers=True):
     entry = {"case": name, "n": n, "m": m, "l": l_, "N": N, "noise": noise, "s": s, "seed": seed,
              "data": str(csv.relative_to(HERE.parent)) if csv.is_relative_to(HERE.parent) else str(csv),
              "true_spectral_radius": max(abs(p) for p in true_poles), "hankel": {}, "peers": {}}
-    for method in HANKEL_METHODS:
+    for method in ID_HANKEL_METHODS:
         r = hankel_identify(csv, val, m, l_, n, s, method, work, limit, true_poles, uv, yv)
         entry["hankel"][method] = r
         log(name, f"hankel:{method}", r)
