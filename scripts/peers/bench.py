@@ -545,8 +545,8 @@ def markdown(res):
     if res.get("daisy_hankel"):
         L += ["", "## DaISy: hankel against the better of SLICOT and SIPPY (per output)", "",
               "Per output: the target (the best of the trusted SLICOT and SIPPY variants, and which one), one "
-              "hankel configuration (`moesp+refine`), and the best of hankel's configurations (and which one), "
-              "the same kind of maximum the target takes.", "",
+              "hankel configuration (`moesp+refine`), and the best of hankel's stable models over its configurations "
+              "(and which one), the same kind of maximum the target takes.", "",
               "| set | output | target | by | hankel moesp+refine | best hankel | by |",
               "|---|---|---:|---|---:|---:|---|"]
         peers_best = {}
@@ -560,7 +560,9 @@ def markdown(res):
             for j, t in enumerate(e["target"]):
                 who = max((v[j] for v in (best.get("slicot"), best.get("sippy")) if v and v[j]),
                           key=lambda v: v["fit"], default={}).get("by", "")
-                ok = {m: r for m in DAISY_HANKEL_METHODS if (r := e.get(m, {})).get("status") == "ok"}
+                # Only stable models count: the data come from stable plants.
+                ok = {m: r for m in DAISY_HANKEL_METHODS
+                      if (r := e.get(m, {})).get("status") == "ok" and r.get("stable")}
                 ref = ok.get("moesp+refine")
                 ref_fit = ref["fit"][j] if ref else None
                 top = max(ok.items(), key=lambda kv: kv[1]["fit"][j], default=(None, None))
