@@ -87,6 +87,7 @@ fn fixtures() -> Scratch {
         "unstable.json",
         &model("[[1.5, 0, 0], [0, 1.2, 0], [0, 0, 0.3]]", "[[1], [1], [1]]", "[[1, 1, 1]]", "[[0]]", "0.001"),
     );
+    s.write("all_unstable.json", &model("[[1.5, 0], [0, 1.2]]", "[[1], [1]]", "[[1, 1]]", "[[0]]", "0.001"));
     s.write("continuous.json", &model("[[-1]]", "[[1]]", "[[1]]", "[[0]]", "null"));
     s.write("empty.json", "");
     s.write("params_bad.json", "{\"physical\": ");
@@ -229,6 +230,12 @@ const CASES: &[Case] = &[
     case("reduce m.json --order 5 --out out.json", 2, "--order"),
     case("reduce m.json --order 0 --out out.json", 2, "--order"),
     case("reduce unstable.json --order 1 --out out.json", 2, "2 unstable poles"),
+    case(
+        "reduce unstable.json --order 1 --drop-unstable --out out.json",
+        2,
+        "stable part, 2 unstable pole(s) dropped",
+    ),
+    case("reduce all_unstable.json --order 1 --drop-unstable --out out.json", 2, "leaves nothing to reduce"),
     case("reduce m.json --order 1 --out m.json", 2, "refusing to overwrite an input"),
     case("reduce bad_b.json --order 1 --out out.json", 2, "key `b`"),
     case("convert pole0.json --to continuous --out out.json", 1, "no real ZOH equivalent"),

@@ -87,6 +87,11 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     };
     let dropped_poles = if dropped > 0 { unstable_pole_list(&model.system, &file)? } else { String::new() };
     let sys = &stable;
+    if sys.order() == 0 {
+        return Err(CliError::input(format!(
+            "{file}: --drop-unstable leaves nothing to reduce: all {dropped} poles are unstable ({dropped_poles})"
+        )));
+    }
     if args.order == 0 || args.order >= sys.order() {
         return Err(CliError::input(format!(
             "--order: expected 1 ≤ R < {} (the order of {file}{}), got {}",
