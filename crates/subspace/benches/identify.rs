@@ -150,6 +150,19 @@ fn mimo2x2_1e5_s10_correlation_pass(bencher: divan::Bencher) {
     });
 }
 
+#[divan::bench(sample_count = 20)]
+fn mimo2x2_1e4_s10_order8_full_run(bencher: divan::Bencher) {
+    let settings = Identification::builder().horizon(10).order(Order::Fixed(8)).build().unwrap();
+    let e = &*MIMO;
+    let short = Experiment {
+        u: e.u.subrows(0, 10_000).to_owned(),
+        y: e.y.subrows(0, 10_000).to_owned(),
+        source: "bench 2x2 N=10000 order 8".into(),
+    };
+    let e = std::slice::from_ref(&short);
+    bencher.bench(|| divan::black_box(settings.run(e, 1.0).unwrap()));
+}
+
 #[divan::bench(sample_count = 10)]
 fn mimo2x2_1e5_s10_order8_full_run(bencher: divan::Bencher) {
     let settings = Identification::builder().horizon(10).order(Order::Fixed(8)).build().unwrap();
