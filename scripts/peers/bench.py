@@ -514,7 +514,7 @@ def markdown(res):
         + ", ".join(f"{k} {v}" for k, v in res["versions"].items() if v)
         + f"; hankel: `{res['hankel_bin']}`" + (" (quick mode)" if res["quick"] else ""),
         "",
-        f"BLAS threads: OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS', 'unset')} (hankel computes on one "
+        f"BLAS threads: OPENBLAS_NUM_THREADS={res.get('blas_threads', 'not recorded')} (hankel computes on one "
         "thread). "
         "Times: median of several runs (5 if a run takes < 1 s, 3 if < 20 s, else 1); for peers only the "
         "identification / reduction / response call, in-process; for hankel its own `timing` JSON (t hankel) and "
@@ -660,6 +660,7 @@ def main():
     if args.daisy:
         return
     res = {"machine": common.machine_info(), "versions": common.peer_versions(), "quick": args.quick,
+           "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS", "unset"),
            "hankel_bin": hankel_cli.binary(), "limit_s": args.limit, "identification": []}
     only = set(args.only.split(",")) if args.only else None
     for case in ID_CASES:
