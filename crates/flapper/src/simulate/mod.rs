@@ -7,8 +7,9 @@
 //! in closed form, and the sensor's low-pass filter, advanced over each substep by its exact
 //! response to the cubic Hermite interpolant of its input (see `plant::SensorFilter`). The lift
 //! sensor, linear and without feedback on the mechanics, is advanced by its RK4 step written
-//! as a linear map of its state and the four stage forcings (the same step, up to rounding). The sample `y_k` is read at `t_k`,
-//! before `u_k` acts (a strictly proper sampled system, as an A/D converter sees it):
+//! as a linear map of its state and the four stage forcings (the same step, up to rounding).
+//! The sample `y_k` is read at `t_k`, before `u_k` acts (a strictly proper sampled system, as
+//! an A/D converter sees it):
 //!
 //! ```text
 //! y_k = ADC( gain · Q_res( s₁(t_k) + n_k ) ) / gain
