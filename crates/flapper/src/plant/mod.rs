@@ -117,26 +117,6 @@ pub mod idx {
 /// The plant's state vector.
 pub type State = [f64; STATES];
 
-/// Number of states RK4 integrates in the simulation (the [`State`] without `V`, `S1`, `S2`,
-/// `Q`, `QD`: the linear parts, advanced outside).
-pub const REDUCED: usize = 5;
-/// Indices into the [`Reduced`] state.
-pub mod ridx {
-    /// Tip deflection relative to the airframe (m).
-    pub const X: usize = 0;
-    /// Its velocity (m/s).
-    pub const XD: usize = 1;
-    /// Mount displacement (m).
-    pub const Z: usize = 2;
-    /// Its velocity (m/s).
-    pub const ZD: usize = 3;
-    /// Bouc–Wen hysteresis variable (V).
-    pub const H: usize = 4;
-}
-
-/// The states RK4 integrates, indexed by [`ridx`].
-pub type Reduced = [f64; REDUCED];
-
 /// Everything the plant computes at one instant besides the derivative.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Signals {
@@ -156,11 +136,6 @@ pub struct Signals {
     pub measured: f64,
     /// Lift-sensor reading before noise (N).
     pub lift_sensor: f64,
-    /// The lift sensor's forcing `F = ω² F_L + 2ζω³ m_w ż_w + ω⁴ m_w z_w`, so that
-    /// `q̈ = F − ω² q − 2ζω q̇` (N/s²).
-    pub lift_forcing: f64,
-    /// `ω² m_w z_w`, the reading's offset: `lift_sensor = q − ω² m_w z_w` (N).
-    pub lift_offset: f64,
 }
 
 #[derive(Debug, Clone)]
@@ -585,21 +560,6 @@ impl Plant {
         }
     }
 
-    /// [`Plant::measured`] on the [`Reduced`] state.
-    #[inline]
-    pub fn measured_reduced(&self, s: &Reduced) -> (f64, f64) {
-        let (tip, tipd) = (s[ridx::X] + s[ridx::Z], s[ridx::XD] + s[ridx::ZD]);
-        match self.sensor_kind {
-            SensorKind::Laser => (tip, tipd),
-            SensorKind::Force => (self.k_s * tip, self.k_s * tipd),
-        }
-    }
-
-    /// The lift sensor `(ω, ζ)` (rad/s, 1), if there is one.
-    pub fn lift_sensor(&self) -> Option<(f64, f64)> {
-        self.lift_sensor
-    }
-
     /// The sensor filter for an integration step `h` (s).
     pub fn sensor_filter(&self, h: f64) -> SensorFilter {
         SensorFilter::new(self.sensor_order, self.sensor_omega, h)
@@ -692,8 +652,8 @@ impl Plant {
 
     /// The actuator force and the (field-dependent) actuator stiffness at voltage `v`.
     #[inline]
-    fn actuator(&self, v: f64, h: f64) -> (f64, f64) {
-        let mut f = self.force_per_volt * (v - h);
+    fn actuator(&self, v: f64, s: &State) -> (f64, f64) {
+        let mut f = self.force_per_volt * (v - s[idx::H]);
         if let Some(fs) = self.saturation {
             f = fs * (f / fs).tanh();
         }
@@ -714,38 +674,13 @@ impl Plant {
     /// computes them once per sample for every RK4 stage).
     #[inline(always)]
     pub fn evaluate_at(&self, t: f64, v: f64, vdot: f64, s: &State, ds: &mut State) -> Signals {
-        let r = [s[idx::X], s[idx::XD], s[idx::Z], s[idx::ZD], s[idx::H]];
-        let mut dr = [0.0; REDUCED];
-        let mut sig = self.evaluate_reduced(t, v, vdot, &r, &mut dr);
-        ds[idx::X] = dr[ridx::X];
-        ds[idx::XD] = dr[ridx::XD];
-        ds[idx::Z] = dr[ridx::Z];
-        ds[idx::ZD] = dr[ridx::ZD];
-        ds[idx::V] = 0.0;
-        ds[idx::H] = dr[ridx::H];
-        ds[idx::S1] = 0.0;
-        ds[idx::S2] = 0.0;
-        let (q, qd) = (s[idx::Q], s[idx::QD]);
-        let (w, zeta) = self.lift_sensor.unwrap_or((0.0, 0.0));
-        ds[idx::Q] = if self.lift_sensor.is_some() { qd } else { 0.0 };
-        ds[idx::QD] = sig.lift_forcing - w * w * q - 2.0 * zeta * w * qd;
-        sig.lift_sensor = if self.lift_sensor.is_some() { q - sig.lift_offset } else { 0.0 };
-        sig
-    }
-
-    /// [`Plant::evaluate_at`] on the [`Reduced`] state: only the states RK4 integrates (the
-    /// amplifier, the output filter and the lift sensor are linear and advanced outside, so they
-    /// are left out of the RK4 arithmetic, which does the same operations on the remaining
-    /// states). The lift sensor's forcing is returned in the signals; `lift_sensor` is left 0.
-    #[inline(always)]
-    pub fn evaluate_reduced(&self, t: f64, v: f64, vdot: f64, s: &Reduced, ds: &mut Reduced) -> Signals {
-        let (x, xd) = (s[ridx::X], s[ridx::XD]);
-        let (z, zd) = (s[ridx::Z], s[ridx::ZD]);
+        let (x, xd) = (s[idx::X], s[idx::XD]);
+        let (z, zd) = (s[idx::Z], s[idx::ZD]);
         let (g, g1, g2) = self.kinematics(x);
         let phidot = g1 * xd;
         let wing = self.wing(t, phidot);
         let (alpha, drag, lift) = (wing.alpha, wing.drag, wing.lift);
-        let (fa, k_a) = self.actuator(v, s[ridx::H]);
+        let (fa, k_a) = self.actuator(v, s);
         let tip = x + z;
         // The generalised force on x is `q1 = q_rest − g' r_cp F_D`. The drag is the last input
         // to be known in an RK4 stage (it needs φ̇, which needs the stage's ẋ, then a table
@@ -771,45 +706,40 @@ impl Plant {
                 )
             }
         };
-        ds[ridx::X] = xd;
-        ds[ridx::XD] = xdd;
-        ds[ridx::Z] = zd;
-        ds[ridx::ZD] = zdd;
+        ds[idx::X] = xd;
+        ds[idx::XD] = xdd;
+        ds[idx::Z] = zd;
+        ds[idx::ZD] = zdd;
         ds[idx::V] = 0.0;
-        ds[ridx::H] = match self.hysteresis {
+        ds[idx::H] = match self.hysteresis {
             None => 0.0,
             Some((a, beta, gamma)) => {
-                let h = s[ridx::H];
+                let h = s[idx::H];
                 a * vdot - beta * vdot.abs() * h - gamma * vdot * h.abs()
             }
         };
-        let measured = match self.sensor_kind {
-            SensorKind::Laser => tip,
-            SensorKind::Force => self.k_s * tip,
-        };
+        let measured = self.measured(s).0;
+        ds[idx::S1] = 0.0;
+        ds[idx::S2] = 0.0;
         let z_w = -self.wing_cm * wing.sin_alpha;
-        let (lift_forcing, lift_offset) = match self.lift_sensor {
-            None => (0.0, 0.0),
+        let lift_sensor = match self.lift_sensor {
+            None => {
+                ds[idx::Q] = 0.0;
+                ds[idx::QD] = 0.0;
+                0.0
+            }
             Some((w, zeta)) => {
                 let phiddot = g2 * xd * xd + g1 * xdd;
                 let zd_w = -self.wing_cm * (wing.dsin_alpha_dphidot * phiddot + wing.sin_alpha_rate_t);
                 let mw = self.wing_mass;
-                let forcing = w * w * lift + 2.0 * zeta * w * w * w * mw * zd_w + w.powi(4) * mw * z_w;
-                (forcing, w * w * mw * z_w)
+                ds[idx::Q] = s[idx::QD];
+                ds[idx::QD] = w * w * (lift - s[idx::Q]) - 2.0 * zeta * w * s[idx::QD]
+                    + 2.0 * zeta * w * w * w * mw * zd_w
+                    + w.powi(4) * mw * z_w;
+                s[idx::Q] - w * w * mw * z_w
             }
         };
-        Signals {
-            phi: g,
-            phidot,
-            alpha,
-            drag,
-            lift,
-            actuator_force: fa,
-            measured,
-            lift_sensor: 0.0,
-            lift_forcing,
-            lift_offset,
-        }
+        Signals { phi: g, phidot, alpha, drag, lift, actuator_force: fa, measured, lift_sensor }
     }
 
     /// The state at rest with zero drive (the lift sensor's `q` offset by the wing's weight arm).
@@ -826,7 +756,7 @@ impl Plant {
     pub fn mechanical_energy(&self, s: &State) -> f64 {
         let (x, xd, z, zd) = (s[idx::X], s[idx::XD], s[idx::Z], s[idx::ZD]);
         let (g, g1, _) = self.kinematics(x);
-        let (_, k_a) = self.actuator(s[idx::V], s[idx::H]);
+        let (_, k_a) = self.actuator(s[idx::V], s);
         let (m_m, k_m) = self.mount.map(|(m, k, _)| (m, k)).unwrap_or((0.0, 0.0));
         0.5 * self.m_a * (xd + zd).powi(2)
             + 0.5 * self.j_phi * (g1 * xd).powi(2)

@@ -5,11 +5,8 @@
 //! the mechanics, are advanced exactly instead of by RK4 (whose stability would otherwise bound
 //! the step): the first-order amplifier, whose held input makes its output an exponential known
 //! in closed form, and the sensor's low-pass filter, advanced over each substep by its exact
-//! response to the cubic Hermite interpolant of its input (see `plant::SensorFilter`). The lift
-//! sensor, linear and without feedback on the mechanics, is advanced by its RK4 step written
-//! as a linear map of its state and the four stage forcings (the same step, up to rounding).
-//! The sample `y_k` is read at `t_k`, before `u_k` acts (a strictly proper sampled system, as
-//! an A/D converter sees it):
+//! response to the cubic Hermite interpolant of its input (see `plant::SensorFilter`). The sample `y_k` is read at `t_k`,
+//! before `u_k` acts (a strictly proper sampled system, as an A/D converter sees it):
 //!
 //! ```text
 //! y_k = ADC( gain · Q_res( s₁(t_k) + n_k ) ) / gain
@@ -23,7 +20,7 @@
 use crate::error::{Error, Result};
 use crate::excitation::{Excitation, ExcitationKind};
 use crate::log::Log;
-use crate::plant::{Plant, REDUCED, Reduced, idx, ridx};
+use crate::plant::{Plant, STATES, State, idx};
 use crate::preset::Preset;
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
@@ -137,82 +134,31 @@ fn column_descriptions(preset: &Preset) -> serde_json::Value {
     })
 }
 
-/// The classical RK4 step of the lift sensor `q̈ = F − ω² q − 2ζω q̇` written out as the linear
-/// map it is: `(q, q̇) ← R (q, q̇) + Σᵢ gᵢ Fᵢ`, with `Fᵢ` the forcing at the four RK4 stages.
-/// The sensor does not act back on the mechanics, so taking it out of the RK4 state changes
-/// nothing but rounding, and leaves the mechanical RK4 stages shorter.
-#[derive(Debug, Clone, Copy)]
-struct LiftSensorStep {
-    r: [[f64; 2]; 2],
-    g: [[f64; 2]; 4],
-}
-
-impl LiftSensorStep {
-    fn new(w: f64, zeta: f64, h: f64) -> LiftSensorStep {
-        // One literal RK4 step from `s` with stage forcings `f`; the map is linear in both, so
-        // its columns on unit vectors are `R` and the `gᵢ`.
-        let step = |s: [f64; 2], f: [f64; 4]| -> [f64; 2] {
-            let rhs = |q: [f64; 2], f: f64| [q[1], f - w * w * q[0] - 2.0 * zeta * w * q[1]];
-            let k1 = rhs(s, f[0]);
-            let k2 = rhs([s[0] + 0.5 * h * k1[0], s[1] + 0.5 * h * k1[1]], f[1]);
-            let k3 = rhs([s[0] + 0.5 * h * k2[0], s[1] + 0.5 * h * k2[1]], f[2]);
-            let k4 = rhs([s[0] + h * k3[0], s[1] + h * k3[1]], f[3]);
-            std::array::from_fn(|i| s[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
-        };
-        let (c0, c1) = (step([1.0, 0.0], [0.0; 4]), step([0.0, 1.0], [0.0; 4]));
-        let unit = |i: usize| std::array::from_fn(|j| if i == j { 1.0 } else { 0.0 });
-        LiftSensorStep {
-            r: [[c0[0], c1[0]], [c0[1], c1[1]]],
-            g: std::array::from_fn(|i| step([0.0, 0.0], unit(i))),
-        }
-    }
-
-    #[inline(always)]
-    fn advance(&self, q: &mut f64, qd: &mut f64, f: [f64; 4]) {
-        let (a, b) = (*q, *qd);
-        let (r, g) = (&self.r, &self.g);
-        *q = (r[0][0] * a + r[0][1] * b)
-            + (g[0][0] * f[0] + g[1][0] * f[1])
-            + (g[2][0] * f[2] + g[3][0] * f[3]);
-        *qd = (r[1][0] * a + r[1][1] * b)
-            + (g[0][1] * f[0] + g[1][1] * f[1])
-            + (g[2][1] * f[2] + g[3][1] * f[3]);
-    }
-}
-
 /// One classical RK4 step (as [`crate::integrator::rk4_step`], the same arithmetic in the same
 /// order) with the first stage's derivative `k1` given and the amplifier output `(V, V̇)` at the
 /// middle and the end of the step (called with the plant rather than a closure so that all three
-/// evaluations are inlined). Returns the lift sensor's forcing at stages 2, 3 and 4.
+/// evaluations are inlined).
 #[inline(always)]
-fn rk4_step_from_k1(
-    plant: &Plant,
-    t: f64,
-    h: f64,
-    [mid, end]: [(f64, f64); 2],
-    k1: &Reduced,
-    x: &mut Reduced,
-) -> [f64; 3] {
-    let mut k2 = [0.0; REDUCED];
-    let mut k3 = [0.0; REDUCED];
-    let mut k4 = [0.0; REDUCED];
-    let mut stage = [0.0; REDUCED];
-    for i in 0..REDUCED {
+fn rk4_step_from_k1(plant: &Plant, t: f64, h: f64, [mid, end]: [(f64, f64); 2], k1: &State, x: &mut State) {
+    let mut k2 = [0.0; STATES];
+    let mut k3 = [0.0; STATES];
+    let mut k4 = [0.0; STATES];
+    let mut stage = [0.0; STATES];
+    for i in 0..STATES {
         stage[i] = x[i] + 0.5 * h * k1[i];
     }
-    let f2 = plant.evaluate_reduced(t + 0.5 * h, mid.0, mid.1, &stage, &mut k2).lift_forcing;
-    for i in 0..REDUCED {
+    plant.evaluate_at(t + 0.5 * h, mid.0, mid.1, &stage, &mut k2);
+    for i in 0..STATES {
         stage[i] = x[i] + 0.5 * h * k2[i];
     }
-    let f3 = plant.evaluate_reduced(t + 0.5 * h, mid.0, mid.1, &stage, &mut k3).lift_forcing;
-    for i in 0..REDUCED {
+    plant.evaluate_at(t + 0.5 * h, mid.0, mid.1, &stage, &mut k3);
+    for i in 0..STATES {
         stage[i] = x[i] + h * k3[i];
     }
-    let f4 = plant.evaluate_reduced(t + h, end.0, end.1, &stage, &mut k4).lift_forcing;
-    for i in 0..REDUCED {
+    plant.evaluate_at(t + h, end.0, end.1, &stage, &mut k4);
+    for i in 0..STATES {
         x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
     }
-    [f2, f3, f4]
 }
 
 /// `v` rounded to the nearest integer, ties away from zero: `f64::round` without the libm call
@@ -249,12 +195,7 @@ pub fn simulate(preset: &Preset, config: &SimulationConfig, progress: &mut dyn F
     let u = config.excitation.generate(config.amplitude_v, config.fs_hz, n, config.seed)?;
     let plant = Plant::new(preset)?;
     let (x_lo, x_hi) = plant.x_range();
-    let rest = plant.rest_state();
-    // RK4 integrates only the mechanics, hysteresis and lift sensor (`Reduced`); the amplifier
-    // voltage and the output filter, advanced exactly, are kept beside it.
-    let mut state: Reduced = [rest[idx::X], rest[idx::XD], rest[idx::Z], rest[idx::ZD], rest[idx::H]];
-    let (mut voltage_state, mut s1, mut s2) = (rest[idx::V], rest[idx::S1], rest[idx::S2]);
-    let (mut q, mut qd) = (rest[idx::Q], rest[idx::QD]);
+    let mut state: State = plant.rest_state();
     let mut noise_rng = Xoshiro256PlusPlus::seed_from_u64(config.seed ^ 0x6a09_e667_f3bc_c908);
     let mut lift_rng = Xoshiro256PlusPlus::seed_from_u64(config.seed ^ 0xbb67_ae85_84ca_a73b);
     let sensor = preset.sensor;
@@ -264,20 +205,19 @@ pub fn simulate(preset: &Preset, config: &SimulationConfig, progress: &mut dyn F
     let h = dt / config.substeps as f64;
     let filter = plant.sensor_filter(h);
     let decay = plant.decay_table(h, config.substeps);
-    let lift_step = plant.lift_sensor().map(|(w, zeta)| LiftSensorStep::new(w, zeta, h));
     // k1 of the first RK4 stage of a sample is the derivative at the sample instant, which is
     // evaluated anyway for the logged signals: it is computed once.
-    let mut k1 = [0.0; REDUCED];
+    let mut k1 = [0.0; STATES];
     // One sample: the logged row at t_k, then the plant advanced to t_{k+1}.
     let mut sample = |k: usize, uk: f64| -> Result<[f64; COLUMNS.len()]> {
         let t = k as f64 * dt;
         let (omega, target) = plant.amplifier(uk);
-        let v0 = voltage_state;
+        let v0 = state[idx::V];
         // The amplifier output at the stage times j·h/2 (exact, see `plant::Drive`).
         let voltage = |j: usize| decay.voltage(omega, v0, target, j);
         let (v, vdot) = voltage(0);
-        let sig = plant.evaluate_reduced(t, v, vdot, &state, &mut k1);
-        let clean = s1;
+        let sig = plant.evaluate_at(t, v, vdot, &state, &mut k1);
+        let clean = state[idx::S1];
         let mut y = clean;
         if sensor.noise_rms > 0.0 {
             let w: f64 = StandardNormal.sample(&mut noise_rng);
@@ -288,7 +228,7 @@ pub fn simulate(preset: &Preset, config: &SimulationConfig, progress: &mut dyn F
             let volts = (sensor.gain * y).clamp(-range, range);
             y = quantise(volts, step) / sensor.gain;
         }
-        let mut lift_reading = if lift_step.is_some() { q - sig.lift_offset } else { 0.0 };
+        let mut lift_reading = sig.lift_sensor;
         if lift_noise > 0.0 {
             let w: f64 = StandardNormal.sample(&mut lift_rng);
             lift_reading += lift_noise * w;
@@ -298,46 +238,44 @@ pub fn simulate(preset: &Preset, config: &SimulationConfig, progress: &mut dyn F
             uk,
             y,
             clean,
-            state[ridx::X],
-            state[ridx::X] + state[ridx::Z],
-            state[ridx::Z],
+            state[idx::X],
+            state[idx::X] + state[idx::Z],
+            state[idx::Z],
             sig.phi,
             sig.phidot,
             sig.alpha,
             sig.drag,
             sig.lift,
             lift_reading,
-            voltage_state,
+            state[idx::V],
             sig.actuator_force,
-            state[ridx::H],
+            state[idx::H],
         ];
-        let mut f1 = sig.lift_forcing;
         for j in 0..config.substeps {
             let tj = t + j as f64 * h;
             if j > 0 {
                 let (v, vdot) = voltage(2 * j);
-                f1 = plant.evaluate_reduced(tj, v, vdot, &state, &mut k1).lift_forcing;
+                plant.evaluate_at(tj, v, vdot, &state, &mut k1);
             }
-            let (m0, md0) = plant.measured_reduced(&state);
+            let (m0, md0) = plant.measured(&state);
             let (mid, end) = (voltage(2 * j + 1), voltage(2 * j + 2));
-            let [f2, f3, f4] = rk4_step_from_k1(&plant, tj, h, [mid, end], &k1, &mut state);
-            if let Some(step) = &lift_step {
-                step.advance(&mut q, &mut qd, [f1, f2, f3, f4]);
-            }
-            let (m1, md1) = plant.measured_reduced(&state);
+            rk4_step_from_k1(&plant, tj, h, [mid, end], &k1, &mut state);
+            let (m1, md1) = plant.measured(&state);
+            let (mut s1, mut s2) = (state[idx::S1], state[idx::S2]);
             filter.advance(&mut s1, &mut s2, [m0, h * md0, m1, h * md1]);
+            state[idx::S1] = s1;
+            state[idx::S2] = s2;
         }
-        voltage_state = voltage(2 * config.substeps).0;
+        state[idx::V] = voltage(2 * config.substeps).0;
         // `v·0` is NaN exactly for a non-finite `v`: one test for the whole state.
-        let outside = (voltage_state * 0.0 + s1 * 0.0) + (s2 * 0.0 + (q * 0.0 + qd * 0.0));
-        if state.iter().fold(outside, |acc, v| acc + v * 0.0).is_nan() {
+        if state.iter().fold(0.0, |acc, v| acc + v * 0.0).is_nan() {
             return Err(Error::Diverged { t: t + dt });
         }
-        if state[ridx::X] < x_lo || state[ridx::X] > x_hi {
+        if state[idx::X] < x_lo || state[idx::X] > x_hi {
             return Err(Error::Config(format!(
                 "at t = {:.6} s the actuator tip reached x = {:.1} um, outside the fourbar's range [{:.1}, {:.1}] um; reduce the amplitude",
                 t + dt,
-                state[ridx::X] * 1e6,
+                state[idx::X] * 1e6,
                 x_lo * 1e6,
                 x_hi * 1e6
             )));
