@@ -625,8 +625,33 @@ impl Identification {
         let gamma = proj.observability(n);
         let mut ac = system::a_c_from_observability(gamma.as_ref(), l, false)?;
         let mut stable_enforced = false;
+        // With the data at hand, an unstable A is mended by reflecting only its unstable poles and
+        // re-estimating B, D and x0 for it by simulation-error least squares; from a stream (or
+        // when the reflection is ill-conditioned) by Maciejowski's stable shift equation.
+        let mut reflected = false;
         let poles = system::eigenvalues(&ac.a)?;
-        if self.stable && poles.iter().any(|z| z.norm() >= 1.0) {
+        let reflection = match (self.stable && poles.iter().any(|z| z.norm() >= 1.0), data) {
+            (true, Some(_)) => system::reflect_unstable_poles(&ac.a)?,
+            _ => None,
+        };
+        if let Some(a_reflected) = reflection {
+            let after = system::eigenvalues(&a_reflected)?;
+            let moved: Vec<String> = system::match_poles(&poles, &after)
+                .into_iter()
+                .filter(|(z, _)| z.norm() >= 1.0)
+                .map(|(z, w)| {
+                    format!("{} (|z| = {:.4}) → {} (|z| = {:.4})", fmt_c(z), z.norm(), fmt_c(w), w.norm())
+                })
+                .collect();
+            warnings.push(format!(
+                "A was unstable; its unstable poles were reflected into the unit circle (z → 1/z̄), the others kept: {}; \
+                 B, D and x0 were then estimated by simulation-error least squares",
+                moved.join("; ")
+            ));
+            ac.a = a_reflected;
+            stable_enforced = true;
+            reflected = true;
+        } else if self.stable && poles.iter().any(|z| z.norm() >= 1.0) {
             let st = system::a_c_from_observability(gamma.as_ref(), l, true)?;
             let after = system::eigenvalues(&st.a)?;
             let moved: Vec<String> = system::match_poles(&poles, &after)
@@ -663,7 +688,8 @@ impl Identification {
                 total_samples,
             )?,
         };
-        let (b, d, x0, x0_conditions, bd_condition) = match (self.bd_method, data) {
+        let bd_method = if reflected { BdMethod::SimulationError } else { self.bd_method };
+        let (b, d, x0, x0_conditions, bd_condition) = match (bd_method, data) {
             (BdMethod::SimulationError, Some(exps)) => {
                 let fit = system::simulation_least_squares(exps, &a, &c, m, self.feedthrough)?;
                 (fit.b, fit.d, fit.x0, Vec::new(), fit.condition)
@@ -723,7 +749,7 @@ impl Identification {
             order_reason: order_reason.clone(),
             ac_condition: ac.condition,
             stable_enforced,
-            bd_method: match (self.bd_method, data) {
+            bd_method: match (bd_method, data) {
                 (BdMethod::SimulationError, None) => BdMethod::States,
                 (bd, _) => bd,
             },

@@ -489,8 +489,9 @@ fn solve_normal(normal: &Mat<f64>, rhs: &Mat<f64>, what: &str) -> Result<Lstsq, 
 /// ```
 ///
 /// linear in `θ = [x0 (per experiment); vec B; vec D]`. The regressors for `vec B` are the outputs
-/// `C Ξ_q(k)` of `Ξ_q(k+1) = A Ξ_q(k) + u_q(k) I` (one `n × n` simulation per input), so the cost
-/// is `O(N m n³)` and the normal equations are accumulated sample by sample.
+/// `R_q(k) = C Ξ_q(k)` of `Ξ_q(k+1) = A Ξ_q(k) + u_q(k) I`; since `Ξ_q(k)` is a polynomial in `A`
+/// they follow `R_q(k+1) = R_q(k) A + u_q(k) C`, so the cost is `O(N m l n²)` for the regressors
+/// plus `O(N l (n + nm)²)` for the normal equations, accumulated block by block.
 pub fn simulation_least_squares(
     experiments: &[Experiment],
     a: &Mat<f64>,
@@ -505,54 +506,87 @@ pub fn simulation_least_squares(
     let nt = ne * n + nb + nd;
     let mut normal = Mat::<f64>::zeros(nt, nt);
     let mut rhs = Mat::<f64>::zeros(nt, 1);
-    let mut row = vec![0.0; nt];
-    let mut nz: Vec<usize> = Vec::with_capacity(n + nb + nd);
+    // Regressor rows are collected `ROWS` at a time and the normal equations updated by one matrix
+    // product per block (`ΦᵀΦ`, `Φᵀy`).
+    const ROWS: usize = 128;
+    let mut phi = Mat::<f64>::zeros(ROWS, nt);
+    let mut ys = Mat::<f64>::zeros(ROWS, 1);
+    let mut filled = 0;
+    let flush = |phi: &Mat<f64>, ys: &Mat<f64>, rows: usize, normal: &mut Mat<f64>, rhs: &mut Mat<f64>| {
+        use faer::linalg::matmul::matmul;
+        let (p, y) = (phi.as_ref().subrows(0, rows), ys.as_ref().subrows(0, rows));
+        matmul(normal.as_mut(), faer::Accum::Add, p.transpose(), p, 1.0, faer::Par::Seq);
+        matmul(rhs.as_mut(), faer::Accum::Add, p.transpose(), y, 1.0, faer::Par::Seq);
+    };
+    // Aᵀ row-major (= A column-major): row p of Aᵀ is column p of A, so `v A` is n dot products
+    // over contiguous memory. Plain loops: a library matrix product per sample costs more in
+    // dispatch than the l n² multiply-adds themselves.
+    let at: Vec<f64> = (0..n).flat_map(|p| (0..n).map(move |j| a[(j, p)])).collect();
+    let times_a = |v: &[f64], out: &mut [f64]| {
+        for (p, o) in out.iter_mut().enumerate() {
+            *o = v.iter().zip(&at[p * n..(p + 1) * n]).map(|(x, y)| x * y).sum();
+        }
+    };
+    let c_rows: Vec<Vec<f64>> = (0..l).map(|i| (0..n).map(|p| c[(i, p)]).collect()).collect();
+    let c_size = c_rows.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
     for (ei, e) in experiments.iter().enumerate() {
-        let mut cak = c.clone();
-        let mut xi: Vec<Mat<f64>> = (0..m).map(|_| Mat::zeros(n, n)).collect();
+        // Rows of C A^k (the x0 regressors), and R_q(k) = C Ξ_q(k), Ξ_q(k) = Σ_{j<k} A^{k−1−j} u_q(j):
+        // Ξ_q is a polynomial in A, so it commutes with A and R_q(k+1) = R_q(k) A + u_q(k) C
+        // (l n² per input and sample, not n³).
+        let mut cak: Vec<Vec<f64>> = c_rows.clone();
+        let mut x0_live = true;
+        let mut r: Vec<Vec<Vec<f64>>> = (0..m).map(|_| vec![vec![0.0; n]; l]).collect();
+        let mut next = vec![0.0; n];
         for t in 0..e.u.nrows() {
-            let cxi: Vec<Mat<f64>> = xi.iter().map(|x| c * x).collect();
             for i in 0..l {
-                nz.clear();
                 for p in 0..n {
-                    row[ei * n + p] = cak[(i, p)];
-                    nz.push(ei * n + p);
+                    phi[(filled, ei * n + p)] = cak[i][p];
                 }
-                for (q, cx) in cxi.iter().enumerate() {
+                for (q, rq) in r.iter().enumerate() {
                     for p in 0..n {
-                        let idx = ne * n + q * n + p;
-                        row[idx] = cx[(i, p)];
-                        nz.push(idx);
+                        phi[(filled, ne * n + q * n + p)] = rq[i][p];
                     }
                 }
                 if feedthrough {
                     for q in 0..m {
-                        let idx = ne * n + nb + q * l + i;
-                        row[idx] = e.u[(t, q)];
-                        nz.push(idx);
+                        phi[(filled, ne * n + nb + q * l + i)] = e.u[(t, q)];
                     }
                 }
-                let yv = e.y[(t, i)];
-                for &p in &nz {
-                    rhs[(p, 0)] += row[p] * yv;
-                    for &q in &nz {
-                        normal[(p, q)] += row[p] * row[q];
-                    }
-                }
-                for &p in &nz {
-                    row[p] = 0.0;
+                ys[(filled, 0)] = e.y[(t, i)];
+                filled += 1;
+                if filled == ROWS {
+                    flush(&phi, &ys, filled, &mut normal, &mut rhs);
+                    phi.fill(0.0);
+                    filled = 0;
                 }
             }
-            for (q, x) in xi.iter_mut().enumerate() {
-                let mut next = a * &*x;
+            for (q, rq) in r.iter_mut().enumerate() {
                 let uq = e.u[(t, q)];
-                for p in 0..n {
-                    next[(p, p)] += uq;
+                for (row, ci) in rq.iter_mut().zip(&c_rows) {
+                    times_a(row, &mut next);
+                    for ((x, nx), cv) in row.iter_mut().zip(&next).zip(ci) {
+                        *x = nx + uq * cv;
+                    }
                 }
-                *x = next;
             }
-            cak = &cak * a;
+            // Once C A^k has decayed below 1e-13 ‖C‖ its rows cannot change x0: they stay zero from
+            // then on (updating them would soon run into subnormal numbers, a hundred times slower).
+            if x0_live {
+                for row in cak.iter_mut() {
+                    times_a(row, &mut next);
+                    row.copy_from_slice(&next);
+                }
+                let size = cak.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
+                if size < 1e-13 * c_size {
+                    cak.iter_mut().flatten().for_each(|v| *v = 0.0);
+                    x0_live = false;
+                }
+            }
         }
+        // The next experiment's rows have their x0 in other columns.
+        flush(&phi, &ys, filled, &mut normal, &mut rhs);
+        phi.fill(0.0);
+        filled = 0;
     }
     let sol = solve_normal(&normal, &rhs, "B, D and x0 by simulation-error least squares")?;
     if sol.rank < nt {
@@ -584,6 +618,50 @@ pub struct SimulationFit {
 /// Eigenvalues of `A`.
 pub fn eigenvalues(a: &Mat<f64>) -> Result<Vec<c64>, IdentifyError> {
     lti::poles::eigenvalues(a).map_err(|e| IdentifyError::Numerical(e.to_string()))
+}
+
+/// `A` with its unstable poles reflected into the unit circle, `z → 1/z̄`, and the stable ones
+/// (and the invariant subspaces) untouched; `None` if `A` is stable or the unstable block's
+/// eigenvectors are too ill-conditioned to reflect reliably.
+///
+/// The real Schur form is reordered stable-first, `A = Q [T₁₁ T₁₂; 0 T₂₂] Qᵀ`; the small unstable
+/// block `T₂₂ = V Λ V⁻¹` becomes `V Λ̄⁻¹ V⁻¹` (real, since conjugate pairs map to conjugate pairs),
+/// which keeps `|G(e^{jω})|`'s resonances where they were and makes them decay instead of grow.
+pub fn reflect_unstable_poles(a: &Mat<f64>) -> Result<Option<Mat<f64>>, IdentifyError> {
+    use faer::linalg::solvers::Solve;
+    let err = |e: lti::Error| IdentifyError::Numerical(format!("reflecting the unstable poles: {e}"));
+    let schur = lti::schur::real_schur(a).map_err(err)?;
+    let (schur, ns) = lti::schur::reorder_stable_first(schur, |z| z.norm() < 1.0).map_err(err)?;
+    let n = a.nrows();
+    let k = n - ns;
+    if k == 0 {
+        return Ok(None);
+    }
+    let t22 = Mat::from_fn(k, k, |i, j| schur.t[(ns + i, ns + j)]);
+    let Ok(evd) = t22.eigen() else { return Ok(None) };
+    let (v, lam) = (evd.U(), evd.S().column_vector());
+    let cond = match v.singular_values() {
+        Ok(sv) if sv.last().is_some_and(|&x| x > 0.0) => sv[0] / sv[sv.len() - 1],
+        _ => return Ok(None),
+    };
+    if cond > 1e8 {
+        return Ok(None);
+    }
+    // T₂₂' V = V Λ' with Λ' = diag(1/λ̄): solve Vᵀ T₂₂'ᵀ = (V Λ')ᵀ.
+    let v_lam = Mat::from_fn(k, k, |i, j| v[(i, j)] * (c64::new(1.0, 0.0) / lam[j].conj()));
+    let rhs = v_lam.transpose().to_owned();
+    let t22_reflected = v.transpose().to_owned().partial_piv_lu().solve(&rhs).transpose().to_owned();
+    let scale = t22_reflected.norm_l2().max(f64::MIN_POSITIVE);
+    if (0..k).any(|i| (0..k).any(|j| t22_reflected[(i, j)].im.abs() > 1e-8 * scale)) {
+        return Ok(None);
+    }
+    let mut t = schur.t.clone();
+    for i in 0..k {
+        for j in 0..k {
+            t[(ns + i, ns + j)] = t22_reflected[(i, j)].re;
+        }
+    }
+    Ok(Some(&schur.q * &t * schur.q.transpose()))
 }
 
 /// For each eigenvalue of `before`, the nearest unused one of `after`.

@@ -566,8 +566,53 @@ fn an_unstable_estimate_is_made_stable_with_a_warning() {
     let id = id.run(std::slice::from_ref(&e), 1.0).unwrap();
     assert!(id.system.is_stable().unwrap());
     let w = id.warnings.join(" ");
-    assert!(w.contains("1.0200") && w.contains("unstable"), "{w}");
+    assert!(w.contains("1.0200") && w.contains("reflected"), "{w}");
     assert!(id.explanation.stable_enforced);
+    // Only the unstable pole moved, to 1/1.02; the one at 0.5 is kept.
+    let mut p: Vec<f64> = system::eigenvalues(id.system.a()).unwrap().iter().map(|z| z.re).collect();
+    p.sort_by(f64::total_cmp);
+    assert!((p[0] - 0.5).abs() < 1e-6 && (p[1] - 1.0 / 1.02).abs() < 1e-6, "{p:?}");
+    // From a stream (no data for B, D) the stable shift equation is used instead (noisy data:
+    // the stream has no QR fallback for the exactly rank-deficient noise-free correlations).
+    let noisy = simulate(&mut rng, &sys, 300, 0.01);
+    let mut acc = CorrelationAccumulator::new(1, 1, 5, 5).unwrap();
+    acc.push_experiment(&noisy).unwrap();
+    let st = Identification::builder().horizon(5).order(Order::Fixed(2)).stable(true).build().unwrap();
+    let st = st.run_accumulated(&acc, 1.0).unwrap();
+    assert!(st.system.is_stable().unwrap());
+    assert!(st.warnings.join(" ").contains("moved the poles"), "{:?}", st.warnings);
+}
+
+#[test]
+fn reflecting_unstable_poles_keeps_the_stable_ones_and_the_resonance_frequency() {
+    // A pair at 1.05 e^{±0.7j} and a stable pair at 0.6 e^{±2j}, in a coupled basis.
+    let (p, q) = (c64::from_polar(1.05, 0.7), c64::from_polar(0.6, 2.0));
+    let blockdiag = lti::mat(&[
+        &[p.re, p.im, 0.3, 0.0],
+        &[-p.im, p.re, 0.0, 0.2],
+        &[0.0, 0.0, q.re, q.im],
+        &[0.0, 0.0, -q.im, q.re],
+    ]);
+    let t = lti::mat(&[
+        &[1.0, 0.2, 0.0, 0.1],
+        &[0.0, 1.0, 0.3, 0.0],
+        &[0.1, 0.0, 1.0, 0.2],
+        &[0.0, 0.1, 0.0, 1.0],
+    ]);
+    let tinv = linalg::lstsq(t.as_ref(), Mat::<f64>::identity(4, 4).as_ref(), 1e-14, "T").unwrap().x;
+    let a = &t * &blockdiag * &tinv;
+    let reflected = system::reflect_unstable_poles(&a).unwrap().expect("an unstable A is reflected");
+    let got = system::eigenvalues(&reflected).unwrap();
+    let want = [p.inv().conj(), p.inv(), q, q.conj()];
+    for w in want {
+        let d = got.iter().map(|z| (z - w).norm()).fold(f64::INFINITY, f64::min);
+        assert!(d < 1e-10, "{w} missing from {got:?}");
+    }
+    assert!(
+        system::reflect_unstable_poles(&blockdiag.as_ref().subrows(2, 2).subcols(2, 2).to_owned())
+            .unwrap()
+            .is_none()
+    );
 }
 
 #[test]
