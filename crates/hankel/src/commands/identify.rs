@@ -89,7 +89,7 @@ pub struct Args {
     /// Identify without feedthrough (D = 0).
     #[arg(long)]
     pub no_feedthrough: bool,
-    /// Replace an unstable A by a stable estimate.
+    /// Make an unstable A stable: its unstable poles are reflected into the unit circle (z → 1/z̄) and B, D, x0 re-estimated by simulation error (from a stream: the stable shift equation, which moves every pole)
     #[arg(long)]
     pub stable: bool,
     /// Print every step of the identification (Hankel sizes, R factor, weights, conditioning).
