@@ -195,20 +195,10 @@ def hankel_identify(csv, val_csv, m, l_, n, s, method, work, limit, true_poles, 
         args.append("--refine")
     if "stable" in options:
         args.append("--stable")
-    walls, timings = [], []
-    res = None
-    for _ in range(repeats):
-        res = hankel_cli.run(args, limit)
-        if res["status"] != "ok":
-            return {"status": res["status"], "message": res.get("message")}
-        walls.append(res["wall_s"])
-        t = hankel_cli.timing_seconds(res.get("json"))
-        if t is not None:
-            timings.append(t)
-        if res["wall_s"] > 20:
-            break
-    rec = {"status": "ok", "wall_s": statistics.median(walls), "runs": len(walls),
-           "time_s": statistics.median(timings) if timings else None,
+    res = hankel_repeated(args, limit, repeats)
+    if res["status"] != "ok":
+        return {"status": res["status"], "message": res.get("message")}
+    rec = {"status": "ok", "wall_s": res["wall_s"], "runs": res["runs"], "time_s": res["time_s"],
            "timing": (res.get("json") or {}).get("timing")}
     try:
         a, b, c, d, _dt = hankel_cli.load_model(model)
