@@ -14,8 +14,7 @@ use crate::error::{CliError, CliResult};
 use crate::output::{check_output_paths, print_json, write_all_atomic};
 use crate::plot::singular_values::singular_values_svg;
 use clap::{Args as ClapArgs, ValueEnum};
-use lti::faer::Mat;
-use lti::reduce::{TruncationMethod, balanced_truncation, singular_perturbation};
+use lti::reduce::{TruncationMethod, balanced_truncation, singular_perturbation, stable_part};
 use lti::{Model, StateSpace};
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -226,70 +225,4 @@ fn unstable_pole_list(sys: &StateSpace, file: &str) -> CliResult<String> {
         })
         .collect();
     Ok(list.join(", "))
-}
-
-/// The stable part `G_s` of the additive decomposition `G = G_s + G_u` (stable + unstable), and
-/// the number of unstable poles dropped.
-///
-/// The real Schur form is reordered stable-first, `Uᵀ A U = [T₁₁ T₁₂; 0 T₂₂]`; the Sylvester
-/// equation `T₁₁ X − X T₂₂ + T₁₂ = 0` decouples the blocks (`[I X; 0 I]`), and then
-/// `G_s = (T₁₁, B₁ − X B₂, C₁, D)`, `G_u = (T₂₂, B₂, C₁X + C₂, 0)`. A model without unstable poles
-/// is returned as it is.
-pub fn stable_part(sys: &StateSpace) -> Result<(StateSpace, usize), lti::Error> {
-    let stable = |z: lti::faer::c64| match sys.dt() {
-        None => z.re < 0.0,
-        Some(_) => z.norm() < 1.0,
-    };
-    let schur = lti::schur::real_schur(sys.a())?;
-    let (schur, ns) = lti::schur::reorder_stable_first(schur, stable)?;
-    let n = sys.order();
-    if ns == n {
-        return Ok((sys.clone(), 0));
-    }
-    let nu = n - ns;
-    let (t, u) = (&schur.t, &schur.q);
-    let t11 = Mat::from_fn(ns, ns, |i, j| t[(i, j)]);
-    let t12 = Mat::from_fn(ns, nu, |i, j| t[(i, ns + j)]);
-    let t22 = Mat::from_fn(nu, nu, |i, j| t[(ns + i, ns + j)]);
-    let x = lti::lyapunov::solve_quasi_triangular_sylvester(&t11, &(-&t22), &(-&t12))?;
-    let bt = u.transpose() * sys.b();
-    let ct = sys.c() * u;
-    let (m, p) = (sys.n_inputs(), sys.n_outputs());
-    let b1 = Mat::from_fn(ns, m, |i, j| bt[(i, j)]);
-    let b2 = Mat::from_fn(nu, m, |i, j| bt[(ns + i, j)]);
-    let c1 = Mat::from_fn(p, ns, |i, j| ct[(i, j)]);
-    let bs = &b1 - &x * &b2;
-    let g = StateSpace::new(t11, bs, c1, sys.d().clone(), sys.dt())?;
-    Ok((g, nu))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use lti::mat;
-
-    #[test]
-    fn the_stable_part_of_a_parallel_connection_is_its_stable_branch() {
-        // G = 1/(s + 1) + 2/(s − 3) + 1 in a coupled (non-diagonal) basis.
-        let a = mat(&[&[-1.0, 0.0], &[0.0, 3.0]]);
-        let t = mat(&[&[1.0, 2.0], &[0.5, 1.5]]);
-        let t_inv = mat(&[&[3.0, -4.0], &[-1.0, 2.0]]);
-        let g = StateSpace::continuous(
-            &t * &a * &t_inv,
-            &t * mat(&[&[1.0], &[2.0]]),
-            mat(&[&[1.0, 1.0]]) * &t_inv,
-            mat(&[&[1.0]]),
-        )
-        .unwrap();
-        let (gs, dropped) = stable_part(&g).unwrap();
-        assert_eq!((dropped, gs.order()), (1, 1));
-        let want =
-            StateSpace::continuous(mat(&[&[-1.0]]), mat(&[&[1.0]]), mat(&[&[1.0]]), mat(&[&[1.0]])).unwrap();
-        let f = [0.01, 0.3, 2.0, 40.0];
-        let (a, b) = (gs.freq_response(&f).unwrap(), want.freq_response(&f).unwrap());
-        for k in 0..f.len() {
-            assert!((a.value(k, 0, 0) - b.value(k, 0, 0)).norm() < 1e-12);
-        }
-        assert_eq!(stable_part(&want).unwrap().1, 0);
-    }
 }

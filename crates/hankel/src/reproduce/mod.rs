@@ -324,7 +324,7 @@ fn headline(p: &Progress, s: &Settings, preset: &Preset) -> CliResult<Headline> 
         || {
             // At order 48 the fit has unstable noise modes where the excitation has little power;
             // balanced truncation keeps unstable poles whole, so the reduction is of the stable part.
-            let (stable, dropped) = crate::commands::reduce::stable_part(&identified.system)
+            let (stable, dropped) = lti::reduce::stable_part(&identified.system)
                 .map_err(|e| CliError::job(format!("stable/unstable split of P_I: {e}")))?;
             let truncate = |order: usize| {
                 balanced_truncation(&stable, order, TruncationMethod::SquareRoot)

@@ -247,29 +247,8 @@ fn reduce(sys: &StateSpace, order: usize, kind: Kind) -> Result<Reduction> {
              at least {n_unstable}"
         )));
     }
-    // split: Uᵀ A U = [T11 T12; 0 T22], T11 stable
-    // the split needs the Schur vectors themselves
-    let (schur, ns) = reorder_stable_first(real_schur(sys.a())?, stable)?;
-    let nu = n - ns;
-    let t = &schur.t;
-    let u = &schur.q;
-    let t11 = Mat::from_fn(ns, ns, |i, j| t[(i, j)]);
-    let t12 = Mat::from_fn(ns, nu, |i, j| t[(i, ns + j)]);
-    let t22 = Mat::from_fn(nu, nu, |i, j| t[(ns + i, ns + j)]);
-    // T11 X − X T22 + T12 = 0  ⇔  T11 X + X (−T22) = −T12
-    let x = solve_quasi_triangular_sylvester(&t11, &(-&t22), &(-&t12))?;
-    let bt = u.transpose() * sys.b();
-    let ct = sys.c() * u;
-    let m = sys.n_inputs();
-    let p = sys.n_outputs();
-    let b1 = Mat::from_fn(ns, m, |i, j| bt[(i, j)]);
-    let b2 = Mat::from_fn(nu, m, |i, j| bt[(ns + i, j)]);
-    let c1 = Mat::from_fn(p, ns, |i, j| ct[(i, j)]);
-    let c2 = Mat::from_fn(p, nu, |i, j| ct[(i, ns + j)]);
-    let bs = &b1 - &x * &b2;
-    let cu = &c1 * &x + &c2;
-    // T11 is already in real Schur form
-    let stable_part = SchurCoordinates { t: t11, b: bs, c: c1 };
+    let Split { stable: stable_part, t22, b2, cu } = split(sys, stable)?;
+    let (m, p, nu) = (sys.n_inputs(), sys.n_outputs(), t22.nrows());
     let (ar, br, cr, dr, hsv, bound) =
         reduce_stable(&stable_part, sys.d(), sys.dt().is_some(), order - nu, kind)?;
     let r = ar.nrows();
@@ -282,6 +261,50 @@ fn reduce(sys: &StateSpace, order: usize, kind: Kind) -> Result<Reduction> {
     let c_new = Mat::from_fn(p, r + nu, |i, j| if j < r { cr[(i, j)] } else { cu[(i, j - r)] });
     let system = StateSpace::new(a_new, b_new, c_new, dr, sys.dt())?;
     Ok(Reduction { system, hankel_singular_values: hsv, error_bound: bound, unstable_states_kept: nu })
+}
+
+/// The additive decomposition `G = G_s + G_u` of the module docs: `G_s` in real Schur
+/// coordinates (`T₁₁, B₁ − X B₂, C₁`), and `G_u`'s `T₂₂, B₂, C₁ X + C₂` (its `D` is zero).
+struct Split {
+    stable: SchurCoordinates,
+    t22: Mat<f64>,
+    b2: Mat<f64>,
+    cu: Mat<f64>,
+}
+
+fn split(sys: &StateSpace, stable: impl Fn(faer::c64) -> bool) -> Result<Split> {
+    // The split needs the Schur vectors themselves.
+    let (schur, ns) = reorder_stable_first(real_schur(sys.a())?, stable)?;
+    let nu = sys.order() - ns;
+    let (t, u) = (&schur.t, &schur.q);
+    let t11 = Mat::from_fn(ns, ns, |i, j| t[(i, j)]);
+    let t12 = Mat::from_fn(ns, nu, |i, j| t[(i, ns + j)]);
+    let t22 = Mat::from_fn(nu, nu, |i, j| t[(ns + i, ns + j)]);
+    // T11 X − X T22 + T12 = 0  ⇔  T11 X + X (−T22) = −T12
+    let x = solve_quasi_triangular_sylvester(&t11, &(-&t22), &(-&t12))?;
+    let bt = u.transpose() * sys.b();
+    let ct = sys.c() * u;
+    let (m, p) = (sys.n_inputs(), sys.n_outputs());
+    let b1 = Mat::from_fn(ns, m, |i, j| bt[(i, j)]);
+    let b2 = Mat::from_fn(nu, m, |i, j| bt[(ns + i, j)]);
+    let c1 = Mat::from_fn(p, ns, |i, j| ct[(i, j)]);
+    let c2 = Mat::from_fn(p, nu, |i, j| ct[(i, ns + j)]);
+    let bs = &b1 - &x * &b2;
+    let cu = &c1 * &x + &c2;
+    // T11 is already in real Schur form.
+    Ok(Split { stable: SchurCoordinates { t: t11, b: bs, c: c1 }, t22, b2, cu })
+}
+
+/// The stable part `G_s` of `G = G_s + G_u` (module docs, "Unstable models") and the number of
+/// unstable poles left out; a model without unstable poles comes back as it is. For identified
+/// models whose unstable poles are noise modes, which reduction would otherwise keep whole.
+pub fn stable_part(sys: &StateSpace) -> Result<(StateSpace, usize)> {
+    let Split { stable, t22, .. } = split(sys, |z| is_stable_pole(sys, z))?;
+    if t22.nrows() == 0 {
+        return Ok((sys.clone(), 0));
+    }
+    let g = StateSpace::new(stable.t, stable.b, stable.c, sys.d().clone(), sys.dt())?;
+    Ok((g, t22.nrows()))
 }
 
 /// `(A, B, C, D)` of a realisation.
@@ -873,5 +896,35 @@ mod tests {
             let dc_error = (spa.system.dc_gain().unwrap() - &g0).norm_max();
             prop_assert!(dc_error <= 1e-8 * (1.0 + g0.norm_max()), "SPA DC gain off by {}", dc_error);
         }
+    }
+
+    #[test]
+    fn the_stable_part_of_a_parallel_connection_is_its_stable_branch() {
+        // G = 1/(s + 1) + 2/(s − 3) + 1 in a coupled (non-diagonal) basis.
+        let a = crate::mat(&[&[-1.0, 0.0], &[0.0, 3.0]]);
+        let t = crate::mat(&[&[1.0, 2.0], &[0.5, 1.5]]);
+        let t_inv = crate::mat(&[&[3.0, -4.0], &[-1.0, 2.0]]);
+        let g = StateSpace::continuous(
+            &t * &a * &t_inv,
+            &t * crate::mat(&[&[1.0], &[2.0]]),
+            crate::mat(&[&[1.0, 1.0]]) * &t_inv,
+            crate::mat(&[&[1.0]]),
+        )
+        .unwrap();
+        let (gs, dropped) = stable_part(&g).unwrap();
+        assert_eq!((dropped, gs.order()), (1, 1));
+        let want = StateSpace::continuous(
+            crate::mat(&[&[-1.0]]),
+            crate::mat(&[&[1.0]]),
+            crate::mat(&[&[1.0]]),
+            crate::mat(&[&[1.0]]),
+        )
+        .unwrap();
+        let f = [0.01, 0.3, 2.0, 40.0];
+        let (a, b) = (gs.freq_response(&f).unwrap(), want.freq_response(&f).unwrap());
+        for k in 0..f.len() {
+            assert!((a.value(k, 0, 0) - b.value(k, 0, 0)).norm() < 1e-12);
+        }
+        assert_eq!(stable_part(&want).unwrap().1, 0);
     }
 }
