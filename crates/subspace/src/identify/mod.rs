@@ -630,40 +630,25 @@ impl Identification {
         // when the reflection is ill-conditioned) by Maciejowski's stable shift equation.
         let mut reflected = false;
         let poles = system::eigenvalues(&ac.a)?;
-        let reflection = match (self.stable && poles.iter().any(|z| z.norm() >= 1.0), data) {
+        let mend = self.stable && poles.iter().any(|z| z.norm() >= 1.0);
+        let reflection = match (mend, data) {
             (true, Some(_)) => system::reflect_unstable_poles(&ac.a)?,
             _ => None,
         };
         if let Some(a_reflected) = reflection {
-            let after = system::eigenvalues(&a_reflected)?;
-            let moved: Vec<String> = system::match_poles(&poles, &after)
-                .into_iter()
-                .filter(|(z, _)| z.norm() >= 1.0)
-                .map(|(z, w)| {
-                    format!("{} (|z| = {:.4}) → {} (|z| = {:.4})", fmt_c(z), z.norm(), fmt_c(w), w.norm())
-                })
-                .collect();
+            let moved = moved_poles(&poles, &system::eigenvalues(&a_reflected)?);
             warnings.push(format!(
-                "A was unstable; its unstable poles were reflected into the unit circle (z → 1/z̄), the others kept: {}; \
-                 B, D and x0 were then estimated by simulation-error least squares",
-                moved.join("; ")
+                "A was unstable; its unstable poles were reflected into the unit circle (z → 1/z̄), the others kept: {moved}; \
+                 B, D and x0 were then estimated by simulation-error least squares"
             ));
             ac.a = a_reflected;
             stable_enforced = true;
             reflected = true;
-        } else if self.stable && poles.iter().any(|z| z.norm() >= 1.0) {
+        } else if mend {
             let st = system::a_c_from_observability(gamma.as_ref(), l, true)?;
-            let after = system::eigenvalues(&st.a)?;
-            let moved: Vec<String> = system::match_poles(&poles, &after)
-                .into_iter()
-                .filter(|(z, w)| (z - w).norm() > 1e-9 * z.norm().max(1.0))
-                .map(|(z, w)| {
-                    format!("{} (|z| = {:.4}) → {} (|z| = {:.4})", fmt_c(z), z.norm(), fmt_c(w), w.norm())
-                })
-                .collect();
+            let moved = moved_poles(&poles, &system::eigenvalues(&st.a)?);
             warnings.push(format!(
-                "A was unstable; the stable solution of Γ_f A = [Γ_↓; 0] moved the poles: {}",
-                moved.join("; ")
+                "A was unstable; the stable solution of Γ_f A = [Γ_↓; 0] moved the poles: {moved}"
             ));
             ac = st;
             stable_enforced = true;
@@ -781,6 +766,17 @@ fn check_dt(dt: f64) -> Result<(), IdentifyError> {
             "the sample time must be a positive number of seconds, got {dt}"
         )))
     }
+}
+
+/// The poles that moved from `before` to `after` (each matched to its nearest), as
+/// "z (|z| = r) → w (|z| = r')" joined by "; ".
+fn moved_poles(before: &[faer::c64], after: &[faer::c64]) -> String {
+    system::match_poles(before, after)
+        .into_iter()
+        .filter(|(z, w)| (z - w).norm() > 1e-9 * z.norm().max(1.0))
+        .map(|(z, w)| format!("{} (|z| = {:.4}) → {} (|z| = {:.4})", fmt_c(z), z.norm(), fmt_c(w), w.norm()))
+        .collect::<Vec<_>>()
+        .join("; ")
 }
 
 fn fmt_c(z: faer::c64) -> String {
