@@ -90,6 +90,10 @@ use tables::QuinticTable;
 
 /// Number of state variables.
 pub const STATES: usize = 10;
+/// Number of mechanical states, the first entries of [`State`] (`x, ẋ, z, ż, h`): the ones that
+/// feed back. The amplifier is exact, and the sensors only listen, so the simulation integrates
+/// these alone on its critical path (see [`Plant::mechanics`]).
+pub const MECHANICAL_STATES: usize = 5;
 /// Indices into the state vector.
 pub mod idx {
     /// Tip deflection relative to the airframe (m).
@@ -100,10 +104,10 @@ pub mod idx {
     pub const Z: usize = 2;
     /// Its velocity (m/s).
     pub const ZD: usize = 3;
-    /// Amplifier output voltage (V).
-    pub const V: usize = 4;
     /// Bouc–Wen hysteresis variable (V).
-    pub const H: usize = 5;
+    pub const H: usize = 4;
+    /// Amplifier output voltage (V).
+    pub const V: usize = 5;
     /// Output sensor filter state 1 (the filtered measurement).
     pub const S1: usize = 6;
     /// Output sensor filter state 2 (its rate, second order only).
@@ -116,6 +120,36 @@ pub mod idx {
 
 /// The plant's state vector.
 pub type State = [f64; STATES];
+/// The mechanical part of the state (`x, ẋ, z, ż, h`).
+pub type MechanicalState = [f64; MECHANICAL_STATES];
+/// The lift sensor's state `(q, q̇)`.
+pub type LiftSensorState = [f64; 2];
+
+/// What the mechanics compute at one instant besides their derivative.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct MechanicalSignals {
+    /// Flapping angle (rad).
+    pub phi: f64,
+    /// Flapping velocity (rad/s).
+    pub phidot: f64,
+    /// Flapping acceleration (rad/s²).
+    pub phiddot: f64,
+    /// Drag (N), signed with `φ̇`.
+    pub drag: f64,
+    /// Actuator force (N).
+    pub actuator_force: f64,
+}
+
+/// What the wing and the lift sensor give at one instant besides the sensor's derivative.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LiftSignals {
+    /// Angle of attack (rad).
+    pub alpha: f64,
+    /// Lift (N).
+    pub lift: f64,
+    /// Lift-sensor reading before noise (N).
+    pub lift_sensor: f64,
+}
 
 /// Everything the plant computes at one instant besides the derivative.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -230,6 +264,13 @@ impl WingModel {
             (a.sin(), a.cos() * da),
         ]
     }
+}
+
+/// `v · sign(s)` (for `s = ±0` the sign of the zero) by flipping the sign bit: the odd
+/// functions of `φ̇` are tabulated in `|φ̇|`, and this sits on the critical path.
+#[inline(always)]
+fn with_sign_of(v: f64, s: f64) -> f64 {
+    f64::from_bits(v.to_bits() ^ (s.to_bits() & (1 << 63)))
 }
 
 /// The wing's instantaneous aerodynamic state.
@@ -418,6 +459,20 @@ impl SensorFilter {
     }
 }
 
+/// The mount's terms of the mass matrix and its spring and damper.
+#[derive(Debug, Clone, Copy)]
+struct MountCoefficients {
+    m_m: f64,
+    /// `m_a + m_m`.
+    m22: f64,
+    k_m: f64,
+    c_m: f64,
+    /// `m_a m_m`, the determinant's constant part.
+    m_a_m_m: f64,
+    /// `J_φ (m_a + m_m)`, its coefficient of `g'²`.
+    j_m22: f64,
+}
+
 /// The plant with every parameter resolved to a number, ready to integrate.
 #[derive(Debug, Clone)]
 pub struct Plant {
@@ -428,12 +483,12 @@ pub struct Plant {
     k_t: f64,
     r_cp: f64,
     k_s: f64,
-    mount: Option<(f64, f64, f64)>,
+    mount: Option<MountCoefficients>,
     force_per_volt: f64,
-    v_max: f64,
     saturation: Option<f64>,
     hysteresis: Option<(f64, f64, f64)>,
-    softening: f64,
+    /// `k_a κ / V_max` (N/m per V) of the softening `k_a(V) = k_a (1 − κ|V|/V_max)`.
+    softening_per_volt: f64,
     amp_gain: f64,
     amp_limit: f64,
     amp_omega: f64,
@@ -441,6 +496,7 @@ pub struct Plant {
     sensor_order: u32,
     sensor_omega: f64,
     lift_sensor: Option<(f64, f64)>,
+    lift_sensor_noise: f64,
     wing_mass: f64,
     wing_cm: f64,
     kinematics: Kinematics,
@@ -529,12 +585,19 @@ impl Plant {
                 Load::ForceSensor { stiffness } => stiffness,
                 Load::Wing => 0.0,
             },
-            mount: preset.mount.map(|m| (m.mass, m.stiffness, m.damping)),
+            mount: preset.mount.map(|m| MountCoefficients {
+                m_m: m.mass,
+                m22: p.actuator_mass + m.mass,
+                k_m: m.stiffness,
+                c_m: m.damping,
+                m_a_m_m: p.actuator_mass * m.mass,
+                j_m22: if matches!(kinematics, Kinematics::None) { 0.0 } else { p.wing_inertia }
+                    * (p.actuator_mass + m.mass),
+            }),
             force_per_volt: p.blocked_force / p.blocked_force_voltage,
-            v_max: p.blocked_force_voltage,
             saturation: cfg.force_saturation,
             hysteresis: cfg.hysteresis.map(|h| (h.a, h.beta_per_v, h.gamma_per_v)),
-            softening: cfg.softening.unwrap_or(0.0),
+            softening_per_volt: p.actuator_stiffness * cfg.softening.unwrap_or(0.0) / p.blocked_force_voltage,
             amp_gain: preset.amplifier.gain,
             amp_limit: preset.amplifier.voltage_limit.unwrap_or(f64::INFINITY),
             amp_omega: 2.0 * PI * preset.amplifier.bandwidth_hz,
@@ -542,6 +605,7 @@ impl Plant {
             sensor_order: sensor.filter_order,
             sensor_omega: 2.0 * PI * sensor.bandwidth_hz,
             lift_sensor: preset.lift_sensor.map(|l| (2.0 * PI * l.natural_frequency_hz, l.damping_ratio)),
+            lift_sensor_noise: preset.lift_sensor.map_or(0.0, |l| l.noise_rms),
             wing_mass: cfg.wing_mass,
             wing_cm: cfg.wing_cm_offset,
             kinematics,
@@ -550,9 +614,10 @@ impl Plant {
         })
     }
 
-    /// The measured quantity (m or N) and its rate at state `s`.
+    /// The measured quantity (m or N) and its rate at state `s` (its first four entries,
+    /// `x, ẋ, z, ż`, are read).
     #[inline]
-    pub fn measured(&self, s: &State) -> (f64, f64) {
+    pub fn measured(&self, s: &[f64]) -> (f64, f64) {
         let (tip, tipd) = (s[idx::X] + s[idx::Z], s[idx::XD] + s[idx::ZD]);
         match self.sensor_kind {
             SensorKind::Laser => (tip, tipd),
@@ -594,10 +659,10 @@ impl Plant {
                     if s <= table.x_end() { table.eval_first(s) } else { wing.quasi_static(s) };
                 WingState {
                     alpha: a.0,
-                    drag: d.0 * phidot.signum(),
+                    drag: with_sign_of(d.0, phidot),
                     lift: l.0,
                     sin_alpha: sa.0,
-                    dsin_alpha_dphidot: sa.1 * phidot.signum(),
+                    dsin_alpha_dphidot: with_sign_of(sa.1, phidot),
                     sin_alpha_rate_t: 0.0,
                 }
             }
@@ -618,9 +683,23 @@ impl Plant {
         }
     }
 
+    /// The drag (N) at flapping velocity `phidot` and time `t`: [`Plant::wing`]'s drag without
+    /// the rest of the wing (the same arithmetic), for the mechanics.
+    #[inline(always)]
+    fn drag(&self, t: f64, phidot: f64) -> f64 {
+        match &self.aero {
+            Aero::QuasiStatic { table, wing } => {
+                let s = phidot.abs();
+                let d = if s <= table.x_end() { table.eval_value(s, 1) } else { wing.quasi_static(s)[1].0 };
+                with_sign_of(d, phidot)
+            }
+            _ => self.wing(t, phidot).drag,
+        }
+    }
+
     /// The drag (N) at flapping velocity `phidot` and time `t`.
     pub fn drag_at(&self, t: f64, phidot: f64) -> f64 {
-        self.wing(t, phidot).drag
+        self.drag(t, phidot)
     }
 
     /// The angle of attack (rad) at flapping velocity `phidot` and time `t`.
@@ -652,12 +731,13 @@ impl Plant {
 
     /// The actuator force and the (field-dependent) actuator stiffness at voltage `v`.
     #[inline]
-    fn actuator(&self, v: f64, s: &State) -> (f64, f64) {
-        let mut f = self.force_per_volt * (v - s[idx::H]);
+    fn actuator(&self, v: f64, h: f64) -> (f64, f64) {
+        let mut f = self.force_per_volt * (v - h);
         if let Some(fs) = self.saturation {
             f = fs * (f / fs).tanh();
         }
-        let k = self.k_a * (1.0 - self.softening * v.abs() / self.v_max);
+        // k_a (1 − κ|V|/V_max), with k_a κ/V_max computed once.
+        let k = self.softening_per_volt.mul_add(-v.abs(), self.k_a);
         (f, k)
     }
 
@@ -670,76 +750,126 @@ impl Plant {
         self.evaluate_at(t, v, vdot, s, ds)
     }
 
-    /// [`Plant::evaluate`] with the amplifier output `(V, V̇)` at `t` given (the simulation
-    /// computes them once per sample for every RK4 stage).
+    /// [`Plant::evaluate`] with the amplifier output `(V, V̇)` at `t` given: the
+    /// [mechanics](Plant::mechanics), then the [lift sensor](Plant::lift_sensor) on them.
     #[inline(always)]
     pub fn evaluate_at(&self, t: f64, v: f64, vdot: f64, s: &State, ds: &mut State) -> Signals {
+        let mechanical: MechanicalState = s[..MECHANICAL_STATES].try_into().expect("5 of 10");
+        let (dm, m) = self.mechanics(t, v, vdot, mechanical);
+        let mut dq = [0.0; 2];
+        let l = self.lift_sensor(t, m.phidot, m.phiddot, &[s[idx::Q], s[idx::QD]], &mut dq);
+        ds[..MECHANICAL_STATES].copy_from_slice(&dm);
+        ds[idx::V] = 0.0;
+        ds[idx::S1] = 0.0;
+        ds[idx::S2] = 0.0;
+        ds[idx::Q] = dq[0];
+        ds[idx::QD] = dq[1];
+        Signals {
+            phi: m.phi,
+            phidot: m.phidot,
+            alpha: l.alpha,
+            drag: m.drag,
+            lift: l.lift,
+            actuator_force: m.actuator_force,
+            measured: self.measured(s).0,
+            lift_sensor: l.lift_sensor,
+        }
+    }
+
+    /// The derivative of the mechanical states `(x, ẋ, z, ż, h)` at `(t, s)` with the amplifier
+    /// output `(V, V̇)`, and the signals the sensors need. This is everything that feeds back:
+    /// the sensors are driven by it and do not act on it.
+    #[inline(always)]
+    pub fn mechanics(
+        &self,
+        t: f64,
+        v: f64,
+        vdot: f64,
+        s: MechanicalState,
+    ) -> (MechanicalState, MechanicalSignals) {
         let (x, xd) = (s[idx::X], s[idx::XD]);
         let (z, zd) = (s[idx::Z], s[idx::ZD]);
         let (g, g1, g2) = self.kinematics(x);
         let phidot = g1 * xd;
-        let wing = self.wing(t, phidot);
-        let (alpha, drag, lift) = (wing.alpha, wing.drag, wing.lift);
-        let (fa, k_a) = self.actuator(v, s);
+        let drag = self.drag(t, phidot);
+        let (fa, k_a) = self.actuator(v, s[idx::H]);
         let tip = x + z;
         // The generalised force on x is `q1 = q_rest − g' r_cp F_D`. The drag is the last input
         // to be known in an RK4 stage (it needs φ̇, which needs the stage's ẋ, then a table
         // lookup), so the accelerations are written as `(part without drag) − (coefficient)·F_D`
-        // with everything else computed while the drag is looked up.
-        let q_rest = fa - self.j_phi * g1 * g2 * xd * xd - k_a * x - self.k_t * g * g1
-            + (-self.b_a * xd - self.k_s * tip);
+        // with everything else computed while the drag is looked up: one multiply-add after it.
+        let q_rest = fa
+            - k_a.mul_add(x, xd.mul_add((self.j_phi * g1 * g2).mul_add(xd, self.b_a), (self.k_t * g) * g1))
+            - self.k_s * tip;
         let drag_arm = g1 * self.r_cp;
-        let m11 = self.m_a + self.j_phi * g1 * g1;
+        let m11 = self.j_phi.mul_add(g1 * g1, self.m_a);
         let (xdd, zdd) = match self.mount {
             None => {
                 let inv_m11 = 1.0 / m11;
-                (q_rest * inv_m11 - drag_arm * inv_m11 * drag, 0.0)
+                ((-drag_arm * inv_m11).mul_add(drag, q_rest * inv_m11), 0.0)
             }
-            Some((m_m, k_m, c_m)) => {
-                let q2 = -c_m * zd - k_m * z - self.k_s * tip;
-                let m22 = self.m_a + m_m;
-                let inv_det = 1.0 / (m11 * m22 - self.m_a * self.m_a);
-                let (bx, bz) = (m22 * inv_det * drag_arm, self.m_a * inv_det * drag_arm);
+            Some(MountCoefficients { m22, k_m, c_m, m_a_m_m, j_m22, .. }) => {
+                let q2 = -(c_m.mul_add(zd, k_m * z) + self.k_s * tip);
+                // det = m11 m22 − m_a² = J g'² m22 + m_a m_m.
+                let inv_det = 1.0 / j_m22.mul_add(g1 * g1, m_a_m_m);
+                let (a, b) = (m22 * inv_det, self.m_a * inv_det);
                 (
-                    (m22 * q_rest - self.m_a * q2) * inv_det - bx * drag,
-                    (m11 * q2 - self.m_a * q_rest) * inv_det + bz * drag,
+                    (-a * drag_arm).mul_add(drag, a.mul_add(q_rest, -b * q2)),
+                    (b * drag_arm).mul_add(drag, (m11 * inv_det).mul_add(q2, -b * q_rest)),
                 )
             }
         };
-        ds[idx::X] = xd;
-        ds[idx::XD] = xdd;
-        ds[idx::Z] = zd;
-        ds[idx::ZD] = zdd;
-        ds[idx::V] = 0.0;
-        ds[idx::H] = match self.hysteresis {
+        let hd = match self.hysteresis {
             None => 0.0,
             Some((a, beta, gamma)) => {
                 let h = s[idx::H];
                 a * vdot - beta * vdot.abs() * h - gamma * vdot * h.abs()
             }
         };
-        let measured = self.measured(s).0;
-        ds[idx::S1] = 0.0;
-        ds[idx::S2] = 0.0;
+        let phiddot = g1.mul_add(xdd, g2 * xd * xd);
+        ([xd, xdd, zd, zdd, hd], MechanicalSignals { phi: g, phidot, phiddot, drag, actuator_force: fa })
+    }
+
+    /// The wing at `(t, φ̇)` and the derivative of the lift sensor's state `q = (q, q̇)` driven by
+    /// it (`φ̈` gives the wing's pitch rate through `α'(|φ̇|)`); without a lift sensor `dq = 0`.
+    #[inline(always)]
+    pub fn lift_sensor(
+        &self,
+        t: f64,
+        phidot: f64,
+        phiddot: f64,
+        q: &LiftSensorState,
+        dq: &mut LiftSensorState,
+    ) -> LiftSignals {
+        let wing = self.wing(t, phidot);
         let z_w = -self.wing_cm * wing.sin_alpha;
         let lift_sensor = match self.lift_sensor {
             None => {
-                ds[idx::Q] = 0.0;
-                ds[idx::QD] = 0.0;
+                dq[0] = 0.0;
+                dq[1] = 0.0;
                 0.0
             }
             Some((w, zeta)) => {
-                let phiddot = g2 * xd * xd + g1 * xdd;
                 let zd_w = -self.wing_cm * (wing.dsin_alpha_dphidot * phiddot + wing.sin_alpha_rate_t);
                 let mw = self.wing_mass;
-                ds[idx::Q] = s[idx::QD];
-                ds[idx::QD] = w * w * (lift - s[idx::Q]) - 2.0 * zeta * w * s[idx::QD]
+                dq[0] = q[1];
+                dq[1] = w * w * (wing.lift - q[0]) - 2.0 * zeta * w * q[1]
                     + 2.0 * zeta * w * w * w * mw * zd_w
                     + w.powi(4) * mw * z_w;
-                s[idx::Q] - w * w * mw * z_w
+                q[0] - w * w * mw * z_w
             }
         };
-        Signals { phi: g, phidot, alpha, drag, lift, actuator_force: fa, measured, lift_sensor }
+        LiftSignals { alpha: wing.alpha, lift: wing.lift, lift_sensor }
+    }
+
+    /// Whether a lift sensor is fitted.
+    pub fn has_lift_sensor(&self) -> bool {
+        self.lift_sensor.is_some()
+    }
+
+    /// RMS of the lift sensor's white noise (N; 0 without a lift sensor).
+    pub fn lift_sensor_noise(&self) -> f64 {
+        self.lift_sensor_noise
     }
 
     /// The state at rest with zero drive (the lift sensor's `q` offset by the wing's weight arm).
@@ -756,8 +886,8 @@ impl Plant {
     pub fn mechanical_energy(&self, s: &State) -> f64 {
         let (x, xd, z, zd) = (s[idx::X], s[idx::XD], s[idx::Z], s[idx::ZD]);
         let (g, g1, _) = self.kinematics(x);
-        let (_, k_a) = self.actuator(s[idx::V], s);
-        let (m_m, k_m) = self.mount.map(|(m, k, _)| (m, k)).unwrap_or((0.0, 0.0));
+        let (_, k_a) = self.actuator(s[idx::V], s[idx::H]);
+        let (m_m, k_m) = self.mount.map(|m| (m.m_m, m.k_m)).unwrap_or((0.0, 0.0));
         0.5 * self.m_a * (xd + zd).powi(2)
             + 0.5 * self.j_phi * (g1 * xd).powi(2)
             + 0.5 * m_m * zd * zd

@@ -12,25 +12,38 @@
 //! - the wing the same way in `s = |φ̇|` (second derivatives by central differences of the
 //!   analytic first derivatives), so the right-hand side stays C² and RK4 keeps its 4th order.
 
-/// Quintic Hermite interpolants of `K` functions on one uniform grid, stored as per-cell
-/// polynomial coefficients in the local coordinate `t = (x − x_i)/h ∈ [0, 1]`.
+/// Quintic Hermite interpolants of `K` functions on one uniform grid, stored per cell as the
+/// coefficients of the value and of the slope in the local coordinate `t = (x − x_i)/h ∈ [0, 1]`.
 #[derive(Debug, Clone)]
 pub(crate) struct QuinticTable<const K: usize> {
-    x0: f64,
-    x_end: f64,
+    /// `x·inv_h − origin` is the position in cells.
     inv_h: f64,
-    coefs: Vec<[[f64; 6]; K]>,
+    origin: f64,
+    x_end: f64,
+    cells: Vec<Cell<K>>,
 }
+
+/// One cell: per function, `p = Σ value[j] tʲ` and `p' = Σ slope[j] tʲ` (slope in units of `x`).
+#[derive(Debug, Clone, Copy)]
+struct Cell<const K: usize> {
+    value: [[f64; 6]; K],
+    slope: [[f64; 5]; K],
+}
+
+/// `1.5·2⁵²`: adding it to `|u| < 2⁵¹` rounds `u` to the nearest integer, which is then the low
+/// bits of the sum (the classic float-to-int trick, shorter on the critical path than a
+/// conversion instruction and back).
+const ROUNDER: f64 = 6_755_399_441_055_744.0;
 
 impl<const K: usize> QuinticTable<K> {
     /// Tabulates `f(x) -> [(f, f', f''); K]` on `[x0, x1]` with `cells` cells.
     pub fn new(x0: f64, x1: f64, cells: usize, f: impl Fn(f64) -> [(f64, f64, f64); K]) -> Self {
         let h = (x1 - x0) / cells as f64;
         let nodes: Vec<[(f64, f64, f64); K]> = (0..=cells).map(|i| f(x0 + i as f64 * h)).collect();
-        let coefs = nodes
+        let cells = nodes
             .windows(2)
             .map(|w| {
-                std::array::from_fn(|k| {
+                let value: [[f64; 6]; K] = std::array::from_fn(|k| {
                     let (g0, d0, s0) = w[0][k];
                     let (g1, d1, s1) = w[1][k];
                     let c0 = g0;
@@ -47,10 +60,14 @@ impl<const K: usize> QuinticTable<K> {
                         -15.0 * a + 7.0 * b - c,
                         6.0 * a - 3.0 * b + 0.5 * c,
                     ]
-                })
+                });
+                let slope =
+                    std::array::from_fn(|k| std::array::from_fn(|j| (j + 1) as f64 * value[k][j + 1] / h));
+                Cell { value, slope }
             })
             .collect();
-        QuinticTable { x0, x_end: x1, inv_h: 1.0 / h, coefs }
+        let inv_h = 1.0 / h;
+        QuinticTable { inv_h, origin: x0 * inv_h, x_end: x1, cells }
     }
 
     /// Upper end of the table.
@@ -60,44 +77,56 @@ impl<const K: usize> QuinticTable<K> {
 
     /// The cell holding `x` (the end cells beyond the range) and the local coordinate `t` in it.
     #[inline(always)]
-    fn cell(&self, x: f64) -> (&[[f64; 6]; K], f64) {
-        let u = (x - self.x0) * self.inv_h;
-        let last = self.coefs.len() - 1;
-        // Through i64: the baseline x86-64 target converts f64 ↔ i64 in one instruction but
-        // f64 ↔ u64 (usize) in several. Same values (u ≥ 0 here; NaN gives cell 0 either way).
-        let i = if u <= 0.0 { 0 } else { ((u as i64) as usize).min(last) };
-        (&self.coefs[i], u - i as i64 as f64)
+    fn cell(&self, x: f64) -> (&Cell<K>, f64) {
+        // The position in cells, and the same less ½, whose nearest integer is the cell; both
+        // straight from `x`, so that neither waits for the other.
+        let u = x.mul_add(self.inv_h, -self.origin);
+        let centred = x.mul_add(self.inv_h, -(self.origin + 0.5));
+        let last = self.cells.len() - 1;
+        if centred > -0.5 && centred < last as f64 + 0.5 {
+            let r = centred + ROUNDER;
+            let i = (r.to_bits() as u32 as usize).min(last);
+            // Exact (Sterbenz: u is within a factor 2 of i ≥ 1, or i = 0).
+            return (&self.cells[i], u - (r - ROUNDER));
+        }
+        // Beyond either end (or NaN): the end cell, extrapolated.
+        let i = if centred > 0.0 { last } else { 0 };
+        (&self.cells[i], u - i as f64)
     }
 
     /// `[(p, p')]` at `x` (cheaper than [`QuinticTable::eval`] when `p''` is not needed).
     #[inline(always)]
     pub fn eval_first(&self, x: f64) -> [(f64, f64); K] {
         let (cell, t) = self.cell(x);
-        let ih = self.inv_h;
         let (t2, t4) = powers(t);
-        std::array::from_fn(|k| {
-            let c = &cell[k];
-            (value(c, t, t2, t4), slope(c, t, t2, t4) * ih)
-        })
+        std::array::from_fn(|k| (value(&cell.value[k], t, t2, t4), slope(&cell.slope[k], t, t2, t4)))
+    }
+
+    /// The value of function `k` alone at `x` (the same arithmetic as its entry in
+    /// [`QuinticTable::eval_first`]).
+    #[inline(always)]
+    pub fn eval_value(&self, x: f64, k: usize) -> f64 {
+        let (cell, t) = self.cell(x);
+        let (t2, t4) = powers(t);
+        value(&cell.value[k], t, t2, t4)
     }
 
     /// `[(p, p', p'')]` at `x`; outside the range the end cells are extrapolated.
     #[inline(always)]
     pub fn eval(&self, x: f64) -> [(f64, f64, f64); K] {
         let (cell, t) = self.cell(x);
-        let ih = self.inv_h;
         let (t2, t4) = powers(t);
         std::array::from_fn(|k| {
-            let c = &cell[k];
-            let ddp = (2.0 * c[2] + 6.0 * c[3] * t) + t2 * (12.0 * c[4] + 20.0 * c[5] * t);
-            (value(c, t, t2, t4), slope(c, t, t2, t4) * ih, ddp * ih * ih)
+            let b = &cell.slope[k];
+            let curvature = t2.mul_add((4.0 * b[4]).mul_add(t, 3.0 * b[3]), (2.0 * b[2]).mul_add(t, b[1]));
+            (value(&cell.value[k], t, t2, t4), slope(b, t, t2, t4), curvature * self.inv_h)
         })
     }
 }
 
 // The polynomials are evaluated by Estrin's scheme (pairs of terms, then powers of t) rather
-// than Horner's: the same work, but a dependency chain of three multiply-adds instead of five,
-// and these lookups sit on the critical path of every RK4 stage.
+// than Horner's, with fused multiply-adds: the same work, but a dependency chain of three
+// multiply-adds instead of five, and these lookups sit on the critical path of every RK4 stage.
 
 /// `(t², t⁴)`.
 #[inline(always)]
@@ -109,13 +138,13 @@ fn powers(t: f64) -> (f64, f64) {
 /// `c₀ + c₁t + … + c₅t⁵`.
 #[inline(always)]
 fn value(c: &[f64; 6], t: f64, t2: f64, t4: f64) -> f64 {
-    (c[0] + c[1] * t) + t2 * (c[2] + c[3] * t) + t4 * (c[4] + c[5] * t)
+    t4.mul_add(c[5].mul_add(t, c[4]), t2.mul_add(c[3].mul_add(t, c[2]), c[1].mul_add(t, c[0])))
 }
 
-/// `d/dt (c₀ + c₁t + … + c₅t⁵)`.
+/// `b₀ + b₁t + … + b₄t⁴`.
 #[inline(always)]
-fn slope(c: &[f64; 6], t: f64, t2: f64, t4: f64) -> f64 {
-    (c[1] + 2.0 * c[2] * t) + t2 * (3.0 * c[3] + 4.0 * c[4] * t) + t4 * (5.0 * c[5])
+fn slope(b: &[f64; 5], t: f64, t2: f64, t4: f64) -> f64 {
+    t4.mul_add(b[4], t2.mul_add(b[3].mul_add(t, b[2]), b[1].mul_add(t, b[0])))
 }
 
 #[cfg(test)]

@@ -20,12 +20,15 @@
 use crate::error::{Error, Result};
 use crate::excitation::{Excitation, ExcitationKind};
 use crate::log::Log;
-use crate::plant::{Plant, STATES, State, idx};
+use crate::plant::{
+    DecayTable, LiftSensorState, LiftSignals, MECHANICAL_STATES, MechanicalState, Plant, SensorFilter, idx,
+};
 use crate::preset::Preset;
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
 use rand_distr::{Distribution, StandardNormal};
 use serde_json::json;
+use std::sync::mpsc::{Receiver, Sender};
 
 /// One experiment: signal, amplitude, duration, sampling, seed and integration substeps.
 #[derive(Debug, Clone, PartialEq)]
@@ -85,8 +88,39 @@ impl SimulationConfig {
     }
 }
 
-/// Rows per block handed from the page-touching thread to the simulation (64 KiB a column).
+/// Rows per block of the log made resident by the page-populating thread (64 KiB a column).
 const LOG_BLOCK_ROWS: usize = 8192;
+
+/// Record blocks queued between the mechanics and the sensors.
+const RECORD_BLOCKS_IN_FLIGHT: usize = 4;
+
+/// Samples per block handed from the mechanics to the sensor thread (large enough that the
+/// hand-over, which may wake a sleeping thread, is rare; small enough to stay in cache).
+const BLOCK_SAMPLES: usize = 2048;
+
+/// One sample's record, from the mechanics to the sensors: the logged mechanical values at
+/// `t_k`, then per substep `φ̇` at the four RK4 stages and `φ̈` at them (what drives the lift
+/// sensor).
+mod record {
+    /// Output sensor filter output at `t_k` (`y_clean`).
+    pub const CLEAN: usize = 0;
+    pub const X: usize = 1;
+    pub const Z: usize = 2;
+    pub const V: usize = 3;
+    pub const H: usize = 4;
+    pub const PHI: usize = 5;
+    pub const DRAG: usize = 6;
+    pub const FORCE: usize = 7;
+    /// First of the per-substep stage values: `φ̇₁..φ̇₄, φ̈₁..φ̈₄`.
+    pub const STAGES: usize = 8;
+    /// Values per stage block.
+    pub const PER_SUBSTEP: usize = 8;
+
+    /// Values per sample.
+    pub fn stride(substeps: usize) -> usize {
+        STAGES + PER_SUBSTEP * substeps
+    }
+}
 
 /// Column names of the log, in order.
 pub const COLUMNS: [&str; 16] = [
@@ -134,35 +168,62 @@ fn column_descriptions(preset: &Preset) -> serde_json::Value {
     })
 }
 
-/// One classical RK4 step (as [`crate::integrator::rk4_step`], the same arithmetic in the same
-/// order) with the first stage's derivative `k1` given and the amplifier output `(V, V̇)` at the
-/// middle and the end of the step (called with the plant rather than a closure so that all three
-/// evaluations are inlined).
+/// One classical RK4 step of the mechanics (as [`crate::integrator::rk4_step`], with fused
+/// multiply-adds) with the first stage's derivative `k1` given and the amplifier output
+/// `(V, V̇)` at the middle and the end of the step. `stages` receives `φ̇` and `φ̈` of stages 2
+/// to 4 (at `[1..4]` and `[5..8]`; stage 1's are the caller's). By value: the states live in
+/// registers.
 #[inline(always)]
-fn rk4_step_from_k1(plant: &Plant, t: f64, h: f64, [mid, end]: [(f64, f64); 2], k1: &State, x: &mut State) {
-    let mut k2 = [0.0; STATES];
-    let mut k3 = [0.0; STATES];
-    let mut k4 = [0.0; STATES];
-    let mut stage = [0.0; STATES];
-    for i in 0..STATES {
-        stage[i] = x[i] + 0.5 * h * k1[i];
+fn rk4_mechanics(
+    plant: &Plant,
+    t: f64,
+    h: f64,
+    [mid, end]: [(f64, f64); 2],
+    k1: MechanicalState,
+    x: MechanicalState,
+    stages: &mut [f64],
+) -> MechanicalState {
+    let step =
+        |k: &MechanicalState, c: f64| -> MechanicalState { std::array::from_fn(|i| c.mul_add(k[i], x[i])) };
+    let (k2, s2) = plant.mechanics(t + 0.5 * h, mid.0, mid.1, step(&k1, 0.5 * h));
+    let (k3, s3) = plant.mechanics(t + 0.5 * h, mid.0, mid.1, step(&k2, 0.5 * h));
+    let (k4, s4) = plant.mechanics(t + h, end.0, end.1, step(&k3, h));
+    stages[1..4].copy_from_slice(&[s2.phidot, s3.phidot, s4.phidot]);
+    stages[5..8].copy_from_slice(&[s2.phiddot, s3.phiddot, s4.phiddot]);
+    std::array::from_fn(|i| {
+        (h / 6.0).mul_add(2.0f64.mul_add(k3[i], 2.0f64.mul_add(k2[i], k1[i])) + k4[i], x[i])
+    })
+}
+
+/// One classical RK4 step of the lift sensor (the same arithmetic as [`rk4_mechanics`]), driven
+/// by the wing at the stages' `φ̇` and `φ̈` (`stages` as written there); returns the wing and
+/// sensor at the step's start.
+#[inline(always)]
+fn rk4_lift_sensor(plant: &Plant, t: f64, h: f64, stages: &[f64], q: &mut LiftSensorState) -> LiftSignals {
+    let (mut k1, mut k2, mut k3, mut k4) = ([0.0; 2], [0.0; 2], [0.0; 2], [0.0; 2]);
+    let mut stage = [0.0; 2];
+    let start = plant.lift_sensor(t, stages[0], stages[4], q, &mut k1);
+    for i in 0..2 {
+        stage[i] = q[i] + 0.5 * h * k1[i];
     }
-    plant.evaluate_at(t + 0.5 * h, mid.0, mid.1, &stage, &mut k2);
-    for i in 0..STATES {
-        stage[i] = x[i] + 0.5 * h * k2[i];
+    plant.lift_sensor(t + 0.5 * h, stages[1], stages[5], &stage, &mut k2);
+    for i in 0..2 {
+        stage[i] = q[i] + 0.5 * h * k2[i];
     }
-    plant.evaluate_at(t + 0.5 * h, mid.0, mid.1, &stage, &mut k3);
-    for i in 0..STATES {
-        stage[i] = x[i] + h * k3[i];
+    plant.lift_sensor(t + 0.5 * h, stages[2], stages[6], &stage, &mut k3);
+    for i in 0..2 {
+        stage[i] = q[i] + h * k3[i];
     }
-    plant.evaluate_at(t + h, end.0, end.1, &stage, &mut k4);
-    for i in 0..STATES {
-        x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+    plant.lift_sensor(t + h, stages[3], stages[7], &stage, &mut k4);
+    for i in 0..2 {
+        q[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
     }
+    start
 }
 
 /// `v` rounded to the nearest integer, ties away from zero: `f64::round` without the libm call
-/// (the baseline x86-64 target has no rounding instruction). Exact: `v − trunc(v)` is exact.
+/// (the baseline x86-64 target has no rounding instruction) and without a branch on the
+/// fraction, which the sensor noise makes unpredictable. Exact: `v − trunc(v)` is exact.
 #[inline(always)]
 fn round_half_away(v: f64) -> f64 {
     // |v| ≥ 2^52 is an integer already (and NaN/∞ pass through).
@@ -170,15 +231,8 @@ fn round_half_away(v: f64) -> f64 {
         return v;
     }
     let t = v as i64 as f64;
-    let frac = v - t;
-    let r = if frac >= 0.5 {
-        t + 1.0
-    } else if frac <= -0.5 {
-        t - 1.0
-    } else {
-        t
-    };
-    r.copysign(v)
+    let away = if (v - t).abs() >= 0.5 { 1.0 } else { 0.0 };
+    (t.abs() + away).copysign(v)
 }
 
 /// Quantises `v` to multiples of `step` (no-op for `step == 0`).
@@ -187,150 +241,414 @@ fn quantise(v: f64, step: f64) -> f64 {
     if step > 0.0 { round_half_away(v / step) * step } else { v }
 }
 
+/// The output sensor's reading chain after its filter: noise, resolution, A/D.
+struct Readout {
+    noise_rms: f64,
+    resolution: f64,
+    gain: f64,
+    /// A/D step and range (V).
+    adc: Option<(f64, f64)>,
+}
+
+impl Readout {
+    #[inline(always)]
+    fn read(&self, clean: f64, rng: &mut Xoshiro256PlusPlus) -> f64 {
+        let mut y = clean;
+        if self.noise_rms > 0.0 {
+            let w: f64 = StandardNormal.sample(rng);
+            y += self.noise_rms * w;
+        }
+        y = quantise(y, self.resolution);
+        if let Some((step, range)) = self.adc {
+            let volts = (self.gain * y).clamp(-range, range);
+            y = quantise(volts, step) / self.gain;
+        }
+        y
+    }
+}
+
+/// A failure and the sample at which it happened.
+type Failure = (usize, Error);
+
+/// A block of records from the mechanics: first sample, number of samples, values.
+type RecordBlock = (usize, usize, Vec<f64>);
+
+/// What the sensor thread works with.
+struct SensorWork<'a, 'log> {
+    plant: &'a Plant,
+    config: &'a SimulationConfig,
+    readout: &'a Readout,
+    /// Record blocks from the mechanics, and the way back for the emptied buffers.
+    blocks: Receiver<RecordBlock>,
+    spare: Sender<Vec<f64>>,
+    /// The log's columns, `LOG_BLOCK_ROWS` rows at a time and in order, made resident by the
+    /// page-populating thread (the `u` column's pieces are empty: it is the drive itself).
+    log_blocks: Receiver<Vec<&'log mut [f64]>>,
+}
+
+/// The sensors and the log, in their own thread: the wing's lift and angle of attack, the lift
+/// sensor, noise, resolution and A/D of the output, and the rows of the log, from the records
+/// the mechanics hand over block by block. Returns the first failure.
+fn run_sensors(work: SensorWork<'_, '_>) -> Option<Failure> {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has the feature the function is compiled for.
+        return unsafe { run_sensors_fma(work) };
+    }
+    run_sensors_body(work)
+}
+
+/// [`run_sensors`] with fused multiply-add instructions (see [`Mechanics::run_block_fma`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "fma")]
+fn run_sensors_fma(work: SensorWork<'_, '_>) -> Option<Failure> {
+    run_sensors_body(work)
+}
+
+#[inline(always)]
+fn run_sensors_body(work: SensorWork<'_, '_>) -> Option<Failure> {
+    let SensorWork { plant, config, readout, blocks, spare, log_blocks } = work;
+    let dt = 1.0 / config.fs_hz;
+    let h = dt / config.substeps as f64;
+    let stride = record::stride(config.substeps);
+    let mut noise_rng = Xoshiro256PlusPlus::seed_from_u64(config.seed ^ 0x6a09_e667_f3bc_c908);
+    let mut lift_rng = Xoshiro256PlusPlus::seed_from_u64(config.seed ^ 0xbb67_ae85_84ca_a73b);
+    let lift_noise = plant.lift_sensor_noise();
+    let rest = plant.rest_state();
+    let mut q: LiftSensorState = [rest[idx::Q], rest[idx::QD]];
+    let has_lift_sensor = plant.has_lift_sensor();
+    let (mut log_block, mut log_start): (Vec<&mut [f64]>, usize) = (Vec::new(), 0);
+    for (first, count, records) in blocks {
+        for (r, rec) in records.chunks_exact(stride).take(count).enumerate() {
+            let k = first + r;
+            if k >= log_start + LOG_BLOCK_ROWS || log_block.is_empty() {
+                let Ok(next) = log_blocks.recv() else { return None };
+                (log_block, log_start) = (next, k);
+            }
+            let t = k as f64 * dt;
+            let clean = rec[record::CLEAN];
+            let y = readout.read(clean, &mut noise_rng);
+            let stages = &rec[record::STAGES..];
+            let start = if has_lift_sensor {
+                let start = rk4_lift_sensor(plant, t, h, stages, &mut q);
+                for j in 1..config.substeps {
+                    let tj = t + j as f64 * h;
+                    rk4_lift_sensor(plant, tj, h, &stages[j * record::PER_SUBSTEP..], &mut q);
+                }
+                start
+            } else {
+                plant.lift_sensor(t, stages[0], stages[4], &q, &mut [0.0; 2])
+            };
+            let mut lift_reading = start.lift_sensor;
+            if lift_noise > 0.0 {
+                let w: f64 = StandardNormal.sample(&mut lift_rng);
+                lift_reading += lift_noise * w;
+            }
+            let (x, z) = (rec[record::X], rec[record::Z]);
+            let row = [
+                t,
+                0.0, // u: the drive vector becomes the column
+                y,
+                clean,
+                x,
+                x + z,
+                z,
+                rec[record::PHI],
+                stages[0],
+                start.alpha,
+                rec[record::DRAG],
+                start.lift,
+                lift_reading,
+                rec[record::V],
+                rec[record::FORCE],
+                rec[record::H],
+            ];
+            for (column, v) in log_block.iter_mut().zip(row) {
+                if let Some(slot) = column.get_mut(k - log_start) {
+                    *slot = v;
+                }
+            }
+            // `v·0` is NaN exactly for a non-finite `v`.
+            if (q[0] * 0.0 + q[1] * 0.0).is_nan() {
+                return Some((k, Error::Diverged { t: t + dt }));
+            }
+        }
+        if spare.send(records).is_err() {
+            break; // the mechanics have finished
+        }
+    }
+    None
+}
+
+/// Makes the pages of `piece` resident (`MADV_POPULATE_WRITE`, one call instead of a page
+/// fault per 4 KiB), or touches one value per page where that is not available. The values
+/// (zeros) are unchanged.
+fn make_resident(piece: &mut [f64]) {
+    #[cfg(target_os = "linux")]
+    {
+        const PAGE: usize = 4096;
+        let start = piece.as_mut_ptr() as usize;
+        let end = start + std::mem::size_of_val(piece);
+        let (first_page, last_page) = (start.next_multiple_of(PAGE), end & !(PAGE - 1));
+        if last_page > first_page {
+            // SAFETY: the range lies inside `piece`, which is borrowed mutably here; populating
+            // pages leaves their contents as they are.
+            let done = unsafe {
+                libc::madvise(
+                    first_page as *mut libc::c_void,
+                    last_page - first_page,
+                    libc::MADV_POPULATE_WRITE,
+                )
+            } == 0;
+            if done {
+                // The partial pages at either end.
+                if let (Some(a), Some(b)) = (piece.first().copied(), piece.last().copied()) {
+                    piece[0] = a;
+                    let last = piece.len() - 1;
+                    piece[last] = b;
+                }
+                return;
+            }
+        }
+    }
+    for v in piece.iter_mut().step_by(512) {
+        *v = 0.0;
+    }
+}
+
+/// What the mechanics carry from one sample to the next.
+struct Carried {
+    mechanical: MechanicalState,
+    /// Amplifier output (V).
+    v: f64,
+    /// Output sensor filter state.
+    s1: f64,
+    s2: f64,
+}
+
+/// The mechanics and the output sensor's filter, integrated sample by sample.
+struct Mechanics<'a> {
+    plant: &'a Plant,
+    decay: &'a DecayTable,
+    filter: &'a SensorFilter,
+    dt: f64,
+    h: f64,
+    substeps: usize,
+    stride: usize,
+    x_range: (f64, f64),
+}
+
+impl Mechanics<'_> {
+    /// Advances `carried` over the samples `first..first + u.len()` (drive `u`), writing each
+    /// sample's record; on failure, the failing sample's index (its record is complete).
+    fn run_block(
+        &self,
+        first: usize,
+        u: &[f64],
+        records: &mut [f64],
+        carried: &mut Carried,
+    ) -> std::result::Result<(), Failure> {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU has the feature the function is compiled for.
+            return unsafe { self.run_block_fma(first, u, records, carried) };
+        }
+        self.run_block_body(first, u, records, carried)
+    }
+
+    /// [`Mechanics::run_block`] compiled with fused multiply-add instructions (the arithmetic
+    /// uses `mul_add` throughout, which is correctly rounded either way: the same bits, faster).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "fma")]
+    fn run_block_fma(
+        &self,
+        first: usize,
+        u: &[f64],
+        records: &mut [f64],
+        carried: &mut Carried,
+    ) -> std::result::Result<(), Failure> {
+        self.run_block_body(first, u, records, carried)
+    }
+
+    #[inline(always)]
+    fn run_block_body(
+        &self,
+        first: usize,
+        u: &[f64],
+        records: &mut [f64],
+        carried: &mut Carried,
+    ) -> std::result::Result<(), Failure> {
+        let (plant, decay, filter, h) = (self.plant, self.decay, self.filter, self.h);
+        let Carried { mut mechanical, mut v, mut s1, mut s2 } = *carried;
+        let mut failure = None;
+        for (r, (rec, &uk)) in records.chunks_exact_mut(self.stride).zip(u).enumerate() {
+            let k = first + r;
+            let t = k as f64 * self.dt;
+            let (omega, target) = plant.amplifier(uk);
+            let v0 = v;
+            // The amplifier output at the stage times j·h/2 (exact, see `plant::Drive`).
+            let voltage = |j: usize| decay.voltage(omega, v0, target, j);
+            rec[record::CLEAN] = s1;
+            rec[record::X] = mechanical[idx::X];
+            rec[record::Z] = mechanical[idx::Z];
+            rec[record::V] = v;
+            rec[record::H] = mechanical[idx::H];
+            for j in 0..self.substeps {
+                let tj = t + j as f64 * h;
+                let (vj, vdotj) = voltage(2 * j);
+                // k1 of the first RK4 stage is the derivative at the sample instant, which is
+                // evaluated anyway for the logged signals.
+                let (k1, start) = plant.mechanics(tj, vj, vdotj, mechanical);
+                if j == 0 {
+                    rec[record::PHI] = start.phi;
+                    rec[record::DRAG] = start.drag;
+                    rec[record::FORCE] = start.actuator_force;
+                }
+                let stages = &mut rec[record::STAGES + j * record::PER_SUBSTEP..][..record::PER_SUBSTEP];
+                stages[0] = start.phidot;
+                stages[4] = start.phiddot;
+                let (m0, md0) = plant.measured(&mechanical);
+                let (mid, end) = (voltage(2 * j + 1), voltage(2 * j + 2));
+                mechanical = rk4_mechanics(plant, tj, h, [mid, end], k1, mechanical, stages);
+                let (m1, md1) = plant.measured(&mechanical);
+                filter.advance(&mut s1, &mut s2, [m0, h * md0, m1, h * md1]);
+            }
+            v = voltage(2 * self.substeps).0;
+            // `v·0` is NaN exactly for a non-finite `v`: one test for the whole state.
+            if mechanical.iter().chain([&v, &s1, &s2]).fold(0.0, |acc, v| acc + v * 0.0).is_nan() {
+                failure = Some((k, Error::Diverged { t: t + self.dt }));
+                break;
+            }
+            let x = mechanical[idx::X];
+            let (x_lo, x_hi) = self.x_range;
+            if x < x_lo || x > x_hi {
+                failure = Some((
+                    k,
+                    Error::Config(format!(
+                        "at t = {:.6} s the actuator tip reached x = {:.1} um, outside the fourbar's range [{:.1}, {:.1}] um; reduce the amplitude",
+                        t + self.dt,
+                        x * 1e6,
+                        x_lo * 1e6,
+                        x_hi * 1e6
+                    )),
+                ));
+                break;
+            }
+        }
+        *carried = Carried { mechanical, v, s1, s2 };
+        failure.map_or(Ok(()), Err)
+    }
+}
+
 /// Simulates the preset under `config`; `progress` receives the completed fraction in [0, 1].
+///
+/// Two threads share the work: this one integrates the mechanics (the states that feed back,
+/// whose RK4 stages form one long chain of dependent arithmetic) and the output sensor's filter;
+/// a second one runs the sensors that only listen (the wing's lift and angle of attack, the lift
+/// sensor, noise and A/D) and writes the log. The second gets the values it needs per RK4 stage
+/// in records, so the arithmetic, and every bit of the result, is the same as in one thread.
 pub fn simulate(preset: &Preset, config: &SimulationConfig, progress: &mut dyn FnMut(f64)) -> Result<Log> {
     config.validate()?;
     let n = config.samples();
     let dt = 1.0 / config.fs_hz;
-    let u = config.excitation.generate(config.amplitude_v, config.fs_hz, n, config.seed)?;
-    let plant = Plant::new(preset)?;
-    let (x_lo, x_hi) = plant.x_range();
-    let mut state: State = plant.rest_state();
-    let mut noise_rng = Xoshiro256PlusPlus::seed_from_u64(config.seed ^ 0x6a09_e667_f3bc_c908);
-    let mut lift_rng = Xoshiro256PlusPlus::seed_from_u64(config.seed ^ 0xbb67_ae85_84ca_a73b);
-    let sensor = preset.sensor;
-    let adc_step = preset.adc.map(|a| (2.0 * a.range_v / 2f64.powi(a.bits as i32), a.range_v));
-    let lift_noise = preset.lift_sensor.map_or(0.0, |l| l.noise_rms);
-    let report_every = (n / 100).max(1);
-    let h = dt / config.substeps as f64;
-    let filter = plant.sensor_filter(h);
-    let decay = plant.decay_table(h, config.substeps);
-    // k1 of the first RK4 stage of a sample is the derivative at the sample instant, which is
-    // evaluated anyway for the logged signals: it is computed once.
-    let mut k1 = [0.0; STATES];
-    // One sample: the logged row at t_k, then the plant advanced to t_{k+1}.
-    let mut sample = |k: usize, uk: f64| -> Result<[f64; COLUMNS.len()]> {
-        let t = k as f64 * dt;
-        let (omega, target) = plant.amplifier(uk);
-        let v0 = state[idx::V];
-        // The amplifier output at the stage times j·h/2 (exact, see `plant::Drive`).
-        let voltage = |j: usize| decay.voltage(omega, v0, target, j);
-        let (v, vdot) = voltage(0);
-        let sig = plant.evaluate_at(t, v, vdot, &state, &mut k1);
-        let clean = state[idx::S1];
-        let mut y = clean;
-        if sensor.noise_rms > 0.0 {
-            let w: f64 = StandardNormal.sample(&mut noise_rng);
-            y += sensor.noise_rms * w;
-        }
-        y = quantise(y, sensor.resolution);
-        if let Some((step, range)) = adc_step {
-            let volts = (sensor.gain * y).clamp(-range, range);
-            y = quantise(volts, step) / sensor.gain;
-        }
-        let mut lift_reading = sig.lift_sensor;
-        if lift_noise > 0.0 {
-            let w: f64 = StandardNormal.sample(&mut lift_rng);
-            lift_reading += lift_noise * w;
-        }
-        let row = [
-            t,
-            uk,
-            y,
-            clean,
-            state[idx::X],
-            state[idx::X] + state[idx::Z],
-            state[idx::Z],
-            sig.phi,
-            sig.phidot,
-            sig.alpha,
-            sig.drag,
-            sig.lift,
-            lift_reading,
-            state[idx::V],
-            sig.actuator_force,
-            state[idx::H],
-        ];
-        for j in 0..config.substeps {
-            let tj = t + j as f64 * h;
-            if j > 0 {
-                let (v, vdot) = voltage(2 * j);
-                plant.evaluate_at(tj, v, vdot, &state, &mut k1);
-            }
-            let (m0, md0) = plant.measured(&state);
-            let (mid, end) = (voltage(2 * j + 1), voltage(2 * j + 2));
-            rk4_step_from_k1(&plant, tj, h, [mid, end], &k1, &mut state);
-            let (m1, md1) = plant.measured(&state);
-            let (mut s1, mut s2) = (state[idx::S1], state[idx::S2]);
-            filter.advance(&mut s1, &mut s2, [m0, h * md0, m1, h * md1]);
-            state[idx::S1] = s1;
-            state[idx::S2] = s2;
-        }
-        state[idx::V] = voltage(2 * config.substeps).0;
-        // `v·0` is NaN exactly for a non-finite `v`: one test for the whole state.
-        if state.iter().fold(0.0, |acc, v| acc + v * 0.0).is_nan() {
-            return Err(Error::Diverged { t: t + dt });
-        }
-        if state[idx::X] < x_lo || state[idx::X] > x_hi {
-            return Err(Error::Config(format!(
-                "at t = {:.6} s the actuator tip reached x = {:.1} um, outside the fourbar's range [{:.1}, {:.1}] um; reduce the amplitude",
-                t + dt,
-                state[idx::X] * 1e6,
-                x_lo * 1e6,
-                x_hi * 1e6
-            )));
-        }
-        Ok(row)
-    };
-    // The log's 16 columns of n samples are fresh memory whose first touch costs a page fault
-    // per 4 KiB (on a VM, as much as the simulation itself). A helper thread touches the pages a
-    // block of rows ahead of the simulation and hands each block over; the values written are
-    // the same whatever the timing, and on one core the work is merely serialised.
-    let mut columns: Vec<Vec<f64>> = COLUMNS.iter().map(|_| vec![0.0; n]).collect();
-    let mut failure = None;
-    std::thread::scope(|scope| {
-        let (ready, blocks) = std::sync::mpsc::channel::<Vec<&mut [f64]>>();
+    // The log's columns are fresh memory whose first touch costs a page fault per 4 KiB (on a
+    // VM, a third of the run). A helper thread makes them resident block by block from the
+    // start, while the drive and the plant are prepared, and hands each block on to the sensor
+    // thread; the values are the same whatever the timing. The `u` column is the drive itself.
+    let u_column = COLUMNS.iter().position(|&c| c == "u").expect("a u column");
+    let mut columns: Vec<Vec<f64>> =
+        (0..COLUMNS.len()).map(|c| if c == u_column { Vec::new() } else { vec![0.0; n] }).collect();
+    let mut mechanics_failure: Option<Failure> = None;
+    let (u, sensors_failure) = std::thread::scope(|scope| -> Result<(Vec<f64>, Option<Failure>)> {
+        let (resident, log_blocks) = std::sync::mpsc::channel::<Vec<&mut [f64]>>();
         let mut pieces: Vec<_> = columns.iter_mut().map(|c| c.chunks_mut(LOG_BLOCK_ROWS)).collect();
         let groups: Vec<Vec<&mut [f64]>> = (0..n.div_ceil(LOG_BLOCK_ROWS))
-            .map(|_| pieces.iter_mut().filter_map(|p| p.next()).collect())
+            .map(|_| pieces.iter_mut().map(|p| p.next().unwrap_or_default()).collect())
             .collect();
         scope.spawn(move || {
             for mut group in groups {
-                for piece in group.iter_mut() {
-                    // One write per page (512 f64) is enough to fault it in.
-                    for v in piece.iter_mut().step_by(512) {
-                        *v = 0.0;
-                    }
-                }
-                if ready.send(group).is_err() {
+                group.iter_mut().for_each(|piece| make_resident(piece));
+                if resident.send(group).is_err() {
                     return; // the simulation stopped early
                 }
             }
         });
-        let mut k = 0;
-        'blocks: for mut group in blocks {
-            for r in 0..group[0].len() {
-                match sample(k, u[k]) {
-                    Ok(row) => {
-                        for (column, v) in group.iter_mut().zip(row) {
-                            column[r] = v;
-                        }
-                    }
-                    Err(e) => {
-                        failure = Some(e);
-                        break 'blocks;
-                    }
+        let u = config.excitation.generate(config.amplitude_v, config.fs_hz, n, config.seed)?;
+        let plant = Plant::new(preset)?;
+        let (x_lo, x_hi) = plant.x_range();
+        let rest = plant.rest_state();
+        let mechanical: MechanicalState = rest[..MECHANICAL_STATES].try_into().expect("5 of 10");
+        let (v, s1, s2) = (rest[idx::V], rest[idx::S1], rest[idx::S2]);
+        let sensor = preset.sensor;
+        let readout = Readout {
+            noise_rms: sensor.noise_rms,
+            resolution: sensor.resolution,
+            gain: sensor.gain,
+            adc: preset.adc.map(|a| (2.0 * a.range_v / 2f64.powi(a.bits as i32), a.range_v)),
+        };
+        let report_every = (n / 100).max(1);
+        let substeps = config.substeps;
+        let h = dt / substeps as f64;
+        let filter = plant.sensor_filter(h);
+        let decay = plant.decay_table(h, substeps);
+        let stride = record::stride(substeps);
+        let mechanics = Mechanics {
+            plant: &plant,
+            decay: &decay,
+            filter: &filter,
+            dt,
+            h,
+            substeps,
+            stride,
+            x_range: (x_lo, x_hi),
+        };
+        let mut carried = Carried { mechanical, v, s1, s2 };
+        let (full, blocks) = std::sync::mpsc::sync_channel::<RecordBlock>(RECORD_BLOCKS_IN_FLIGHT);
+        let (spare, spares) = std::sync::mpsc::channel::<Vec<f64>>();
+        let work = SensorWork { plant: &plant, config, readout: &readout, blocks, spare, log_blocks };
+        // The sensor thread borrows the plant, made above: its own scope, inside this one.
+        let sensors_failure = std::thread::scope(|inner| {
+            let sensors = inner.spawn(move || run_sensors(work));
+            // A fixed pool of record buffers, recycled through the sensor thread.
+            let mut pool: Vec<Vec<f64>> =
+                (0..RECORD_BLOCKS_IN_FLIGHT + 2).map(|_| vec![0.0; stride * BLOCK_SAMPLES]).collect();
+            let mut k = 0;
+            while k < n {
+                let Some(mut records) = pool.pop().or_else(|| spares.recv().ok()) else { break };
+                let first = k;
+                let count = BLOCK_SAMPLES.min(n - k);
+                if let Err((failed, e)) =
+                    mechanics.run_block(first, &u[first..first + count], &mut records, &mut carried)
+                {
+                    // The failing sample's record is complete: the sensors take it too.
+                    mechanics_failure = Some((failed, e));
+                    let _ = full.send((first, failed + 1 - first, records));
+                    break;
                 }
-                if k % report_every == 0 {
+                k += count;
+                if k / report_every != first / report_every {
                     progress(k as f64 / n as f64);
                 }
-                k += 1;
+                if full.send((first, count, records)).is_err() {
+                    break; // the sensors failed
+                }
             }
+            drop(full);
+            sensors.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+        });
+        Ok((u, sensors_failure))
+    })?;
+    // The first failure in time; at the same sample a non-finite state is reported first.
+    let failure = match (mechanics_failure, sensors_failure) {
+        (Some((km, em)), Some((ks, es))) => {
+            Some(if ks < km || (ks == km && !matches!(em, Error::Diverged { .. })) { es } else { em })
         }
-    });
+        (a, b) => a.or(b).map(|(_, e)| e),
+    };
     if let Some(e) = failure {
         return Err(e);
     }
+    columns[u_column] = u;
     let mut log = Log::from_columns(&COLUMNS, columns);
     progress(1.0);
     log.metadata = json!({
