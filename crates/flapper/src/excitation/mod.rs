@@ -205,13 +205,20 @@ impl Excitation {
 
     /// Generates `n` samples at `fs_hz` with amplitude `amplitude` (peak; RMS for noise).
     pub fn generate(&self, amplitude: f64, fs_hz: f64, n: usize, seed: u64) -> Result<Vec<f64>> {
+        let mut u = vec![0.0; n];
+        self.generate_into(amplitude, fs_hz, seed, &mut u)?;
+        Ok(u)
+    }
+
+    /// [`Excitation::generate`] into `u` (its length is the number of samples).
+    pub fn generate_into(&self, amplitude: f64, fs_hz: f64, seed: u64, u: &mut [f64]) -> Result<()> {
         self.validate(fs_hz)?;
         if !(amplitude.is_finite() && amplitude >= 0.0) {
             return Err(Error::Config(format!("amplitude {amplitude} V must be finite and >= 0")));
         }
+        let n = u.len();
         let dt = 1.0 / fs_hz;
         let duration = n as f64 * dt;
-        let mut u = vec![0.0; n];
         match *self {
             Excitation::Sine { frequency_hz } => {
                 for (k, v) in u.iter_mut().enumerate() {
@@ -289,7 +296,7 @@ impl Excitation {
                 u.iter_mut().for_each(|v| *v *= scale);
             }
         }
-        Ok(u)
+        Ok(())
     }
 }
 

@@ -222,6 +222,42 @@ impl WingModel {
         if f(0.0) <= 0.0 {
             return 0.0;
         }
+        // Regula falsi with the Illinois modification (superlinear, ~10 evaluations where
+        // bisection takes 60; the tables need three roots per node), keeping the bracket.
+        let (mut lo, mut hi) = (0.0, FRAC_PI_2);
+        let (mut f_lo, mut f_hi) = (f(lo), f(hi));
+        let mut kept = 0i8; // which end the last two steps kept: +1 lo moved, −1 hi moved
+        for _ in 0..200 {
+            let secant = (lo * f_hi - hi * f_lo) / (f_hi - f_lo);
+            let mid = if secant > lo && secant < hi { secant } else { 0.5 * (lo + hi) };
+            if mid <= lo || mid >= hi {
+                break; // the bracket is two adjacent numbers
+            }
+            let f_mid = f(mid);
+            if f_mid > 0.0 {
+                (lo, f_lo) = (mid, f_mid);
+                if kept == 1 {
+                    f_hi *= 0.5;
+                }
+                kept = 1;
+            } else if f_mid < 0.0 {
+                (hi, f_hi) = (mid, f_mid);
+                if kept == -1 {
+                    f_lo *= 0.5;
+                }
+                kept = -1;
+            } else {
+                return mid;
+            }
+        }
+        if f_lo.abs() <= f_hi.abs() { lo } else { hi }
+    }
+
+    /// The same root by bisection (60 halvings), to check the regula falsi against.
+    #[cfg(test)]
+    fn quasi_static_alpha_by_bisection(&self, s: f64) -> f64 {
+        let moment = self.half_rho_beta * s * s * self.hinge_cp_offset;
+        let f = |a: f64| self.hinge_stiffness * (FRAC_PI_2 - a) - moment * Self::normal_coefficient(a);
         let (mut lo, mut hi) = (0.0, FRAC_PI_2);
         for _ in 0..60 {
             let mid = 0.5 * (lo + hi);
@@ -273,9 +309,84 @@ fn with_sign_of(v: f64, s: f64) -> f64 {
     f64::from_bits(v.to_bits() ^ (s.to_bits() & (1 << 63)))
 }
 
+/// The quasi-static wing at `φ̇` from its table (exactly beyond it).
+#[inline(always)]
+fn quasi_static_wing(table: &QuinticTable<4>, wing: &WingModel, phidot: f64) -> WingState {
+    let s = phidot.abs();
+    let [a, d, l, sa] = if s <= table.x_end() { table.eval_first(s) } else { wing.quasi_static(s) };
+    WingState {
+        alpha: a.0,
+        drag: with_sign_of(d.0, phidot),
+        lift: l.0,
+        sin_alpha: sa.0,
+        dsin_alpha_dphidot: with_sign_of(sa.1, phidot),
+        sin_alpha_rate_t: 0.0,
+    }
+}
+
+/// The quasi-static wing's drag alone (the same arithmetic as [`quasi_static_wing`]).
+#[inline(always)]
+fn quasi_static_drag(table: &QuinticTable<4>, wing: &WingModel, phidot: f64) -> f64 {
+    let s = phidot.abs();
+    let d = if s <= table.x_end() { table.eval_value(s, 1) } else { wing.quasi_static(s)[1].0 };
+    with_sign_of(d, phidot)
+}
+
+/// The parts of the plant that are table lookups in the usual configuration (exact fourbar,
+/// quasi-static wing), as functions: the simulation chooses them once per block, so that the
+/// configuration is not matched in every RK4 stage.
+pub(crate) trait PlantTables {
+    /// `(g, g', g'')` at `x`.
+    fn kinematics(&self, x: f64) -> (f64, f64, f64);
+    /// The drag (N) at flapping velocity `phidot` and time `t`.
+    fn drag(&self, t: f64, phidot: f64) -> f64;
+    /// The wing at flapping velocity `phidot` and time `t`.
+    fn wing(&self, t: f64, phidot: f64) -> WingState;
+}
+
+/// Any configuration: the plant's own `match`es.
+pub(crate) struct AnyTables<'a>(pub(crate) &'a Plant);
+
+impl PlantTables for AnyTables<'_> {
+    #[inline(always)]
+    fn kinematics(&self, x: f64) -> (f64, f64, f64) {
+        self.0.kinematics(x)
+    }
+    #[inline(always)]
+    fn drag(&self, t: f64, phidot: f64) -> f64 {
+        self.0.drag(t, phidot)
+    }
+    #[inline(always)]
+    fn wing(&self, t: f64, phidot: f64) -> WingState {
+        self.0.wing(t, phidot)
+    }
+}
+
+/// The exact fourbar and the quasi-static wing, straight from their tables.
+pub(crate) struct FourbarQuasiStatic<'a> {
+    fourbar: &'a QuinticTable<1>,
+    table: &'a QuinticTable<4>,
+    wing: &'a WingModel,
+}
+
+impl PlantTables for FourbarQuasiStatic<'_> {
+    #[inline(always)]
+    fn kinematics(&self, x: f64) -> (f64, f64, f64) {
+        self.fourbar.eval(x)[0]
+    }
+    #[inline(always)]
+    fn drag(&self, _t: f64, phidot: f64) -> f64 {
+        quasi_static_drag(self.table, self.wing, phidot)
+    }
+    #[inline(always)]
+    fn wing(&self, _t: f64, phidot: f64) -> WingState {
+        quasi_static_wing(self.table, self.wing, phidot)
+    }
+}
+
 /// The wing's instantaneous aerodynamic state.
 #[derive(Debug, Clone, Copy)]
-struct WingState {
+pub(crate) struct WingState {
     alpha: f64,
     drag: f64,
     lift: f64,
@@ -473,6 +584,22 @@ struct MountCoefficients {
     j_m22: f64,
 }
 
+/// The lift sensor `q̈ + 2ζω q̇ + ω² q = ω² F_L + 2ζω³ m_w ż_w + ω⁴ m_w z_w`, its products of
+/// `ω`, `ζ` and the wing mass `m_w` computed once.
+#[derive(Debug, Clone, Copy)]
+struct LiftSensorCoefficients {
+    /// `ω²`.
+    w2: f64,
+    /// `2ζω`.
+    two_zeta_w: f64,
+    /// `2ζω³ m_w`.
+    rate_gain: f64,
+    /// `ω⁴ m_w`.
+    height_gain: f64,
+    /// `ω² m_w`: the reading is `q − ω² m_w z_w`.
+    reading_offset: f64,
+}
+
 /// The plant with every parameter resolved to a number, ready to integrate.
 #[derive(Debug, Clone)]
 pub struct Plant {
@@ -495,9 +622,8 @@ pub struct Plant {
     sensor_kind: SensorKind,
     sensor_order: u32,
     sensor_omega: f64,
-    lift_sensor: Option<(f64, f64)>,
+    lift_sensor: Option<LiftSensorCoefficients>,
     lift_sensor_noise: f64,
-    wing_mass: f64,
     wing_cm: f64,
     kinematics: Kinematics,
     aero: Aero,
@@ -604,9 +730,17 @@ impl Plant {
             sensor_kind: sensor.kind,
             sensor_order: sensor.filter_order,
             sensor_omega: 2.0 * PI * sensor.bandwidth_hz,
-            lift_sensor: preset.lift_sensor.map(|l| (2.0 * PI * l.natural_frequency_hz, l.damping_ratio)),
+            lift_sensor: preset.lift_sensor.map(|l| {
+                let (w, zeta, mw) = (2.0 * PI * l.natural_frequency_hz, l.damping_ratio, cfg.wing_mass);
+                LiftSensorCoefficients {
+                    w2: w * w,
+                    two_zeta_w: 2.0 * zeta * w,
+                    rate_gain: 2.0 * zeta * w * w * w * mw,
+                    height_gain: w * w * w * w * mw,
+                    reading_offset: w * w * mw,
+                }
+            }),
             lift_sensor_noise: preset.lift_sensor.map_or(0.0, |l| l.noise_rms),
-            wing_mass: cfg.wing_mass,
             wing_cm: cfg.wing_cm_offset,
             kinematics,
             aero,
@@ -653,19 +787,7 @@ impl Plant {
         match &self.aero {
             Aero::Off => WingState::rigid(0.0),
             Aero::Linear { damping } => WingState::rigid(damping * phidot),
-            Aero::QuasiStatic { table, wing } => {
-                let s = phidot.abs();
-                let [a, d, l, sa] =
-                    if s <= table.x_end() { table.eval_first(s) } else { wing.quasi_static(s) };
-                WingState {
-                    alpha: a.0,
-                    drag: with_sign_of(d.0, phidot),
-                    lift: l.0,
-                    sin_alpha: sa.0,
-                    dsin_alpha_dphidot: with_sign_of(sa.1, phidot),
-                    sin_alpha_rate_t: 0.0,
-                }
-            }
+            Aero::QuasiStatic { table, wing } => quasi_static_wing(table, wing, phidot),
             Aero::Prescribed { omega, phase, wing } => {
                 let (sn, cs) = (omega * t + phase).sin_cos();
                 let alpha = FRAC_PI_2 - 0.25 * PI * cs.abs();
@@ -688,11 +810,7 @@ impl Plant {
     #[inline(always)]
     fn drag(&self, t: f64, phidot: f64) -> f64 {
         match &self.aero {
-            Aero::QuasiStatic { table, wing } => {
-                let s = phidot.abs();
-                let d = if s <= table.x_end() { table.eval_value(s, 1) } else { wing.quasi_static(s)[1].0 };
-                with_sign_of(d, phidot)
-            }
+            Aero::QuasiStatic { table, wing } => quasi_static_drag(table, wing, phidot),
             _ => self.wing(t, phidot).drag,
         }
     }
@@ -787,11 +905,24 @@ impl Plant {
         vdot: f64,
         s: MechanicalState,
     ) -> (MechanicalState, MechanicalSignals) {
+        self.mechanics_with(&AnyTables(self), t, v, vdot, s)
+    }
+
+    /// [`Plant::mechanics`] with the table lookups given (see [`Plant::direct_tables`]).
+    #[inline(always)]
+    pub(crate) fn mechanics_with(
+        &self,
+        tables: &impl PlantTables,
+        t: f64,
+        v: f64,
+        vdot: f64,
+        s: MechanicalState,
+    ) -> (MechanicalState, MechanicalSignals) {
         let (x, xd) = (s[idx::X], s[idx::XD]);
         let (z, zd) = (s[idx::Z], s[idx::ZD]);
-        let (g, g1, g2) = self.kinematics(x);
+        let (g, g1, g2) = tables.kinematics(x);
         let phidot = g1 * xd;
-        let drag = self.drag(t, phidot);
+        let drag = tables.drag(t, phidot);
         let (fa, k_a) = self.actuator(v, s[idx::H]);
         let tip = x + z;
         // The generalised force on x is `q1 = q_rest − g' r_cp F_D`. The drag is the last input
@@ -841,7 +972,21 @@ impl Plant {
         q: &LiftSensorState,
         dq: &mut LiftSensorState,
     ) -> LiftSignals {
-        let wing = self.wing(t, phidot);
+        self.lift_sensor_with(&AnyTables(self), t, phidot, phiddot, q, dq)
+    }
+
+    /// [`Plant::lift_sensor`] with the table lookups given (see [`Plant::direct_tables`]).
+    #[inline(always)]
+    pub(crate) fn lift_sensor_with(
+        &self,
+        tables: &impl PlantTables,
+        t: f64,
+        phidot: f64,
+        phiddot: f64,
+        q: &LiftSensorState,
+        dq: &mut LiftSensorState,
+    ) -> LiftSignals {
+        let wing = tables.wing(t, phidot);
         let z_w = -self.wing_cm * wing.sin_alpha;
         let lift_sensor = match self.lift_sensor {
             None => {
@@ -849,17 +994,29 @@ impl Plant {
                 dq[1] = 0.0;
                 0.0
             }
-            Some((w, zeta)) => {
-                let zd_w = -self.wing_cm * (wing.dsin_alpha_dphidot * phiddot + wing.sin_alpha_rate_t);
-                let mw = self.wing_mass;
+            Some(LiftSensorCoefficients { w2, two_zeta_w, rate_gain, height_gain, reading_offset }) => {
+                let zd_w = -self.wing_cm * wing.dsin_alpha_dphidot.mul_add(phiddot, wing.sin_alpha_rate_t);
                 dq[0] = q[1];
-                dq[1] = w * w * (wing.lift - q[0]) - 2.0 * zeta * w * q[1]
-                    + 2.0 * zeta * w * w * w * mw * zd_w
-                    + w.powi(4) * mw * z_w;
-                q[0] - w * w * mw * z_w
+                // ω²(F_L − q) − 2ζω q̇ + 2ζω³ m_w ż_w + ω⁴ m_w z_w
+                dq[1] = w2.mul_add(
+                    wing.lift - q[0],
+                    rate_gain.mul_add(zd_w, height_gain.mul_add(z_w, -two_zeta_w * q[1])),
+                );
+                reading_offset.mul_add(-z_w, q[0])
             }
         };
         LiftSignals { alpha: wing.alpha, lift: wing.lift, lift_sensor }
+    }
+
+    /// The direct table lookups when the plant has the exact fourbar and the quasi-static wing
+    /// (the usual configuration), for [`Plant::mechanics_with`] and [`Plant::lift_sensor_with`].
+    pub(crate) fn direct_tables(&self) -> Option<FourbarQuasiStatic<'_>> {
+        match (&self.kinematics, &self.aero) {
+            (Kinematics::Table(fourbar), Aero::QuasiStatic { table, wing }) => {
+                Some(FourbarQuasiStatic { fourbar, table, wing })
+            }
+            _ => None,
+        }
     }
 
     /// Whether a lift sensor is fitted.
@@ -875,9 +1032,9 @@ impl Plant {
     /// The state at rest with zero drive (the lift sensor's `q` offset by the wing's weight arm).
     pub fn rest_state(&self) -> State {
         let mut s = [0.0; STATES];
-        if let Some((w, _)) = self.lift_sensor {
+        if let Some(l) = self.lift_sensor {
             let sin_alpha = self.wing(0.0, 0.0).sin_alpha;
-            s[idx::Q] = w * w * self.wing_mass * (-self.wing_cm * sin_alpha);
+            s[idx::Q] = l.reading_offset * (-self.wing_cm * sin_alpha);
         }
         s
     }

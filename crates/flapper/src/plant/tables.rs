@@ -19,6 +19,8 @@ pub(crate) struct QuinticTable<const K: usize> {
     /// `x·inv_h − origin` is the position in cells.
     inv_h: f64,
     origin: f64,
+    /// `cells − ½`: the centred position's upper bound.
+    upper: f64,
     x_end: f64,
     cells: Vec<Cell<K>>,
 }
@@ -40,7 +42,7 @@ impl<const K: usize> QuinticTable<K> {
     pub fn new(x0: f64, x1: f64, cells: usize, f: impl Fn(f64) -> [(f64, f64, f64); K]) -> Self {
         let h = (x1 - x0) / cells as f64;
         let nodes: Vec<[(f64, f64, f64); K]> = (0..=cells).map(|i| f(x0 + i as f64 * h)).collect();
-        let cells = nodes
+        let cells: Vec<Cell<K>> = nodes
             .windows(2)
             .map(|w| {
                 let value: [[f64; 6]; K] = std::array::from_fn(|k| {
@@ -67,7 +69,8 @@ impl<const K: usize> QuinticTable<K> {
             })
             .collect();
         let inv_h = 1.0 / h;
-        QuinticTable { inv_h, origin: x0 * inv_h, x_end: x1, cells }
+        let upper = cells.len() as f64 - 0.5;
+        QuinticTable { inv_h, origin: x0 * inv_h, upper, x_end: x1, cells }
     }
 
     /// Upper end of the table.
@@ -83,7 +86,7 @@ impl<const K: usize> QuinticTable<K> {
         let u = x.mul_add(self.inv_h, -self.origin);
         let centred = x.mul_add(self.inv_h, -(self.origin + 0.5));
         let last = self.cells.len() - 1;
-        if centred > -0.5 && centred < last as f64 + 0.5 {
+        if centred > -0.5 && centred < self.upper {
             let r = centred + ROUNDER;
             let i = (r.to_bits() as u32 as usize).min(last);
             // Exact (Sterbenz: u is within a factor 2 of i ≥ 1, or i = 0).

@@ -145,3 +145,17 @@ fn sensor_filter_step_response() {
     let exact = 1.0 - (-sg * h).exp() * ((wd * h).cos() + sg / wd * (wd * h).sin());
     assert!((a - exact).abs() < 1e-12, "{a} vs {exact}");
 }
+
+/// The quasi-static angle of attack by regula falsi equals the bisection root to rounding, over
+/// the table's range of flapping speeds.
+#[test]
+fn quasi_static_root_matches_bisection() {
+    let preset = Preset::builtin("hmf-2011").unwrap();
+    let plant = Plant::new(&preset).unwrap();
+    let Aero::QuasiStatic { wing, .. } = &plant.aero else { panic!("hmf-2011 has the quasi-static wing") };
+    for i in 1..=600 {
+        let s = 10.0 * i as f64;
+        let (a, b) = (wing.quasi_static_alpha(s), wing.quasi_static_alpha_by_bisection(s));
+        assert!((a - b).abs() <= 4.0 * f64::EPSILON, "s = {s}: {a} vs {b}");
+    }
+}

@@ -21,7 +21,8 @@ use crate::error::{Error, Result};
 use crate::excitation::{Excitation, ExcitationKind};
 use crate::log::Log;
 use crate::plant::{
-    DecayTable, LiftSensorState, LiftSignals, MECHANICAL_STATES, MechanicalState, Plant, SensorFilter, idx,
+    AnyTables, DecayTable, LiftSensorState, LiftSignals, MECHANICAL_STATES, MechanicalState, Plant,
+    PlantTables, SensorFilter, idx,
 };
 use crate::preset::Preset;
 use rand::SeedableRng;
@@ -80,6 +81,9 @@ impl SimulationConfig {
                 "duration {} s at {} Hz gives fewer than 2 samples",
                 self.duration_s, self.fs_hz
             )));
+        }
+        if !(self.amplitude_v.is_finite() && self.amplitude_v >= 0.0) {
+            return Err(Error::Config(format!("amplitude {} V must be finite and >= 0", self.amplitude_v)));
         }
         if self.substeps == 0 {
             return Err(Error::Config("substeps must be >= 1".into()));
@@ -176,6 +180,7 @@ fn column_descriptions(preset: &Preset) -> serde_json::Value {
 #[inline(always)]
 fn rk4_mechanics(
     plant: &Plant,
+    tables: &impl PlantTables,
     t: f64,
     h: f64,
     [mid, end]: [(f64, f64); 2],
@@ -185,9 +190,9 @@ fn rk4_mechanics(
 ) -> MechanicalState {
     let step =
         |k: &MechanicalState, c: f64| -> MechanicalState { std::array::from_fn(|i| c.mul_add(k[i], x[i])) };
-    let (k2, s2) = plant.mechanics(t + 0.5 * h, mid.0, mid.1, step(&k1, 0.5 * h));
-    let (k3, s3) = plant.mechanics(t + 0.5 * h, mid.0, mid.1, step(&k2, 0.5 * h));
-    let (k4, s4) = plant.mechanics(t + h, end.0, end.1, step(&k3, h));
+    let (k2, s2) = plant.mechanics_with(tables, t + 0.5 * h, mid.0, mid.1, step(&k1, 0.5 * h));
+    let (k3, s3) = plant.mechanics_with(tables, t + 0.5 * h, mid.0, mid.1, step(&k2, 0.5 * h));
+    let (k4, s4) = plant.mechanics_with(tables, t + h, end.0, end.1, step(&k3, h));
     stages[1..4].copy_from_slice(&[s2.phidot, s3.phidot, s4.phidot]);
     stages[5..8].copy_from_slice(&[s2.phiddot, s3.phiddot, s4.phiddot]);
     std::array::from_fn(|i| {
@@ -199,22 +204,29 @@ fn rk4_mechanics(
 /// by the wing at the stages' `φ̇` and `φ̈` (`stages` as written there); returns the wing and
 /// sensor at the step's start.
 #[inline(always)]
-fn rk4_lift_sensor(plant: &Plant, t: f64, h: f64, stages: &[f64], q: &mut LiftSensorState) -> LiftSignals {
+fn rk4_lift_sensor(
+    plant: &Plant,
+    tables: &impl PlantTables,
+    t: f64,
+    h: f64,
+    stages: &[f64],
+    q: &mut LiftSensorState,
+) -> LiftSignals {
     let (mut k1, mut k2, mut k3, mut k4) = ([0.0; 2], [0.0; 2], [0.0; 2], [0.0; 2]);
     let mut stage = [0.0; 2];
-    let start = plant.lift_sensor(t, stages[0], stages[4], q, &mut k1);
+    let start = plant.lift_sensor_with(tables, t, stages[0], stages[4], q, &mut k1);
     for i in 0..2 {
         stage[i] = q[i] + 0.5 * h * k1[i];
     }
-    plant.lift_sensor(t + 0.5 * h, stages[1], stages[5], &stage, &mut k2);
+    plant.lift_sensor_with(tables, t + 0.5 * h, stages[1], stages[5], &stage, &mut k2);
     for i in 0..2 {
         stage[i] = q[i] + 0.5 * h * k2[i];
     }
-    plant.lift_sensor(t + 0.5 * h, stages[2], stages[6], &stage, &mut k3);
+    plant.lift_sensor_with(tables, t + 0.5 * h, stages[2], stages[6], &stage, &mut k3);
     for i in 0..2 {
         stage[i] = q[i] + h * k3[i];
     }
-    plant.lift_sensor(t + h, stages[3], stages[7], &stage, &mut k4);
+    plant.lift_sensor_with(tables, t + h, stages[3], stages[7], &stage, &mut k4);
     for i in 0..2 {
         q[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
     }
@@ -295,18 +307,28 @@ fn run_sensors(work: SensorWork<'_, '_>) -> Option<Failure> {
         // SAFETY: the CPU has the feature the function is compiled for.
         return unsafe { run_sensors_fma(work) };
     }
-    run_sensors_body(work)
+    run_sensors_specialised(work)
 }
 
 /// [`run_sensors`] with fused multiply-add instructions (see [`Mechanics::run_block_fma`]).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "fma")]
 fn run_sensors_fma(work: SensorWork<'_, '_>) -> Option<Failure> {
-    run_sensors_body(work)
+    run_sensors_specialised(work)
+}
+
+/// The sensors with the plant's tables looked up directly where the configuration allows.
+#[inline(always)]
+fn run_sensors_specialised(work: SensorWork<'_, '_>) -> Option<Failure> {
+    let plant = work.plant;
+    match plant.direct_tables() {
+        Some(tables) => run_sensors_body(work, &tables),
+        None => run_sensors_body(work, &AnyTables(plant)),
+    }
 }
 
 #[inline(always)]
-fn run_sensors_body(work: SensorWork<'_, '_>) -> Option<Failure> {
+fn run_sensors_body(work: SensorWork<'_, '_>, tables: &impl PlantTables) -> Option<Failure> {
     let SensorWork { plant, config, readout, blocks, spare, log_blocks } = work;
     let dt = 1.0 / config.fs_hz;
     let h = dt / config.substeps as f64;
@@ -330,14 +352,14 @@ fn run_sensors_body(work: SensorWork<'_, '_>) -> Option<Failure> {
             let y = readout.read(clean, &mut noise_rng);
             let stages = &rec[record::STAGES..];
             let start = if has_lift_sensor {
-                let start = rk4_lift_sensor(plant, t, h, stages, &mut q);
+                let start = rk4_lift_sensor(plant, tables, t, h, stages, &mut q);
                 for j in 1..config.substeps {
                     let tj = t + j as f64 * h;
-                    rk4_lift_sensor(plant, tj, h, &stages[j * record::PER_SUBSTEP..], &mut q);
+                    rk4_lift_sensor(plant, tables, tj, h, &stages[j * record::PER_SUBSTEP..], &mut q);
                 }
                 start
             } else {
-                plant.lift_sensor(t, stages[0], stages[4], &q, &mut [0.0; 2])
+                plant.lift_sensor_with(tables, t, stages[0], stages[4], &q, &mut [0.0; 2])
             };
             let mut lift_reading = start.lift_sensor;
             if lift_noise > 0.0 {
@@ -453,7 +475,7 @@ impl Mechanics<'_> {
             // SAFETY: the CPU has the feature the function is compiled for.
             return unsafe { self.run_block_fma(first, u, records, carried) };
         }
-        self.run_block_body(first, u, records, carried)
+        self.run_block_specialised(first, u, records, carried)
     }
 
     /// [`Mechanics::run_block`] compiled with fused multiply-add instructions (the arithmetic
@@ -467,12 +489,28 @@ impl Mechanics<'_> {
         records: &mut [f64],
         carried: &mut Carried,
     ) -> std::result::Result<(), Failure> {
-        self.run_block_body(first, u, records, carried)
+        self.run_block_specialised(first, u, records, carried)
+    }
+
+    /// The block with the plant's tables looked up directly where the configuration allows.
+    #[inline(always)]
+    fn run_block_specialised(
+        &self,
+        first: usize,
+        u: &[f64],
+        records: &mut [f64],
+        carried: &mut Carried,
+    ) -> std::result::Result<(), Failure> {
+        match self.plant.direct_tables() {
+            Some(tables) => self.run_block_body(&tables, first, u, records, carried),
+            None => self.run_block_body(&AnyTables(self.plant), first, u, records, carried),
+        }
     }
 
     #[inline(always)]
     fn run_block_body(
         &self,
+        tables: &impl PlantTables,
         first: usize,
         u: &[f64],
         records: &mut [f64],
@@ -498,7 +536,7 @@ impl Mechanics<'_> {
                 let (vj, vdotj) = voltage(2 * j);
                 // k1 of the first RK4 stage is the derivative at the sample instant, which is
                 // evaluated anyway for the logged signals.
-                let (k1, start) = plant.mechanics(tj, vj, vdotj, mechanical);
+                let (k1, start) = plant.mechanics_with(tables, tj, vj, vdotj, mechanical);
                 if j == 0 {
                     rec[record::PHI] = start.phi;
                     rec[record::DRAG] = start.drag;
@@ -509,7 +547,7 @@ impl Mechanics<'_> {
                 stages[4] = start.phiddot;
                 let (m0, md0) = plant.measured(&mechanical);
                 let (mid, end) = (voltage(2 * j + 1), voltage(2 * j + 2));
-                mechanical = rk4_mechanics(plant, tj, h, [mid, end], k1, mechanical, stages);
+                mechanical = rk4_mechanics(plant, tables, tj, h, [mid, end], k1, mechanical, stages);
                 let (m1, md1) = plant.measured(&mechanical);
                 filter.advance(&mut s1, &mut s2, [m0, h * md0, m1, h * md1]);
             }
@@ -556,16 +594,24 @@ pub fn simulate(preset: &Preset, config: &SimulationConfig, progress: &mut dyn F
     // start, while the drive and the plant are prepared, and hands each block on to the sensor
     // thread; the values are the same whatever the timing. The `u` column is the drive itself.
     let u_column = COLUMNS.iter().position(|&c| c == "u").expect("a u column");
-    let mut columns: Vec<Vec<f64>> =
-        (0..COLUMNS.len()).map(|c| if c == u_column { Vec::new() } else { vec![0.0; n] }).collect();
+    let mut columns: Vec<Vec<f64>> = (0..COLUMNS.len()).map(|_| vec![0.0; n]).collect();
+    // The drive is generated into the u column, made resident first.
+    let mut u = std::mem::take(&mut columns[u_column]);
     let mut mechanics_failure: Option<Failure> = None;
-    let (u, sensors_failure) = std::thread::scope(|scope| -> Result<(Vec<f64>, Option<Failure>)> {
+    let sensors_failure = std::thread::scope(|scope| -> Result<Option<Failure>> {
         let (resident, log_blocks) = std::sync::mpsc::channel::<Vec<&mut [f64]>>();
         let mut pieces: Vec<_> = columns.iter_mut().map(|c| c.chunks_mut(LOG_BLOCK_ROWS)).collect();
         let groups: Vec<Vec<&mut [f64]>> = (0..n.div_ceil(LOG_BLOCK_ROWS))
             .map(|_| pieces.iter_mut().map(|p| p.next().unwrap_or_default()).collect())
             .collect();
+        // The drive column first: it is lent to the helper and handed back resident.
+        let (u_resident, u_ready) = std::sync::mpsc::channel::<&mut [f64]>();
+        let drive: &mut [f64] = &mut u;
         scope.spawn(move || {
+            make_resident(drive);
+            if u_resident.send(drive).is_err() {
+                return;
+            }
             for mut group in groups {
                 group.iter_mut().for_each(|piece| make_resident(piece));
                 if resident.send(group).is_err() {
@@ -573,7 +619,6 @@ pub fn simulate(preset: &Preset, config: &SimulationConfig, progress: &mut dyn F
                 }
             }
         });
-        let u = config.excitation.generate(config.amplitude_v, config.fs_hz, n, config.seed)?;
         let plant = Plant::new(preset)?;
         let (x_lo, x_hi) = plant.x_range();
         let rest = plant.rest_state();
@@ -603,6 +648,9 @@ pub fn simulate(preset: &Preset, config: &SimulationConfig, progress: &mut dyn F
             x_range: (x_lo, x_hi),
         };
         let mut carried = Carried { mechanical, v, s1, s2 };
+        let drive = u_ready.recv().map_err(|_| Error::Config("the page-populating thread stopped".into()))?;
+        config.excitation.generate_into(config.amplitude_v, config.fs_hz, config.seed, drive)?;
+        let u: &[f64] = drive;
         let (full, blocks) = std::sync::mpsc::sync_channel::<RecordBlock>(RECORD_BLOCKS_IN_FLIGHT);
         let (spare, spares) = std::sync::mpsc::channel::<Vec<f64>>();
         let work = SensorWork { plant: &plant, config, readout: &readout, blocks, spare, log_blocks };
@@ -636,7 +684,7 @@ pub fn simulate(preset: &Preset, config: &SimulationConfig, progress: &mut dyn F
             drop(full);
             sensors.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic))
         });
-        Ok((u, sensors_failure))
+        Ok(sensors_failure)
     })?;
     // The first failure in time; at the same sample a non-finite state is reported first.
     let failure = match (mechanics_failure, sensors_failure) {
