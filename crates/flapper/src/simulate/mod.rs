@@ -181,8 +181,7 @@ fn column_descriptions(preset: &Preset) -> serde_json::Value {
 fn rk4_mechanics(
     plant: &Plant,
     tables: &impl PlantTables,
-    t: f64,
-    h: f64,
+    (t, h): (f64, f64),
     [mid, end]: [(f64, f64); 2],
     k1: MechanicalState,
     x: MechanicalState,
@@ -547,7 +546,7 @@ impl Mechanics<'_> {
                 stages[4] = start.phiddot;
                 let (m0, md0) = plant.measured(&mechanical);
                 let (mid, end) = (voltage(2 * j + 1), voltage(2 * j + 2));
-                mechanical = rk4_mechanics(plant, tables, tj, h, [mid, end], k1, mechanical, stages);
+                mechanical = rk4_mechanics(plant, tables, (tj, h), [mid, end], k1, mechanical, stages);
                 let (m1, md1) = plant.measured(&mechanical);
                 filter.advance(&mut s1, &mut s2, [m0, h * md0, m1, h * md1]);
             }
