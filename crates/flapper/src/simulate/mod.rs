@@ -339,10 +339,12 @@ fn run_sensors_body(work: SensorWork<'_, '_>, tables: &impl PlantTables) -> Opti
     let mut q: LiftSensorState = [rest[idx::Q], rest[idx::QD]];
     let has_lift_sensor = plant.has_lift_sensor();
     let (mut log_block, mut log_start): (Vec<&mut [f64]>, usize) = (Vec::new(), 0);
+    let mut rows = RowLines::default();
     for (first, count, records) in blocks {
         for (r, rec) in records.chunks_exact(stride).take(count).enumerate() {
             let k = first + r;
             if k >= log_start + LOG_BLOCK_ROWS || log_block.is_empty() {
+                rows.flush(&mut log_block);
                 let Ok(next) = log_blocks.recv() else { return None };
                 (log_block, log_start) = (next, k);
             }
@@ -384,11 +386,7 @@ fn run_sensors_body(work: SensorWork<'_, '_>, tables: &impl PlantTables) -> Opti
                 rec[record::FORCE],
                 rec[record::H],
             ];
-            for (column, v) in log_block.iter_mut().zip(row) {
-                if let Some(slot) = column.get_mut(k - log_start) {
-                    *slot = v;
-                }
-            }
+            rows.push(&mut log_block, k - log_start, row);
             // `v·0` is NaN exactly for a non-finite `v`.
             if (q[0] * 0.0 + q[1] * 0.0).is_nan() {
                 return Some((k, Error::Diverged { t: t + dt }));
@@ -398,7 +396,77 @@ fn run_sensors_body(work: SensorWork<'_, '_>, tables: &impl PlantTables) -> Opti
             break; // the mechanics have finished
         }
     }
+    rows.flush(&mut log_block);
     None
+}
+
+/// Rows of the log gathered eight at a time, so that each column receives whole 64-byte lines,
+/// written with non-temporal (streaming) stores: the log is far larger than the caches and is
+/// not read again here, and a streaming store does not first read the line from memory, which
+/// halves the memory traffic of writing it (measured: the log's writes were 40 % of the sensor
+/// thread).
+#[derive(Default)]
+struct RowLines {
+    lines: [[f64; 8]; COLUMNS.len()],
+    /// Rows gathered, and the row index (in the block) of the first.
+    filled: usize,
+    start: usize,
+}
+
+impl RowLines {
+    /// Adds `row` as row `r` of `block`; rows arrive consecutively.
+    #[inline(always)]
+    fn push(&mut self, block: &mut [&mut [f64]], r: usize, row: [f64; COLUMNS.len()]) {
+        if self.filled == 0 {
+            self.start = r;
+        }
+        for (line, v) in self.lines.iter_mut().zip(row) {
+            line[self.filled] = v;
+        }
+        self.filled += 1;
+        if self.filled == 8 {
+            self.write(block);
+        }
+    }
+
+    /// Writes the gathered rows (a whole line per column by streaming stores, else plainly).
+    #[inline(always)]
+    fn write(&mut self, block: &mut [&mut [f64]]) {
+        let (start, filled) = (self.start, self.filled);
+        for (column, line) in block.iter_mut().zip(&self.lines) {
+            let Some(dst) = column.get_mut(start..start + filled) else { continue };
+            #[cfg(target_arch = "x86_64")]
+            if filled == 8 && dst.as_ptr() as usize % 16 == 0 {
+                use std::arch::x86_64::{_mm_loadu_pd, _mm_stream_pd};
+                for pair in 0..4 {
+                    // SAFETY: `dst` holds 8 values and is 16-byte aligned (checked), so each
+                    // pair is an aligned, in-bounds 16-byte store; the source is a local array.
+                    unsafe {
+                        _mm_stream_pd(
+                            dst.as_mut_ptr().add(2 * pair),
+                            _mm_loadu_pd(line.as_ptr().add(2 * pair)),
+                        )
+                    };
+                }
+                continue;
+            }
+            dst.copy_from_slice(&line[..filled]);
+        }
+        self.filled = 0;
+    }
+
+    /// Writes what is gathered and orders the streaming stores before anything that follows
+    /// (the log is read by another thread after this one ends).
+    fn flush(&mut self, block: &mut [&mut [f64]]) {
+        if self.filled > 0 {
+            self.write(block);
+        }
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: a store fence has no preconditions.
+        unsafe {
+            std::arch::x86_64::_mm_sfence()
+        };
+    }
 }
 
 /// Makes the pages of `piece` resident (`MADV_POPULATE_WRITE`, one call instead of a page
