@@ -436,7 +436,7 @@ impl RowLines {
         for (column, line) in block.iter_mut().zip(&self.lines) {
             let Some(dst) = column.get_mut(start..start + filled) else { continue };
             #[cfg(target_arch = "x86_64")]
-            if filled == 8 && dst.as_ptr() as usize % 16 == 0 {
+            if filled == 8 && (dst.as_ptr() as usize).is_multiple_of(16) {
                 use std::arch::x86_64::{_mm_loadu_pd, _mm_stream_pd};
                 for pair in 0..4 {
                     // SAFETY: `dst` holds 8 values and is 16-byte aligned (checked), so each
