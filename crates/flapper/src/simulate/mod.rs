@@ -16,6 +16,25 @@
 //! sensor's resolution and `ADC` rounding to the converter's step `2·range/2^bits` with clipping
 //! to its range. The noise generator is seeded from the same seed as the excitation (a different
 //! stream), so a run is a pure function of (preset, configuration).
+//!
+//! ## How the work is laid out (speed)
+//!
+//! The RK4 stages of the mechanics form one long chain of dependent arithmetic (ẋ → φ̇ → wing
+//! table → drag → ẍ, four times a step), so the run is split by what feeds back:
+//!
+//! - the calling thread integrates the mechanical states `(x, ẋ, z, ż, h)` and the output
+//!   sensor's filter, and writes per sample a record of what the rest needs (the logged
+//!   mechanical values and `φ̇`, `φ̈` at each RK4 stage);
+//! - a sensor thread runs what only listens — the wing's lift and angle of attack, the lift
+//!   sensor's own RK4 on the recorded stages, noise, resolution and A/D — and writes the log;
+//! - a helper makes the log's fresh pages resident (`MADV_POPULATE_WRITE`) ahead of the writer,
+//!   from the start of the run, while the drive and the plant are prepared.
+//!
+//! Each thread does the arithmetic a single thread would, in the same order, so the result is
+//! the same bit for bit whatever the timing or the number of cores. The hot loops are compiled a
+//! second time with fused multiply-add instructions and chosen at run time; the code uses
+//! `mul_add`, which is correctly rounded with or without the instruction, so the bits do not
+//! depend on the CPU either.
 
 use crate::error::{Error, Result};
 use crate::excitation::{Excitation, ExcitationKind};
