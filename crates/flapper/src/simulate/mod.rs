@@ -837,7 +837,59 @@ pub fn step_halving_check(preset: &Preset, config: &SimulationConfig) -> Result<
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::preset::LiftSensor;
     use proptest::prelude::*;
+
+    /// Over several record and log blocks and a partial last group of rows, two runs give the
+    /// same log bit for bit (the threads' timing does not enter), and every row is written.
+    #[test]
+    fn runs_across_blocks_are_identical_and_complete() {
+        let preset = Preset::builtin("hmf-2011").unwrap();
+        let mut config = SimulationConfig::for_kind(&preset, ExcitationKind::Noise);
+        config.duration_s = (3 * LOG_BLOCK_ROWS + 5) as f64 / config.fs_hz;
+        let (a, b) = (
+            simulate(&preset, &config, &mut |_| {}).unwrap(),
+            simulate(&preset, &config, &mut |_| {}).unwrap(),
+        );
+        assert_eq!(a.len(), 3 * LOG_BLOCK_ROWS + 5);
+        assert_eq!(a, b);
+        let t = a.column("t").unwrap();
+        let dt = 1.0 / config.fs_hz;
+        assert!(t.iter().enumerate().all(|(k, &t)| t == k as f64 * dt), "every row written");
+        let y = a.column("y_clean").unwrap();
+        assert!(y[y.len() - 3..].iter().all(|v| *v != 0.0), "the last rows are written");
+    }
+
+    /// A failure of the sensor thread (a lift sensor far too fast for the step) ends the run
+    /// with the divergence and its time, although the mechanics are fine.
+    #[test]
+    fn a_diverging_lift_sensor_is_reported() {
+        let mut preset = Preset::builtin("hmf-2011").unwrap();
+        preset.lift_sensor =
+            Some(LiftSensor { natural_frequency_hz: 1e6, damping_ratio: 0.05, noise_rms: 0.0 });
+        let mut config = SimulationConfig::for_kind(&preset, ExcitationKind::Sine);
+        config.duration_s = 0.5;
+        match simulate(&preset, &config, &mut |_| {}) {
+            Err(Error::Diverged { t }) => assert!(t > 0.0 && t < 0.05, "t = {t}"),
+            other => panic!("expected a divergence, got {other:?}"),
+        }
+    }
+
+    /// A failure of the mechanics (the stroke beyond the fourbar's range) ends the run with the
+    /// message naming the time and the range.
+    #[test]
+    fn a_stroke_beyond_the_fourbar_is_reported() {
+        let preset = Preset::builtin("hmf-2011").unwrap();
+        let mut config = SimulationConfig::for_kind(&preset, ExcitationKind::Sine);
+        config.amplitude_v = 6.0;
+        config.duration_s = 0.5;
+        match simulate(&preset, &config, &mut |_| {}) {
+            Err(Error::Config(message)) => {
+                assert!(message.contains("outside the fourbar's range"), "{message}")
+            }
+            other => panic!("expected the range error, got {other:?}"),
+        }
+    }
 
     #[test]
     fn round_half_away_matches_f64_round_at_the_edges() {
