@@ -336,6 +336,18 @@ pub fn print_text(text: &str) {
     let _ = out.flush();
 }
 
+/// Prints a command's report: with `--json` (a `summary`) the summary on stdout and the human
+/// report on stderr, so a pipe gets only the JSON; without it the report on stdout.
+pub fn print_report(text: &str, summary: Option<serde_json::Value>) {
+    match summary {
+        Some(value) => {
+            eprint!("{text}");
+            print_json(&value);
+        }
+        None => print_text(text),
+    }
+}
+
 /// Replaces non-finite numbers by `null` so a summary stays valid JSON.
 pub fn finite_or_null(x: f64) -> serde_json::Value {
     if x.is_finite() { serde_json::json!(x) } else { serde_json::Value::Null }

@@ -13,7 +13,7 @@
 
 use super::{fmt_g, load_model, lti_err, model_label};
 use crate::error::{CliError, CliResult};
-use crate::output::{check_output_paths, commit_all, finite_or_null, print_json, stage_with};
+use crate::output::{check_output_paths, commit_all, finite_or_null, stage_with};
 use crate::plot::bode::{BodeCurve, bode_svg};
 use clap::Args as ClapArgs;
 use lti::freq::{log_space, resonant_peaks};
@@ -294,21 +294,21 @@ pub fn run(args: &Args) -> CliResult<()> {
     }
     // Both files or neither.
     commit_all(staged)?;
-    if args.json {
-        eprint!("{report}");
-        print_json(&json!({
-            "fmin_hz": fmin,
-            "fmax_hz": fmax,
-            "points": args.points,
-            "normalize_dc": args.normalize_dc,
-            "models": summary,
-            "csv": args.csv.as_ref().map(|p| p.display().to_string()),
-            "svg": args.svg.as_ref().map(|p| p.display().to_string()),
-            "timing": {"response_s": response_s},
-        }));
-    } else {
-        crate::output::print_text(&report);
-    }
+    crate::output::print_report(
+        &report,
+        args.json.then(|| {
+            json!({
+                "fmin_hz": fmin,
+                "fmax_hz": fmax,
+                "points": args.points,
+                "normalize_dc": args.normalize_dc,
+                "models": summary,
+                "csv": args.csv.as_ref().map(|p| p.display().to_string()),
+                "svg": args.svg.as_ref().map(|p| p.display().to_string()),
+                "timing": {"response_s": response_s},
+            })
+        }),
+    );
     for n in &notes {
         eprintln!("{n}");
     }

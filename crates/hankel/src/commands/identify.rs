@@ -11,7 +11,7 @@ use super::data_args::DataArgs;
 use super::identify_stream::{STREAM_THRESHOLD_BYTES, identify_streamed};
 use super::{fmt_e, provenance};
 use crate::error::{CliError, CliResult};
-use crate::output::{check_output_paths, print_json, write_all_atomic};
+use crate::output::{check_output_paths, write_all_atomic};
 use crate::plot::singular_values::singular_values_svg;
 use clap::{Args as ClapArgs, ValueEnum};
 use serde_json::json;
@@ -382,26 +382,26 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     if stable == Some(false) {
         report.push_str("note: the identified model is unstable (try --stable or another order)\n");
     }
-    if args.json {
-        eprint!("{report}");
-        print_json(&json!({
-            "order": id.order,
-            "singular_values": id.singular_values,
-            "method": args.method.name(),
-            "path": path,
-            "horizon": {"past": horizons.0, "future": horizons.1},
-            "order_reason": id.order_reason,
-            "stable": stable,
-            "dt": set.dt,
-            "samples": samples,
-            "out": args.out.display().to_string(),
-            "warnings": id.warnings,
-            "refined": refined.as_ref().map(|r| json!({"initial_cost": r.initial_cost, "final_cost": r.final_cost, "iterations": r.iterations})),
-            "timing": {"load_s": load_s, "identify_s": identify_s},
-        }));
-    } else {
-        crate::output::print_text(&report);
-    }
+    crate::output::print_report(
+        &report,
+        args.json.then(|| {
+            json!({
+                "order": id.order,
+                "singular_values": id.singular_values,
+                "method": args.method.name(),
+                "path": path,
+                "horizon": {"past": horizons.0, "future": horizons.1},
+                "order_reason": id.order_reason,
+                "stable": stable,
+                "dt": set.dt,
+                "samples": samples,
+                "out": args.out.display().to_string(),
+                "warnings": id.warnings,
+                "refined": refined.as_ref().map(|r| json!({"initial_cost": r.initial_cost, "final_cost": r.final_cost, "iterations": r.iterations})),
+                "timing": {"load_s": load_s, "identify_s": identify_s},
+            })
+        }),
+    );
     eprintln!("{loaded}");
     eprintln!("wrote {} (identification {identify_s:.3} s)", args.out.display());
     Ok(())

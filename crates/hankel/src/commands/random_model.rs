@@ -11,7 +11,7 @@
 
 use super::{describe_time, fmt_g, provenance};
 use crate::error::{CliError, CliResult};
-use crate::output::{check_output_path, print_json, write_atomic};
+use crate::output::{check_output_path, write_atomic};
 use clap::Args as ClapArgs;
 use lti::Model;
 use lti::random::{ANGLE_BAND, RandomError, RandomStable};
@@ -136,22 +136,22 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         fmt_g(spectral_radius),
         if args.no_feedthrough { ", D = 0" } else { "" }
     );
-    if args.json {
-        eprint!("{text}");
-        print_json(&json!({
-            "out": args.out.display().to_string(),
-            "order": sys.order(),
-            "n_inputs": sys.n_inputs(),
-            "n_outputs": sys.n_outputs(),
-            "dt": sys.dt(),
-            "seed": args.seed,
-            "radius": [r_min, r_max],
-            "spectral_radius": spectral_radius,
-            "poles": poles,
-        }));
-    } else {
-        crate::output::print_text(&text);
-    }
+    crate::output::print_report(
+        &text,
+        args.json.then(|| {
+            json!({
+                "out": args.out.display().to_string(),
+                "order": sys.order(),
+                "n_inputs": sys.n_inputs(),
+                "n_outputs": sys.n_outputs(),
+                "dt": sys.dt(),
+                "seed": args.seed,
+                "radius": [r_min, r_max],
+                "spectral_radius": spectral_radius,
+                "poles": poles,
+            })
+        }),
+    );
     eprintln!("wrote {}", args.out.display());
     Ok(())
 }

@@ -11,7 +11,7 @@
 
 use super::{fmt_e, load_model, lti_err, model_label, provenance, sha256_file};
 use crate::error::{CliError, CliResult};
-use crate::output::{check_output_paths, print_json, write_all_atomic};
+use crate::output::{check_output_paths, write_all_atomic};
 use crate::plot::singular_values::singular_values_svg;
 use clap::{Args as ClapArgs, ValueEnum};
 use lti::reduce::{TruncationMethod, balanced_truncation, singular_perturbation, stable_part};
@@ -189,22 +189,22 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         "  error bound ‖G − G_r‖∞ ≤ 2 Σ discarded σ = {}\n",
         fmt_e(reduction.error_bound, 6)
     ));
-    if args.json {
-        eprint!("{text}");
-        print_json(&json!({
-            "order": args.order,
-            "original_order": model.system.order(),
-            "unstable_states_dropped": dropped,
-            "method": args.method.name(),
-            "hankel_singular_values": hsv,
-            "error_bound": reduction.error_bound,
-            "unstable_states_kept": reduction.unstable_states_kept,
-            "out": args.out.display().to_string(),
-            "timing": {"reduce_s": reduce_s},
-        }));
-    } else {
-        crate::output::print_text(&text);
-    }
+    crate::output::print_report(
+        &text,
+        args.json.then(|| {
+            json!({
+                "order": args.order,
+                "original_order": model.system.order(),
+                "unstable_states_dropped": dropped,
+                "method": args.method.name(),
+                "hankel_singular_values": hsv,
+                "error_bound": reduction.error_bound,
+                "unstable_states_kept": reduction.unstable_states_kept,
+                "out": args.out.display().to_string(),
+                "timing": {"reduce_s": reduce_s},
+            })
+        }),
+    );
     eprintln!("wrote {}", args.out.display());
     Ok(())
 }

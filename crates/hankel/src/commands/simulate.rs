@@ -13,7 +13,7 @@
 
 use super::{fmt_g, fwmav_err, lti_err, provenance};
 use crate::error::{CliError, CliResult};
-use crate::output::{check_output_paths, commit_all, print_json, stage_with};
+use crate::output::{check_output_paths, commit_all, stage_with};
 use clap::{Args as ClapArgs, ValueEnum};
 use flapper::{ExcitationKind, Preset, SimulationConfig};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -220,24 +220,24 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         config.seed,
         fmt_g(y_rms)
     );
-    if args.json {
-        eprint!("{text}");
-        print_json(&json!({
-            "out": args.out.display().to_string(),
-            "sidecar": sidecar.display().to_string(),
-            "preset": preset.name,
-            "excitation": config.excitation.kind().name(),
-            "amplitude_v": config.amplitude_v,
-            "duration_s": config.duration_s,
-            "fs_hz": config.fs_hz,
-            "seed": config.seed,
-            "samples": log.len(),
-            "columns": log.names(),
-            "output_unit": unit,
-        }));
-    } else {
-        crate::output::print_text(&text);
-    }
+    crate::output::print_report(
+        &text,
+        args.json.then(|| {
+            json!({
+                "out": args.out.display().to_string(),
+                "sidecar": sidecar.display().to_string(),
+                "preset": preset.name,
+                "excitation": config.excitation.kind().name(),
+                "amplitude_v": config.amplitude_v,
+                "duration_s": config.duration_s,
+                "fs_hz": config.fs_hz,
+                "seed": config.seed,
+                "samples": log.len(),
+                "columns": log.names(),
+                "output_unit": unit,
+            })
+        }),
+    );
     eprintln!("wrote {} and {}", args.out.display(), sidecar.display());
     Ok(())
 }

@@ -18,7 +18,7 @@ use super::random_model::numbered;
 use super::simulate::{Args, sidecar_path};
 use super::{fmt_g, lti_err, provenance, sha256_file};
 use crate::error::{CliError, CliResult};
-use crate::output::{check_output_paths, commit_all, print_json, stage_with};
+use crate::output::{check_output_paths, commit_all, stage_with};
 use clap::ValueEnum;
 use faer::Mat;
 use lti::random::{InputSignal, add_output_noise, column_std, input_signal};
@@ -223,23 +223,23 @@ pub fn run(args: &Args, model_path: &Path, argv: &[String]) -> CliResult<()> {
         input.name(),
         fmt_g(noise)
     );
-    if args.json {
-        eprint!("{text}");
-        print_json(&json!({
-            "out": args.out.display().to_string(),
-            "sidecar": sidecar.display().to_string(),
-            "model": file,
-            "samples": samples,
-            "seed": seed,
-            "input": input.name(),
-            "noise": noise,
-            "dt": dt,
-            "columns": header.split(',').collect::<Vec<_>>(),
-            "output_std_clean": clean_std,
-        }));
-    } else {
-        crate::output::print_text(&text);
-    }
+    crate::output::print_report(
+        &text,
+        args.json.then(|| {
+            json!({
+                "out": args.out.display().to_string(),
+                "sidecar": sidecar.display().to_string(),
+                "model": file,
+                "samples": samples,
+                "seed": seed,
+                "input": input.name(),
+                "noise": noise,
+                "dt": dt,
+                "columns": header.split(',').collect::<Vec<_>>(),
+                "output_std_clean": clean_std,
+            })
+        }),
+    );
     eprintln!("wrote {} and {}", args.out.display(), sidecar.display());
     Ok(())
 }

@@ -8,7 +8,7 @@
 
 use super::{fmt_e, fmt_g, fwmav_err, load_params, provenance};
 use crate::error::{CliError, CliResult};
-use crate::output::{check_output_path, finite_or_null, print_json, write_atomic};
+use crate::output::{check_output_path, finite_or_null, write_atomic};
 use clap::Args as ClapArgs;
 use fwmav::theory::{OperatingPoint, TheoreticalModel, derived_values, errata_for};
 use lti::Model;
@@ -151,38 +151,38 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         ));
     }
 
-    if args.json {
-        eprint!("{text}");
-        print_json(&json!({
-            "parameters": source,
-            "alpha_deg": args.alpha.unwrap_or(op.alpha_rad.to_degrees()),
-            "phidot_rad_per_s": op.phidot_rad_s,
-            "transmission_ratio_rad_per_m": finite_or_null(pt.transmission_ratio),
-            "damping_b_n_s_per_rad": finite_or_null(pt.damping_b),
-            "m_eq_kg": pt.m_eq,
-            "b_eq_n_s_per_m": pt.b_eq,
-            "k_eq_n_per_m": pt.k_eq,
-            "omega_n_rad_per_s": pt.omega_n,
-            "zeta": pt.zeta,
-            "f_n_hz": pt.f_n_hz,
-            "f_d_hz": finite_or_null(pt.f_d_hz),
-            "f_peak_hz": pt.f_peak_hz,
-            "dc_compliance_m_per_n": pt.dc_compliance,
-            "force_per_volt_n_per_v": pt.force_per_volt,
-            "poles": poles.iter().map(|(re, im)| json!({"re": re, "im": im})).collect::<Vec<_>>(),
-            "table_i": derived.iter().map(|d| json!({
-                "name": d.name, "symbol": d.symbol, "unit": d.unit,
-                "table_value": d.table_value, "recomputed": d.recomputed,
-                "relative_difference": d.relative_difference,
-            })).collect::<Vec<_>>(),
-            "errata": errata.iter().map(|e| json!({
-                "location": e.location, "printed": e.printed, "recomputed": e.recomputed, "note": e.note,
-            })).collect::<Vec<_>>(),
-            "out": args.out.as_ref().map(|p| p.display().to_string()),
-        }));
-    } else {
-        crate::output::print_text(&text);
-    }
+    crate::output::print_report(
+        &text,
+        args.json.then(|| {
+            json!({
+                "parameters": source,
+                "alpha_deg": args.alpha.unwrap_or(op.alpha_rad.to_degrees()),
+                "phidot_rad_per_s": op.phidot_rad_s,
+                "transmission_ratio_rad_per_m": finite_or_null(pt.transmission_ratio),
+                "damping_b_n_s_per_rad": finite_or_null(pt.damping_b),
+                "m_eq_kg": pt.m_eq,
+                "b_eq_n_s_per_m": pt.b_eq,
+                "k_eq_n_per_m": pt.k_eq,
+                "omega_n_rad_per_s": pt.omega_n,
+                "zeta": pt.zeta,
+                "f_n_hz": pt.f_n_hz,
+                "f_d_hz": finite_or_null(pt.f_d_hz),
+                "f_peak_hz": pt.f_peak_hz,
+                "dc_compliance_m_per_n": pt.dc_compliance,
+                "force_per_volt_n_per_v": pt.force_per_volt,
+                "poles": poles.iter().map(|(re, im)| json!({"re": re, "im": im})).collect::<Vec<_>>(),
+                "table_i": derived.iter().map(|d| json!({
+                    "name": d.name, "symbol": d.symbol, "unit": d.unit,
+                    "table_value": d.table_value, "recomputed": d.recomputed,
+                    "relative_difference": d.relative_difference,
+                })).collect::<Vec<_>>(),
+                "errata": errata.iter().map(|e| json!({
+                    "location": e.location, "printed": e.printed, "recomputed": e.recomputed, "note": e.note,
+                })).collect::<Vec<_>>(),
+                "out": args.out.as_ref().map(|p| p.display().to_string()),
+            })
+        }),
+    );
     if let Some(out) = &args.out {
         eprintln!("wrote {}", out.display());
     }

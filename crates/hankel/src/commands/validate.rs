@@ -10,7 +10,7 @@
 use super::data_args::DataArgs;
 use super::{fmt_g, load_model, lti_err, model_label};
 use crate::error::{CliError, CliResult};
-use crate::output::{check_output_paths, print_json, write_atomic};
+use crate::output::{check_output_paths, write_atomic};
 use crate::plot::time_series::{Panel, time_series_svg};
 use clap::Args as ClapArgs;
 use lti::convert::Discretization;
@@ -166,21 +166,24 @@ pub fn run(args: &Args) -> CliResult<()> {
         "residual tests: {}\n",
         if report.residual_tests_pass() { "pass" } else { "some fail" }
     ));
-    if args.json {
-        eprint!("{text}");
-        let mut summary = report.summary_json();
-        if let Some(obj) = summary.as_object_mut() {
-            obj.insert("model".into(), json!(file));
-            obj.insert("label".into(), json!(label));
-            obj.insert("dt".into(), json!(set.dt));
-            obj.insert("worst_simulation_fit_percent".into(), json!(report.worst_simulation_fit_percent()));
-            obj.insert("svg".into(), json!(args.svg.as_ref().map(|p| p.display().to_string())));
-            obj.insert("notes".into(), json!(notes));
-        }
-        print_json(&summary);
-    } else {
-        crate::output::print_text(&text);
-    }
+    crate::output::print_report(
+        &text,
+        args.json.then(|| {
+            let mut summary = report.summary_json();
+            if let Some(obj) = summary.as_object_mut() {
+                obj.insert("model".into(), json!(file));
+                obj.insert("label".into(), json!(label));
+                obj.insert("dt".into(), json!(set.dt));
+                obj.insert(
+                    "worst_simulation_fit_percent".into(),
+                    json!(report.worst_simulation_fit_percent()),
+                );
+                obj.insert("svg".into(), json!(args.svg.as_ref().map(|p| p.display().to_string())));
+                obj.insert("notes".into(), json!(notes));
+            }
+            summary
+        }),
+    );
     if let Some(p) = &args.svg {
         eprintln!("wrote {}", p.display());
     }
