@@ -29,6 +29,9 @@ pub enum Error {
     /// The integration produced a non-finite state (the step is far too large or the drive far too strong).
     #[error("simulation diverged at t = {t} s (state not finite); reduce the amplitude or increase substeps")]
     Diverged { t: f64 },
+    /// The [`RowSink`](crate::simulate::RowSink) of a streamed run failed (a full disk, a closed pipe).
+    #[error("writing the log's rows from row {row} on failed: {source}")]
+    Sink { row: usize, source: std::io::Error },
     /// An error from the physics crate (e.g. a bad value in the preset's "physical" member).
     #[error(transparent)]
     Physics(#[from] fwmav::Error),

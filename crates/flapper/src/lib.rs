@@ -34,6 +34,6 @@ pub mod simulate;
 pub use error::{Error, Result};
 pub use excitation::{Excitation, ExcitationKind, Sweep};
 pub use linear::{equivalent_damping, linear_model, linear_model_with_damping};
-pub use log::Log;
+pub use log::{CsvRows, Log};
 pub use preset::Preset;
-pub use simulate::{AccuracyReport, SimulationConfig, simulate, step_halving_check};
+pub use simulate::{AccuracyReport, COLUMNS, RowSink, SimulationConfig, simulate, simulate_to, step_halving_check};

@@ -63,28 +63,63 @@ impl Log {
 
     /// Writes the CSV: a header line of names, then one line per row.
     pub fn to_csv(&self, out: &mut impl Write) -> io::Result<()> {
-        let mut w = io::BufWriter::new(out);
-        writeln!(w, "{}", self.names.join(","))?;
-        let mut line = String::with_capacity(24 * self.names.len());
+        let names: Vec<&str> = self.names.iter().map(String::as_str).collect();
+        let mut csv = CsvRows::new(io::BufWriter::new(out), &names)?;
         for r in 0..self.len() {
-            line.clear();
-            for (i, c) in self.columns.iter().enumerate() {
-                if i > 0 {
-                    line.push(',');
-                }
-                use std::fmt::Write as _;
-                // Display of f64 is the shortest string that parses back to the same value.
-                let _ = write!(line, "{}", c[r]);
-            }
-            line.push('\n');
-            w.write_all(line.as_bytes())?;
+            csv.write_row(self.columns.iter().map(|c| c[r]))?;
         }
-        w.flush()
+        csv.into_inner().flush()
     }
 
     /// The sidecar as pretty JSON text.
     pub fn metadata_json(&self) -> String {
         serde_json::to_string_pretty(&self.metadata).unwrap_or_else(|_| "null".into())
+    }
+}
+
+/// A CSV written row by row as a run makes it: the same bytes as [`Log::to_csv`], without
+/// holding the log (a [`RowSink`](crate::RowSink) for [`simulate_to`](crate::simulate_to)).
+#[derive(Debug)]
+pub struct CsvRows<W: Write> {
+    out: W,
+    line: String,
+}
+
+impl<W: Write> CsvRows<W> {
+    /// Starts the CSV with its header line of `names` (give `out` a buffer: rows are written
+    /// one line at a time).
+    pub fn new(mut out: W, names: &[&str]) -> io::Result<CsvRows<W>> {
+        writeln!(out, "{}", names.join(","))?;
+        Ok(CsvRows { out, line: String::with_capacity(24 * names.len()) })
+    }
+
+    /// Writes one row.
+    pub fn write_row(&mut self, values: impl IntoIterator<Item = f64>) -> io::Result<()> {
+        use std::fmt::Write as _;
+        self.line.clear();
+        for (i, v) in values.into_iter().enumerate() {
+            if i > 0 {
+                self.line.push(',');
+            }
+            // Display of f64 is the shortest string that parses back to the same value.
+            let _ = write!(self.line, "{v}");
+        }
+        self.line.push('\n');
+        self.out.write_all(self.line.as_bytes())
+    }
+
+    /// The writer, after the last row (not flushed).
+    pub fn into_inner(self) -> W {
+        self.out
+    }
+}
+
+impl<W: Write> crate::RowSink for CsvRows<W> {
+    fn write_rows(&mut self, _first: usize, columns: &[&[f64]]) -> io::Result<()> {
+        for r in 0..columns.first().map_or(0, |c| c.len()) {
+            self.write_row(columns.iter().map(|c| c[r]))?;
+        }
+        Ok(())
     }
 }
 

@@ -114,6 +114,11 @@ impl SimulationConfig {
 /// Rows per block of the log made resident by the page-populating thread (64 KiB a column).
 const LOG_BLOCK_ROWS: usize = 8192;
 
+/// Rows per block handed to a [`RowSink`] (256 KiB for the 16 columns: the blocks in flight
+/// stay in the cache between the sensor thread and the sink), and the blocks in flight.
+const SINK_BLOCK_ROWS: usize = 2048;
+const SINK_BLOCKS: usize = 3;
+
 /// Record blocks queued between the mechanics and the sensors.
 const RECORD_BLOCKS_IN_FLIGHT: usize = 4;
 
@@ -303,17 +308,106 @@ type Failure = (usize, Error);
 /// A block of records from the mechanics: first sample, number of samples, values.
 type RecordBlock = (usize, usize, Vec<f64>);
 
+/// A block of the log's rows completed by the sensor thread: first row, number of rows, and the
+/// block itself (one vector per column) when the rows go to a [`RowSink`].
+type DoneRows = (usize, usize, Option<Vec<Vec<f64>>>);
+
+/// Where the sensor thread writes the log's rows.
+enum Rows<'log> {
+    /// Into the log's own columns, `LOG_BLOCK_ROWS` rows at a time and in order, made resident
+    /// by the page-populating thread (the `u` column's pieces are empty: it is the drive itself).
+    Log { resident: Receiver<Vec<&'log mut [f64]>>, current: Vec<&'log mut [f64]> },
+    /// Into reused blocks of `SINK_BLOCK_ROWS` rows, which stay in the cache until the calling
+    /// thread has given them to the sink.
+    Blocks { pool: Receiver<Vec<Vec<f64>>>, current: Option<Vec<Vec<f64>>> },
+}
+
+impl Rows<'_> {
+    fn rows_per_block(&self) -> usize {
+        match self {
+            Rows::Log { .. } => LOG_BLOCK_ROWS,
+            Rows::Blocks { .. } => SINK_BLOCK_ROWS,
+        }
+    }
+
+    /// Takes the next block to write; `false` when the run is stopping.
+    fn next_block(&mut self) -> bool {
+        match self {
+            Rows::Log { resident, current } => resident.recv().map(|block| *current = block).is_ok(),
+            Rows::Blocks { pool, current } => pool.recv().map(|block| *current = Some(block)).is_ok(),
+        }
+    }
+
+    /// Hands over the current block, whose first `count` rows (from row `first` of the log) are
+    /// written; `false` when the run is stopping.
+    fn hand_over(&mut self, first: usize, count: usize, done: &Sender<DoneRows>) -> bool {
+        let block = match self {
+            Rows::Log { .. } => {
+                // Orders the streaming stores before the message (and anything after it).
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: a store fence has no preconditions.
+                unsafe {
+                    std::arch::x86_64::_mm_sfence()
+                };
+                None
+            }
+            Rows::Blocks { current, .. } => current.take(),
+        };
+        done.send((first, count, block)).is_ok()
+    }
+
+    /// Writes `lines[c][..filled]` into rows `start..start + filled` of the current block.
+    #[inline(always)]
+    fn write_lines(&mut self, start: usize, filled: usize, lines: &[[f64; 8]; COLUMNS.len()]) {
+        match self {
+            Rows::Log { current, .. } => {
+                for (column, line) in current.iter_mut().zip(lines) {
+                    let Some(dst) = column.get_mut(start..start + filled) else { continue };
+                    stream_line(dst, line);
+                }
+            }
+            Rows::Blocks { current: Some(block), .. } => {
+                for (column, line) in block.iter_mut().zip(lines) {
+                    column[start..start + filled].copy_from_slice(&line[..filled]);
+                }
+            }
+            Rows::Blocks { current: None, .. } => {}
+        }
+    }
+}
+
+/// Copies `line[..dst.len()]` to `dst`, a whole 64-byte line by non-temporal (streaming)
+/// stores where it can: the log is far larger than the caches and is not read again while the
+/// run lasts, and a streaming store does not first read the line from memory, which halves the
+/// memory traffic of writing it (measured: the log's writes were 40 % of the sensor thread).
+#[inline(always)]
+fn stream_line(dst: &mut [f64], line: &[f64; 8]) {
+    #[cfg(target_arch = "x86_64")]
+    if dst.len() == 8 && (dst.as_ptr() as usize).is_multiple_of(16) {
+        use std::arch::x86_64::{_mm_loadu_pd, _mm_stream_pd};
+        for pair in 0..4 {
+            // SAFETY: `dst` holds 8 values and is 16-byte aligned (checked), so each pair is an
+            // aligned, in-bounds 16-byte store; the source is a local array.
+            unsafe { _mm_stream_pd(dst.as_mut_ptr().add(2 * pair), _mm_loadu_pd(line.as_ptr().add(2 * pair))) };
+        }
+        return;
+    }
+    dst.copy_from_slice(&line[..dst.len()]);
+}
+
 /// What the sensor thread works with.
 struct SensorWork<'a, 'log> {
     plant: &'a Plant,
     config: &'a SimulationConfig,
     readout: &'a Readout,
+    /// The drive (the log's `u` column).
+    drive: &'a [f64],
     /// Record blocks from the mechanics, and the way back for the emptied buffers.
     blocks: Receiver<RecordBlock>,
     spare: Sender<Vec<f64>>,
-    /// The log's columns, `LOG_BLOCK_ROWS` rows at a time and in order, made resident by the
-    /// page-populating thread (the `u` column's pieces are empty: it is the drive itself).
-    log_blocks: Receiver<Vec<&'log mut [f64]>>,
+    /// Where the rows go, and where completed blocks are announced.
+    rows: Rows<'log>,
+    done: Sender<DoneRows>,
 }
 
 /// The sensors and the log, in their own thread: the wing's lift and angle of attack, the lift
@@ -347,7 +441,7 @@ fn run_sensors_specialised(work: SensorWork<'_, '_>) -> Option<Failure> {
 
 #[inline(always)]
 fn run_sensors_body(work: SensorWork<'_, '_>, tables: &impl PlantTables) -> Option<Failure> {
-    let SensorWork { plant, config, readout, blocks, spare, log_blocks } = work;
+    let SensorWork { plant, config, readout, drive, blocks, spare, mut rows, done } = work;
     let dt = 1.0 / config.fs_hz;
     let h = dt / config.substeps as f64;
     let stride = record::stride(config.substeps);
@@ -357,16 +451,26 @@ fn run_sensors_body(work: SensorWork<'_, '_>, tables: &impl PlantTables) -> Opti
     let rest = plant.rest_state();
     let mut q: LiftSensorState = [rest[idx::Q], rest[idx::QD]];
     let has_lift_sensor = plant.has_lift_sensor();
-    let (mut log_block, mut log_start): (Vec<&mut [f64]>, usize) = (Vec::new(), 0);
-    let mut rows = RowLines::default();
+    let per_block = rows.rows_per_block();
+    // The block being written holds rows `block_start..end`; none before the first row.
+    let (mut block_start, mut end, mut started) = (0, 0, false);
+    let mut lines = RowLines::default();
     for (first, count, records) in blocks {
         for (r, rec) in records.chunks_exact(stride).take(count).enumerate() {
             let k = first + r;
-            if k >= log_start + LOG_BLOCK_ROWS || log_block.is_empty() {
-                rows.flush(&mut log_block);
-                let Ok(next) = log_blocks.recv() else { return None };
-                (log_block, log_start) = (next, k);
+            if !started || k >= block_start + per_block {
+                if started {
+                    lines.flush(&mut rows);
+                    if !rows.hand_over(block_start, k - block_start, &done) {
+                        return None;
+                    }
+                }
+                if !rows.next_block() {
+                    return None;
+                }
+                (block_start, started) = (k, true);
             }
+            end = k + 1;
             let t = k as f64 * dt;
             let clean = rec[record::CLEAN];
             let y = readout.read(clean, &mut noise_rng);
@@ -389,7 +493,7 @@ fn run_sensors_body(work: SensorWork<'_, '_>, tables: &impl PlantTables) -> Opti
             let (x, z) = (rec[record::X], rec[record::Z]);
             let row = [
                 t,
-                0.0, // u: the drive vector becomes the column
+                drive[k],
                 y,
                 clean,
                 x,
@@ -405,25 +509,24 @@ fn run_sensors_body(work: SensorWork<'_, '_>, tables: &impl PlantTables) -> Opti
                 rec[record::FORCE],
                 rec[record::H],
             ];
-            rows.push(&mut log_block, k - log_start, row);
+            lines.push(&mut rows, k - block_start, row);
             // `v·0` is NaN exactly for a non-finite `v`.
             if (q[0] * 0.0 + q[1] * 0.0).is_nan() {
                 return Some((k, Error::Diverged { t: t + dt }));
             }
         }
-        if spare.send(records).is_err() {
-            break; // the mechanics have finished
-        }
+        // The mechanics may have finished (and dropped the way back) with blocks still queued.
+        let _ = spare.send(records);
     }
-    rows.flush(&mut log_block);
+    if started {
+        lines.flush(&mut rows);
+        rows.hand_over(block_start, end - block_start, &done);
+    }
     None
 }
 
-/// Rows of the log gathered eight at a time, so that each column receives whole 64-byte lines,
-/// written with non-temporal (streaming) stores: the log is far larger than the caches and is
-/// not read again here, and a streaming store does not first read the line from memory, which
-/// halves the memory traffic of writing it (measured: the log's writes were 40 % of the sensor
-/// thread).
+/// Rows of the log gathered eight at a time, so that each column receives whole 64-byte lines
+/// (see [`stream_line`]).
 #[derive(Default)]
 struct RowLines {
     lines: [[f64; 8]; COLUMNS.len()],
@@ -433,9 +536,9 @@ struct RowLines {
 }
 
 impl RowLines {
-    /// Adds `row` as row `r` of `block`; rows arrive consecutively.
+    /// Adds `row` as row `r` of the current block; rows arrive consecutively.
     #[inline(always)]
-    fn push(&mut self, block: &mut [&mut [f64]], r: usize, row: [f64; COLUMNS.len()]) {
+    fn push(&mut self, rows: &mut Rows<'_>, r: usize, row: [f64; COLUMNS.len()]) {
         if self.filled == 0 {
             self.start = r;
         }
@@ -444,47 +547,17 @@ impl RowLines {
         }
         self.filled += 1;
         if self.filled == 8 {
-            self.write(block);
+            self.flush(rows);
         }
     }
 
-    /// Writes the gathered rows (a whole line per column by streaming stores, else plainly).
+    /// Writes the gathered rows.
     #[inline(always)]
-    fn write(&mut self, block: &mut [&mut [f64]]) {
-        let (start, filled) = (self.start, self.filled);
-        for (column, line) in block.iter_mut().zip(&self.lines) {
-            let Some(dst) = column.get_mut(start..start + filled) else { continue };
-            #[cfg(target_arch = "x86_64")]
-            if filled == 8 && (dst.as_ptr() as usize).is_multiple_of(16) {
-                use std::arch::x86_64::{_mm_loadu_pd, _mm_stream_pd};
-                for pair in 0..4 {
-                    // SAFETY: `dst` holds 8 values and is 16-byte aligned (checked), so each
-                    // pair is an aligned, in-bounds 16-byte store; the source is a local array.
-                    unsafe {
-                        _mm_stream_pd(
-                            dst.as_mut_ptr().add(2 * pair),
-                            _mm_loadu_pd(line.as_ptr().add(2 * pair)),
-                        )
-                    };
-                }
-                continue;
-            }
-            dst.copy_from_slice(&line[..filled]);
-        }
-        self.filled = 0;
-    }
-
-    /// Writes what is gathered and orders the streaming stores before anything that follows
-    /// (the log is read by another thread after this one ends).
-    fn flush(&mut self, block: &mut [&mut [f64]]) {
+    fn flush(&mut self, rows: &mut Rows<'_>) {
         if self.filled > 0 {
-            self.write(block);
+            rows.write_lines(self.start, self.filled, &self.lines);
+            self.filled = 0;
         }
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: a store fence has no preconditions.
-        unsafe {
-            std::arch::x86_64::_mm_sfence()
-        };
     }
 }
 
@@ -664,27 +737,41 @@ impl Mechanics<'_> {
     }
 }
 
+/// Receives the rows of a run as they are made, in order and block by block (see
+/// [`simulate_to`]): for runs too long to hold in memory, or when only some signals are kept.
+pub trait RowSink {
+    /// Rows `first..first + columns[0].len()` of the log; `columns[c]` is column `COLUMNS[c]`.
+    /// An error stops the run, which then returns it as [`Error::Sink`].
+    fn write_rows(&mut self, first: usize, columns: &[&[f64]]) -> std::io::Result<()>;
+}
+
+/// Where a run's rows go.
+enum Destination<'log, 'sink> {
+    /// The log's columns, in blocks made resident by the page-populating thread.
+    Log(Receiver<Vec<&'log mut [f64]>>),
+    /// A sink on the calling thread.
+    Sink(&'sink mut dyn RowSink),
+}
+
 /// Simulates the preset under `config`; `progress` receives the completed fraction in [0, 1].
 ///
-/// Two threads share the work: this one integrates the mechanics (the states that feed back,
-/// whose RK4 stages form one long chain of dependent arithmetic) and the output sensor's filter;
-/// a second one runs the sensors that only listen (the wing's lift and angle of attack, the lift
-/// sensor, noise and A/D) and writes the log. The second gets the values it needs per RK4 stage
-/// in records, so the arithmetic, and every bit of the result, is the same as in one thread.
+/// Three threads share the work: one integrates the mechanics (the states that feed back, whose
+/// RK4 stages form one long chain of dependent arithmetic) and the output sensor's filter; a
+/// second runs the sensors that only listen (the wing's lift and angle of attack, the lift
+/// sensor, noise and A/D) and writes the log; a third makes the log's memory resident ahead of
+/// it. The sensors get the values they need per RK4 stage in records, so the arithmetic, and
+/// every bit of the result, is the same as in one thread.
 pub fn simulate(preset: &Preset, config: &SimulationConfig, progress: &mut dyn FnMut(f64)) -> Result<Log> {
     config.validate()?;
     let n = config.samples();
-    let dt = 1.0 / config.fs_hz;
     // The log's columns are fresh memory whose first touch costs a page fault per 4 KiB (on a
     // VM, a third of the run). A helper thread makes them resident block by block from the
     // start, while the drive and the plant are prepared, and hands each block on to the sensor
     // thread; the values are the same whatever the timing. The `u` column is the drive itself.
     let u_column = COLUMNS.iter().position(|&c| c == "u").expect("a u column");
     let mut columns: Vec<Vec<f64>> = (0..COLUMNS.len()).map(|_| vec![0.0; n]).collect();
-    // The drive is generated into the u column, made resident first.
     let mut u = std::mem::take(&mut columns[u_column]);
-    let mut mechanics_failure: Option<Failure> = None;
-    let sensors_failure = std::thread::scope(|scope| -> Result<Option<Failure>> {
+    std::thread::scope(|scope| -> Result<()> {
         let (resident, log_blocks) = std::sync::mpsc::channel::<Vec<&mut [f64]>>();
         let mut pieces: Vec<_> = columns.iter_mut().map(|c| c.chunks_mut(LOG_BLOCK_ROWS)).collect();
         let groups: Vec<Vec<&mut [f64]>> = (0..n.div_ceil(LOG_BLOCK_ROWS))
@@ -705,44 +792,87 @@ pub fn simulate(preset: &Preset, config: &SimulationConfig, progress: &mut dyn F
                 }
             }
         });
-        let plant = Plant::new(preset)?;
-        let (x_lo, x_hi) = plant.x_range();
-        let rest = plant.rest_state();
-        let mechanical: MechanicalState = rest[..MECHANICAL_STATES].try_into().expect("5 of 10");
-        let (v, s1, s2) = (rest[idx::V], rest[idx::S1], rest[idx::S2]);
-        let sensor = preset.sensor;
-        let readout = Readout {
-            noise_rms: sensor.noise_rms,
-            resolution: sensor.resolution,
-            gain: sensor.gain,
-            adc: preset.adc.map(|a| (2.0 * a.range_v / 2f64.powi(a.bits as i32), a.range_v)),
-        };
-        let report_every = (n / 100).max(1);
-        let substeps = config.substeps;
-        let h = dt / substeps as f64;
-        let filter = plant.sensor_filter(h);
-        let decay = plant.decay_table(h, substeps);
-        let stride = record::stride(substeps);
-        let mechanics = Mechanics {
-            plant: &plant,
-            decay: &decay,
-            filter: &filter,
-            dt,
-            h,
-            substeps,
-            stride,
-            x_range: (x_lo, x_hi),
-        };
-        let mut carried = Carried { mechanical, v, s1, s2 };
-        let drive = u_ready.recv().map_err(|_| Error::Config("the page-populating thread stopped".into()))?;
-        config.excitation.generate_into(config.amplitude_v, config.fs_hz, config.seed, drive)?;
-        let u: &[f64] = drive;
-        let (full, blocks) = std::sync::mpsc::sync_channel::<RecordBlock>(RECORD_BLOCKS_IN_FLIGHT);
-        let (spare, spares) = std::sync::mpsc::channel::<Vec<f64>>();
-        let work = SensorWork { plant: &plant, config, readout: &readout, blocks, spare, log_blocks };
-        // The sensor thread borrows the plant, made above: its own scope, inside this one.
-        let sensors_failure = std::thread::scope(|inner| {
-            let sensors = inner.spawn(move || run_sensors(work));
+        let drive = move || u_ready.recv().map_err(|_| Error::Config("the page-populating thread stopped".into()));
+        run(preset, config, drive, Destination::Log(log_blocks), progress)
+    })?;
+    columns[u_column] = u;
+    let mut log = Log::from_columns(&COLUMNS, columns);
+    log.metadata = sidecar(preset, config);
+    Ok(log)
+}
+
+/// Simulates the preset under `config` as [`simulate`] does, giving the rows to `sink` block by
+/// block instead of keeping them (only the drive is held: 8 bytes a sample); returns the
+/// sidecar. The rows are the same, bit for bit, as [`simulate`]'s log.
+pub fn simulate_to(
+    preset: &Preset,
+    config: &SimulationConfig,
+    sink: &mut dyn RowSink,
+    progress: &mut dyn FnMut(f64),
+) -> Result<serde_json::Value> {
+    config.validate()?;
+    let mut u = vec![0.0; config.samples()];
+    let u: &mut [f64] = &mut u;
+    let drive = move || {
+        make_resident(u);
+        Ok(u)
+    };
+    run(preset, config, drive, Destination::Sink(sink), progress)?;
+    Ok(sidecar(preset, config))
+}
+
+/// One run: prepares the plant, generates the drive into the slice `drive` returns, and runs
+/// the mechanics and the sensors in two threads while this one hands completed rows to the
+/// sink, if any, and reports progress.
+fn run<'log>(
+    preset: &Preset,
+    config: &SimulationConfig,
+    drive: impl FnOnce() -> Result<&'log mut [f64]>,
+    destination: Destination<'log, '_>,
+    progress: &mut dyn FnMut(f64),
+) -> Result<()> {
+    let n = config.samples();
+    let dt = 1.0 / config.fs_hz;
+    let plant = Plant::new(preset)?;
+    let (x_lo, x_hi) = plant.x_range();
+    let rest = plant.rest_state();
+    let mechanical: MechanicalState = rest[..MECHANICAL_STATES].try_into().expect("5 of 10");
+    let (v, s1, s2) = (rest[idx::V], rest[idx::S1], rest[idx::S2]);
+    let sensor = preset.sensor;
+    let readout = Readout {
+        noise_rms: sensor.noise_rms,
+        resolution: sensor.resolution,
+        gain: sensor.gain,
+        adc: preset.adc.map(|a| (2.0 * a.range_v / 2f64.powi(a.bits as i32), a.range_v)),
+    };
+    let substeps = config.substeps;
+    let h = dt / substeps as f64;
+    let filter = plant.sensor_filter(h);
+    let decay = plant.decay_table(h, substeps);
+    let stride = record::stride(substeps);
+    let mechanics =
+        Mechanics { plant: &plant, decay: &decay, filter: &filter, dt, h, substeps, stride, x_range: (x_lo, x_hi) };
+    let mut carried = Carried { mechanical, v, s1, s2 };
+    let drive = drive()?;
+    config.excitation.generate_into(config.amplitude_v, config.fs_hz, config.seed, drive)?;
+    let u: &[f64] = drive;
+    let (rows, mut sink, pool) = match destination {
+        Destination::Log(resident) => (Rows::Log { resident, current: Vec::new() }, None, None),
+        Destination::Sink(sink) => {
+            let (pool, blocks) = std::sync::mpsc::channel();
+            for _ in 0..SINK_BLOCKS {
+                let _ = pool.send(vec![vec![0.0; SINK_BLOCK_ROWS]; COLUMNS.len()]);
+            }
+            (Rows::Blocks { pool: blocks, current: None }, Some(sink), Some(pool))
+        }
+    };
+    let (full, blocks) = std::sync::mpsc::sync_channel::<RecordBlock>(RECORD_BLOCKS_IN_FLIGHT);
+    let (spare, spares) = std::sync::mpsc::channel::<Vec<f64>>();
+    let (done, done_rows) = std::sync::mpsc::channel::<DoneRows>();
+    let work = SensorWork { plant: &plant, config, readout: &readout, drive: u, blocks, spare, rows, done };
+    let (mechanics_failure, sensors_failure, sink_failure) = std::thread::scope(|scope| {
+        let sensors = scope.spawn(move || run_sensors(work));
+        let mechanics = scope.spawn(move || {
             // A fixed pool of record buffers, recycled through the sensor thread.
             let mut pool: Vec<Vec<f64>> =
                 (0..RECORD_BLOCKS_IN_FLIGHT + 2).map(|_| vec![0.0; stride * BLOCK_SAMPLES]).collect();
@@ -755,37 +885,56 @@ pub fn simulate(preset: &Preset, config: &SimulationConfig, progress: &mut dyn F
                     mechanics.run_block(first, &u[first..first + count], &mut records, &mut carried)
                 {
                     // The failing sample's record is complete: the sensors take it too.
-                    mechanics_failure = Some((failed, e));
                     let _ = full.send((first, failed + 1 - first, records));
-                    break;
+                    return Some((failed, e));
                 }
                 k += count;
-                if k / report_every != first / report_every {
-                    progress(k as f64 / n as f64);
-                }
                 if full.send((first, count, records)).is_err() {
                     break; // the sensors failed
                 }
             }
-            drop(full);
-            sensors.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+            None
         });
-        Ok(sensors_failure)
-    })?;
-    // The first failure in time; at the same sample a non-finite state is reported first.
-    let failure = match (mechanics_failure, sensors_failure) {
-        (Some((km, em)), Some((ks, es))) => {
-            Some(if ks < km || (ks == km && !matches!(em, Error::Diverged { .. })) { es } else { em })
+        // This thread: the sink and the progress, as blocks of rows are completed.
+        let report_every = (n / 100).max(1);
+        let mut sink_failure = None;
+        for (first, count, block) in done_rows.iter() {
+            if let (Some(block), Some(sink)) = (block, sink.as_mut()) {
+                let columns: Vec<&[f64]> = block.iter().map(|c| &c[..count]).collect();
+                if let Err(e) = sink.write_rows(first, &columns) {
+                    sink_failure = Some((first, Error::Sink { row: first, source: e }));
+                    break;
+                }
+                if let Some(pool) = &pool {
+                    let _ = pool.send(block);
+                }
+            }
+            let end = first + count;
+            if end / report_every != first / report_every {
+                progress(end as f64 / n as f64);
+            }
         }
-        (a, b) => a.or(b).map(|(_, e)| e),
-    };
-    if let Some(e) = failure {
+        // Closing the channels stops the other threads if the sink failed.
+        drop((done_rows, pool));
+        let join = |failure: std::thread::Result<Option<Failure>>| {
+            failure.unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+        };
+        (join(mechanics.join()), join(sensors.join()), sink_failure)
+    });
+    // The first failure in time; at the same sample a non-finite state is reported first.
+    let earliest = [mechanics_failure, sensors_failure, sink_failure].into_iter().flatten().min_by_key(|(k, e)| {
+        (*k, !matches!(e, Error::Diverged { .. }))
+    });
+    if let Some((_, e)) = earliest {
         return Err(e);
     }
-    columns[u_column] = u;
-    let mut log = Log::from_columns(&COLUMNS, columns);
     progress(1.0);
-    log.metadata = json!({
+    Ok(())
+}
+
+/// The sidecar of a run: the preset and every parameter, seed, excitation, sampling, version.
+fn sidecar(preset: &Preset, config: &SimulationConfig) -> serde_json::Value {
+    json!({
         "format": "flapper-log/1",
         "generator": format!("flapper {}", env!("CARGO_PKG_VERSION")),
         "preset": preset.name,
@@ -797,13 +946,12 @@ pub fn simulate(preset: &Preset, config: &SimulationConfig, progress: &mut dyn F
         "amplitude_meaning": if config.excitation.kind() == ExcitationKind::Noise { "RMS" } else { "peak" },
         "duration_s": config.duration_s,
         "fs_hz": config.fs_hz,
-        "samples": n,
+        "samples": config.samples(),
         "substeps": config.substeps,
         "integrator": "classical RK4, fixed step, zero-order-hold input",
         "output_unit": preset.output_unit(),
         "columns": column_descriptions(preset),
-    });
-    Ok(log)
+    })
 }
 
 /// The result of the step-halving accuracy check.
@@ -837,7 +985,9 @@ pub fn step_halving_check(preset: &Preset, config: &SimulationConfig) -> Result<
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::log::CsvRows;
     use crate::preset::LiftSensor;
+    use serde_json::Value;
     use proptest::prelude::*;
 
     /// Over several record and log blocks and a partial last group of rows, two runs give the
@@ -858,6 +1008,68 @@ mod tests {
         assert!(t.iter().enumerate().all(|(k, &t)| t == k as f64 * dt), "every row written");
         let y = a.column("y_clean").unwrap();
         assert!(y[y.len() - 3..].iter().all(|v| *v != 0.0), "the last rows are written");
+    }
+
+    /// Keeps what a sink is given, and fails from a given call on.
+    struct Collect {
+        columns: Vec<Vec<f64>>,
+        calls: usize,
+        fail_at_call: Option<usize>,
+    }
+
+    impl RowSink for Collect {
+        fn write_rows(&mut self, first: usize, columns: &[&[f64]]) -> std::io::Result<()> {
+            self.calls += 1;
+            if Some(self.calls) == self.fail_at_call {
+                return Err(std::io::Error::other("disk full"));
+            }
+            assert_eq!(first, self.columns[0].len(), "blocks arrive in order");
+            for (kept, given) in self.columns.iter_mut().zip(columns) {
+                kept.extend_from_slice(given);
+            }
+            Ok(())
+        }
+    }
+
+    /// A streamed run gives the sink every row of `simulate`'s log, bit for bit, over several
+    /// blocks and a partial last one; its CSV is byte for byte the log's.
+    #[test]
+    fn a_streamed_run_gives_the_same_rows_and_csv() {
+        let preset = Preset::builtin("hmf-2011").unwrap();
+        let mut config = SimulationConfig::for_kind(&preset, ExcitationKind::Noise);
+        config.duration_s = (3 * SINK_BLOCK_ROWS + 5) as f64 / config.fs_hz;
+        let log = simulate(&preset, &config, &mut |_| {}).unwrap();
+        let mut sink = Collect { columns: vec![Vec::new(); COLUMNS.len()], calls: 0, fail_at_call: None };
+        let mut last_progress = 0.0;
+        let sidecar = simulate_to(&preset, &config, &mut sink, &mut |f| last_progress = f).unwrap();
+        assert_eq!(sink.calls, 4);
+        assert_eq!(last_progress, 1.0);
+        assert_eq!(sidecar, log.metadata);
+        let mut held_rows = log.clone();
+        held_rows.metadata = Value::Null;
+        assert_eq!(Log::from_columns(&COLUMNS, sink.columns), held_rows);
+        let mut streamed = Vec::new();
+        simulate_to(&preset, &config, &mut CsvRows::new(&mut streamed, &COLUMNS).unwrap(), &mut |_| {}).unwrap();
+        let mut held = Vec::new();
+        log.to_csv(&mut held).unwrap();
+        assert!(streamed == held, "the streamed CSV differs from the log's");
+    }
+
+    /// A sink that fails stops the run, which reports the row and the sink's error.
+    #[test]
+    fn a_failing_sink_stops_the_run() {
+        let preset = Preset::builtin("hmf-2011").unwrap();
+        let mut config = SimulationConfig::for_kind(&preset, ExcitationKind::Noise);
+        config.duration_s = 2.0;
+        let mut sink = Collect { columns: vec![Vec::new(); COLUMNS.len()], calls: 0, fail_at_call: Some(2) };
+        match simulate_to(&preset, &config, &mut sink, &mut |_| {}) {
+            Err(Error::Sink { row, source }) => {
+                assert_eq!(row, SINK_BLOCK_ROWS);
+                assert_eq!(source.to_string(), "disk full");
+            }
+            other => panic!("expected the sink's error, got {other:?}"),
+        }
+        assert_eq!(sink.calls, 2, "no rows after the failure");
     }
 
     /// A failure of the sensor thread (a lift sensor far too fast for the step) ends the run
