@@ -1,6 +1,7 @@
 //! `hankel simulate [--preset NAME | --params FILE] [--excitation chirp|multisine|prbs|noise|sine]
 //! [--amplitude V] [--duration S] [--fs HZ] [--seed N] --out LOG.csv`: one run of the virtual
-//! flapper (`flapper::simulate`).
+//! flapper (`flapper::simulate_to`: the rows are written to the CSV as they are made, so a long
+//! run needs memory only for its drive, 8 bytes a sample).
 //!
 //! With `--model MODEL.json --samples N [--input white|prbs] [--noise REL]` it simulates a
 //! discrete-time model file instead (see [`super::simulate_model`]); the flapper options are then
@@ -113,10 +114,25 @@ pub fn sidecar_path(out: &Path) -> PathBuf {
     PathBuf::from(s)
 }
 
+/// The most samples one run may have (the drive, 1.6 GB, is held in memory; the CSV would be
+/// about 60 GB).
+const MAX_SAMPLES: usize = 200_000_000;
 /// Samples above which a progress bar is shown (on a terminal).
-/// The most samples one run may log (about 6.4 GB of log in memory).
-const MAX_SAMPLES: usize = 50_000_000;
 const PROGRESS_THRESHOLD: usize = 20_000;
+
+/// The rows written to the CSV as they come, and the sum of `y²` for the report.
+struct CsvWithOutputPower<W: std::io::Write> {
+    csv: flapper::CsvRows<W>,
+    y_column: usize,
+    sum_of_squares: f64,
+}
+
+impl<W: std::io::Write> flapper::RowSink for CsvWithOutputPower<W> {
+    fn write_rows(&mut self, first: usize, columns: &[&[f64]]) -> std::io::Result<()> {
+        self.sum_of_squares += columns[self.y_column].iter().map(|v| v * v).sum::<f64>();
+        self.csv.write_rows(first, columns)
+    }
+}
 
 /// Runs `hankel simulate`.
 pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
@@ -172,12 +188,11 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         config.substeps = k;
     }
     let samples = config.samples();
-    // The log is held in memory (16 columns of f64) before it is written.
     if samples > MAX_SAMPLES {
         return Err(CliError::input(format!(
-            "--duration × --fs: {samples} samples is more than the {MAX_SAMPLES} one run may log \
-             ({} GB in memory); simulate in shorter runs (different --seed) or at a lower --fs",
-            MAX_SAMPLES * 16 * 8 / 1_000_000_000
+            "--duration × --fs: {samples} samples is more than the {MAX_SAMPLES} one run may have \
+             (its drive is held in memory, 8 bytes a sample); simulate in shorter runs (different \
+             --seed) or at a lower --fs"
         )));
     }
     let bar = if samples >= PROGRESS_THRESHOLD && std::io::stderr().is_terminal() {
@@ -191,23 +206,42 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         ProgressBar::hidden()
     };
     let mut progress = |fraction: f64| bar.set_position((fraction.clamp(0.0, 1.0) * 1000.0) as u64);
-    let mut log = flapper::simulate(&preset, &config, &mut progress).map_err(flapper_err)?;
+    // The rows go to the staged CSV as the run makes them; a failed run leaves no file.
+    let mut failure = None;
+    let mut finished = None;
+    let csv = stage_with(&args.out, |w| {
+        let y_column = flapper::COLUMNS.iter().position(|&c| c == "y").expect("a y column");
+        let csv = flapper::CsvRows::new(w, &flapper::COLUMNS)?;
+        let mut sink = CsvWithOutputPower { csv, y_column, sum_of_squares: 0.0 };
+        match flapper::simulate_to(&preset, &config, &mut sink, &mut progress) {
+            Ok(metadata) => {
+                finished = Some((metadata, sink.sum_of_squares));
+                Ok(())
+            }
+            Err(flapper::Error::Sink { source, .. }) => Err(source),
+            Err(e) => {
+                failure = Some(e);
+                Err(std::io::Error::other("the simulation failed"))
+            }
+        }
+    });
     bar.finish_and_clear();
-
-    if let Some(obj) = log.metadata.as_object_mut() {
+    if let Some(e) = failure {
+        return Err(flapper_err(e));
+    }
+    let csv = csv?;
+    let (mut metadata, sum_of_squares) = finished.expect("a finished run");
+    if let Some(obj) = metadata.as_object_mut() {
         obj.insert("provenance".into(), provenance(argv, json!({"operation": "simulate"})));
         obj.insert("csv".into(), json!(args.out.file_name().map(|n| n.to_string_lossy().into_owned())));
     }
-    let mut meta = log.metadata_json();
+    let mut meta = serde_json::to_string_pretty(&metadata).unwrap_or_else(|_| "null".into());
     meta.push('\n');
     // The log and its sidecar are written together or not at all.
-    let csv = stage_with(&args.out, |mut w| log.to_csv(&mut w))?;
     let side = stage_with(&sidecar, |w| w.write_all(meta.as_bytes()))?;
     commit_all(vec![csv, side])?;
 
-    let y = log.column("y").unwrap_or(&[]);
-    let y_rms =
-        if y.is_empty() { f64::NAN } else { (y.iter().map(|v| v * v).sum::<f64>() / y.len() as f64).sqrt() };
+    let y_rms = (sum_of_squares / samples as f64).sqrt();
     let unit = preset.output_unit();
     let text = format!(
         "{}: {} excitation, amplitude {} V, {} s at {} Hz ({} samples, seed {}); output y in {unit}, RMS {}\n",
@@ -216,7 +250,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         fmt_g(config.amplitude_v),
         fmt_g(config.duration_s),
         fmt_g(config.fs_hz),
-        log.len(),
+        samples,
         config.seed,
         fmt_g(y_rms)
     );
@@ -232,8 +266,8 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
                 "duration_s": config.duration_s,
                 "fs_hz": config.fs_hz,
                 "seed": config.seed,
-                "samples": log.len(),
-                "columns": log.names(),
+                "samples": samples,
+                "columns": flapper::COLUMNS,
                 "output_unit": unit,
             })
         }),
