@@ -128,21 +128,23 @@ const BLOCK_SAMPLES: usize = 2048;
 
 /// One sample's record, from the mechanics to the sensors: the logged mechanical values at
 /// `t_k`, then per substep `φ̇` at the four RK4 stages and `φ̈` at them (what drives the lift
-/// sensor).
+/// sensor) and the measured quantity and its rate at the substep's start (what drives the
+/// output sensor's filter).
 mod record {
-    /// Output sensor filter output at `t_k` (`y_clean`).
-    pub const CLEAN: usize = 0;
-    pub const X: usize = 1;
-    pub const Z: usize = 2;
-    pub const V: usize = 3;
-    pub const H: usize = 4;
-    pub const PHI: usize = 5;
-    pub const DRAG: usize = 6;
-    pub const FORCE: usize = 7;
-    /// First of the per-substep stage values: `φ̇₁..φ̇₄, φ̈₁..φ̈₄`.
-    pub const STAGES: usize = 8;
-    /// Values per stage block.
-    pub const PER_SUBSTEP: usize = 8;
+    pub const X: usize = 0;
+    pub const Z: usize = 1;
+    pub const V: usize = 2;
+    pub const H: usize = 3;
+    pub const PHI: usize = 4;
+    pub const DRAG: usize = 5;
+    pub const FORCE: usize = 6;
+    /// First of the per-substep blocks.
+    pub const STAGES: usize = 7;
+    /// In a per-substep block: `φ̇₁..φ̇₄` at 0..4, `φ̈₁..φ̈₄` at 4..8, then these.
+    pub const MEASURED: usize = 8;
+    pub const MEASURED_RATE: usize = 9;
+    /// Values per substep block.
+    pub const PER_SUBSTEP: usize = 10;
 
     /// Values per sample.
     pub fn stride(substeps: usize) -> usize {
@@ -209,7 +211,7 @@ fn rk4_mechanics(
     [mid, end]: [(f64, f64); 2],
     k1: MechanicalState,
     x: MechanicalState,
-    stages: &mut [f64],
+    stages: &mut [f64; record::PER_SUBSTEP],
 ) -> MechanicalState {
     let step =
         |k: &MechanicalState, c: f64| -> MechanicalState { std::array::from_fn(|i| c.mul_add(k[i], x[i])) };
@@ -232,7 +234,7 @@ fn rk4_lift_sensor(
     tables: &impl PlantTables,
     t: f64,
     h: f64,
-    stages: &[f64],
+    stages: &[f64; record::PER_SUBSTEP],
     q: &mut LiftSensorState,
 ) -> LiftSignals {
     let (mut k1, mut k2, mut k3, mut k4) = ([0.0; 2], [0.0; 2], [0.0; 2], [0.0; 2]);
@@ -400,6 +402,7 @@ struct SensorWork<'a, 'log> {
     plant: &'a Plant,
     config: &'a SimulationConfig,
     readout: &'a Readout,
+    filter: &'a SensorFilter,
     /// The drive (the log's `u` column).
     drive: &'a [f64],
     /// Record blocks from the mechanics, and the way back for the emptied buffers.
@@ -441,7 +444,7 @@ fn run_sensors_specialised(work: SensorWork<'_, '_>) -> Option<Failure> {
 
 #[inline(always)]
 fn run_sensors_body(work: SensorWork<'_, '_>, tables: &impl PlantTables) -> Option<Failure> {
-    let SensorWork { plant, config, readout, drive, blocks, spare, mut rows, done } = work;
+    let SensorWork { plant, config, readout, filter, drive, blocks, spare, mut rows, done } = work;
     let dt = 1.0 / config.fs_hz;
     let h = dt / config.substeps as f64;
     let stride = record::stride(config.substeps);
@@ -450,17 +453,21 @@ fn run_sensors_body(work: SensorWork<'_, '_>, tables: &impl PlantTables) -> Opti
     let lift_noise = plant.lift_sensor_noise();
     let rest = plant.rest_state();
     let mut q: LiftSensorState = [rest[idx::Q], rest[idx::QD]];
+    // The output sensor's filter, and the measured quantity and rate at the last substep start.
+    let (mut s1, mut s2) = (rest[idx::S1], rest[idx::S2]);
+    let mut measured_before: Option<(f64, f64)> = None;
     let has_lift_sensor = plant.has_lift_sensor();
     let per_block = rows.rows_per_block();
     // The block being written holds rows `block_start..end`; none before the first row.
     let (mut block_start, mut end, mut started) = (0, 0, false);
-    let mut lines = RowLines::default();
+    let mut lines = RowLines { lines: [[0.0; 8]; COLUMNS.len()], start: 0 };
+    let mut filled = 0;
     for (first, count, records) in blocks {
         for (r, rec) in records.chunks_exact(stride).take(count).enumerate() {
             let k = first + r;
             if !started || k >= block_start + per_block {
                 if started {
-                    lines.flush(&mut rows);
+                    lines.flush(&mut rows, &mut filled);
                     if !rows.hand_over(block_start, k - block_start, &done) {
                         return None;
                     }
@@ -472,25 +479,37 @@ fn run_sensors_body(work: SensorWork<'_, '_>, tables: &impl PlantTables) -> Opti
             }
             end = k + 1;
             let t = k as f64 * dt;
-            let clean = rec[record::CLEAN];
+            let (head, substeps) = rec.split_at(record::STAGES);
+            let (substeps, _) = substeps.as_chunks::<{ record::PER_SUBSTEP }>();
+            // The filter over the substeps up to `t_k` gives the clean output at `t_k`.
+            let mut clean = s1;
+            for (j, stages) in substeps.iter().enumerate() {
+                let now = (stages[record::MEASURED], stages[record::MEASURED_RATE]);
+                if let Some((m0, md0)) = measured_before {
+                    filter.advance(&mut s1, &mut s2, [m0, h * md0, now.0, h * now.1]);
+                }
+                measured_before = Some(now);
+                if j == 0 {
+                    clean = s1;
+                }
+            }
             let y = readout.read(clean, &mut noise_rng);
-            let stages = &rec[record::STAGES..];
             let start = if has_lift_sensor {
-                let start = rk4_lift_sensor(plant, tables, t, h, stages, &mut q);
-                for j in 1..config.substeps {
+                let start = rk4_lift_sensor(plant, tables, t, h, &substeps[0], &mut q);
+                for (j, stages) in substeps.iter().enumerate().skip(1) {
                     let tj = t + j as f64 * h;
-                    rk4_lift_sensor(plant, tables, tj, h, &stages[j * record::PER_SUBSTEP..], &mut q);
+                    rk4_lift_sensor(plant, tables, tj, h, stages, &mut q);
                 }
                 start
             } else {
-                plant.lift_sensor_with(tables, t, stages[0], stages[4], &q, &mut [0.0; 2])
+                plant.lift_sensor_with(tables, t, substeps[0][0], substeps[0][4], &q, &mut [0.0; 2])
             };
             let mut lift_reading = start.lift_sensor;
             if lift_noise > 0.0 {
                 let w: f64 = StandardNormal.sample(&mut lift_rng);
                 lift_reading += lift_noise * w;
             }
-            let (x, z) = (rec[record::X], rec[record::Z]);
+            let (x, z) = (head[record::X], head[record::Z]);
             let row = [
                 t,
                 drive[k],
@@ -499,17 +518,26 @@ fn run_sensors_body(work: SensorWork<'_, '_>, tables: &impl PlantTables) -> Opti
                 x,
                 x + z,
                 z,
-                rec[record::PHI],
-                stages[0],
+                head[record::PHI],
+                substeps[0][0],
                 start.alpha,
-                rec[record::DRAG],
+                head[record::DRAG],
                 start.lift,
                 lift_reading,
-                rec[record::V],
-                rec[record::FORCE],
-                rec[record::H],
+                head[record::V],
+                head[record::FORCE],
+                head[record::H],
             ];
-            lines.push(&mut rows, k - block_start, row);
+            if filled == 0 {
+                lines.start = k - block_start;
+            }
+            for (line, v) in lines.lines.iter_mut().zip(row) {
+                line[filled & 7] = v;
+            }
+            filled += 1;
+            if filled == 8 {
+                lines.flush(&mut rows, &mut filled);
+            }
             // `v·0` is NaN exactly for a non-finite `v`.
             if (q[0] * 0.0 + q[1] * 0.0).is_nan() {
                 return Some((k, Error::Diverged { t: t + dt }));
@@ -519,44 +547,28 @@ fn run_sensors_body(work: SensorWork<'_, '_>, tables: &impl PlantTables) -> Opti
         let _ = spare.send(records);
     }
     if started {
-        lines.flush(&mut rows);
+        lines.flush(&mut rows, &mut filled);
         rows.hand_over(block_start, end - block_start, &done);
     }
     None
 }
 
 /// Rows of the log gathered eight at a time, so that each column receives whole 64-byte lines
-/// (see [`stream_line`]).
-#[derive(Default)]
+/// (see [`stream_line`]). The row count is the caller's local variable, so that placing a value
+/// is one store with the count in a register.
 struct RowLines {
     lines: [[f64; 8]; COLUMNS.len()],
-    /// Rows gathered, and the row index (in the block) of the first.
-    filled: usize,
+    /// The row index (in the block) of the first gathered row.
     start: usize,
 }
 
 impl RowLines {
-    /// Adds `row` as row `r` of the current block; rows arrive consecutively.
+    /// Writes the `filled` gathered rows and empties the gathering.
     #[inline(always)]
-    fn push(&mut self, rows: &mut Rows<'_>, r: usize, row: [f64; COLUMNS.len()]) {
-        if self.filled == 0 {
-            self.start = r;
-        }
-        for (line, v) in self.lines.iter_mut().zip(row) {
-            line[self.filled] = v;
-        }
-        self.filled += 1;
-        if self.filled == 8 {
-            self.flush(rows);
-        }
-    }
-
-    /// Writes the gathered rows.
-    #[inline(always)]
-    fn flush(&mut self, rows: &mut Rows<'_>) {
-        if self.filled > 0 {
-            rows.write_lines(self.start, self.filled, &self.lines);
-            self.filled = 0;
+    fn flush(&self, rows: &mut Rows<'_>, filled: &mut usize) {
+        if *filled > 0 {
+            rows.write_lines(self.start, *filled, &self.lines);
+            *filled = 0;
         }
     }
 }
@@ -602,16 +614,12 @@ struct Carried {
     mechanical: MechanicalState,
     /// Amplifier output (V).
     v: f64,
-    /// Output sensor filter state.
-    s1: f64,
-    s2: f64,
 }
 
-/// The mechanics and the output sensor's filter, integrated sample by sample.
+/// The mechanics, integrated sample by sample.
 struct Mechanics<'a> {
     plant: &'a Plant,
     decay: &'a DecayTable,
-    filter: &'a SensorFilter,
     dt: f64,
     h: f64,
     substeps: usize,
@@ -675,8 +683,8 @@ impl Mechanics<'_> {
         records: &mut [f64],
         carried: &mut Carried,
     ) -> std::result::Result<(), Failure> {
-        let (plant, decay, filter, h) = (self.plant, self.decay, self.filter, self.h);
-        let Carried { mut mechanical, mut v, mut s1, mut s2 } = *carried;
+        let (plant, decay, h) = (self.plant, self.decay, self.h);
+        let Carried { mut mechanical, mut v } = *carried;
         let mut failure = None;
         for (r, (rec, &uk)) in records.chunks_exact_mut(self.stride).zip(u).enumerate() {
             let k = first + r;
@@ -685,34 +693,32 @@ impl Mechanics<'_> {
             let v0 = v;
             // The amplifier output at the stage times j·h/2 (exact, see `plant::Drive`).
             let voltage = |j: usize| decay.voltage(omega, v0, target, j);
-            rec[record::CLEAN] = s1;
-            rec[record::X] = mechanical[idx::X];
-            rec[record::Z] = mechanical[idx::Z];
-            rec[record::V] = v;
-            rec[record::H] = mechanical[idx::H];
-            for j in 0..self.substeps {
+            let (head, substeps) = rec.split_at_mut(record::STAGES);
+            let (substeps, _) = substeps.as_chunks_mut::<{ record::PER_SUBSTEP }>();
+            head[record::X] = mechanical[idx::X];
+            head[record::Z] = mechanical[idx::Z];
+            head[record::V] = v;
+            head[record::H] = mechanical[idx::H];
+            for (j, stages) in substeps.iter_mut().enumerate() {
                 let tj = t + j as f64 * h;
                 let (vj, vdotj) = voltage(2 * j);
                 // k1 of the first RK4 stage is the derivative at the sample instant, which is
                 // evaluated anyway for the logged signals.
                 let (k1, start) = plant.mechanics_with(tables, tj, vj, vdotj, mechanical);
                 if j == 0 {
-                    rec[record::PHI] = start.phi;
-                    rec[record::DRAG] = start.drag;
-                    rec[record::FORCE] = start.actuator_force;
+                    head[record::PHI] = start.phi;
+                    head[record::DRAG] = start.drag;
+                    head[record::FORCE] = start.actuator_force;
                 }
-                let stages = &mut rec[record::STAGES + j * record::PER_SUBSTEP..][..record::PER_SUBSTEP];
                 stages[0] = start.phidot;
                 stages[4] = start.phiddot;
-                let (m0, md0) = plant.measured(&mechanical);
+                (stages[record::MEASURED], stages[record::MEASURED_RATE]) = plant.measured(&mechanical);
                 let (mid, end) = (voltage(2 * j + 1), voltage(2 * j + 2));
                 mechanical = rk4_mechanics(plant, tables, (tj, h), [mid, end], k1, mechanical, stages);
-                let (m1, md1) = plant.measured(&mechanical);
-                filter.advance(&mut s1, &mut s2, [m0, h * md0, m1, h * md1]);
             }
             v = voltage(2 * self.substeps).0;
             // `v·0` is NaN exactly for a non-finite `v`: one test for the whole state.
-            if mechanical.iter().chain([&v, &s1, &s2]).fold(0.0, |acc, v| acc + v * 0.0).is_nan() {
+            if mechanical.iter().chain([&v]).fold(0.0, |acc, v| acc + v * 0.0).is_nan() {
                 failure = Some((k, Error::Diverged { t: t + self.dt }));
                 break;
             }
@@ -732,7 +738,7 @@ impl Mechanics<'_> {
                 break;
             }
         }
-        *carried = Carried { mechanical, v, s1, s2 };
+        *carried = Carried { mechanical, v };
         failure.map_or(Ok(()), Err)
     }
 }
@@ -837,7 +843,7 @@ fn run<'log>(
     let (x_lo, x_hi) = plant.x_range();
     let rest = plant.rest_state();
     let mechanical: MechanicalState = rest[..MECHANICAL_STATES].try_into().expect("5 of 10");
-    let (v, s1, s2) = (rest[idx::V], rest[idx::S1], rest[idx::S2]);
+    let v = rest[idx::V];
     let sensor = preset.sensor;
     let readout = Readout {
         noise_rms: sensor.noise_rms,
@@ -851,8 +857,8 @@ fn run<'log>(
     let decay = plant.decay_table(h, substeps);
     let stride = record::stride(substeps);
     let mechanics =
-        Mechanics { plant: &plant, decay: &decay, filter: &filter, dt, h, substeps, stride, x_range: (x_lo, x_hi) };
-    let mut carried = Carried { mechanical, v, s1, s2 };
+        Mechanics { plant: &plant, decay: &decay, dt, h, substeps, stride, x_range: (x_lo, x_hi) };
+    let mut carried = Carried { mechanical, v };
     let drive = drive()?;
     config.excitation.generate_into(config.amplitude_v, config.fs_hz, config.seed, drive)?;
     let u: &[f64] = drive;
@@ -869,7 +875,8 @@ fn run<'log>(
     let (full, blocks) = std::sync::mpsc::sync_channel::<RecordBlock>(RECORD_BLOCKS_IN_FLIGHT);
     let (spare, spares) = std::sync::mpsc::channel::<Vec<f64>>();
     let (done, done_rows) = std::sync::mpsc::channel::<DoneRows>();
-    let work = SensorWork { plant: &plant, config, readout: &readout, drive: u, blocks, spare, rows, done };
+    let work =
+        SensorWork { plant: &plant, config, readout: &readout, filter: &filter, drive: u, blocks, spare, rows, done };
     let (mechanics_failure, sensors_failure, sink_failure) = std::thread::scope(|scope| {
         let sensors = scope.spawn(move || run_sensors(work));
         let mechanics = scope.spawn(move || {
