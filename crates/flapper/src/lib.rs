@@ -36,4 +36,6 @@ pub use excitation::{Excitation, ExcitationKind, Sweep};
 pub use linear::{equivalent_damping, linear_model, linear_model_with_damping};
 pub use log::{CsvRows, Log};
 pub use preset::Preset;
-pub use simulate::{AccuracyReport, COLUMNS, RowSink, SimulationConfig, simulate, simulate_to, step_halving_check};
+pub use simulate::{
+    AccuracyReport, COLUMNS, RowSink, SimulationConfig, simulate, simulate_to, step_halving_check,
+};

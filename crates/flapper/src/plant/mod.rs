@@ -151,6 +151,20 @@ pub struct LiftSignals {
     pub lift_sensor: f64,
 }
 
+/// What the wing puts on the lift sensor at one instant (from `t`, `φ̇` and `φ̈`): the beam is
+/// driven by the lift and by the height of the wing's mass, which moves as the wing pitches.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct WingLoad {
+    /// Angle of attack (rad).
+    pub alpha: f64,
+    /// Lift (N) and its rate (N/s).
+    pub lift: f64,
+    pub lift_rate: f64,
+    /// Height of the wing's centre of mass above the hinge, `−c sin α` (m), and its rate (m/s).
+    pub z_w: f64,
+    pub zd_w: f64,
+}
+
 /// Everything the plant computes at one instant besides the derivative.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Signals {
@@ -318,6 +332,9 @@ fn quasi_static_wing(table: &QuinticTable<4>, wing: &WingModel, phidot: f64) -> 
         alpha: a.0,
         drag: with_sign_of(d.0, phidot),
         lift: l.0,
+        // The lift is even in φ̇: its slope in |φ̇| takes φ̇'s sign.
+        dlift_dphidot: with_sign_of(l.1, phidot),
+        lift_rate_t: 0.0,
         sin_alpha: sa.0,
         dsin_alpha_dphidot: with_sign_of(sa.1, phidot),
         sin_alpha_rate_t: 0.0,
@@ -390,6 +407,9 @@ pub(crate) struct WingState {
     alpha: f64,
     drag: f64,
     lift: f64,
+    /// `∂L/∂φ̇` and `∂L/∂t` (the latter for a prescribed α(t)).
+    dlift_dphidot: f64,
+    lift_rate_t: f64,
     sin_alpha: f64,
     dsin_alpha_dphidot: f64,
     sin_alpha_rate_t: f64,
@@ -401,6 +421,8 @@ impl WingState {
             alpha: FRAC_PI_2,
             drag,
             lift: 0.0,
+            dlift_dphidot: 0.0,
+            lift_rate_t: 0.0,
             sin_alpha: 1.0,
             dsin_alpha_dphidot: 0.0,
             sin_alpha_rate_t: 0.0,
@@ -503,47 +525,13 @@ impl SensorFilter {
                 [s[1], omega * omega * (m - s[0]) - std::f64::consts::SQRT_2 * omega * s[1]]
             }
         };
-        let fine = 2000;
-        let dh = h / fine as f64;
         let run = |s0: [f64; 2], input: &dyn Fn(f64) -> f64| -> [f64; 2] {
-            let mut s = s0;
-            for i in 0..fine {
-                let t = i as f64 * dh;
-                let k1 = rhs(&s, input(t));
-                let s2 = [s[0] + 0.5 * dh * k1[0], s[1] + 0.5 * dh * k1[1]];
-                let k2 = rhs(&s2, input(t + 0.5 * dh));
-                let s3 = [s[0] + 0.5 * dh * k2[0], s[1] + 0.5 * dh * k2[1]];
-                let k3 = rhs(&s3, input(t + 0.5 * dh));
-                let s4 = [s[0] + dh * k3[0], s[1] + dh * k3[1]];
-                let k4 = rhs(&s4, input(t + dh));
-                for j in 0..2 {
-                    s[j] += dh / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
-                }
-            }
-            s
+            fine_response(s0, h, &|s: &[f64; 2], t: f64| rhs(s, input(t)))
         };
         let zero = |_t: f64| 0.0;
         let c0 = run([1.0, 0.0], &zero);
         let c1 = if order == 1 { [0.0, 0.0] } else { run([0.0, 1.0], &zero) };
-        let basis: [Box<dyn Fn(f64) -> f64>; 4] = [
-            Box::new(move |t: f64| {
-                let x = t / h;
-                1.0 - 3.0 * x * x + 2.0 * x * x * x
-            }),
-            Box::new(move |t: f64| {
-                let x = t / h;
-                x - 2.0 * x * x + x * x * x
-            }),
-            Box::new(move |t: f64| {
-                let x = t / h;
-                3.0 * x * x - 2.0 * x * x * x
-            }),
-            Box::new(move |t: f64| {
-                let x = t / h;
-                -x * x + x * x * x
-            }),
-        ];
-        let g: Vec<[f64; 2]> = basis.iter().map(|b| run([0.0, 0.0], b.as_ref())).collect();
+        let g: Vec<[f64; 2]> = (0..4).map(|j| run([0.0, 0.0], &|t| hermite_basis(j, t / h).0)).collect();
         SensorFilter {
             phi: [[c0[0], c1[0]], [c0[1], c1[1]]],
             gamma: [[g[0][0], g[1][0], g[2][0], g[3][0]], [g[0][1], g[1][1], g[2][1], g[3][1]]],
@@ -568,6 +556,99 @@ impl SensorFilter {
             + g[1][2] * c[2]
             + g[1][3] * c[3];
     }
+}
+
+/// The lift sensor's beam, `q̈ = ω²(F_L − q) − 2ζω q̇ + 2ζω³ m_w ż_w + ω⁴ m_w z_w`, advanced exactly
+/// over a step `h` for inputs that are the cubic Hermite interpolants of the lift `F_L` and the
+/// wing's height `z_w` from their values and rates at both ends (`ż_w` is the interpolant's
+/// derivative): `q(h) = Φ q(0) + Σ_j Γ_j c_j` with
+/// `c = [F₀, h Ḟ₀, F₁, h Ḟ₁, z₀, h ż₀, z₁, h ż₁]`, like [`SensorFilter`].
+///
+/// The beam (about 1 kHz) is the fastest part of the plant and only listens to it, so it is kept
+/// out of the RK4 step, whose stability and phase error it would otherwise set: `ωh ≈ 0.6` at
+/// 10 kHz. The wing is then evaluated once per step instead of at four stages.
+#[derive(Debug, Clone)]
+pub struct LiftSensorStep {
+    phi: [[f64; 2]; 2],
+    gamma: [[f64; 8]; 2],
+    /// `ω² m_w`: the reading is `q − ω² m_w z_w`.
+    reading_offset: f64,
+}
+
+impl LiftSensorStep {
+    fn new(c: &LiftSensorCoefficients, h: f64) -> LiftSensorStep {
+        let &LiftSensorCoefficients { w2, two_zeta_w, rate_gain, height_gain, reading_offset } = c;
+        // The response to the input `f(t) = ω² F_L + ω⁴ m_w z_w + 2ζω³ m_w ż_w`.
+        let response = |q0: [f64; 2], force: &dyn Fn(f64) -> f64| {
+            fine_response(q0, h, &|q: &[f64; 2], t: f64| [q[1], force(t) - w2 * q[0] - two_zeta_w * q[1]])
+        };
+        let free = [response([1.0, 0.0], &|_| 0.0), response([0.0, 1.0], &|_| 0.0)];
+        let mut gamma = [[0.0; 8]; 2];
+        for j in 0..4 {
+            let from_lift = response([0.0, 0.0], &|t| w2 * hermite_basis(j, t / h).0);
+            let from_height = response([0.0, 0.0], &|t| {
+                let (b, db_dx) = hermite_basis(j, t / h);
+                height_gain * b + rate_gain * db_dx / h
+            });
+            for i in 0..2 {
+                gamma[i][j] = from_lift[i];
+                gamma[i][4 + j] = from_height[i];
+            }
+        }
+        LiftSensorStep { phi: [[free[0][0], free[1][0]], [free[0][1], free[1][1]]], gamma, reading_offset }
+    }
+
+    /// Advances the beam's state `(q, q̇)` over one step with the Hermite data `c`.
+    #[inline(always)]
+    pub fn advance(&self, q: &mut LiftSensorState, c: [f64; 8]) {
+        let (a, b) = (q[0], q[1]);
+        for (i, qi) in q.iter_mut().enumerate() {
+            let g = &self.gamma[i];
+            let inputs = g[3].mul_add(c[3], g[2].mul_add(c[2], g[1].mul_add(c[1], g[0] * c[0])));
+            let height = g[7].mul_add(c[7], g[6].mul_add(c[6], g[5].mul_add(c[5], g[4] * c[4])));
+            *qi = self.phi[i][1].mul_add(b, self.phi[i][0].mul_add(a, inputs + height));
+        }
+    }
+
+    /// The reading (N) at state `q` and wing height `z_w`: the beam's deflection less the wing's
+    /// static share.
+    #[inline(always)]
+    pub fn reading(&self, q: &LiftSensorState, z_w: f64) -> f64 {
+        self.reading_offset.mul_add(-z_w, q[0])
+    }
+}
+
+/// The cubic Hermite basis on `[0, 1]` for the data `[u₀, h u̇₀, u₁, h u̇₁]`: the `j`-th
+/// function at `x` and its derivative in `x`.
+fn hermite_basis(j: usize, x: f64) -> (f64, f64) {
+    match j {
+        0 => (1.0 - 3.0 * x * x + 2.0 * x * x * x, -6.0 * x + 6.0 * x * x),
+        1 => (x - 2.0 * x * x + x * x * x, 1.0 - 4.0 * x + 3.0 * x * x),
+        2 => (3.0 * x * x - 2.0 * x * x * x, 6.0 * x - 6.0 * x * x),
+        _ => (-x * x + x * x * x, -2.0 * x + 3.0 * x * x),
+    }
+}
+
+/// `x(h)` of the two-state system `ẋ = rhs(x, t)` from `x0`, by RK4 with steps of `h/2000`
+/// (for the sensors here `ω h/2000 < 10⁻²`: the error is far below rounding).
+fn fine_response(x0: [f64; 2], h: f64, rhs: &dyn Fn(&[f64; 2], f64) -> [f64; 2]) -> [f64; 2] {
+    let fine = 2000;
+    let dh = h / fine as f64;
+    let mut s = x0;
+    for i in 0..fine {
+        let t = i as f64 * dh;
+        let k1 = rhs(&s, t);
+        let s2 = [s[0] + 0.5 * dh * k1[0], s[1] + 0.5 * dh * k1[1]];
+        let k2 = rhs(&s2, t + 0.5 * dh);
+        let s3 = [s[0] + 0.5 * dh * k2[0], s[1] + 0.5 * dh * k2[1]];
+        let k3 = rhs(&s3, t + 0.5 * dh);
+        let s4 = [s[0] + dh * k3[0], s[1] + dh * k3[1]];
+        let k4 = rhs(&s4, t + dh);
+        for j in 0..2 {
+            s[j] += dh / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
+        }
+    }
+    s
 }
 
 /// The mount's terms of the mass matrix and its spring and damper.
@@ -793,10 +874,16 @@ impl Plant {
                 let alpha = FRAC_PI_2 - 0.25 * PI * cs.abs();
                 let alpha_rate = 0.25 * PI * cs.signum() * sn * omega;
                 let q = wing.half_rho_beta;
+                let cl = aero::lift_coefficient(alpha);
+                let eps = 1e-6;
+                let dcl =
+                    (aero::lift_coefficient(alpha + eps) - aero::lift_coefficient(alpha - eps)) / (2.0 * eps);
                 WingState {
                     alpha,
                     drag: q * aero::drag_coefficient(alpha) * phidot * phidot.abs(),
-                    lift: q * aero::lift_coefficient(alpha) * phidot * phidot,
+                    lift: q * cl * phidot * phidot,
+                    dlift_dphidot: 2.0 * q * cl * phidot,
+                    lift_rate_t: q * dcl * alpha_rate * phidot * phidot,
                     sin_alpha: alpha.sin(),
                     dsin_alpha_dphidot: 0.0,
                     sin_alpha_rate_t: alpha.cos() * alpha_rate,
@@ -963,7 +1050,8 @@ impl Plant {
 
     /// The wing at `(t, φ̇)` and the derivative of the lift sensor's state `q = (q, q̇)` driven by
     /// it (`φ̈` gives the wing's pitch rate through `α'(|φ̇|)`); without a lift sensor `dq = 0`.
-    #[inline(always)]
+    /// (The simulation advances the sensor exactly instead, see [`LiftSensorStep`].)
+    #[inline]
     pub fn lift_sensor(
         &self,
         t: f64,
@@ -972,22 +1060,7 @@ impl Plant {
         q: &LiftSensorState,
         dq: &mut LiftSensorState,
     ) -> LiftSignals {
-        self.lift_sensor_with(&AnyTables(self), t, phidot, phiddot, q, dq)
-    }
-
-    /// [`Plant::lift_sensor`] with the table lookups given (see [`Plant::direct_tables`]).
-    #[inline(always)]
-    pub(crate) fn lift_sensor_with(
-        &self,
-        tables: &impl PlantTables,
-        t: f64,
-        phidot: f64,
-        phiddot: f64,
-        q: &LiftSensorState,
-        dq: &mut LiftSensorState,
-    ) -> LiftSignals {
-        let wing = tables.wing(t, phidot);
-        let z_w = -self.wing_cm * wing.sin_alpha;
+        let load = self.wing_load_with(&AnyTables(self), t, phidot, phiddot);
         let lift_sensor = match self.lift_sensor {
             None => {
                 dq[0] = 0.0;
@@ -995,21 +1068,45 @@ impl Plant {
                 0.0
             }
             Some(LiftSensorCoefficients { w2, two_zeta_w, rate_gain, height_gain, reading_offset }) => {
-                let zd_w = -self.wing_cm * wing.dsin_alpha_dphidot.mul_add(phiddot, wing.sin_alpha_rate_t);
                 dq[0] = q[1];
                 // ω²(F_L − q) − 2ζω q̇ + 2ζω³ m_w ż_w + ω⁴ m_w z_w
                 dq[1] = w2.mul_add(
-                    wing.lift - q[0],
-                    rate_gain.mul_add(zd_w, height_gain.mul_add(z_w, -two_zeta_w * q[1])),
+                    load.lift - q[0],
+                    rate_gain.mul_add(load.zd_w, height_gain.mul_add(load.z_w, -two_zeta_w * q[1])),
                 );
-                reading_offset.mul_add(-z_w, q[0])
+                reading_offset.mul_add(-load.z_w, q[0])
             }
         };
-        LiftSignals { alpha: wing.alpha, lift: wing.lift, lift_sensor }
+        LiftSignals { alpha: load.alpha, lift: load.lift, lift_sensor }
+    }
+
+    /// The wing's load on the lift sensor at `(t, φ̇, φ̈)` (`φ̈` gives the rates through the
+    /// slopes in `φ̇`).
+    #[inline(always)]
+    pub(crate) fn wing_load_with(
+        &self,
+        tables: &impl PlantTables,
+        t: f64,
+        phidot: f64,
+        phiddot: f64,
+    ) -> WingLoad {
+        let wing = tables.wing(t, phidot);
+        WingLoad {
+            alpha: wing.alpha,
+            lift: wing.lift,
+            lift_rate: wing.dlift_dphidot.mul_add(phiddot, wing.lift_rate_t),
+            z_w: -self.wing_cm * wing.sin_alpha,
+            zd_w: -self.wing_cm * wing.dsin_alpha_dphidot.mul_add(phiddot, wing.sin_alpha_rate_t),
+        }
+    }
+
+    /// The lift sensor advanced exactly over steps of `h` (s), if one is fitted.
+    pub fn lift_sensor_step(&self, h: f64) -> Option<LiftSensorStep> {
+        self.lift_sensor.map(|c| LiftSensorStep::new(&c, h))
     }
 
     /// The direct table lookups when the plant has the exact fourbar and the quasi-static wing
-    /// (the usual configuration), for [`Plant::mechanics_with`] and [`Plant::lift_sensor_with`].
+    /// (the usual configuration), for [`Plant::mechanics_with`] and [`Plant::wing_load_with`].
     pub(crate) fn direct_tables(&self) -> Option<FourbarQuasiStatic<'_>> {
         match (&self.kinematics, &self.aero) {
             (Kinematics::Table(fourbar), Aero::QuasiStatic { table, wing }) => {

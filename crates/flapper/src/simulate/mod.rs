@@ -1,12 +1,16 @@
 //! Running the virtual flapper: excitation → amplifier → plant → sensors → A/D, sample by sample.
 //!
 //! The drive `u_k` (D/A output, V) is held over `[t_k, t_{k+1})` (zero-order hold) and the plant
-//! is integrated over the interval by `substeps` RK4 steps. Two linear parts, much faster than
-//! the mechanics, are advanced exactly instead of by RK4 (whose stability would otherwise bound
-//! the step): the first-order amplifier, whose held input makes its output an exponential known
-//! in closed form, and the sensor's low-pass filter, advanced over each substep by its exact
-//! response to the cubic Hermite interpolant of its input (see `plant::SensorFilter`). The sample `y_k` is read at `t_k`,
-//! before `u_k` acts (a strictly proper sampled system, as an A/D converter sees it):
+//! is integrated over the interval by `substeps` RK4 steps. Three linear parts, much faster than
+//! the mechanics, are advanced exactly instead of by RK4 (whose stability and phase error would
+//! otherwise bound the step): the first-order amplifier, whose held input makes its output an
+//! exponential known in closed form; the output sensor's low-pass filter and the lift sensor's
+//! beam (about 1 kHz, `ωh ≈ 0.6` at 10 kHz), each advanced over a substep by its exact response
+//! to the cubic Hermite interpolants of its inputs from their values and rates at the substep's
+//! ends (see `plant::SensorFilter` and `plant::LiftSensorStep`; at one substep the beam's
+//! reading is within 1 % of a 16-substep run where RK4 on the beam was 12 % off). The sample
+//! `y_k` is read at `t_k`, before `u_k` acts (a strictly proper sampled system, as an A/D
+//! converter sees it):
 //!
 //! ```text
 //! y_k = ADC( gain · Q_res( s₁(t_k) + n_k ) ) / gain
@@ -22,13 +26,15 @@
 //! The RK4 stages of the mechanics form one long chain of dependent arithmetic (ẋ → φ̇ → wing
 //! table → drag → ẍ, four times a step), so the run is split by what feeds back:
 //!
-//! - the calling thread integrates the mechanical states `(x, ẋ, z, ż, h)` and the output
-//!   sensor's filter, and writes per sample a record of what the rest needs (the logged
-//!   mechanical values and `φ̇`, `φ̈` at each RK4 stage);
-//! - a sensor thread runs what only listens — the wing's lift and angle of attack, the lift
-//!   sensor's own RK4 on the recorded stages, noise, resolution and A/D — and writes the log;
-//! - a helper makes the log's fresh pages resident (`MADV_POPULATE_WRITE`) ahead of the writer,
-//!   from the start of the run, while the drive and the plant are prepared.
+//! - a mechanics thread integrates the mechanical states `(x, ẋ, z, ż, h)` and writes per sample
+//!   a record of what the rest needs (the logged mechanical values, and at each substep's start
+//!   `φ̇`, `φ̈`, the measured quantity and its rate);
+//! - a sensor thread runs what only listens — the output sensor's filter, the wing's lift and
+//!   angle of attack, the lift sensor, noise, resolution and A/D — and writes the rows;
+//! - the calling thread prepares the plant and the drive, then hands completed blocks of rows
+//!   to the [`RowSink`] of [`simulate_to`] and reports progress; for [`simulate`]'s in-memory
+//!   log, a helper makes the log's fresh pages resident (`MADV_POPULATE_WRITE`) ahead of the
+//!   writer, from the start of the run.
 //!
 //! Each thread does the arithmetic a single thread would, in the same order, so the result is
 //! the same bit for bit whatever the timing or the number of cores. The hot loops are compiled a
@@ -40,8 +46,8 @@ use crate::error::{Error, Result};
 use crate::excitation::{Excitation, ExcitationKind};
 use crate::log::Log;
 use crate::plant::{
-    AnyTables, DecayTable, LiftSensorState, LiftSignals, MECHANICAL_STATES, MechanicalState, Plant,
-    PlantTables, SensorFilter, idx,
+    AnyTables, DecayTable, LiftSensorState, LiftSensorStep, MECHANICAL_STATES, MechanicalState, Plant,
+    PlantTables, SensorFilter, WingLoad, idx,
 };
 use crate::preset::Preset;
 use rand::SeedableRng;
@@ -127,9 +133,8 @@ const RECORD_BLOCKS_IN_FLIGHT: usize = 4;
 const BLOCK_SAMPLES: usize = 2048;
 
 /// One sample's record, from the mechanics to the sensors: the logged mechanical values at
-/// `t_k`, then per substep `φ̇` at the four RK4 stages and `φ̈` at them (what drives the lift
-/// sensor) and the measured quantity and its rate at the substep's start (what drives the
-/// output sensor's filter).
+/// `t_k`, then per substep `φ̇` and `φ̈` (what drives the lift sensor) and the measured quantity
+/// and its rate (what drives the output sensor's filter), at the substep's start.
 mod record {
     pub const X: usize = 0;
     pub const Z: usize = 1;
@@ -140,11 +145,13 @@ mod record {
     pub const FORCE: usize = 6;
     /// First of the per-substep blocks.
     pub const STAGES: usize = 7;
-    /// In a per-substep block: `φ̇₁..φ̇₄` at 0..4, `φ̈₁..φ̈₄` at 4..8, then these.
-    pub const MEASURED: usize = 8;
-    pub const MEASURED_RATE: usize = 9;
+    /// In a per-substep block.
+    pub const PHIDOT: usize = 0;
+    pub const PHIDDOT: usize = 1;
+    pub const MEASURED: usize = 2;
+    pub const MEASURED_RATE: usize = 3;
     /// Values per substep block.
-    pub const PER_SUBSTEP: usize = 10;
+    pub const PER_SUBSTEP: usize = 4;
 
     /// Values per sample.
     pub fn stride(substeps: usize) -> usize {
@@ -200,9 +207,7 @@ fn column_descriptions(preset: &Preset) -> serde_json::Value {
 
 /// One classical RK4 step of the mechanics (as [`crate::integrator::rk4_step`], with fused
 /// multiply-adds) with the first stage's derivative `k1` given and the amplifier output
-/// `(V, V̇)` at the middle and the end of the step. `stages` receives `φ̇` and `φ̈` of stages 2
-/// to 4 (at `[1..4]` and `[5..8]`; stage 1's are the caller's). By value: the states live in
-/// registers.
+/// `(V, V̇)` at the middle and the end of the step. By value: the states live in registers.
 #[inline(always)]
 fn rk4_mechanics(
     plant: &Plant,
@@ -211,51 +216,15 @@ fn rk4_mechanics(
     [mid, end]: [(f64, f64); 2],
     k1: MechanicalState,
     x: MechanicalState,
-    stages: &mut [f64; record::PER_SUBSTEP],
 ) -> MechanicalState {
     let step =
         |k: &MechanicalState, c: f64| -> MechanicalState { std::array::from_fn(|i| c.mul_add(k[i], x[i])) };
-    let (k2, s2) = plant.mechanics_with(tables, t + 0.5 * h, mid.0, mid.1, step(&k1, 0.5 * h));
-    let (k3, s3) = plant.mechanics_with(tables, t + 0.5 * h, mid.0, mid.1, step(&k2, 0.5 * h));
-    let (k4, s4) = plant.mechanics_with(tables, t + h, end.0, end.1, step(&k3, h));
-    stages[1..4].copy_from_slice(&[s2.phidot, s3.phidot, s4.phidot]);
-    stages[5..8].copy_from_slice(&[s2.phiddot, s3.phiddot, s4.phiddot]);
+    let (k2, _) = plant.mechanics_with(tables, t + 0.5 * h, mid.0, mid.1, step(&k1, 0.5 * h));
+    let (k3, _) = plant.mechanics_with(tables, t + 0.5 * h, mid.0, mid.1, step(&k2, 0.5 * h));
+    let (k4, _) = plant.mechanics_with(tables, t + h, end.0, end.1, step(&k3, h));
     std::array::from_fn(|i| {
         (h / 6.0).mul_add(2.0f64.mul_add(k3[i], 2.0f64.mul_add(k2[i], k1[i])) + k4[i], x[i])
     })
-}
-
-/// One classical RK4 step of the lift sensor (the same arithmetic as [`rk4_mechanics`]), driven
-/// by the wing at the stages' `φ̇` and `φ̈` (`stages` as written there); returns the wing and
-/// sensor at the step's start.
-#[inline(always)]
-fn rk4_lift_sensor(
-    plant: &Plant,
-    tables: &impl PlantTables,
-    t: f64,
-    h: f64,
-    stages: &[f64; record::PER_SUBSTEP],
-    q: &mut LiftSensorState,
-) -> LiftSignals {
-    let (mut k1, mut k2, mut k3, mut k4) = ([0.0; 2], [0.0; 2], [0.0; 2], [0.0; 2]);
-    let mut stage = [0.0; 2];
-    let start = plant.lift_sensor_with(tables, t, stages[0], stages[4], q, &mut k1);
-    for i in 0..2 {
-        stage[i] = q[i] + 0.5 * h * k1[i];
-    }
-    plant.lift_sensor_with(tables, t + 0.5 * h, stages[1], stages[5], &stage, &mut k2);
-    for i in 0..2 {
-        stage[i] = q[i] + 0.5 * h * k2[i];
-    }
-    plant.lift_sensor_with(tables, t + 0.5 * h, stages[2], stages[6], &stage, &mut k3);
-    for i in 0..2 {
-        stage[i] = q[i] + h * k3[i];
-    }
-    plant.lift_sensor_with(tables, t + h, stages[3], stages[7], &stage, &mut k4);
-    for i in 0..2 {
-        q[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-    }
-    start
 }
 
 /// `v` rounded to the nearest integer, ties away from zero: `f64::round` without the libm call
@@ -390,7 +359,9 @@ fn stream_line(dst: &mut [f64], line: &[f64; 8]) {
         for pair in 0..4 {
             // SAFETY: `dst` holds 8 values and is 16-byte aligned (checked), so each pair is an
             // aligned, in-bounds 16-byte store; the source is a local array.
-            unsafe { _mm_stream_pd(dst.as_mut_ptr().add(2 * pair), _mm_loadu_pd(line.as_ptr().add(2 * pair))) };
+            unsafe {
+                _mm_stream_pd(dst.as_mut_ptr().add(2 * pair), _mm_loadu_pd(line.as_ptr().add(2 * pair)))
+            };
         }
         return;
     }
@@ -403,6 +374,7 @@ struct SensorWork<'a, 'log> {
     config: &'a SimulationConfig,
     readout: &'a Readout,
     filter: &'a SensorFilter,
+    lift_step: Option<&'a LiftSensorStep>,
     /// The drive (the log's `u` column).
     drive: &'a [f64],
     /// Record blocks from the mechanics, and the way back for the emptied buffers.
@@ -415,8 +387,9 @@ struct SensorWork<'a, 'log> {
 
 /// The sensors and the log, in their own thread: the wing's lift and angle of attack, the lift
 /// sensor, noise, resolution and A/D of the output, and the rows of the log, from the records
-/// the mechanics hand over block by block. Returns the first failure.
-fn run_sensors(work: SensorWork<'_, '_>) -> Option<Failure> {
+/// the mechanics hand over block by block. Nothing here can fail: every part is a linear
+/// system advanced exactly, or a reading, driven by finite mechanics (whose thread checks them).
+fn run_sensors(work: SensorWork<'_, '_>) {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("fma") {
         // SAFETY: the CPU has the feature the function is compiled for.
@@ -428,13 +401,13 @@ fn run_sensors(work: SensorWork<'_, '_>) -> Option<Failure> {
 /// [`run_sensors`] with fused multiply-add instructions (see [`Mechanics::run_block_fma`]).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "fma")]
-fn run_sensors_fma(work: SensorWork<'_, '_>) -> Option<Failure> {
+fn run_sensors_fma(work: SensorWork<'_, '_>) {
     run_sensors_specialised(work)
 }
 
 /// The sensors with the plant's tables looked up directly where the configuration allows.
 #[inline(always)]
-fn run_sensors_specialised(work: SensorWork<'_, '_>) -> Option<Failure> {
+fn run_sensors_specialised(work: SensorWork<'_, '_>) {
     let plant = work.plant;
     match plant.direct_tables() {
         Some(tables) => run_sensors_body(work, &tables),
@@ -443,8 +416,8 @@ fn run_sensors_specialised(work: SensorWork<'_, '_>) -> Option<Failure> {
 }
 
 #[inline(always)]
-fn run_sensors_body(work: SensorWork<'_, '_>, tables: &impl PlantTables) -> Option<Failure> {
-    let SensorWork { plant, config, readout, filter, drive, blocks, spare, mut rows, done } = work;
+fn run_sensors_body(work: SensorWork<'_, '_>, tables: &impl PlantTables) {
+    let SensorWork { plant, config, readout, filter, lift_step, drive, blocks, spare, mut rows, done } = work;
     let dt = 1.0 / config.fs_hz;
     let h = dt / config.substeps as f64;
     let stride = record::stride(config.substeps);
@@ -456,7 +429,8 @@ fn run_sensors_body(work: SensorWork<'_, '_>, tables: &impl PlantTables) -> Opti
     // The output sensor's filter, and the measured quantity and rate at the last substep start.
     let (mut s1, mut s2) = (rest[idx::S1], rest[idx::S2]);
     let mut measured_before: Option<(f64, f64)> = None;
-    let has_lift_sensor = plant.has_lift_sensor();
+    // The wing's load at the last substep start (the lift sensor's step starts there).
+    let mut load_before: Option<WingLoad> = None;
     let per_block = rows.rows_per_block();
     // The block being written holds rows `block_start..end`; none before the first row.
     let (mut block_start, mut end, mut started) = (0, 0, false);
@@ -469,11 +443,11 @@ fn run_sensors_body(work: SensorWork<'_, '_>, tables: &impl PlantTables) -> Opti
                 if started {
                     lines.flush(&mut rows, &mut filled);
                     if !rows.hand_over(block_start, k - block_start, &done) {
-                        return None;
+                        return;
                     }
                 }
                 if !rows.next_block() {
-                    return None;
+                    return;
                 }
                 (block_start, started) = (k, true);
             }
@@ -481,30 +455,40 @@ fn run_sensors_body(work: SensorWork<'_, '_>, tables: &impl PlantTables) -> Opti
             let t = k as f64 * dt;
             let (head, substeps) = rec.split_at(record::STAGES);
             let (substeps, _) = substeps.as_chunks::<{ record::PER_SUBSTEP }>();
-            // The filter over the substeps up to `t_k` gives the clean output at `t_k`.
-            let mut clean = s1;
+            // The filter and the lift sensor over the substeps up to `t_k` give their outputs at
+            // `t_k`; the later substeps advance them towards `t_{k+1}`.
+            let (mut clean, mut start, mut lift_reading) = (s1, WingLoad::default(), 0.0);
             for (j, stages) in substeps.iter().enumerate() {
                 let now = (stages[record::MEASURED], stages[record::MEASURED_RATE]);
                 if let Some((m0, md0)) = measured_before {
                     filter.advance(&mut s1, &mut s2, [m0, h * md0, now.0, h * now.1]);
                 }
                 measured_before = Some(now);
+                let tj = t + j as f64 * h;
+                let load = plant.wing_load_with(tables, tj, stages[record::PHIDOT], stages[record::PHIDDOT]);
+                if let (Some(step), Some(b)) = (lift_step, &load_before) {
+                    let l = &load;
+                    step.advance(
+                        &mut q,
+                        [
+                            b.lift,
+                            h * b.lift_rate,
+                            l.lift,
+                            h * l.lift_rate,
+                            b.z_w,
+                            h * b.zd_w,
+                            l.z_w,
+                            h * l.zd_w,
+                        ],
+                    );
+                }
+                load_before = Some(load);
                 if j == 0 {
-                    clean = s1;
+                    (clean, start) = (s1, load);
+                    lift_reading = lift_step.map_or(0.0, |step| step.reading(&q, load.z_w));
                 }
             }
             let y = readout.read(clean, &mut noise_rng);
-            let start = if has_lift_sensor {
-                let start = rk4_lift_sensor(plant, tables, t, h, &substeps[0], &mut q);
-                for (j, stages) in substeps.iter().enumerate().skip(1) {
-                    let tj = t + j as f64 * h;
-                    rk4_lift_sensor(plant, tables, tj, h, stages, &mut q);
-                }
-                start
-            } else {
-                plant.lift_sensor_with(tables, t, substeps[0][0], substeps[0][4], &q, &mut [0.0; 2])
-            };
-            let mut lift_reading = start.lift_sensor;
             if lift_noise > 0.0 {
                 let w: f64 = StandardNormal.sample(&mut lift_rng);
                 lift_reading += lift_noise * w;
@@ -519,7 +503,7 @@ fn run_sensors_body(work: SensorWork<'_, '_>, tables: &impl PlantTables) -> Opti
                 x + z,
                 z,
                 head[record::PHI],
-                substeps[0][0],
+                substeps[0][record::PHIDOT],
                 start.alpha,
                 head[record::DRAG],
                 start.lift,
@@ -538,10 +522,6 @@ fn run_sensors_body(work: SensorWork<'_, '_>, tables: &impl PlantTables) -> Opti
             if filled == 8 {
                 lines.flush(&mut rows, &mut filled);
             }
-            // `v·0` is NaN exactly for a non-finite `v`.
-            if (q[0] * 0.0 + q[1] * 0.0).is_nan() {
-                return Some((k, Error::Diverged { t: t + dt }));
-            }
         }
         // The mechanics may have finished (and dropped the way back) with blocks still queued.
         let _ = spare.send(records);
@@ -550,7 +530,6 @@ fn run_sensors_body(work: SensorWork<'_, '_>, tables: &impl PlantTables) -> Opti
         lines.flush(&mut rows, &mut filled);
         rows.hand_over(block_start, end - block_start, &done);
     }
-    None
 }
 
 /// Rows of the log gathered eight at a time, so that each column receives whole 64-byte lines
@@ -710,11 +689,11 @@ impl Mechanics<'_> {
                     head[record::DRAG] = start.drag;
                     head[record::FORCE] = start.actuator_force;
                 }
-                stages[0] = start.phidot;
-                stages[4] = start.phiddot;
+                stages[record::PHIDOT] = start.phidot;
+                stages[record::PHIDDOT] = start.phiddot;
                 (stages[record::MEASURED], stages[record::MEASURED_RATE]) = plant.measured(&mechanical);
                 let (mid, end) = (voltage(2 * j + 1), voltage(2 * j + 2));
-                mechanical = rk4_mechanics(plant, tables, (tj, h), [mid, end], k1, mechanical, stages);
+                mechanical = rk4_mechanics(plant, tables, (tj, h), [mid, end], k1, mechanical);
             }
             v = voltage(2 * self.substeps).0;
             // `v·0` is NaN exactly for a non-finite `v`: one test for the whole state.
@@ -798,7 +777,8 @@ pub fn simulate(preset: &Preset, config: &SimulationConfig, progress: &mut dyn F
                 }
             }
         });
-        let drive = move || u_ready.recv().map_err(|_| Error::Config("the page-populating thread stopped".into()));
+        let drive =
+            move || u_ready.recv().map_err(|_| Error::Config("the page-populating thread stopped".into()));
         run(preset, config, drive, Destination::Log(log_blocks), progress)
     })?;
     columns[u_column] = u;
@@ -854,6 +834,7 @@ fn run<'log>(
     let substeps = config.substeps;
     let h = dt / substeps as f64;
     let filter = plant.sensor_filter(h);
+    let lift_step = plant.lift_sensor_step(h);
     let decay = plant.decay_table(h, substeps);
     let stride = record::stride(substeps);
     let mechanics =
@@ -875,9 +856,19 @@ fn run<'log>(
     let (full, blocks) = std::sync::mpsc::sync_channel::<RecordBlock>(RECORD_BLOCKS_IN_FLIGHT);
     let (spare, spares) = std::sync::mpsc::channel::<Vec<f64>>();
     let (done, done_rows) = std::sync::mpsc::channel::<DoneRows>();
-    let work =
-        SensorWork { plant: &plant, config, readout: &readout, filter: &filter, drive: u, blocks, spare, rows, done };
-    let (mechanics_failure, sensors_failure, sink_failure) = std::thread::scope(|scope| {
+    let work = SensorWork {
+        plant: &plant,
+        config,
+        readout: &readout,
+        filter: &filter,
+        lift_step: lift_step.as_ref(),
+        drive: u,
+        blocks,
+        spare,
+        rows,
+        done,
+    };
+    let (mechanics_failure, sink_failure) = std::thread::scope(|scope| {
         let sensors = scope.spawn(move || run_sensors(work));
         let mechanics = scope.spawn(move || {
             // A fixed pool of record buffers, recycled through the sensor thread.
@@ -923,16 +914,12 @@ fn run<'log>(
         }
         // Closing the channels stops the other threads if the sink failed.
         drop((done_rows, pool));
-        let join = |failure: std::thread::Result<Option<Failure>>| {
-            failure.unwrap_or_else(|panic| std::panic::resume_unwind(panic))
-        };
-        (join(mechanics.join()), join(sensors.join()), sink_failure)
+        let mechanics_failure = mechanics.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        sensors.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        (mechanics_failure, sink_failure)
     });
-    // The first failure in time; at the same sample a non-finite state is reported first.
-    let earliest = [mechanics_failure, sensors_failure, sink_failure].into_iter().flatten().min_by_key(|(k, e)| {
-        (*k, !matches!(e, Error::Diverged { .. }))
-    });
-    if let Some((_, e)) = earliest {
+    // The first failure in time.
+    if let Some((_, e)) = [mechanics_failure, sink_failure].into_iter().flatten().min_by_key(|(k, _)| *k) {
         return Err(e);
     }
     progress(1.0);
@@ -994,8 +981,8 @@ mod tests {
     use super::*;
     use crate::log::CsvRows;
     use crate::preset::LiftSensor;
-    use serde_json::Value;
     use proptest::prelude::*;
+    use serde_json::Value;
 
     /// Over several record and log blocks and a partial last group of rows, two runs give the
     /// same log bit for bit (the threads' timing does not enter), and every row is written.
@@ -1056,7 +1043,8 @@ mod tests {
         held_rows.metadata = Value::Null;
         assert_eq!(Log::from_columns(&COLUMNS, sink.columns), held_rows);
         let mut streamed = Vec::new();
-        simulate_to(&preset, &config, &mut CsvRows::new(&mut streamed, &COLUMNS).unwrap(), &mut |_| {}).unwrap();
+        simulate_to(&preset, &config, &mut CsvRows::new(&mut streamed, &COLUMNS).unwrap(), &mut |_| {})
+            .unwrap();
         let mut held = Vec::new();
         log.to_csv(&mut held).unwrap();
         assert!(streamed == held, "the streamed CSV differs from the log's");
@@ -1079,19 +1067,46 @@ mod tests {
         assert_eq!(sink.calls, 2, "no rows after the failure");
     }
 
-    /// A failure of the sensor thread (a lift sensor far too fast for the step) ends the run
-    /// with the divergence and its time, although the mechanics are fine.
+    /// The lift sensor, advanced exactly for the Hermite interpolants of its inputs, converges at
+    /// fourth order in the step (halving it divides the error by about 16) and at the preset's
+    /// one substep is within 2 % of its RMS (RK4 on the beam was 12 % off there).
     #[test]
-    fn a_diverging_lift_sensor_is_reported() {
+    fn the_lift_sensor_converges_at_fourth_order() {
+        let mut preset = Preset::builtin("hmf-2011").unwrap();
+        preset.lift_sensor.as_mut().unwrap().noise_rms = 0.0;
+        let mut config = SimulationConfig::for_kind(&preset, ExcitationKind::Sine);
+        config.duration_s = 0.2;
+        let reading = |substeps: usize| {
+            let config = SimulationConfig { substeps, ..config.clone() };
+            simulate(&preset, &config, &mut |_| {}).unwrap().column("lift_sensor").unwrap().to_vec()
+        };
+        let reference = reading(16);
+        let rms = (reference.iter().map(|v| v * v).sum::<f64>() / reference.len() as f64).sqrt();
+        let error = |substeps: usize| {
+            reading(substeps).iter().zip(&reference).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max) / rms
+        };
+        let (e1, e2) = (error(1), error(2));
+        assert!(e1 < 0.02, "one substep: {e1:.3e} of the RMS");
+        assert!(e1 / e2 > 10.0, "halving the step: {e1:.3e} -> {e2:.3e}");
+    }
+
+    /// A lift sensor far faster than the step (1 MHz at 10 kHz, where RK4 on the beam diverged
+    /// within 50 ms) stays bounded: under a steady sine drive the reading's peak is the same in
+    /// the run's second half as in the first.
+    #[test]
+    fn a_lift_sensor_faster_than_the_step_stays_bounded() {
         let mut preset = Preset::builtin("hmf-2011").unwrap();
         preset.lift_sensor =
             Some(LiftSensor { natural_frequency_hz: 1e6, damping_ratio: 0.05, noise_rms: 0.0 });
         let mut config = SimulationConfig::for_kind(&preset, ExcitationKind::Sine);
-        config.duration_s = 0.5;
-        match simulate(&preset, &config, &mut |_| {}) {
-            Err(Error::Diverged { t }) => assert!(t > 0.0 && t < 0.05, "t = {t}"),
-            other => panic!("expected a divergence, got {other:?}"),
-        }
+        config.duration_s = 1.0;
+        let log = simulate(&preset, &config, &mut |_| {}).unwrap();
+        let reading = log.column("lift_sensor").unwrap();
+        let peak = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let n = reading.len();
+        let (early, late) = (peak(&reading[n / 4..n / 2]), peak(&reading[n / 2..]));
+        assert!(reading.iter().all(|v| v.is_finite()));
+        assert!((late / early - 1.0).abs() < 0.2, "peak {early:.3e} then {late:.3e}");
     }
 
     /// A failure of the mechanics (the stroke beyond the fourbar's range) ends the run with the
