@@ -807,19 +807,30 @@ pub fn simulate_to(
     Ok(sidecar(preset, config))
 }
 
-/// One run: prepares the plant, generates the drive into the slice `drive` returns, and runs
-/// the mechanics and the sensors in two threads while this one hands completed rows to the
-/// sink, if any, and reports progress.
+/// One run: prepares the plant while another thread generates the drive into the slice `drive`
+/// returns (both are on the critical path: nothing can start before the drive's scale is
+/// known), then runs the mechanics and the sensors in two threads while this one hands
+/// completed rows to the sink, if any, and reports progress.
 fn run<'log>(
     preset: &Preset,
     config: &SimulationConfig,
-    drive: impl FnOnce() -> Result<&'log mut [f64]>,
+    drive: impl FnOnce() -> Result<&'log mut [f64]> + Send,
     destination: Destination<'log, '_>,
     progress: &mut dyn FnMut(f64),
 ) -> Result<()> {
     let n = config.samples();
     let dt = 1.0 / config.fs_hz;
-    let plant = Plant::new(preset)?;
+    let (plant, drive) = std::thread::scope(|scope| {
+        let generated = scope.spawn(move || -> Result<&'log mut [f64]> {
+            let drive = drive()?;
+            config.excitation.generate_into(config.amplitude_v, config.fs_hz, config.seed, drive)?;
+            Ok(drive)
+        });
+        let plant = Plant::new(preset);
+        (plant, generated.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)))
+    });
+    let plant = plant?;
+    let u: &[f64] = drive?;
     let (x_lo, x_hi) = plant.x_range();
     let rest = plant.rest_state();
     let mechanical: MechanicalState = rest[..MECHANICAL_STATES].try_into().expect("5 of 10");
@@ -840,9 +851,6 @@ fn run<'log>(
     let mechanics =
         Mechanics { plant: &plant, decay: &decay, dt, h, substeps, stride, x_range: (x_lo, x_hi) };
     let mut carried = Carried { mechanical, v };
-    let drive = drive()?;
-    config.excitation.generate_into(config.amplitude_v, config.fs_hz, config.seed, drive)?;
-    let u: &[f64] = drive;
     let (rows, mut sink, pool) = match destination {
         Destination::Log(resident) => (Rows::Log { resident, current: Vec::new() }, None, None),
         Destination::Sink(sink) => {
