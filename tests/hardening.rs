@@ -273,6 +273,12 @@ const CASES: &[Case] = &[
     case("simulate --preset linear --amplitude nan --out out.csv", 2, "--amplitude"),
     case("simulate --preset linear --out no/such/log.csv", 2, "does not exist"),
     case("simulate --preset linear --duration 0.05 --out /dev/full", 1, "writing /dev/full failed"),
+    // A run that fails part way, its rows already streaming to the CSV, leaves no file.
+    case(
+        "simulate --preset hmf-2011 --excitation sine --amplitude 6 --duration 0.5 --out out.csv",
+        2,
+        "outside the fourbar's range",
+    ),
     case("simulate --params preset.json --out preset.json", 2, "refusing to overwrite an input"),
     case("theory --params preset.json --out ./preset.json", 2, "refusing to overwrite an input"),
     case("design l3-sweep --params preset.json --csv preset.json", 2, "refusing to overwrite an input"),
