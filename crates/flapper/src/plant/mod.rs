@@ -992,12 +992,14 @@ impl Plant {
         vdot: f64,
         s: MechanicalState,
     ) -> (MechanicalState, MechanicalSignals) {
-        self.mechanics_with(&AnyTables(self), t, v, vdot, s)
+        self.mechanics_with::<false>(&AnyTables(self), t, v, vdot, s)
     }
 
-    /// [`Plant::mechanics`] with the table lookups given (see [`Plant::direct_tables`]).
+    /// [`Plant::mechanics`] with the table lookups given (see [`Plant::direct_tables`]);
+    /// `LINEAR_ACTUATOR` (only where [`Plant::linear_actuator`] holds) leaves out the actuator's
+    /// nonlinearities, which are then exactly nothing: the same bits, fewer instructions.
     #[inline(always)]
-    pub(crate) fn mechanics_with(
+    pub(crate) fn mechanics_with<const LINEAR_ACTUATOR: bool>(
         &self,
         tables: &impl PlantTables,
         t: f64,
@@ -1010,7 +1012,7 @@ impl Plant {
         let (g, g1, g2) = tables.kinematics(x);
         let phidot = g1 * xd;
         let drag = tables.drag(t, phidot);
-        let (fa, k_a) = self.actuator(v, s[idx::H]);
+        let (fa, k_a) = if LINEAR_ACTUATOR { (self.force_per_volt * v, self.k_a) } else { self.actuator(v, s[idx::H]) };
         let tip = x + z;
         // The generalised force on x is `q1 = q_rest − g' r_cp F_D`. The drag is the last input
         // to be known in an RK4 stage (it needs φ̇, which needs the stage's ẋ, then a table
@@ -1038,6 +1040,7 @@ impl Plant {
             }
         };
         let hd = match self.hysteresis {
+            _ if LINEAR_ACTUATOR => 0.0,
             None => 0.0,
             Some((a, beta, gamma)) => {
                 let h = s[idx::H];
@@ -1103,6 +1106,12 @@ impl Plant {
     /// The lift sensor advanced exactly over steps of `h` (s), if one is fitted.
     pub fn lift_sensor_step(&self, h: f64) -> Option<LiftSensorStep> {
         self.lift_sensor.map(|c| LiftSensorStep::new(&c, h))
+    }
+
+    /// Whether the actuator is the linear one: no saturation, hysteresis or softening (then
+    /// the hysteresis state stays at its rest value, 0).
+    pub(crate) fn linear_actuator(&self) -> bool {
+        self.saturation.is_none() && self.hysteresis.is_none() && self.softening_per_volt == 0.0
     }
 
     /// The direct table lookups when the plant has the exact fourbar and the quasi-static wing

@@ -209,7 +209,7 @@ fn column_descriptions(preset: &Preset) -> serde_json::Value {
 /// multiply-adds) with the first stage's derivative `k1` given and the amplifier output
 /// `(V, V̇)` at the middle and the end of the step. By value: the states live in registers.
 #[inline(always)]
-fn rk4_mechanics(
+fn rk4_mechanics<const LINEAR_ACTUATOR: bool>(
     plant: &Plant,
     tables: &impl PlantTables,
     (t, h): (f64, f64),
@@ -217,12 +217,18 @@ fn rk4_mechanics(
     k1: MechanicalState,
     x: MechanicalState,
 ) -> MechanicalState {
-    let step =
-        |k: &MechanicalState, c: f64| -> MechanicalState { std::array::from_fn(|i| c.mul_add(k[i], x[i])) };
-    let (k2, _) = plant.mechanics_with(tables, t + 0.5 * h, mid.0, mid.1, step(&k1, 0.5 * h));
-    let (k3, _) = plant.mechanics_with(tables, t + 0.5 * h, mid.0, mid.1, step(&k2, 0.5 * h));
-    let (k4, _) = plant.mechanics_with(tables, t + h, end.0, end.1, step(&k3, h));
+    // With the linear actuator the hysteresis state's derivative is 0: its lane is `x` itself.
+    let fixed = |i: usize| LINEAR_ACTUATOR && i == idx::H;
+    let step = |k: &MechanicalState, c: f64| -> MechanicalState {
+        std::array::from_fn(|i| if fixed(i) { x[i] } else { c.mul_add(k[i], x[i]) })
+    };
+    let (k2, _) = plant.mechanics_with::<LINEAR_ACTUATOR>(tables, t + 0.5 * h, mid.0, mid.1, step(&k1, 0.5 * h));
+    let (k3, _) = plant.mechanics_with::<LINEAR_ACTUATOR>(tables, t + 0.5 * h, mid.0, mid.1, step(&k2, 0.5 * h));
+    let (k4, _) = plant.mechanics_with::<LINEAR_ACTUATOR>(tables, t + h, end.0, end.1, step(&k3, h));
     std::array::from_fn(|i| {
+        if fixed(i) {
+            return x[i];
+        }
         (h / 6.0).mul_add(2.0f64.mul_add(k3[i], 2.0f64.mul_add(k2[i], k1[i])) + k4[i], x[i])
     })
 }
@@ -647,14 +653,16 @@ impl Mechanics<'_> {
         records: &mut [f64],
         carried: &mut Carried,
     ) -> std::result::Result<(), Failure> {
-        match self.plant.direct_tables() {
-            Some(tables) => self.run_block_body(&tables, first, u, records, carried),
-            None => self.run_block_body(&AnyTables(self.plant), first, u, records, carried),
+        match (self.plant.direct_tables(), self.plant.linear_actuator()) {
+            (Some(tables), true) => self.run_block_body::<true>(&tables, first, u, records, carried),
+            (Some(tables), false) => self.run_block_body::<false>(&tables, first, u, records, carried),
+            // The uncommon configurations keep one copy of the loop.
+            (None, _) => self.run_block_body::<false>(&AnyTables(self.plant), first, u, records, carried),
         }
     }
 
     #[inline(always)]
-    fn run_block_body(
+    fn run_block_body<const LINEAR_ACTUATOR: bool>(
         &self,
         tables: &impl PlantTables,
         first: usize,
@@ -683,7 +691,7 @@ impl Mechanics<'_> {
                 let (vj, vdotj) = voltage(2 * j);
                 // k1 of the first RK4 stage is the derivative at the sample instant, which is
                 // evaluated anyway for the logged signals.
-                let (k1, start) = plant.mechanics_with(tables, tj, vj, vdotj, mechanical);
+                let (k1, start) = plant.mechanics_with::<LINEAR_ACTUATOR>(tables, tj, vj, vdotj, mechanical);
                 if j == 0 {
                     head[record::PHI] = start.phi;
                     head[record::DRAG] = start.drag;
@@ -693,7 +701,7 @@ impl Mechanics<'_> {
                 stages[record::PHIDDOT] = start.phiddot;
                 (stages[record::MEASURED], stages[record::MEASURED_RATE]) = plant.measured(&mechanical);
                 let (mid, end) = (voltage(2 * j + 1), voltage(2 * j + 2));
-                mechanical = rk4_mechanics(plant, tables, (tj, h), [mid, end], k1, mechanical);
+                mechanical = rk4_mechanics::<LINEAR_ACTUATOR>(plant, tables, (tj, h), [mid, end], k1, mechanical);
             }
             v = voltage(2 * self.substeps).0;
             // `v·0` is NaN exactly for a non-finite `v`: one test for the whole state.
