@@ -1012,7 +1012,8 @@ impl Plant {
         let (g, g1, g2) = tables.kinematics(x);
         let phidot = g1 * xd;
         let drag = tables.drag(t, phidot);
-        let (fa, k_a) = if LINEAR_ACTUATOR { (self.force_per_volt * v, self.k_a) } else { self.actuator(v, s[idx::H]) };
+        let (fa, k_a) =
+            if LINEAR_ACTUATOR { (self.force_per_volt * v, self.k_a) } else { self.actuator(v, s[idx::H]) };
         let tip = x + z;
         // The generalised force on x is `q1 = q_rest − g' r_cp F_D`. The drag is the last input
         // to be known in an RK4 stage (it needs φ̇, which needs the stage's ẋ, then a table

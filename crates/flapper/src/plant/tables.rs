@@ -19,8 +19,8 @@ pub(crate) struct QuinticTable<const K: usize> {
     /// `x·inv_h − origin` is the position in cells.
     inv_h: f64,
     origin: f64,
-    /// `cells − ½`: the centred position's upper bound.
-    upper: f64,
+    /// The last cell's index.
+    last: f64,
     x_end: f64,
     cells: Vec<Cell<K>>,
 }
@@ -40,6 +40,7 @@ const ROUNDER: f64 = 6_755_399_441_055_744.0;
 impl<const K: usize> QuinticTable<K> {
     /// Tabulates `f(x) -> [(f, f', f''); K]` on `[x0, x1]` with `cells` cells.
     pub fn new(x0: f64, x1: f64, cells: usize, f: impl Fn(f64) -> [(f64, f64, f64); K]) -> Self {
+        assert!((1..1 << 31).contains(&cells), "a table needs at least one cell");
         let h = (x1 - x0) / cells as f64;
         let nodes: Vec<[(f64, f64, f64); K]> = (0..=cells).map(|i| f(x0 + i as f64 * h)).collect();
         let cells: Vec<Cell<K>> = nodes
@@ -69,8 +70,8 @@ impl<const K: usize> QuinticTable<K> {
             })
             .collect();
         let inv_h = 1.0 / h;
-        let upper = cells.len() as f64 - 0.5;
-        QuinticTable { inv_h, origin: x0 * inv_h, upper, x_end: x1, cells }
+        let last = (cells.len() - 1) as f64;
+        QuinticTable { inv_h, origin: x0 * inv_h, last, x_end: x1, cells }
     }
 
     /// Upper end of the table.
@@ -82,19 +83,19 @@ impl<const K: usize> QuinticTable<K> {
     #[inline(always)]
     fn cell(&self, x: f64) -> (&Cell<K>, f64) {
         // The position in cells, and the same less ½, whose nearest integer is the cell; both
-        // straight from `x`, so that neither waits for the other.
+        // straight from `x`, so that neither waits for the other. Clamping the latter to
+        // `[0, last]` picks the end cells beyond the range (extrapolated: `t` then lies outside
+        // `[0, 1]`) without a branch; a NaN goes to cell 0 and stays NaN in `t`.
         let u = x.mul_add(self.inv_h, -self.origin);
         let centred = x.mul_add(self.inv_h, -(self.origin + 0.5));
-        let last = self.cells.len() - 1;
-        if centred > -0.5 && centred < self.upper {
-            let r = centred + ROUNDER;
-            let i = (r.to_bits() as u32 as usize).min(last);
-            // Exact (Sterbenz: u is within a factor 2 of i ≥ 1, or i = 0).
-            return (&self.cells[i], u - (r - ROUNDER));
-        }
-        // Beyond either end (or NaN): the end cell, extrapolated.
-        let i = if centred > 0.0 { last } else { 0 };
-        (&self.cells[i], u - i as f64)
+        let r = centred.max(0.0).min(self.last) + ROUNDER;
+        let i = r.to_bits() as u32 as usize;
+        debug_assert!(i < self.cells.len());
+        // SAFETY: `r − ROUNDER` is the nearest integer to a number in `[0, last]` (NaN became 0),
+        // so `i ≤ last < cells.len()`: the tables have at least one cell and far fewer than 2³¹.
+        let cell = unsafe { self.cells.get_unchecked(i) };
+        // Exact (Sterbenz: u is within a factor 2 of i ≥ 1, or i = 0).
+        (cell, u - (r - ROUNDER))
     }
 
     /// `[(p, p')]` at `x` (cheaper than [`QuinticTable::eval`] when `p''` is not needed).
@@ -170,5 +171,11 @@ mod tests {
             let [(g, dg, ddg)] = f(x);
             assert!((p - g).abs() < 1e-12 && (dp - dg).abs() < 1e-11 && (ddp - ddg).abs() < 1e-10);
         }
+        // Beyond the range the end cells are extrapolated: the same polynomial again.
+        for x in [-1.4, -1.0 - 1e-9, 2.0 + 1e-9, 2.3] {
+            let ([(p, dp, _)], [(g, dg, _)]) = (t.eval(x), f(x));
+            assert!((p - g).abs() < 1e-11 && (dp - dg).abs() < 1e-10, "x = {x}: {p} vs {g}");
+        }
+        assert!(t.eval(f64::NAN)[0].0.is_nan());
     }
 }

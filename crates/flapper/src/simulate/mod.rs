@@ -222,8 +222,10 @@ fn rk4_mechanics<const LINEAR_ACTUATOR: bool>(
     let step = |k: &MechanicalState, c: f64| -> MechanicalState {
         std::array::from_fn(|i| if fixed(i) { x[i] } else { c.mul_add(k[i], x[i]) })
     };
-    let (k2, _) = plant.mechanics_with::<LINEAR_ACTUATOR>(tables, t + 0.5 * h, mid.0, mid.1, step(&k1, 0.5 * h));
-    let (k3, _) = plant.mechanics_with::<LINEAR_ACTUATOR>(tables, t + 0.5 * h, mid.0, mid.1, step(&k2, 0.5 * h));
+    let (k2, _) =
+        plant.mechanics_with::<LINEAR_ACTUATOR>(tables, t + 0.5 * h, mid.0, mid.1, step(&k1, 0.5 * h));
+    let (k3, _) =
+        plant.mechanics_with::<LINEAR_ACTUATOR>(tables, t + 0.5 * h, mid.0, mid.1, step(&k2, 0.5 * h));
     let (k4, _) = plant.mechanics_with::<LINEAR_ACTUATOR>(tables, t + h, end.0, end.1, step(&k3, h));
     std::array::from_fn(|i| {
         if fixed(i) {
@@ -701,7 +703,8 @@ impl Mechanics<'_> {
                 stages[record::PHIDDOT] = start.phiddot;
                 (stages[record::MEASURED], stages[record::MEASURED_RATE]) = plant.measured(&mechanical);
                 let (mid, end) = (voltage(2 * j + 1), voltage(2 * j + 2));
-                mechanical = rk4_mechanics::<LINEAR_ACTUATOR>(plant, tables, (tj, h), [mid, end], k1, mechanical);
+                mechanical =
+                    rk4_mechanics::<LINEAR_ACTUATOR>(plant, tables, (tj, h), [mid, end], k1, mechanical);
             }
             v = voltage(2 * self.substeps).0;
             // `v·0` is NaN exactly for a non-finite `v`: one test for the whole state.
@@ -815,9 +818,9 @@ pub fn simulate_to(
     Ok(sidecar(preset, config))
 }
 
-/// One run: prepares the plant while another thread generates the drive into the slice `drive`
-/// returns (both are on the critical path: nothing can start before the drive's scale is
-/// known), then runs the mechanics and the sensors in two threads while this one hands
+/// One run: prepares the plant and the sensors' exact steps while another thread generates the
+/// drive into the slice `drive` returns (both are on the critical path: nothing can start
+/// before the drive's scale is known), then runs the mechanics and the sensors in two threads while this one hands
 /// completed rows to the sink, if any, and reports progress.
 fn run<'log>(
     preset: &Preset,
@@ -828,16 +831,21 @@ fn run<'log>(
 ) -> Result<()> {
     let n = config.samples();
     let dt = 1.0 / config.fs_hz;
-    let (plant, drive) = std::thread::scope(|scope| {
+    let substeps = config.substeps;
+    let h = dt / substeps as f64;
+    let (prepared, drive) = std::thread::scope(|scope| {
         let generated = scope.spawn(move || -> Result<&'log mut [f64]> {
             let drive = drive()?;
             config.excitation.generate_into(config.amplitude_v, config.fs_hz, config.seed, drive)?;
             Ok(drive)
         });
-        let plant = Plant::new(preset);
-        (plant, generated.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)))
+        let prepared = Plant::new(preset).map(|plant| {
+            let (filter, lift_step) = (plant.sensor_filter(h), plant.lift_sensor_step(h));
+            (plant, filter, lift_step)
+        });
+        (prepared, generated.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)))
     });
-    let plant = plant?;
+    let (plant, filter, lift_step) = prepared?;
     let u: &[f64] = drive?;
     let (x_lo, x_hi) = plant.x_range();
     let rest = plant.rest_state();
@@ -850,10 +858,6 @@ fn run<'log>(
         gain: sensor.gain,
         adc: preset.adc.map(|a| (2.0 * a.range_v / 2f64.powi(a.bits as i32), a.range_v)),
     };
-    let substeps = config.substeps;
-    let h = dt / substeps as f64;
-    let filter = plant.sensor_filter(h);
-    let lift_step = plant.lift_sensor_step(h);
     let decay = plant.decay_table(h, substeps);
     let stride = record::stride(substeps);
     let mechanics =
