@@ -40,5 +40,5 @@ pub enum Error {
     Lti(#[from] lti::Error),
 }
 
-/// Result with the flapper [`Error`].
+/// Result with the flapper [`Error`](enum@Error).
 pub type Result<T> = std::result::Result<T, Error>;

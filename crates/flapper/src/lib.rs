@@ -11,7 +11,8 @@
 //! - [`excitation`]: chirp, Schroeder multisine, PRBS, band-limited noise, sine;
 //! - [`integrator`]: fixed-step RK4 with zero-order-hold input;
 //! - [`preset`]: parameter sets (`hmf-2011`, `linear`, `actuator-bench`) with sources;
-//! - [`simulate()`]: one run, returning a [`Log`] (CSV + JSON sidecar);
+//! - [`simulate()`]: one run, returning a [`Log`] (CSV + JSON sidecar); [`simulate_to()`]: the
+//!   same rows streamed block by block to a [`RowSink`] (e.g. [`CsvRows`]), for runs of any length;
 //! - [`linear`]: the exact linear model of a preset ([`linear_model`]) for tests and comparison.
 //!
 //! ```no_run
@@ -19,6 +20,9 @@
 //! let config = flapper::SimulationConfig::from_preset(&preset);
 //! let log = flapper::simulate(&preset, &config, &mut |_| {})?;
 //! log.to_csv(&mut std::io::stdout()).unwrap();
+//! // The same bytes without holding the log:
+//! let mut csv = flapper::CsvRows::new(std::io::stdout().lock(), &flapper::COLUMNS).unwrap();
+//! let sidecar = flapper::simulate_to(&preset, &config, &mut csv, &mut |_| {})?;
 //! # Ok::<(), flapper::Error>(())
 //! ```
 
