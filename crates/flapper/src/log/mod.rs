@@ -1,7 +1,7 @@
 //! The simulation log: named columns of samples, written as CSV with a JSON sidecar.
 //!
-//! Numbers are written with Rust's shortest round-trip formatting of `f64` (`{}`), so reading
-//! the CSV back gives the identical bits, and the same simulation gives the same bytes.
+//! Numbers are written in their shortest round-trip form (Ryū: `0.0001`, `1.2345e-7`, `NaN`), so
+//! reading the CSV back gives the identical bits, and the same simulation gives the same bytes.
 
 use serde_json::Value;
 use std::io::{self, Write};
@@ -95,14 +95,15 @@ impl<W: Write> CsvRows<W> {
 
     /// Writes one row.
     pub fn write_row(&mut self, values: impl IntoIterator<Item = f64>) -> io::Result<()> {
-        use std::fmt::Write as _;
         self.line.clear();
+        let mut number = ryu::Buffer::new();
         for (i, v) in values.into_iter().enumerate() {
             if i > 0 {
                 self.line.push(',');
             }
-            // Display of f64 is the shortest string that parses back to the same value.
-            let _ = write!(self.line, "{v}");
+            // The shortest string that parses back to the same value (Ryū: about four times
+            // faster than `Display`, which also never uses an exponent: 1e-300 is 300 digits).
+            self.line.push_str(number.format(v));
         }
         self.line.push('\n');
         self.out.write_all(self.line.as_bytes())
