@@ -751,12 +751,12 @@ enum Destination<'log, 'sink> {
 
 /// Simulates the preset under `config`; `progress` receives the completed fraction in [0, 1].
 ///
-/// Three threads share the work: one integrates the mechanics (the states that feed back, whose
-/// RK4 stages form one long chain of dependent arithmetic) and the output sensor's filter; a
-/// second runs the sensors that only listen (the wing's lift and angle of attack, the lift
-/// sensor, noise and A/D) and writes the log; a third makes the log's memory resident ahead of
-/// it. The sensors get the values they need per RK4 stage in records, so the arithmetic, and
-/// every bit of the result, is the same as in one thread.
+/// One thread integrates the mechanics (the states that feed back, whose RK4 stages form one
+/// long chain of dependent arithmetic); a second runs the sensors that only listen (the output
+/// filter, the wing's lift and angle of attack, the lift sensor, noise and A/D) and writes the
+/// log; a third makes the log's memory resident ahead of it (see the module docs). The sensors
+/// get the values they need in records, so the arithmetic, and every bit of the result, is the
+/// same as in one thread.
 pub fn simulate(preset: &Preset, config: &SimulationConfig, progress: &mut dyn FnMut(f64)) -> Result<Log> {
     config.validate()?;
     let n = config.samples();
