@@ -287,11 +287,15 @@ impl Excitation {
                     let w: f64 = StandardNormal.sample(&mut rng);
                     filtered(w);
                 }
+                // The sum of squares in the same loop (the same order, so the same bits as a
+                // second pass): its chain of additions runs beside the filters'.
+                let mut sum_of_squares = 0.0;
                 for v in u.iter_mut() {
                     let w: f64 = StandardNormal.sample(&mut rng);
                     *v = filtered(w);
+                    sum_of_squares += *v * *v;
                 }
-                let mean_square = u.iter().map(|v| v * v).sum::<f64>() / n.max(1) as f64;
+                let mean_square = sum_of_squares / n.max(1) as f64;
                 let scale = if mean_square > 0.0 { amplitude / mean_square.sqrt() } else { 0.0 };
                 u.iter_mut().for_each(|v| *v *= scale);
             }
