@@ -19,8 +19,8 @@ pub(crate) struct QuinticTable<const K: usize> {
     /// `x·inv_h − origin` is the position in cells.
     inv_h: f64,
     origin: f64,
-    /// The last cell's index.
-    last: f64,
+    /// `cells − ½`: the centred position's upper bound.
+    upper: f64,
     x_end: f64,
     cells: Vec<Cell<K>>,
 }
@@ -70,8 +70,8 @@ impl<const K: usize> QuinticTable<K> {
             })
             .collect();
         let inv_h = 1.0 / h;
-        let last = (cells.len() - 1) as f64;
-        QuinticTable { inv_h, origin: x0 * inv_h, last, x_end: x1, cells }
+        let upper = cells.len() as f64 - 0.5;
+        QuinticTable { inv_h, origin: x0 * inv_h, upper, x_end: x1, cells }
     }
 
     /// Upper end of the table.
@@ -83,19 +83,23 @@ impl<const K: usize> QuinticTable<K> {
     #[inline(always)]
     fn cell(&self, x: f64) -> (&Cell<K>, f64) {
         // The position in cells, and the same less ½, whose nearest integer is the cell; both
-        // straight from `x`, so that neither waits for the other. Clamping the latter to
-        // `[0, last]` picks the end cells beyond the range (extrapolated: `t` then lies outside
-        // `[0, 1]`) without a branch; a NaN goes to cell 0 and stays NaN in `t`.
+        // straight from `x`, so that neither waits for the other. The range test is a branch,
+        // not a clamp: predicted, it keeps the drag's lookup, on the critical path, shorter
+        // (measured: a clamp by min/max made the mechanics 5 % slower with fewer instructions).
         let u = x.mul_add(self.inv_h, -self.origin);
         let centred = x.mul_add(self.inv_h, -(self.origin + 0.5));
-        let r = centred.max(0.0).min(self.last) + ROUNDER;
-        let i = r.to_bits() as u32 as usize;
-        debug_assert!(i < self.cells.len());
-        // SAFETY: `r − ROUNDER` is the nearest integer to a number in `[0, last]` (NaN became 0),
-        // so `i ≤ last < cells.len()`: the tables have at least one cell and far fewer than 2³¹.
-        let cell = unsafe { self.cells.get_unchecked(i) };
-        // Exact (Sterbenz: u is within a factor 2 of i ≥ 1, or i = 0).
-        (cell, u - (r - ROUNDER))
+        let last = self.cells.len() - 1;
+        let (i, t) = if centred > -0.5 && centred < self.upper {
+            let r = centred + ROUNDER;
+            // Exact (Sterbenz: u is within a factor 2 of i ≥ 1, or i = 0).
+            ((r.to_bits() as u32 as usize).min(last), u - (r - ROUNDER))
+        } else {
+            // Beyond either end (or NaN): the end cell, extrapolated.
+            let i = if centred > 0.0 { last } else { 0 };
+            (i, u - i as f64)
+        };
+        // SAFETY: `i ≤ last < cells.len()` on both paths (the table has at least one cell).
+        (unsafe { self.cells.get_unchecked(i) }, t)
     }
 
     /// `[(p, p')]` at `x` (cheaper than [`QuinticTable::eval`] when `p''` is not needed).
