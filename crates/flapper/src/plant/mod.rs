@@ -1126,11 +1126,6 @@ impl Plant {
         }
     }
 
-    /// Whether a lift sensor is fitted.
-    pub fn has_lift_sensor(&self) -> bool {
-        self.lift_sensor.is_some()
-    }
-
     /// RMS of the lift sensor's white noise (N; 0 without a lift sensor).
     pub fn lift_sensor_noise(&self) -> f64 {
         self.lift_sensor_noise
