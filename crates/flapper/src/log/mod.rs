@@ -73,8 +73,14 @@ impl Log {
 
     /// The sidecar as pretty JSON text.
     pub fn metadata_json(&self) -> String {
-        serde_json::to_string_pretty(&self.metadata).unwrap_or_else(|_| "null".into())
+        sidecar_json(&self.metadata)
     }
+}
+
+/// A sidecar (a [`Log`]'s metadata, or what [`simulate_to`](crate::simulate_to) returns) as
+/// pretty JSON text.
+pub fn sidecar_json(metadata: &Value) -> String {
+    serde_json::to_string_pretty(metadata).unwrap_or_else(|_| "null".into())
 }
 
 /// A CSV written row by row as a run makes it: the same bytes as [`Log::to_csv`], without

@@ -235,7 +235,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         obj.insert("provenance".into(), provenance(argv, json!({"operation": "simulate"})));
         obj.insert("csv".into(), json!(args.out.file_name().map(|n| n.to_string_lossy().into_owned())));
     }
-    let mut meta = serde_json::to_string_pretty(&metadata).unwrap_or_else(|_| "null".into());
+    let mut meta = flapper::log::sidecar_json(&metadata);
     meta.push('\n');
     // The log and its sidecar are written together or not at all.
     let side = stage_with(&sidecar, |w| w.write_all(meta.as_bytes()))?;
