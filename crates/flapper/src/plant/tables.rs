@@ -90,15 +90,19 @@ impl<const K: usize> QuinticTable<K> {
         let centred = x.mul_add(self.inv_h, -(self.origin + 0.5));
         let last = self.cells.len() - 1;
         let (i, t) = if centred > -0.5 && centred < self.upper {
+            // `centred` rounds to `i` in `0..=last`: `−½ < centred < last + ½` (ties at either
+            // end are excluded by the strict tests), so `i` needs no clamp on the critical path.
             let r = centred + ROUNDER;
             // Exact (Sterbenz: u is within a factor 2 of i ≥ 1, or i = 0).
-            ((r.to_bits() as u32 as usize).min(last), u - (r - ROUNDER))
+            (r.to_bits() as u32 as usize, u - (r - ROUNDER))
         } else {
             // Beyond either end (or NaN): the end cell, extrapolated.
             let i = if centred > 0.0 { last } else { 0 };
             (i, u - i as f64)
         };
-        // SAFETY: `i ≤ last < cells.len()` on both paths (the table has at least one cell).
+        debug_assert!(i <= last);
+        // SAFETY: `i ≤ last < cells.len()` on both paths (the table has at least one cell, and
+        // fewer than 2³¹, so the low 32 bits of `r` are `i`).
         (unsafe { self.cells.get_unchecked(i) }, t)
     }
 
@@ -181,5 +185,36 @@ mod tests {
             assert!((p - g).abs() < 1e-11 && (dp - dg).abs() < 1e-10, "x = {x}: {p} vs {g}");
         }
         assert!(t.eval(f64::NAN)[0].0.is_nan());
+    }
+
+    /// The cell index is taken without a clamp: it must stay in the table at the edges of the
+    /// in-range test (the positions around `−½` and `cells − ½`, and the rounding ties).
+    #[test]
+    fn the_cell_index_stays_in_the_table_at_the_edges() {
+        let f = |x: f64| [(x.sin(), x.cos(), -x.sin())];
+        for cells in [1, 2, 7, 1000] {
+            let t = QuinticTable::<1>::new(-0.3, 1.7, cells, f);
+            let h = 2.0 / cells as f64;
+            let index = |x: f64| {
+                let (cell, _) = t.cell(x);
+                (cell as *const Cell<1> as usize - t.cells.as_ptr() as usize) / std::mem::size_of::<Cell<1>>()
+            };
+            let mut probes = vec![-0.3, 1.7, f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
+            for i in 0..=cells {
+                let x = -0.3 + i as f64 * h;
+                probes.extend([x, x + 0.5 * h]);
+            }
+            for x in probes.clone() {
+                let (mut below, mut above) = (x, x);
+                for _ in 0..4 {
+                    below = below.next_down();
+                    above = above.next_up();
+                    probes.extend([below, above]);
+                }
+            }
+            for x in probes {
+                assert!(index(x) < cells, "{cells} cells: x = {x} gave cell {}", index(x));
+            }
+        }
     }
 }
