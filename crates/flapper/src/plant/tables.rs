@@ -19,8 +19,6 @@ pub(crate) struct QuinticTable<const K: usize> {
     /// `x·inv_h − origin` is the position in cells.
     inv_h: f64,
     origin: f64,
-    /// `cells − ½`: the centred position's upper bound.
-    upper: f64,
     x_end: f64,
     cells: Vec<Cell<K>>,
 }
@@ -70,8 +68,7 @@ impl<const K: usize> QuinticTable<K> {
             })
             .collect();
         let inv_h = 1.0 / h;
-        let upper = cells.len() as f64 - 0.5;
-        QuinticTable { inv_h, origin: x0 * inv_h, upper, x_end: x1, cells }
+        QuinticTable { inv_h, origin: x0 * inv_h, x_end: x1, cells }
     }
 
     /// Upper end of the table.
@@ -83,26 +80,28 @@ impl<const K: usize> QuinticTable<K> {
     #[inline(always)]
     fn cell(&self, x: f64) -> (&Cell<K>, f64) {
         // The position in cells, and the same less ½, whose nearest integer is the cell; both
-        // straight from `x`, so that neither waits for the other. The range test is a branch,
-        // not a clamp: predicted, it keeps the drag's lookup, on the critical path, shorter
-        // (measured: a clamp by min/max made the mechanics 5 % slower with fewer instructions).
+        // straight from `x`, so that neither waits for the other.
         let u = x.mul_add(self.inv_h, -self.origin);
         let centred = x.mul_add(self.inv_h, -(self.origin + 0.5));
         let last = self.cells.len() - 1;
-        let (i, t) = if centred > -0.5 && centred < self.upper {
-            // `centred` rounds to `i` in `0..=last`: `−½ < centred < last + ½` (ties at either
-            // end are excluded by the strict tests), so `i` needs no clamp on the critical path.
-            let r = centred + ROUNDER;
+        // For |centred| < 2⁵¹, `r` has ROUNDER's exponent and its bits are ROUNDER's plus the
+        // nearest integer `i`; anything else (far beyond the table, ±∞, NaN) leaves the
+        // difference of the bits far outside `0..cells`. So one integer comparison is the range
+        // test, and the floating-point ports, which the mechanics keep busy, are spared two. It
+        // is a branch, not a clamp: predicted, it keeps the drag's lookup, on the critical path,
+        // shorter (measured: a clamp by min/max made the mechanics 5 % slower).
+        let r = centred + ROUNDER;
+        let offset = r.to_bits().wrapping_sub(ROUNDER.to_bits());
+        let (i, t) = if offset < self.cells.len() as u64 {
             // Exact (Sterbenz: u is within a factor 2 of i ≥ 1, or i = 0).
-            (r.to_bits() as u32 as usize, u - (r - ROUNDER))
+            (offset as usize, u - (r - ROUNDER))
         } else {
             // Beyond either end (or NaN): the end cell, extrapolated.
             let i = if centred > 0.0 { last } else { 0 };
             (i, u - i as f64)
         };
         debug_assert!(i <= last);
-        // SAFETY: `i ≤ last < cells.len()` on both paths (the table has at least one cell, and
-        // fewer than 2³¹, so the low 32 bits of `r` are `i`).
+        // SAFETY: `i ≤ last < cells.len()` on both paths (the table has at least one cell).
         (unsafe { self.cells.get_unchecked(i) }, t)
     }
 
