@@ -265,39 +265,7 @@ impl Excitation {
                 }
             }
             Excitation::Noise { f_min_hz, f_max_hz } => {
-                let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-                let mut lowpass = [
-                    Biquad::butterworth_lowpass(f_max_hz, fs_hz, BUTTERWORTH4_Q[0]),
-                    Biquad::butterworth_lowpass(f_max_hz, fs_hz, BUTTERWORTH4_Q[1]),
-                ];
-                let mut highpass = (f_min_hz > 0.0)
-                    .then(|| Biquad::butterworth_highpass(f_min_hz, fs_hz, std::f64::consts::FRAC_1_SQRT_2));
-                // Run the filters in for a while so the record starts in steady state.
-                let settle = (4.0 * fs_hz / f_min_hz.max(f_max_hz * 0.01).max(1.0)) as usize;
-                let settle = settle.min(200_000);
-                let mut filtered = |w: f64| {
-                    let first = lowpass[0].step(w);
-                    let mut s = lowpass[1].step(first);
-                    if let Some(h) = highpass.as_mut() {
-                        s = h.step(s);
-                    }
-                    s
-                };
-                for _ in 0..settle {
-                    let w: f64 = StandardNormal.sample(&mut rng);
-                    filtered(w);
-                }
-                // The sum of squares in the same loop (the same order, so the same bits as a
-                // second pass): its chain of additions runs beside the filters'.
-                let mut sum_of_squares = 0.0;
-                for v in u.iter_mut() {
-                    let w: f64 = StandardNormal.sample(&mut rng);
-                    *v = filtered(w);
-                    sum_of_squares += *v * *v;
-                }
-                let mean_square = sum_of_squares / n.max(1) as f64;
-                let scale = if mean_square > 0.0 { amplitude / mean_square.sqrt() } else { 0.0 };
-                u.iter_mut().for_each(|v| *v *= scale);
+                band_limited_noise(f_min_hz, f_max_hz, fs_hz, seed, amplitude, u)
             }
         }
         Ok(())
@@ -377,6 +345,76 @@ fn prbs_bits(n: u32, seed: u64, count: usize) -> Vec<bool> {
 /// Q factors of the two sections of a 4th-order Butterworth filter.
 const BUTTERWORTH4_Q: [f64; 2] = [0.541_196_100_146_197, 1.306_562_964_876_376_5];
 
+/// Gaussian white noise through a 4th-order Butterworth low-pass at `f_max` (and a 2nd-order
+/// high-pass at `f_min` when it is above 0), scaled to RMS `amplitude` over the record.
+fn band_limited_noise(f_min_hz: f64, f_max_hz: f64, fs_hz: f64, seed: u64, amplitude: f64, u: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has the feature the function is compiled for.
+        return unsafe { band_limited_noise_fma(f_min_hz, f_max_hz, fs_hz, seed, amplitude, u) };
+    }
+    band_limited_noise_body(f_min_hz, f_max_hz, fs_hz, seed, amplitude, u)
+}
+
+/// [`band_limited_noise`] with fused multiply-add instructions (the filters use `mul_add`,
+/// correctly rounded either way: the same bits, faster).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "fma")]
+fn band_limited_noise_fma(
+    f_min_hz: f64,
+    f_max_hz: f64,
+    fs_hz: f64,
+    seed: u64,
+    amplitude: f64,
+    u: &mut [f64],
+) {
+    band_limited_noise_body(f_min_hz, f_max_hz, fs_hz, seed, amplitude, u)
+}
+
+#[inline(always)]
+fn band_limited_noise_body(
+    f_min_hz: f64,
+    f_max_hz: f64,
+    fs_hz: f64,
+    seed: u64,
+    amplitude: f64,
+    u: &mut [f64],
+) {
+    let n = u.len();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let mut lowpass = [
+        Biquad::butterworth_lowpass(f_max_hz, fs_hz, BUTTERWORTH4_Q[0]),
+        Biquad::butterworth_lowpass(f_max_hz, fs_hz, BUTTERWORTH4_Q[1]),
+    ];
+    let mut highpass = (f_min_hz > 0.0)
+        .then(|| Biquad::butterworth_highpass(f_min_hz, fs_hz, std::f64::consts::FRAC_1_SQRT_2));
+    // Run the filters in for a while so the record starts in steady state.
+    let settle = (4.0 * fs_hz / f_min_hz.max(f_max_hz * 0.01).max(1.0)) as usize;
+    let settle = settle.min(200_000);
+    let mut filtered = |w: f64| {
+        let first = lowpass[0].step(w);
+        let mut s = lowpass[1].step(first);
+        if let Some(h) = highpass.as_mut() {
+            s = h.step(s);
+        }
+        s
+    };
+    for _ in 0..settle {
+        let w: f64 = StandardNormal.sample(&mut rng);
+        filtered(w);
+    }
+    // The sum of squares in the same loop: its chain of multiply-adds runs beside the filters'.
+    let mut sum_of_squares = 0.0;
+    for v in u.iter_mut() {
+        let w: f64 = StandardNormal.sample(&mut rng);
+        *v = filtered(w);
+        sum_of_squares = v.mul_add(*v, sum_of_squares);
+    }
+    let mean_square = sum_of_squares / n.max(1) as f64;
+    let scale = if mean_square > 0.0 { amplitude / mean_square.sqrt() } else { 0.0 };
+    u.iter_mut().for_each(|v| *v *= scale);
+}
+
 /// A second-order digital section (direct form I), designed by the bilinear transform.
 #[derive(Debug, Clone)]
 struct Biquad {
@@ -418,10 +456,16 @@ impl Biquad {
         Biquad::from_analog_prototype([1.0, -2.0, 1.0], a0, [2.0 * (k * k - 1.0), 1.0 - k / q + k * k])
     }
 
+    /// The next output. The newest output `y₁` enters last, by one multiply-add: the
+    /// recursion from one output to the next is then one operation long, not three (a
+    /// multiply and two subtractions), and it bounds how fast a record can be drawn.
+    #[inline(always)]
     fn step(&mut self, x: f64) -> f64 {
-        let y = self.b[0] * x + self.b[1] * self.x1 + self.b[2] * self.x2
-            - self.a[0] * self.y1
-            - self.a[1] * self.y2;
+        let y = (-self.a[0]).mul_add(
+            self.y1,
+            (-self.a[1])
+                .mul_add(self.y2, self.b[2].mul_add(self.x2, self.b[1].mul_add(self.x1, self.b[0] * x))),
+        );
         self.x2 = self.x1;
         self.x1 = x;
         self.y2 = self.y1;
