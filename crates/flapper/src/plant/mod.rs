@@ -518,24 +518,19 @@ pub struct SensorFilter {
 impl SensorFilter {
     /// The filter of order 1 or 2 with bandwidth `omega` (rad/s), for step `h` (s).
     pub fn new(order: u32, omega: f64, h: f64) -> SensorFilter {
-        let rhs = move |s: &[f64; 2], m: f64| -> [f64; 2] {
-            if order == 1 {
-                [omega * (m - s[0]), 0.0]
-            } else {
-                [s[1], omega * omega * (m - s[0]) - std::f64::consts::SQRT_2 * omega * s[1]]
-            }
+        let (a, b) = if order == 1 {
+            ([[-omega, 0.0], [0.0, 0.0]], [omega, 0.0])
+        } else {
+            ([[0.0, 1.0], [-omega * omega, -std::f64::consts::SQRT_2 * omega]], [0.0, omega * omega])
         };
-        let run = |s0: [f64; 2], input: &dyn Fn(f64) -> f64| -> [f64; 2] {
-            fine_response(s0, h, &|s: &[f64; 2], t: f64| rhs(s, input(t)))
-        };
-        let zero = |_t: f64| 0.0;
-        let c0 = run([1.0, 0.0], &zero);
-        let c1 = if order == 1 { [0.0, 0.0] } else { run([0.0, 1.0], &zero) };
-        let g: Vec<[f64; 2]> = (0..4).map(|j| run([0.0, 0.0], &|t| hermite_basis(j, t / h).0)).collect();
-        SensorFilter {
-            phi: [[c0[0], c1[0]], [c0[1], c1[1]]],
-            gamma: [[g[0][0], g[1][0], g[2][0], g[3][0]], [g[0][1], g[1][1], g[2][1], g[3][1]]],
+        let HermiteStep { phi, values, .. } = HermiteStep::new(a, b, h);
+        let mut gamma: [[f64; 4]; 2] = std::array::from_fn(|i| std::array::from_fn(|j| values[j][i]));
+        // A first-order filter has one state: its second stays exactly 0.
+        let phi = if order == 1 { [[phi[0][0], 0.0], [0.0, 0.0]] } else { phi };
+        if order == 1 {
+            gamma[1] = [0.0; 4];
         }
+        SensorFilter { phi, gamma }
     }
 
     /// Advances the filter state `(s₁, s₂)` over one step.
@@ -578,24 +573,17 @@ pub struct LiftSensorStep {
 impl LiftSensorStep {
     fn new(c: &LiftSensorCoefficients, h: f64) -> LiftSensorStep {
         let &LiftSensorCoefficients { w2, two_zeta_w, rate_gain, height_gain, reading_offset } = c;
-        // The response to the input `f(t) = ω² F_L + ω⁴ m_w z_w + 2ζω³ m_w ż_w`.
-        let response = |q0: [f64; 2], force: &dyn Fn(f64) -> f64| {
-            fine_response(q0, h, &|q: &[f64; 2], t: f64| [q[1], force(t) - w2 * q[0] - two_zeta_w * q[1]])
-        };
-        let free = [response([1.0, 0.0], &|_| 0.0), response([0.0, 1.0], &|_| 0.0)];
+        // The input `f(t) = ω² F_L + ω⁴ m_w z_w + 2ζω³ m_w ż_w` enters q̈.
+        let HermiteStep { phi, values, rates } =
+            HermiteStep::new([[0.0, 1.0], [-w2, -two_zeta_w]], [0.0, 1.0], h);
         let mut gamma = [[0.0; 8]; 2];
         for j in 0..4 {
-            let from_lift = response([0.0, 0.0], &|t| w2 * hermite_basis(j, t / h).0);
-            let from_height = response([0.0, 0.0], &|t| {
-                let (b, db_dx) = hermite_basis(j, t / h);
-                height_gain * b + rate_gain * db_dx / h
-            });
             for i in 0..2 {
-                gamma[i][j] = from_lift[i];
-                gamma[i][4 + j] = from_height[i];
+                gamma[i][j] = w2 * values[j][i];
+                gamma[i][4 + j] = height_gain * values[j][i] + rate_gain / h * rates[j][i];
             }
         }
-        LiftSensorStep { phi: [[free[0][0], free[1][0]], [free[0][1], free[1][1]]], gamma, reading_offset }
+        LiftSensorStep { phi, gamma, reading_offset }
     }
 
     /// Advances the beam's state `(q, q̇)` over one step with the Hermite data `c`.
@@ -618,19 +606,90 @@ impl LiftSensorStep {
     }
 }
 
-/// The cubic Hermite basis on `[0, 1]` for the data `[u₀, h u̇₀, u₁, h u̇₁]`: the `j`-th
-/// function at `x` and its derivative in `x`.
-fn hermite_basis(j: usize, x: f64) -> (f64, f64) {
-    match j {
-        0 => (1.0 - 3.0 * x * x + 2.0 * x * x * x, -6.0 * x + 6.0 * x * x),
-        1 => (x - 2.0 * x * x + x * x * x, 1.0 - 4.0 * x + 3.0 * x * x),
-        2 => (3.0 * x * x - 2.0 * x * x * x, 6.0 * x - 6.0 * x * x),
-        _ => (-x * x + x * x * x, -2.0 * x + 3.0 * x * x),
+/// The cubic Hermite basis on `[0, 1]` for the data `[u₀, h u̇₀, u₁, h u̇₁]`, as coefficients of
+/// `1, x, x², x³`: `H₀ = 1 − 3x² + 2x³`, `H₁ = x − 2x² + x³`, `H₂ = 3x² − 2x³`, `H₃ = x³ − x²`.
+const HERMITE_BASIS: [[f64; 4]; 4] =
+    [[1.0, 0.0, -3.0, 2.0], [0.0, 1.0, -2.0, 1.0], [0.0, 0.0, 3.0, -2.0], [0.0, 0.0, -1.0, 1.0]];
+
+/// The exact step of a two-state linear system `ṡ = A s + b u(t)` over `[0, h]` for inputs `u`
+/// that are the cubic Hermite basis functions `H_j(t/h)` or their derivatives `H_j'(t/h)` (in
+/// `x = t/h`): `s(h) = Φ s(0) + Σ_j (values_j c_j)` for `u = Σ_j c_j H_j`, and likewise `rates`.
+///
+/// All of it comes from one matrix exponential (Van Loan's method). A polynomial input is the
+/// output of a chain of integrators `w₀' = 0, w_k' = w_{k−1}` (in `x`), whose state from
+/// `w(0) = e₀` is `w(x) = (1, x, x²/2, x³/6)`. With `u = w₃` fed to the system,
+///
+/// ```text
+/// E = exp [ hA   h b e₃ᵀ ]     E₁₁ = Φ = e^{hA},  column m of E₁₂ = the response to x^{3−m}/(3−m)!
+///         [ 0    N       ]
+/// ```
+///
+/// because `(e^{Nx})₃ₘ = x^{3−m}/(3−m)!`: the responses to `1, x, x², x³` are `E₁₂` columns 3, 2,
+/// 1, 0 times `0!, 1!, 2!, 3!`, and those to the basis are their combinations.
+struct HermiteStep {
+    phi: [[f64; 2]; 2],
+    /// `values[j]`: the state at `h` from rest under `u = H_j(t/h)`.
+    values: [[f64; 2]; 4],
+    /// `rates[j]`: the same under `u = H_j'(t/h)`.
+    rates: [[f64; 2]; 4],
+}
+
+impl HermiteStep {
+    fn new(a: [[f64; 2]; 2], b: [f64; 2], h: f64) -> HermiteStep {
+        let monomials = Self::monomial_responses(a, b, h);
+        let combine = |coefficients: [f64; 4]| -> [f64; 2] {
+            std::array::from_fn(|i| (0..4).map(|k| coefficients[k] * monomials.1[k][i]).sum())
+        };
+        let values = std::array::from_fn(|j| combine(HERMITE_BASIS[j]));
+        let rates = std::array::from_fn(|j| {
+            let c = HERMITE_BASIS[j];
+            combine([c[1], 2.0 * c[2], 3.0 * c[3], 0.0])
+        });
+        HermiteStep { phi: monomials.0, values, rates }
+    }
+
+    /// `Φ` and the responses from rest to `u = (t/h)^k`, `k = 0..3`.
+    fn monomial_responses(a: [[f64; 2]; 2], b: [f64; 2], h: f64) -> ([[f64; 2]; 2], [[f64; 2]; 4]) {
+        // The state `(s₀, s₁, w₀, w₁, w₂, w₃)` in the time `x = t/h`.
+        let f = lti::faer::Mat::from_fn(6, 6, |i, j| {
+            if i < 2 && j < 2 {
+                h * a[i][j]
+            } else if i < 2 && j == 5 {
+                h * b[i]
+            } else if i >= 3 && j + 1 == i {
+                1.0
+            } else {
+                0.0
+            }
+        });
+        match lti::matfun::expm(&f) {
+            Ok(e) => {
+                let factorial = [1.0, 1.0, 2.0, 6.0];
+                (
+                    std::array::from_fn(|i| std::array::from_fn(|j| e[(i, j)])),
+                    std::array::from_fn(|k| std::array::from_fn(|i| factorial[k] * e[(i, 2 + 3 - k)])),
+                )
+            }
+            // Only for a system whose exponential overflows (it never decays): integrate instead.
+            Err(_) => fine_monomial_responses(a, b, h),
+        }
     }
 }
 
-/// `x(h)` of the two-state system `ẋ = rhs(x, t)` from `x0`, by RK4 with steps of `h/2000`
-/// (for the sensors here `ω h/2000 < 10⁻²`: the error is far below rounding).
+/// [`HermiteStep::monomial_responses`] by RK4 with steps of `h/2000` (the reference the exact
+/// step is tested against, and its fallback).
+fn fine_monomial_responses(a: [[f64; 2]; 2], b: [f64; 2], h: f64) -> ([[f64; 2]; 2], [[f64; 2]; 4]) {
+    let run = |s0: [f64; 2], k: i32| {
+        fine_response(s0, h, &|s: &[f64; 2], t: f64| {
+            let u = if k < 0 { 0.0 } else { (t / h).powi(k) };
+            std::array::from_fn(|i| a[i][0] * s[0] + a[i][1] * s[1] + b[i] * u)
+        })
+    };
+    let (free0, free1) = (run([1.0, 0.0], -1), run([0.0, 1.0], -1));
+    ([[free0[0], free1[0]], [free0[1], free1[1]]], std::array::from_fn(|k| run([0.0, 0.0], k as i32)))
+}
+
+/// `x(h)` of the two-state system `ẋ = rhs(x, t)` from `x0`, by RK4 with steps of `h/2000`.
 fn fine_response(x0: [f64; 2], h: f64, rhs: &dyn Fn(&[f64; 2], f64) -> [f64; 2]) -> [f64; 2] {
     let fine = 2000;
     let dh = h / fine as f64;

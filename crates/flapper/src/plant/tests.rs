@@ -146,6 +146,60 @@ fn sensor_filter_step_response() {
     assert!((a - exact).abs() < 1e-12, "{a} vs {exact}");
 }
 
+/// The exact Hermite step (one matrix exponential) agrees with closed forms: `Φ` of a damped
+/// oscillator and of a first-order lag up to `ωh = 60`, and the lag's response to `u = x`. And
+/// its responses to `1, x, x², x³` agree with a 2000-step RK4 integration for the sensors'
+/// systems at `ωh ≤ 0.6` (at `ωh = 6` that RK4 is itself 4·10⁻⁹ off a lightly damped `Φ`).
+#[test]
+fn the_exact_hermite_step_matches_closed_forms_and_a_fine_integration() {
+    let h = 1e-4;
+    let close = |x: f64, y: f64, tol: f64| (x - y).abs() <= tol * y.abs().max(1e-300);
+    for w in [2.0 * PI * 100.0, 2.0 * PI * 1000.0, 2.0 * PI * 1e4] {
+        let zeta: f64 = 0.02;
+        let (phi, _) =
+            HermiteStep::monomial_responses([[0.0, 1.0], [-w * w, -2.0 * zeta * w]], [0.0, 1.0], h);
+        let wd = w * (1.0 - zeta * zeta).sqrt();
+        let (decay, (sn, cs)) = ((-zeta * w * h).exp(), (wd * h).sin_cos());
+        let exact = [
+            [decay * (cs + zeta * w / wd * sn), decay * sn / wd],
+            [-decay * w * w / wd * sn, decay * (cs - zeta * w / wd * sn)],
+        ];
+        for (i, j) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+            assert!(
+                close(phi[i][j], exact[i][j], 1e-11),
+                "w = {w}: Φ[{i}][{j}] {} vs {}",
+                phi[i][j],
+                exact[i][j]
+            );
+        }
+    }
+    for w in [2.0 * PI * 100.0, 2.0 * PI * 1e4, 2.0 * PI * 1e5] {
+        // First order: Φ = e^{−ωh}, and under u = x, s(h) = 1 − (1 − e^{−ωh})/(ωh).
+        let (phi, responses) = HermiteStep::monomial_responses([[-w, 0.0], [0.0, 0.0]], [w, 0.0], h);
+        let wh = w * h;
+        assert!(close(phi[0][0], (-wh).exp(), 1e-13), "w = {w}: Φ = {}", phi[0][0]);
+        let exact = 1.0 - (1.0 - (-wh).exp()) / wh;
+        assert!((responses[1][0] - exact).abs() < 1e-14, "w = {w}: {} vs {exact}", responses[1][0]);
+        assert_eq!(responses[1][1], 0.0);
+    }
+    for w in [2.0 * PI * 100.0, 2.0 * PI * 1000.0] {
+        for (a, b) in [
+            ([[-w, 0.0], [0.0, 0.0]], [w, 0.0]),
+            ([[0.0, 1.0], [-w * w, -std::f64::consts::SQRT_2 * w]], [0.0, w * w]),
+            ([[0.0, 1.0], [-w * w, -0.04 * w]], [0.0, 1.0]),
+        ] {
+            let (_, responses) = HermiteStep::monomial_responses(a, b, h);
+            let (_, reference) = fine_monomial_responses(a, b, h);
+            for k in 0..4 {
+                let scale = reference[k][0].abs().max(reference[k][1].abs());
+                let error =
+                    (responses[k][0] - reference[k][0]).abs().max((responses[k][1] - reference[k][1]).abs());
+                assert!(error <= 1e-10 * scale, "w = {w}, x^{k}: {:?} vs {:?}", responses[k], reference[k]);
+            }
+        }
+    }
+}
+
 /// The quasi-static angle of attack by regula falsi equals the bisection root to rounding, over
 /// the table's range of flapping speeds.
 #[test]
