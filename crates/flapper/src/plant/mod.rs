@@ -318,8 +318,23 @@ impl WingModel {
 
 /// `v · sign(s)` (for `s = ±0` the sign of the zero) by flipping the sign bit: the odd
 /// functions of `φ̇` are tabulated in `|φ̇|`, and this sits on the critical path.
+///
+/// On x86-64 the bit operations are the SSE2 ones on the floating-point registers: written with
+/// `to_bits`, the compiler moved both values to integer registers and back (about 8 cycles
+/// instead of 2, between the drag's table and the acceleration). Elsewhere, the same bits by
+/// `to_bits`.
 #[inline(always)]
 fn with_sign_of(v: f64, s: f64) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_and_pd, _mm_cvtsd_f64, _mm_set_sd, _mm_xor_pd};
+        // SAFETY: SSE2 is part of the x86-64 baseline, so these instructions always exist.
+        unsafe {
+            let sign = _mm_and_pd(_mm_set_sd(s), _mm_set_sd(-0.0));
+            _mm_cvtsd_f64(_mm_xor_pd(_mm_set_sd(v), sign))
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
     f64::from_bits(v.to_bits() ^ (s.to_bits() & (1 << 63)))
 }
 
