@@ -840,12 +840,17 @@ impl Plant {
             (_, Drag::Linear { damping }) => Aero::Linear { damping },
             (_, Drag::Quadratic) => match cfg.wing_rotation {
                 WingRotation::QuasiStatic => Aero::QuasiStatic {
-                    table: QuinticTable::new(0.0, AERO_TABLE_SPEED, AERO_TABLE_CELLS, |s| {
+                    table: QuinticTable::new(0.0, AERO_TABLE_SPEED, AERO_TABLE_CELLS, |signed: f64| {
+                        // The table's first node is half a cell below 0. The wing's functions of
+                        // |φ̇| are functions of φ̇² (the loads are quadratic in it), so they extend
+                        // to negative arguments as even functions: the same value and curvature,
+                        // the opposite slope.
+                        let (s, sign) = (signed.abs(), if signed < 0.0 { -1.0 } else { 1.0 });
                         // Second derivatives by central differences of the analytic slopes.
                         let d = 1e-3 * s.max(1.0);
                         let (lo, mid, hi) =
                             (wing.quasi_static(s - d), wing.quasi_static(s), wing.quasi_static(s + d));
-                        std::array::from_fn(|k| (mid[k].0, mid[k].1, (hi[k].1 - lo[k].1) / (2.0 * d)))
+                        std::array::from_fn(|k| (mid[k].0, sign * mid[k].1, (hi[k].1 - lo[k].1) / (2.0 * d)))
                     }),
                     wing,
                 },

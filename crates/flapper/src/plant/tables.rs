@@ -13,12 +13,19 @@
 //!   analytic first derivatives), so the right-hand side stays C² and RK4 keeps its 4th order.
 
 /// Quintic Hermite interpolants of `K` functions on one uniform grid, stored per cell as the
-/// coefficients of the value and of the slope in the local coordinate `t = (x − x_i)/h ∈ [0, 1]`.
+/// coefficients of the value and of the slope in the local coordinate `t = p − i ∈ [−½, ½]`,
+/// where `p = x/h − origin` is the position in cells and cell `i` is centred on `p = i`.
+///
+/// The grid is the lattice of half-integer multiples of `h` (nodes at `x = (k − ½)h`) and
+/// `origin` an integer, so that the cell is the nearest integer of `x/h − origin`, which one
+/// multiply-add with `ROUNDER − origin` (exact) gives: the lookup's chain from `x` to the cell
+/// is one operation shorter than with cells starting at an arbitrary `x₀`.
 #[derive(Debug, Clone)]
 pub(crate) struct QuinticTable<const K: usize> {
-    /// `x·inv_h − origin` is the position in cells.
     inv_h: f64,
+    /// `origin` (an integer), and `ROUNDER − origin` (exact).
     origin: f64,
+    bias: f64,
     x_end: f64,
     cells: Vec<Cell<K>>,
 }
@@ -36,39 +43,50 @@ struct Cell<const K: usize> {
 const ROUNDER: f64 = 6_755_399_441_055_744.0;
 
 impl<const K: usize> QuinticTable<K> {
-    /// Tabulates `f(x) -> [(f, f', f''); K]` on `[x0, x1]` with `cells` cells.
+    /// Tabulates `f(x) -> [(f, f', f''); K]` over `[x0, x1]` with cells of `(x1 − x0)/cells`:
+    /// the nodes are the lattice points `(k − ½)h` from the last at or below `x0` to the first at
+    /// or above `x1`, so `f` is also evaluated up to a cell beyond either end.
     pub fn new(x0: f64, x1: f64, cells: usize, f: impl Fn(f64) -> [(f64, f64, f64); K]) -> Self {
-        assert!((1..1 << 31).contains(&cells), "a table needs at least one cell");
+        assert!((1..1 << 30).contains(&cells), "a table needs at least one cell");
         let h = (x1 - x0) / cells as f64;
-        let nodes: Vec<[(f64, f64, f64); K]> = (0..=cells).map(|i| f(x0 + i as f64 * h)).collect();
+        assert!(h > 0.0 && (x0 / h).abs() < (1u64 << 50) as f64, "a table needs x0 < x1 near the origin");
+        // Node j of the table is the lattice point (first + j − ½)h.
+        let first = (x0 / h + 0.5).floor();
+        let last = (x1 / h + 0.5).ceil().max(first + 1.0);
+        let count = (last - first) as usize;
+        let nodes: Vec<[(f64, f64, f64); K]> = (0..=count).map(|j| f((first + j as f64 - 0.5) * h)).collect();
         let cells: Vec<Cell<K>> = nodes
             .windows(2)
             .map(|w| {
                 let value: [[f64; 6]; K] = std::array::from_fn(|k| {
                     let (g0, d0, s0) = w[0][k];
                     let (g1, d1, s1) = w[1][k];
+                    // The quintic in `u = t + ½ ∈ [0, 1]` from the Hermite data at both ends...
                     let c0 = g0;
                     let c1 = h * d0;
                     let c2 = 0.5 * h * h * s0;
                     let a = g1 - (c0 + c1 + c2);
                     let b = h * d1 - (c1 + 2.0 * c2);
                     let c = h * h * s1 - 2.0 * c2;
-                    [
+                    let in_u = [
                         c0,
                         c1,
                         c2,
                         10.0 * a - 4.0 * b + 0.5 * c,
                         -15.0 * a + 7.0 * b - c,
                         6.0 * a - 3.0 * b + 0.5 * c,
-                    ]
+                    ];
+                    // ...written in `t = u − ½`: Σ_j c_j (t + ½)^j = Σ_m (Σ_{j≥m} C(j,m) c_j 2^{m−j}) t^m.
+                    std::array::from_fn(|m| {
+                        (m..6).map(|j| binomial(j, m) * in_u[j] * 0.5f64.powi((j - m) as i32)).sum()
+                    })
                 });
                 let slope =
                     std::array::from_fn(|k| std::array::from_fn(|j| (j + 1) as f64 * value[k][j + 1] / h));
                 Cell { value, slope }
             })
             .collect();
-        let inv_h = 1.0 / h;
-        QuinticTable { inv_h, origin: x0 * inv_h, x_end: x1, cells }
+        QuinticTable { inv_h: 1.0 / h, origin: first, bias: ROUNDER - first, x_end: x1, cells }
     }
 
     /// Upper end of the table.
@@ -79,26 +97,23 @@ impl<const K: usize> QuinticTable<K> {
     /// The cell holding `x` (the end cells beyond the range) and the local coordinate `t` in it.
     #[inline(always)]
     fn cell(&self, x: f64) -> (&Cell<K>, f64) {
-        // The position in cells, and the same less ½, whose nearest integer is the cell; both
-        // straight from `x`, so that neither waits for the other.
-        let u = x.mul_add(self.inv_h, -self.origin);
-        let centred = x.mul_add(self.inv_h, -(self.origin + 0.5));
         let last = self.cells.len() - 1;
-        // For |centred| < 2⁵¹, `r` has ROUNDER's exponent and its bits are ROUNDER's plus the
-        // nearest integer `i`; anything else (far beyond the table, ±∞, NaN) leaves the
+        // `r = ROUNDER + i` with `i` the nearest integer of the position `x/h − origin`, in one
+        // multiply-add (its addend is exact). For |i| < 2⁵¹, `r` has ROUNDER's exponent and its
+        // bits are ROUNDER's plus `i`; anything else (far beyond the table, ±∞, NaN) leaves the
         // difference of the bits far outside `0..cells`. So one integer comparison is the range
         // test, and the floating-point ports, which the mechanics keep busy, are spared two. It
         // is a branch, not a clamp: predicted, it keeps the drag's lookup, on the critical path,
         // shorter (measured: a clamp by min/max made the mechanics 5 % slower).
-        let r = centred + ROUNDER;
+        let r = x.mul_add(self.inv_h, self.bias);
         let offset = r.to_bits().wrapping_sub(ROUNDER.to_bits());
         let (i, t) = if offset < self.cells.len() as u64 {
-            // Exact (Sterbenz: u is within a factor 2 of i ≥ 1, or i = 0).
-            (offset as usize, u - (r - ROUNDER))
+            // `r − bias = i + origin` exactly (both are integers near ROUNDER).
+            (offset as usize, x.mul_add(self.inv_h, -(r - self.bias)))
         } else {
             // Beyond either end (or NaN): the end cell, extrapolated.
-            let i = if centred > 0.0 { last } else { 0 };
-            (i, u - i as f64)
+            let i = if x.mul_add(self.inv_h, -self.origin) > 0.0 { last } else { 0 };
+            (i, x.mul_add(self.inv_h, -(i as f64 + self.origin)))
         };
         debug_assert!(i <= last);
         // SAFETY: `i ≤ last < cells.len()` on both paths (the table has at least one cell).
@@ -138,6 +153,11 @@ impl<const K: usize> QuinticTable<K> {
 // The polynomials are evaluated by Estrin's scheme (pairs of terms, then powers of t) rather
 // than Horner's, with fused multiply-adds: the same work, but a dependency chain of three
 // multiply-adds instead of five, and these lookups sit on the critical path of every RK4 stage.
+
+/// The binomial coefficient `C(n, k)` (small arguments).
+fn binomial(n: usize, k: usize) -> f64 {
+    (0..k).fold(1.0, |c, j| c * (n - j) as f64 / (j + 1) as f64)
+}
 
 /// `(t², t⁴)`.
 #[inline(always)]
@@ -212,7 +232,7 @@ mod tests {
                 }
             }
             for x in probes {
-                assert!(index(x) < cells, "{cells} cells: x = {x} gave cell {}", index(x));
+                assert!(index(x) < t.cells.len(), "{} cells: x = {x} gave cell {}", t.cells.len(), index(x));
             }
         }
     }

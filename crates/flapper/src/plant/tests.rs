@@ -117,7 +117,7 @@ fn quasi_static_wing_pitches_to_45_degrees_at_the_operating_point() {
     let plant = Plant::new(&preset).unwrap();
     let alpha = plant.alpha_at(0.0, preset.physical.operating_phidot).to_degrees();
     assert!((alpha - 45.0).abs() < 0.5, "alpha {alpha}");
-    assert_eq!(plant.alpha_at(0.0, 0.0), FRAC_PI_2);
+    assert!((plant.alpha_at(0.0, 0.0) - FRAC_PI_2).abs() < 1e-12);
     // Drag has the sign of the motion and the Dickinson magnitude.
     let phidot = 300.0;
     let a = plant.alpha_at(0.0, phidot);
