@@ -265,7 +265,7 @@ impl Excitation {
                 }
             }
             Excitation::Noise { f_min_hz, f_max_hz } => {
-                band_limited_noise(f_min_hz, f_max_hz, fs_hz, seed, amplitude, u)
+                band_limited_noise(NoiseBand { f_min_hz, f_max_hz, fs_hz, seed, amplitude }, u)
             }
         }
         Ok(())
@@ -345,41 +345,38 @@ fn prbs_bits(n: u32, seed: u64, count: usize) -> Vec<bool> {
 /// Q factors of the two sections of a 4th-order Butterworth filter.
 const BUTTERWORTH4_Q: [f64; 2] = [0.541_196_100_146_197, 1.306_562_964_876_376_5];
 
+/// What band-limited noise is drawn from: its band and sampling rate (Hz), seed and RMS (V).
+#[derive(Clone, Copy)]
+struct NoiseBand {
+    f_min_hz: f64,
+    f_max_hz: f64,
+    fs_hz: f64,
+    seed: u64,
+    amplitude: f64,
+}
+
 /// Gaussian white noise through a 4th-order Butterworth low-pass at `f_max` (and a 2nd-order
 /// high-pass at `f_min` when it is above 0), scaled to RMS `amplitude` over the record.
-fn band_limited_noise(f_min_hz: f64, f_max_hz: f64, fs_hz: f64, seed: u64, amplitude: f64, u: &mut [f64]) {
+fn band_limited_noise(band: NoiseBand, u: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("fma") {
         // SAFETY: the CPU has the feature the function is compiled for.
-        return unsafe { band_limited_noise_fma(f_min_hz, f_max_hz, fs_hz, seed, amplitude, u) };
+        return unsafe { band_limited_noise_fma(band, u) };
     }
-    band_limited_noise_body(f_min_hz, f_max_hz, fs_hz, seed, amplitude, u)
+    band_limited_noise_body(band, u)
 }
 
 /// [`band_limited_noise`] with fused multiply-add instructions (the filters use `mul_add`,
 /// correctly rounded either way: the same bits, faster).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "fma")]
-fn band_limited_noise_fma(
-    f_min_hz: f64,
-    f_max_hz: f64,
-    fs_hz: f64,
-    seed: u64,
-    amplitude: f64,
-    u: &mut [f64],
-) {
-    band_limited_noise_body(f_min_hz, f_max_hz, fs_hz, seed, amplitude, u)
+fn band_limited_noise_fma(band: NoiseBand, u: &mut [f64]) {
+    band_limited_noise_body(band, u)
 }
 
 #[inline(always)]
-fn band_limited_noise_body(
-    f_min_hz: f64,
-    f_max_hz: f64,
-    fs_hz: f64,
-    seed: u64,
-    amplitude: f64,
-    u: &mut [f64],
-) {
+fn band_limited_noise_body(band: NoiseBand, u: &mut [f64]) {
+    let NoiseBand { f_min_hz, f_max_hz, fs_hz, seed, amplitude } = band;
     let n = u.len();
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     let mut lowpass = [

@@ -290,10 +290,8 @@ impl WingModel {
             return 0.0;
         }
         let k = self.half_rho_beta * self.hinge_cp_offset;
-        let eps = 1e-6;
         let cn = Self::normal_coefficient(alpha);
-        let dcn =
-            (Self::normal_coefficient(alpha + eps) - Self::normal_coefficient(alpha - eps)) / (2.0 * eps);
+        let dcn = coefficient_slope(Self::normal_coefficient, alpha);
         -2.0 * k * cn * s / (self.hinge_stiffness + k * s * s * dcn)
     }
 
@@ -301,9 +299,8 @@ impl WingModel {
     fn quasi_static(&self, s: f64) -> [(f64, f64); 4] {
         let a = self.quasi_static_alpha(s);
         let da = self.quasi_static_alpha_slope(s, a);
-        let eps = 1e-6;
-        let dcd = (aero::drag_coefficient(a + eps) - aero::drag_coefficient(a - eps)) / (2.0 * eps);
-        let dcl = (aero::lift_coefficient(a + eps) - aero::lift_coefficient(a - eps)) / (2.0 * eps);
+        let dcd = coefficient_slope(aero::drag_coefficient, a);
+        let dcl = coefficient_slope(aero::lift_coefficient, a);
         let cd = aero::drag_coefficient(a);
         let cl = aero::lift_coefficient(a);
         let q = self.half_rho_beta;
@@ -314,6 +311,12 @@ impl WingModel {
             (a.sin(), a.cos() * da),
         ]
     }
+}
+
+/// The slope of an aerodynamic coefficient `f(α)`, by a central difference of step 10⁻⁶ rad.
+fn coefficient_slope(f: impl Fn(f64) -> f64, alpha: f64) -> f64 {
+    let eps = 1e-6;
+    (f(alpha + eps) - f(alpha - eps)) / (2.0 * eps)
 }
 
 /// `v · sign(s)` (for `s = ±0` the sign of the zero) by flipping the sign bit: the odd
@@ -538,11 +541,11 @@ impl SensorFilter {
         } else {
             ([[0.0, 1.0], [-omega * omega, -std::f64::consts::SQRT_2 * omega]], [0.0, omega * omega])
         };
-        let HermiteStep { phi, values, .. } = HermiteStep::new(a, b, h);
+        let HermiteStep { mut phi, values, .. } = HermiteStep::new(a, b, h);
         let mut gamma: [[f64; 4]; 2] = std::array::from_fn(|i| std::array::from_fn(|j| values[j][i]));
-        // A first-order filter has one state: its second stays exactly 0.
-        let phi = if order == 1 { [[phi[0][0], 0.0], [0.0, 0.0]] } else { phi };
         if order == 1 {
+            // A first-order filter has one state: its second stays exactly 0.
+            phi = [[phi[0][0], 0.0], [0.0, 0.0]];
             gamma[1] = [0.0; 4];
         }
         SensorFilter { phi, gamma }
@@ -954,9 +957,7 @@ impl Plant {
                 let alpha_rate = 0.25 * PI * cs.signum() * sn * omega;
                 let q = wing.half_rho_beta;
                 let cl = aero::lift_coefficient(alpha);
-                let eps = 1e-6;
-                let dcl =
-                    (aero::lift_coefficient(alpha + eps) - aero::lift_coefficient(alpha - eps)) / (2.0 * eps);
+                let dcl = coefficient_slope(aero::lift_coefficient, alpha);
                 WingState {
                     alpha,
                     drag: q * aero::drag_coefficient(alpha) * phidot * phidot.abs(),
