@@ -23,8 +23,13 @@
 //!
 //! ## How the work is laid out (speed)
 //!
-//! The RK4 stages of the mechanics form one long chain of dependent arithmetic (ẋ → φ̇ → wing
-//! table → drag → ẍ, four times a step), so the run is split by what feeds back:
+//! Each RK4 stage of the mechanics needs the previous stage's result, along several chains of
+//! dependent arithmetic of about the same length: through `ẋ` to `φ̇` and the wing's drag table,
+//! through `x` to the fourbar's table and the inverse of the mass matrix, through `ẋ` to the
+//! damping forces. Shortening one of them alone changes nothing measurable (the others bound the
+//! stage: measured by cutting each out in turn), and the stage's ~180 instructions keep the
+//! core's arithmetic ports busy besides; so the run is split by what feeds back, and what does
+//! not feed back leaves the mechanics' core:
 //!
 //! - a mechanics thread integrates the mechanical states `(x, ẋ, z, ż, h)` and writes per sample
 //!   a record of what the rest needs (the logged mechanical values, and at each substep's start
@@ -761,8 +766,8 @@ enum Destination<'log, 'sink> {
 
 /// Simulates the preset under `config`; `progress` receives the completed fraction in [0, 1].
 ///
-/// One thread integrates the mechanics (the states that feed back, whose RK4 stages form one
-/// long chain of dependent arithmetic); a second runs the sensors that only listen (the output
+/// One thread integrates the mechanics (the states that feed back, whose RK4 stages are chains
+/// of dependent arithmetic); a second runs the sensors that only listen (the output
 /// filter, the wing's lift and angle of attack, the lift sensor, noise and A/D) and writes the
 /// log; a third makes the log's memory resident ahead of it (see the module docs). The sensors
 /// get the values they need in records, so the arithmetic, and every bit of the result, is the
