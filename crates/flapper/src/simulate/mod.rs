@@ -392,13 +392,7 @@ fn stream_line(dst: &mut [f64], line: &[f64; 8]) {
 
 /// What the sensor thread works with.
 struct SensorWork<'a, 'log> {
-    plant: &'a Plant,
     config: &'a SimulationConfig,
-    readout: &'a Readout,
-    filter: &'a SensorFilter,
-    lift_step: Option<&'a LiftSensorStep>,
-    /// The drive (the log's `u` column).
-    drive: &'a [f64],
     /// Record blocks from the mechanics, and the way back for the emptied buffers.
     blocks: Receiver<RecordBlock>,
     spare: Sender<Vec<f64>>,
@@ -411,36 +405,71 @@ struct SensorWork<'a, 'log> {
 /// sensor, noise, resolution and A/D of the output, and the rows of the log, from the records
 /// the mechanics hand over block by block. Nothing here can fail: every part is a linear
 /// system advanced exactly, or a reading, driven by finite mechanics (whose thread checks them).
-fn run_sensors(work: SensorWork<'_, '_>) {
+///
+/// What the sensors only read comes as arguments, not in [`SensorWork`]: the compiler then knows
+/// that the rows written cannot change it, and keeps its values instead of loading them again
+/// after every store.
+fn run_sensors(listened: Listened<'_>, work: SensorWork<'_, '_>) {
+    let Listened { plant, readout, filter, lift_step, drive } = listened;
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("fma") {
         // SAFETY: the CPU has the feature the function is compiled for.
-        return unsafe { run_sensors_fma(work) };
+        return unsafe { run_sensors_fma(plant, readout, filter, lift_step, drive, work) };
     }
-    run_sensors_specialised::<false>(work)
+    run_sensors_specialised::<false>(plant, readout, filter, lift_step, drive, work)
+}
+
+/// What the sensor thread reads besides the records: the plant, the output's reading chain, the
+/// exact steps of the output filter and of the lift sensor, and the drive (the log's `u`).
+struct Listened<'a> {
+    plant: &'a Plant,
+    readout: &'a Readout,
+    filter: &'a SensorFilter,
+    lift_step: &'a Option<LiftSensorStep>,
+    drive: &'a [f64],
 }
 
 /// [`run_sensors`] with fused multiply-add instructions (see [`Mechanics::run_block_fma`]),
 /// and the rounding instruction of SSE4.1, which `fma` implies (every CPU with FMA has it).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "fma,sse4.1")]
-fn run_sensors_fma(work: SensorWork<'_, '_>) {
-    run_sensors_specialised::<true>(work)
+fn run_sensors_fma(
+    plant: &Plant,
+    readout: &Readout,
+    filter: &SensorFilter,
+    lift_step: &Option<LiftSensorStep>,
+    drive: &[f64],
+    work: SensorWork<'_, '_>,
+) {
+    run_sensors_specialised::<true>(plant, readout, filter, lift_step, drive, work)
 }
 
 /// The sensors with the plant's tables looked up directly where the configuration allows.
 #[inline(always)]
-fn run_sensors_specialised<const ROUNDING_INSTRUCTION: bool>(work: SensorWork<'_, '_>) {
-    let plant = work.plant;
+fn run_sensors_specialised<const ROUNDING_INSTRUCTION: bool>(
+    plant: &Plant,
+    readout: &Readout,
+    filter: &SensorFilter,
+    lift_step: &Option<LiftSensorStep>,
+    drive: &[f64],
+    work: SensorWork<'_, '_>,
+) {
+    let listened = Listened { plant, readout, filter, lift_step, drive };
     match plant.direct_tables() {
-        Some(tables) => run_sensors_body::<ROUNDING_INSTRUCTION>(work, &tables),
-        None => run_sensors_body::<ROUNDING_INSTRUCTION>(work, &AnyTables(plant)),
+        Some(tables) => run_sensors_body::<ROUNDING_INSTRUCTION>(listened, work, &tables),
+        None => run_sensors_body::<ROUNDING_INSTRUCTION>(listened, work, &AnyTables(plant)),
     }
 }
 
 #[inline(always)]
-fn run_sensors_body<const ROUNDING_INSTRUCTION: bool>(work: SensorWork<'_, '_>, tables: &impl PlantTables) {
-    let SensorWork { plant, config, readout, filter, lift_step, drive, blocks, spare, mut rows, done } = work;
+fn run_sensors_body<const ROUNDING_INSTRUCTION: bool>(
+    listened: Listened<'_>,
+    work: SensorWork<'_, '_>,
+    tables: &impl PlantTables,
+) {
+    let Listened { plant, readout, filter, lift_step, drive } = listened;
+    let lift_step = lift_step.as_ref();
+    let SensorWork { config, blocks, spare, mut rows, done } = work;
     let dt = 1.0 / config.fs_hz;
     let h = dt / config.substeps as f64;
     let stride = record::stride(config.substeps);
@@ -642,52 +671,68 @@ impl Mechanics<'_> {
         #[cfg(target_arch = "x86_64")]
         if std::is_x86_feature_detected!("fma") {
             // SAFETY: the CPU has the feature the function is compiled for.
-            return unsafe { self.run_block_fma(first, u, records, carried) };
+            return unsafe { self.run_block_fma(self.plant, self.decay, first, u, records, carried) };
         }
-        self.run_block_specialised(first, u, records, carried)
+        self.run_block_specialised(self.plant, self.decay, first, u, records, carried)
     }
 
     /// [`Mechanics::run_block`] compiled with fused multiply-add instructions (the arithmetic
     /// uses `mul_add` throughout, which is correctly rounded either way: the same bits, faster).
+    /// The plant and the decay table are arguments, not only fields of `self`: as arguments the
+    /// compiler knows that the records written cannot change them, and does not load their
+    /// coefficients again after every store (52 instructions a sample fewer).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "fma")]
     fn run_block_fma(
         &self,
+        plant: &Plant,
+        decay: &DecayTable,
         first: usize,
         u: &[f64],
         records: &mut [f64],
         carried: &mut Carried,
     ) -> std::result::Result<(), Failure> {
-        self.run_block_specialised(first, u, records, carried)
+        self.run_block_specialised(plant, decay, first, u, records, carried)
     }
 
     /// The block with the plant's tables looked up directly where the configuration allows.
     #[inline(always)]
     fn run_block_specialised(
         &self,
+        plant: &Plant,
+        decay: &DecayTable,
         first: usize,
         u: &[f64],
         records: &mut [f64],
         carried: &mut Carried,
     ) -> std::result::Result<(), Failure> {
-        match (self.plant.direct_tables(), self.plant.linear_actuator()) {
-            (Some(tables), true) => self.run_block_body::<true>(&tables, first, u, records, carried),
-            (Some(tables), false) => self.run_block_body::<false>(&tables, first, u, records, carried),
+        match (plant.direct_tables(), plant.linear_actuator()) {
+            (Some(tables), true) => {
+                self.run_block_body::<true>(plant, decay, &tables, first, u, records, carried)
+            }
+            (Some(tables), false) => {
+                self.run_block_body::<false>(plant, decay, &tables, first, u, records, carried)
+            }
             // The uncommon configurations keep one copy of the loop.
-            (None, _) => self.run_block_body::<false>(&AnyTables(self.plant), first, u, records, carried),
+            (None, _) => {
+                self.run_block_body::<false>(plant, decay, &AnyTables(plant), first, u, records, carried)
+            }
         }
     }
 
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     fn run_block_body<const LINEAR_ACTUATOR: bool>(
         &self,
+        plant: &Plant,
+        decay: &DecayTable,
         tables: &impl PlantTables,
         first: usize,
         u: &[f64],
         records: &mut [f64],
         carried: &mut Carried,
     ) -> std::result::Result<(), Failure> {
-        let (plant, decay, h) = (self.plant, self.decay, self.h);
+        let h = self.h;
         let Carried { mut mechanical, mut v } = *carried;
         let mut failure = None;
         for (r, (rec, &uk)) in records.chunks_exact_mut(self.stride).zip(u).enumerate() {
@@ -891,20 +936,11 @@ fn run<'log>(
     let (full, blocks) = std::sync::mpsc::sync_channel::<RecordBlock>(RECORD_BLOCKS_IN_FLIGHT);
     let (spare, spares) = std::sync::mpsc::channel::<Vec<f64>>();
     let (done, done_rows) = std::sync::mpsc::channel::<DoneRows>();
-    let work = SensorWork {
-        plant: &plant,
-        config,
-        readout: &readout,
-        filter: &filter,
-        lift_step: lift_step.as_ref(),
-        drive: u,
-        blocks,
-        spare,
-        rows,
-        done,
-    };
+    let listened =
+        Listened { plant: &plant, readout: &readout, filter: &filter, lift_step: &lift_step, drive: u };
+    let work = SensorWork { config, blocks, spare, rows, done };
     let (mechanics_failure, sink_failure) = std::thread::scope(|scope| {
-        let sensors = scope.spawn(move || run_sensors(work));
+        let sensors = scope.spawn(move || run_sensors(listened, work));
         let mechanics = scope.spawn(move || {
             // A fixed pool of record buffers, recycled through the sensor thread.
             let mut pool: Vec<Vec<f64>> =
