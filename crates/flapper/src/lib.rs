@@ -35,6 +35,35 @@ pub mod plant;
 pub mod preset;
 pub mod simulate;
 
+/// Which compiled copy of the hot loops runs. The loops are compiled twice, with and without
+/// fused multiply-add instructions (and SSE4.1's rounding), and the one the CPU allows is chosen
+/// at run time; the arithmetic is written so that both give the same bits (`mul_add` is correctly
+/// rounded either way). `Baseline` forces the copy for any x86-64, so tests can check that claim
+/// on a CPU that has FMA.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Compiled {
+    /// FMA where the CPU has it.
+    Detected,
+    /// The baseline x86-64 instructions only.
+    #[cfg_attr(not(test), allow(dead_code))]
+    Baseline,
+}
+
+impl Compiled {
+    /// Whether the FMA copy runs.
+    #[inline]
+    pub(crate) fn fma(self) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        {
+            self == Compiled::Detected && std::is_x86_feature_detected!("fma")
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            false
+        }
+    }
+}
+
 pub use error::{Error, Result};
 pub use excitation::{Excitation, ExcitationKind, Sweep};
 pub use linear::{equivalent_damping, linear_model, linear_model_with_damping};

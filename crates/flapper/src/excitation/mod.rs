@@ -22,6 +22,7 @@
 //! Random signals use the xoshiro256++ generator seeded from a `u64` (an algorithm fixed by its
 //! authors, so the same seed gives the same sequence on every platform and version).
 
+use crate::Compiled;
 use crate::error::{Error, Result};
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
@@ -212,6 +213,18 @@ impl Excitation {
 
     /// [`Excitation::generate`] into `u` (its length is the number of samples).
     pub fn generate_into(&self, amplitude: f64, fs_hz: f64, seed: u64, u: &mut [f64]) -> Result<()> {
+        self.generate_compiled(amplitude, fs_hz, seed, u, Compiled::Detected)
+    }
+
+    /// [`Excitation::generate_into`] by the given compiled copy of the noise filters.
+    pub(crate) fn generate_compiled(
+        &self,
+        amplitude: f64,
+        fs_hz: f64,
+        seed: u64,
+        u: &mut [f64],
+        compiled: Compiled,
+    ) -> Result<()> {
         self.validate(fs_hz)?;
         if !(amplitude.is_finite() && amplitude >= 0.0) {
             return Err(Error::Config(format!("amplitude {amplitude} V must be finite and >= 0")));
@@ -265,7 +278,7 @@ impl Excitation {
                 }
             }
             Excitation::Noise { f_min_hz, f_max_hz } => {
-                band_limited_noise(NoiseBand { f_min_hz, f_max_hz, fs_hz, seed, amplitude }, u)
+                band_limited_noise(NoiseBand { f_min_hz, f_max_hz, fs_hz, seed, amplitude }, u, compiled)
             }
         }
         Ok(())
@@ -357,9 +370,9 @@ struct NoiseBand {
 
 /// Gaussian white noise through a 4th-order Butterworth low-pass at `f_max` (and a 2nd-order
 /// high-pass at `f_min` when it is above 0), scaled to RMS `amplitude` over the record.
-fn band_limited_noise(band: NoiseBand, u: &mut [f64]) {
+fn band_limited_noise(band: NoiseBand, u: &mut [f64], compiled: Compiled) {
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("fma") {
+    if compiled.fma() {
         // SAFETY: the CPU has the feature the function is compiled for.
         return unsafe { band_limited_noise_fma(band, u) };
     }

@@ -47,6 +47,7 @@
 //! `mul_add`, which is correctly rounded with or without the instruction, so the bits do not
 //! depend on the CPU either.
 
+use crate::Compiled;
 use crate::error::{Error, Result};
 use crate::excitation::{Excitation, ExcitationKind};
 use crate::log::Log;
@@ -409,10 +410,10 @@ struct SensorWork<'a, 'log> {
 /// What the sensors only read comes as arguments, not in [`SensorWork`]: the compiler then knows
 /// that the rows written cannot change it, and keeps its values instead of loading them again
 /// after every store.
-fn run_sensors(listened: Listened<'_>, work: SensorWork<'_, '_>) {
+fn run_sensors(listened: Listened<'_>, work: SensorWork<'_, '_>, compiled: Compiled) {
     let Listened { plant, readout, filter, lift_step, drive } = listened;
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("fma") {
+    if compiled.fma() {
         // SAFETY: the CPU has the feature the function is compiled for.
         return unsafe { run_sensors_fma(plant, readout, filter, lift_step, drive, work) };
     }
@@ -656,6 +657,7 @@ struct Mechanics<'a> {
     substeps: usize,
     stride: usize,
     x_range: (f64, f64),
+    compiled: Compiled,
 }
 
 impl Mechanics<'_> {
@@ -669,7 +671,7 @@ impl Mechanics<'_> {
         carried: &mut Carried,
     ) -> std::result::Result<(), Failure> {
         #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("fma") {
+        if self.compiled.fma() {
             // SAFETY: the CPU has the feature the function is compiled for.
             return unsafe { self.run_block_fma(self.plant, self.decay, first, u, records, carried) };
         }
@@ -818,6 +820,16 @@ enum Destination<'log, 'sink> {
 /// get the values they need in records, so the arithmetic, and every bit of the result, is the
 /// same as in one thread.
 pub fn simulate(preset: &Preset, config: &SimulationConfig, progress: &mut dyn FnMut(f64)) -> Result<Log> {
+    simulate_compiled(preset, config, progress, Compiled::Detected)
+}
+
+/// [`simulate`] by the given compiled copy of the hot loops.
+fn simulate_compiled(
+    preset: &Preset,
+    config: &SimulationConfig,
+    progress: &mut dyn FnMut(f64),
+    compiled: Compiled,
+) -> Result<Log> {
     config.validate()?;
     let n = config.samples();
     // The log's columns are fresh memory whose first touch costs a page fault per 4 KiB (on a
@@ -850,7 +862,7 @@ pub fn simulate(preset: &Preset, config: &SimulationConfig, progress: &mut dyn F
         });
         let drive =
             move || u_ready.recv().map_err(|_| Error::Config("the page-populating thread stopped".into()));
-        run(preset, config, drive, Destination::Log(log_blocks), progress)
+        run(preset, config, drive, Destination::Log(log_blocks), progress, compiled)
     })?;
     columns[u_column] = u;
     let mut log = Log::from_columns(&COLUMNS, columns);
@@ -874,7 +886,7 @@ pub fn simulate_to(
         make_resident(u);
         Ok(u)
     };
-    run(preset, config, drive, Destination::Sink(sink), progress)?;
+    run(preset, config, drive, Destination::Sink(sink), progress, Compiled::Detected)?;
     Ok(sidecar(preset, config))
 }
 
@@ -888,6 +900,7 @@ fn run<'log>(
     drive: impl FnOnce() -> Result<&'log mut [f64]> + Send,
     destination: Destination<'log, '_>,
     progress: &mut dyn FnMut(f64),
+    compiled: Compiled,
 ) -> Result<()> {
     let n = config.samples();
     let dt = 1.0 / config.fs_hz;
@@ -896,7 +909,13 @@ fn run<'log>(
     let (prepared, drive) = std::thread::scope(|scope| {
         let generated = scope.spawn(move || -> Result<&'log mut [f64]> {
             let drive = drive()?;
-            config.excitation.generate_into(config.amplitude_v, config.fs_hz, config.seed, drive)?;
+            config.excitation.generate_compiled(
+                config.amplitude_v,
+                config.fs_hz,
+                config.seed,
+                drive,
+                compiled,
+            )?;
             Ok(drive)
         });
         let prepared = Plant::new(preset).map(|plant| {
@@ -921,7 +940,7 @@ fn run<'log>(
     let decay = plant.decay_table(h, substeps);
     let stride = record::stride(substeps);
     let mechanics =
-        Mechanics { plant: &plant, decay: &decay, dt, h, substeps, stride, x_range: (x_lo, x_hi) };
+        Mechanics { plant: &plant, decay: &decay, dt, h, substeps, stride, x_range: (x_lo, x_hi), compiled };
     let mut carried = Carried { mechanical, v };
     let (rows, mut sink, pool) = match destination {
         Destination::Log(resident) => (Rows::Log { resident, current: Vec::new() }, None, None),
@@ -940,7 +959,7 @@ fn run<'log>(
         Listened { plant: &plant, readout: &readout, filter: &filter, lift_step: &lift_step, drive: u };
     let work = SensorWork { config, blocks, spare, rows, done };
     let (mechanics_failure, sink_failure) = std::thread::scope(|scope| {
-        let sensors = scope.spawn(move || run_sensors(listened, work));
+        let sensors = scope.spawn(move || run_sensors(listened, work, compiled));
         let mechanics = scope.spawn(move || {
             // A fixed pool of record buffers, recycled through the sensor thread.
             let mut pool: Vec<Vec<f64>> =
@@ -1054,6 +1073,43 @@ mod tests {
     use crate::preset::LiftSensor;
     use proptest::prelude::*;
     use serde_json::Value;
+
+    /// The copy of the hot loops compiled for any x86-64 (multiply-adds by the C library's
+    /// correctly rounded `fma`, rounding by integer conversions) gives the same log, bit for bit,
+    /// as the copy the CPU chooses (FMA and SSE4.1 instructions where it has them), in every
+    /// configuration the loops specialise: direct tables with the linear or the nonlinear
+    /// actuator, the prescribed wing (general lookups), several substeps, the actuator bench.
+    #[test]
+    fn both_compiled_copies_give_the_same_bits() {
+        use crate::preset::{BoucWen, WingRotation};
+        let hmf = Preset::builtin("hmf-2011").unwrap();
+        let mut nonlinear = hmf.clone();
+        nonlinear.plant.hysteresis = Some(BoucWen { a: 0.1, beta_per_v: 0.03, gamma_per_v: 0.01 });
+        nonlinear.plant.softening = Some(0.3);
+        nonlinear.plant.force_saturation = Some(0.05);
+        let mut prescribed = hmf.clone();
+        prescribed.plant.wing_rotation = WingRotation::Prescribed { frequency_hz: 100.0, phase_rad: 0.3 };
+        let bench = Preset::builtin("actuator-bench").unwrap();
+        let cases = [
+            ("hmf-2011 noise", &hmf, ExcitationKind::Noise, 1),
+            ("hmf-2011 noise, 3 substeps", &hmf, ExcitationKind::Noise, 3),
+            ("nonlinear actuator, sine", &nonlinear, ExcitationKind::Sine, 1),
+            ("prescribed wing, chirp", &prescribed, ExcitationKind::Chirp, 2),
+            ("actuator bench, noise", &bench, ExcitationKind::Noise, 1),
+        ];
+        for (label, preset, kind, substeps) in cases {
+            let mut config = SimulationConfig::for_kind(preset, kind);
+            config.duration_s = 0.15;
+            config.substeps = substeps;
+            let detected = simulate_compiled(preset, &config, &mut |_| {}, Compiled::Detected).unwrap();
+            let baseline = simulate_compiled(preset, &config, &mut |_| {}, Compiled::Baseline).unwrap();
+            for name in COLUMNS {
+                let (a, b) = (detected.column(name).unwrap(), baseline.column(name).unwrap());
+                let differing = a.iter().zip(b).position(|(x, y)| x.to_bits() != y.to_bits());
+                assert_eq!(differing, None, "{label}: column {name} differs at row {differing:?}");
+            }
+        }
+    }
 
     /// Over several record and log blocks and a partial last group of rows, two runs give the
     /// same log bit for bit (the threads' timing does not enter), and every row is written.
