@@ -45,3 +45,20 @@ fn linear_noise_100s_at_10khz(bencher: divan::Bencher) {
     cfg.duration_s = 100.0;
     bencher.bench_local(|| simulate(&preset, &cfg, &mut |_| {}).unwrap());
 }
+
+/// The host's state, to read the times above by: 10⁷ dependent floating-point multiplies (a
+/// multiply's latency, 4 cycles, each). On the 2-core VM of the README's figures, 8.7 ms
+/// (0.87 ns a multiply) was a quiet host and 9.1–12 ms a slow one, where the two threads of a
+/// run also slow each other down.
+#[divan::bench(sample_count = 5)]
+fn host_probe_dependent_multiplies() -> f64 {
+    let a = divan::black_box(1.0f64);
+    let mut f = divan::black_box(1.0f64);
+    for _ in 0..10_000_000 / 4 {
+        f *= a;
+        f *= a;
+        f *= a;
+        f *= a;
+    }
+    f
+}
