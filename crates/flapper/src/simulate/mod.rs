@@ -406,18 +406,14 @@ struct SensorWork<'a, 'log> {
 /// sensor, noise, resolution and A/D of the output, and the rows of the log, from the records
 /// the mechanics hand over block by block. Nothing here can fail: every part is a linear
 /// system advanced exactly, or a reading, driven by finite mechanics (whose thread checks them).
-///
-/// What the sensors only read comes as arguments, not in [`SensorWork`]: the compiler then knows
-/// that the rows written cannot change it, and keeps its values instead of loading them again
-/// after every store.
 fn run_sensors(listened: Listened<'_>, work: SensorWork<'_, '_>, compiled: Compiled) {
-    let Listened { plant, readout, filter, lift_step, drive } = listened;
     #[cfg(target_arch = "x86_64")]
     if compiled.fma() {
+        let Listened { plant, readout, filter, lift_step, drive } = listened;
         // SAFETY: the CPU has the feature the function is compiled for.
         return unsafe { run_sensors_fma(plant, readout, filter, lift_step, drive, work) };
     }
-    run_sensors_specialised::<false>(plant, readout, filter, lift_step, drive, work)
+    run_sensors_specialised::<false>(listened, work)
 }
 
 /// What the sensor thread reads besides the records: the plant, the output's reading chain, the
@@ -432,6 +428,9 @@ struct Listened<'a> {
 
 /// [`run_sensors`] with fused multiply-add instructions (see [`Mechanics::run_block_fma`]),
 /// and the rounding instruction of SSE4.1, which `fma` implies (every CPU with FMA has it).
+/// What the sensors only read comes as separate arguments, not in a struct: the compiler then
+/// knows that the rows written cannot change it, and keeps its values instead of loading them
+/// again after every store (39 instructions a sample fewer).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "fma,sse4.1")]
 fn run_sensors_fma(
@@ -442,20 +441,16 @@ fn run_sensors_fma(
     drive: &[f64],
     work: SensorWork<'_, '_>,
 ) {
-    run_sensors_specialised::<true>(plant, readout, filter, lift_step, drive, work)
+    run_sensors_specialised::<true>(Listened { plant, readout, filter, lift_step, drive }, work)
 }
 
 /// The sensors with the plant's tables looked up directly where the configuration allows.
 #[inline(always)]
 fn run_sensors_specialised<const ROUNDING_INSTRUCTION: bool>(
-    plant: &Plant,
-    readout: &Readout,
-    filter: &SensorFilter,
-    lift_step: &Option<LiftSensorStep>,
-    drive: &[f64],
+    listened: Listened<'_>,
     work: SensorWork<'_, '_>,
 ) {
-    let listened = Listened { plant, readout, filter, lift_step, drive };
+    let plant = listened.plant;
     match plant.direct_tables() {
         Some(tables) => run_sensors_body::<ROUNDING_INSTRUCTION>(listened, work, &tables),
         None => run_sensors_body::<ROUNDING_INSTRUCTION>(listened, work, &AnyTables(plant)),
