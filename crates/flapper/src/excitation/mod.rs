@@ -10,7 +10,9 @@
 //!   `φ_k = −πk(k−1)/K`, the lines `f_k` the multiples of `1/period` inside `[f_min, f_max]`.
 //!   Schroeder's phases give a low crest factor (peak/RMS ≈ √2 instead of up to √(2K) for zero
 //!   phases); `c` scales the peak over one period to `A`. The signal is periodic, so an integer
-//!   number of periods has no leakage.
+//!   number of periods has no leakage. It is generated as the inverse DFT of its line spectrum
+//!   (`e^{iφ_k}` at bin `f_k·period`, zero elsewhere) over one period, repeated: O(N + M log M)
+//!   for `M` samples a period, not O(N·K) for `K` lines (see `multisine`).
 //! - **prbs**: a maximum-length sequence from an `n`-bit Fibonacci linear-feedback shift
 //!   register (period `2ⁿ−1`), each bit held for `clock_divider` samples, mapped to `±A`. Its
 //!   spectrum is flat to within 3 dB up to about `0.44·fs/clock_divider`.
@@ -184,7 +186,7 @@ impl Excitation {
                 if !(period_s > 0.0 && period_s.is_finite()) {
                     return bad(format!("multisine: period {period_s} s must be > 0"));
                 }
-                let lines = multisine_lines(f_min_hz, f_max_hz, period_s);
+                let lines = multisine_harmonics(f_min_hz, f_max_hz, period_s);
                 if lines.is_empty() {
                     return bad(format!(
                         "multisine: no multiple of 1/{period_s} Hz lies in [{f_min_hz}, {f_max_hz}] Hz"
@@ -254,21 +256,7 @@ impl Excitation {
                 }
             }
             Excitation::Multisine { f_min_hz, f_max_hz, period_s } => {
-                let lines = multisine_lines(f_min_hz, f_max_hz, period_s);
-                let kk = lines.len() as f64;
-                let phases: Vec<f64> =
-                    (1..=lines.len()).map(|k| -PI * (k as f64) * (k as f64 - 1.0) / kk).collect();
-                let value = |t: f64| -> f64 {
-                    lines.iter().zip(&phases).map(|(f, p)| (2.0 * PI * f * t + p).cos()).sum()
-                };
-                // The peak over one period, sampled finely (at least 8 points per period of the top line).
-                let fine = ((period_s * f_max_hz * 16.0).ceil() as usize).max(64);
-                let peak =
-                    (0..fine).map(|j| value(j as f64 * period_s / fine as f64).abs()).fold(0.0_f64, f64::max);
-                let scale = if peak > 0.0 { amplitude / peak } else { 0.0 };
-                for (k, v) in u.iter_mut().enumerate() {
-                    *v = scale * value(k as f64 * dt);
-                }
+                multisine(MultisineBand { f_min_hz, f_max_hz, period_s, fs_hz, amplitude }, u)
             }
             Excitation::Prbs { register_bits, clock_divider } => {
                 let bits = prbs_bits(register_bits, seed, n.div_ceil(clock_divider as usize));
@@ -285,12 +273,208 @@ impl Excitation {
     }
 }
 
-/// The multisine's lines: multiples of `1/period` in `[f_min, f_max]` (excluding DC).
-fn multisine_lines(f_min: f64, f_max: f64, period: f64) -> Vec<f64> {
+/// A multisine's band, period, sampling rate (Hz, s) and peak amplitude (V).
+#[derive(Clone, Copy)]
+struct MultisineBand {
+    f_min_hz: f64,
+    f_max_hz: f64,
+    period_s: f64,
+    fs_hz: f64,
+    amplitude: f64,
+}
+
+/// The Schroeder multisine into `u` (see the module docs for the formula).
+///
+/// With the lines at the harmonics `b·f₀` (`f₀ = 1/period`) the unscaled signal
+/// `s(t) = Σ_i cos(2π b_i t/P + φ_i)` is the real part of an inverse DFT: sampled at `t_j = jP/M`,
+/// `s_j = Re Σ_b X_b e^{2πi bj/M}` with `X_{b_i} = e^{iφ_i}` and zero elsewhere, exact as long as
+/// `M > b_max` (no line wraps round). So
+///
+/// - the peak over one period is read off an inverse FFT on a fine grid (a power of two, at
+///   least 16 points per period of the top line, as the direct evaluation used);
+/// - when a period is a whole number of samples `M = P·f_s`, one period is an inverse FFT of
+///   size `M` (`M > 2 b_max` by the Nyquist check) and the record repeats it: O(M log M + N)
+///   instead of O(N·K) for `K` lines;
+/// - otherwise (a period that is not a whole number of samples) each sample is the direct sum.
+///
+/// The scale is `A` over the larger of the fine grid's peak and the samples' (of the period, or
+/// of the record when the samples do not repeat), so no sample exceeds `A`.
+fn multisine(band: MultisineBand, u: &mut [f64]) {
+    let MultisineBand { f_min_hz, f_max_hz, period_s, fs_hz, amplitude } = band;
+    let lines = multisine_harmonics(f_min_hz, f_max_hz, period_s);
+    let phases = schroeder_phases(lines.len());
+    let b_max = *lines.last().expect("validated: at least one line") as usize;
+    // One period, evaluated at `size` equally spaced points by an inverse DFT.
+    let period_on = |size: usize| -> Vec<f64> {
+        let mut spectrum = vec![Complex::ZERO; size];
+        for (&b, &phi) in lines.iter().zip(&phases) {
+            spectrum[b as usize] = Complex::from_angle(phi);
+        }
+        dft(&mut spectrum, Direction::Inverse);
+        spectrum.into_iter().map(|c| c.re).collect()
+    };
+    let fine = ((period_s * f_max_hz * 16.0).ceil() as usize).max(64).max(16 * b_max).next_power_of_two();
+    let peak_of = |v: &[f64]| v.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+    let fine_peak = peak_of(&period_on(fine));
+    let samples_per_period = period_s * fs_hz;
+    let whole = samples_per_period.round();
+    if whole >= 1.0 && (samples_per_period - whole).abs() <= 1e-9 * samples_per_period {
+        let m = whole as usize;
+        let one_period = period_on(m);
+        let peak = fine_peak.max(peak_of(&one_period));
+        let scale = if peak > 0.0 { amplitude / peak } else { 0.0 };
+        for chunk in u.chunks_mut(m) {
+            for (v, s) in chunk.iter_mut().zip(&one_period) {
+                *v = scale * s;
+            }
+        }
+    } else {
+        let f0 = 1.0 / period_s;
+        let value = |t: f64| -> f64 {
+            lines.iter().zip(&phases).map(|(&b, p)| (2.0 * PI * b as f64 * f0 * t + p).cos()).sum()
+        };
+        let dt = 1.0 / fs_hz;
+        for (k, v) in u.iter_mut().enumerate() {
+            *v = value(k as f64 * dt);
+        }
+        let peak = fine_peak.max(peak_of(u));
+        let scale = if peak > 0.0 { amplitude / peak } else { 0.0 };
+        u.iter_mut().for_each(|v| *v *= scale);
+    }
+}
+
+/// The multisine's harmonic numbers `b` (lines at `b/period`) in `[f_min, f_max]`, DC excluded.
+fn multisine_harmonics(f_min: f64, f_max: f64, period: f64) -> Vec<u64> {
     let f0 = 1.0 / period;
     let first = ((f_min / f0).ceil() as u64).max(1);
     let last = (f_max / f0).floor() as u64;
-    (first..=last).map(|k| k as f64 * f0).collect()
+    (first..=last).collect()
+}
+
+/// Schroeder's phases `φ_k = −πk(k−1)/K`, `k = 1..=K`.
+fn schroeder_phases(count: usize) -> Vec<f64> {
+    let kk = count as f64;
+    (1..=count).map(|k| -PI * (k as f64) * (k as f64 - 1.0) / kk).collect()
+}
+
+/// A complex number, for the multisine's DFT.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Complex {
+    re: f64,
+    im: f64,
+}
+
+impl Complex {
+    const ZERO: Complex = Complex { re: 0.0, im: 0.0 };
+
+    fn from_angle(theta: f64) -> Complex {
+        let (im, re) = theta.sin_cos();
+        Complex { re, im }
+    }
+
+    fn mul(self, o: Complex) -> Complex {
+        Complex { re: self.re * o.re - self.im * o.im, im: self.re * o.im + self.im * o.re }
+    }
+
+    fn add(self, o: Complex) -> Complex {
+        Complex { re: self.re + o.re, im: self.im + o.im }
+    }
+
+    fn sub(self, o: Complex) -> Complex {
+        Complex { re: self.re - o.re, im: self.im - o.im }
+    }
+
+    fn conj(self) -> Complex {
+        Complex { re: self.re, im: -self.im }
+    }
+}
+
+/// The sign of the DFT's exponent: forward `X_b = Σ x_j e^{−2πi bj/n}`, inverse with `+`
+/// (unnormalised both ways).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Direction {
+    Forward,
+    Inverse,
+}
+
+impl Direction {
+    fn sign(self) -> f64 {
+        match self {
+            Direction::Forward => -1.0,
+            Direction::Inverse => 1.0,
+        }
+    }
+}
+
+/// The DFT of `x` in place, of any length: radix-2 for a power of two, otherwise Bluestein's
+/// chirp z-transform (`bj = (b² + j² − (b−j)²)/2` turns the DFT into a convolution with the chirp
+/// `e^{iπ sign k²/n}`, done by power-of-two FFTs), O(n log n) either way.
+fn dft(x: &mut [Complex], direction: Direction) {
+    let n = x.len();
+    if n <= 1 {
+        return;
+    }
+    if n.is_power_of_two() {
+        return fft_radix2(x, direction);
+    }
+    // The chirp w_k = e^{iπ sign k²/n}, with k² reduced mod 2n so the angle stays accurate.
+    let chirp: Vec<Complex> = (0..n as u128)
+        .map(|k| {
+            let k2 = (k * k) % (2 * n as u128);
+            Complex::from_angle(direction.sign() * PI * k2 as f64 / n as f64)
+        })
+        .collect();
+    let m = (2 * n - 1).next_power_of_two();
+    let mut a = vec![Complex::ZERO; m];
+    for ((a, &x), &w) in a.iter_mut().zip(x.iter()).zip(&chirp) {
+        *a = x.mul(w);
+    }
+    let mut b = vec![Complex::ZERO; m];
+    b[0] = chirp[0].conj();
+    for k in 1..n {
+        b[k] = chirp[k].conj();
+        b[m - k] = chirp[k].conj();
+    }
+    fft_radix2(&mut a, Direction::Forward);
+    fft_radix2(&mut b, Direction::Forward);
+    for (a, b) in a.iter_mut().zip(&b) {
+        *a = a.mul(*b);
+    }
+    fft_radix2(&mut a, Direction::Inverse);
+    let inv_m = 1.0 / m as f64;
+    for ((x, a), w) in x.iter_mut().zip(&a).zip(&chirp) {
+        let c = a.mul(*w);
+        *x = Complex { re: c.re * inv_m, im: c.im * inv_m };
+    }
+}
+
+/// The iterative radix-2 Cooley–Tukey FFT (unnormalised); `x.len()` a power of two.
+fn fft_radix2(x: &mut [Complex], direction: Direction) {
+    let n = x.len();
+    let bits = n.trailing_zeros();
+    for i in 0..n {
+        let j = i.reverse_bits() >> (usize::BITS - bits);
+        if j > i {
+            x.swap(i, j);
+        }
+    }
+    let mut len = 2;
+    while len <= n {
+        let half = len / 2;
+        // Twiddles from the angle directly (not by repeated multiplication), for accuracy.
+        let twiddles: Vec<Complex> = (0..half)
+            .map(|k| Complex::from_angle(direction.sign() * 2.0 * PI * k as f64 / len as f64))
+            .collect();
+        for block in x.chunks_exact_mut(len) {
+            let (lo, hi) = block.split_at_mut(half);
+            for ((a, b), w) in lo.iter_mut().zip(hi.iter_mut()).zip(&twiddles) {
+                let t = b.mul(*w);
+                *b = a.sub(t);
+                *a = a.add(t);
+            }
+        }
+        len *= 2;
+    }
 }
 
 /// Feedback taps (1-based bit positions) of maximum-length Fibonacci LFSRs
@@ -594,5 +778,95 @@ mod tests {
         let e = Excitation::Noise { f_min_hz: 0.0, f_max_hz: 6000.0 };
         let err = e.generate(1.0, 10_000.0, 10, 0).unwrap_err().to_string();
         assert!(err.contains("Nyquist"), "{err}");
+    }
+
+    /// The direct sum `Σ cos(2π f_k t + φ_k)` at `t = k/fs`, unscaled.
+    fn multisine_direct(f_min: f64, f_max: f64, period: f64, fs: f64, n: usize) -> Vec<f64> {
+        let lines = multisine_harmonics(f_min, f_max, period);
+        let phases = schroeder_phases(lines.len());
+        (0..n)
+            .map(|k| {
+                let t = k as f64 / fs;
+                lines.iter().zip(&phases).map(|(&b, p)| (2.0 * PI * b as f64 / period * t + p).cos()).sum()
+            })
+            .collect()
+    }
+
+    /// The forward DFT by its definition, O(n²), independent of the FFT under test.
+    fn naive_dft(u: &[f64]) -> Vec<(f64, f64)> {
+        let n = u.len();
+        (0..n)
+            .map(|b| {
+                u.iter().enumerate().fold((0.0, 0.0), |(re, im), (j, &v)| {
+                    let theta = -2.0 * PI * ((b * j) % n) as f64 / n as f64;
+                    (re + v * theta.cos(), im + v * theta.sin())
+                })
+            })
+            .collect()
+    }
+
+    #[test]
+    fn multisine_spectrum_is_flat_on_the_lines_and_zero_elsewhere() {
+        // (f_min, f_max, period, fs): 100 samples a period (Bluestein), 128 (radix 2).
+        for (f_min, f_max, period, fs) in [(10.0, 400.0, 0.1, 1000.0), (20.0, 300.0, 0.128, 1000.0)] {
+            let e = Excitation::Multisine { f_min_hz: f_min, f_max_hz: f_max, period_s: period };
+            let m = (period * fs).round() as usize;
+            let amplitude = 1.5;
+            let u = e.generate(amplitude, fs, 3 * m + 7, 0).unwrap();
+            // Periodic with the period, and peak at most the amplitude.
+            for k in m..u.len() {
+                assert!((u[k] - u[k - m]).abs() < 1e-12, "period, sample {k}");
+            }
+            let peak = u.iter().fold(0.0_f64, |p, v| p.max(v.abs()));
+            assert!(peak <= amplitude * (1.0 + 1e-12) && peak > 0.9 * amplitude, "peak {peak}");
+            let spectrum = naive_dft(&u[..m]);
+            let harmonics = multisine_harmonics(f_min, f_max, period);
+            let phases = schroeder_phases(harmonics.len());
+            let line_magnitude = (spectrum[harmonics[0] as usize].0).hypot(spectrum[harmonics[0] as usize].1);
+            assert!(line_magnitude > 0.1 * amplitude * m as f64 / 2.0, "{line_magnitude}");
+            for (b, &(re, im)) in spectrum.iter().enumerate().take(m / 2 + 1) {
+                let magnitude = re.hypot(im);
+                match harmonics.iter().position(|&h| h as usize == b) {
+                    Some(i) => {
+                        assert!(
+                            (magnitude - line_magnitude).abs() < 1e-9 * line_magnitude,
+                            "line {b}: {magnitude} vs {line_magnitude}"
+                        );
+                        // The phase is Schroeder's.
+                        let d = (im.atan2(re) - phases[i]).rem_euclid(2.0 * PI);
+                        assert!(d.min(2.0 * PI - d) < 1e-9, "line {b}: phase off by {d}");
+                    }
+                    None => assert!(magnitude < 1e-9 * line_magnitude, "bin {b} not a line: {magnitude}"),
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn multisine_is_the_scaled_direct_sum() {
+        // A whole number of samples a period (the inverse-FFT path) and not (the direct path).
+        for (f_min, f_max, period, fs) in [(10.0, 1000.0, 0.1, 10_000.0), (10.0, 400.0, 0.1234, 1000.0)] {
+            let e = Excitation::Multisine { f_min_hz: f_min, f_max_hz: f_max, period_s: period };
+            let n = 2500;
+            let u = e.generate(2.0, fs, n, 0).unwrap();
+            let d = multisine_direct(f_min, f_max, period, fs, n);
+            let c = u.iter().zip(&d).map(|(u, d)| u * d).sum::<f64>() / d.iter().map(|d| d * d).sum::<f64>();
+            let worst = u.iter().zip(&d).map(|(u, d)| (u - c * d).abs()).fold(0.0_f64, f64::max);
+            assert!(worst < 1e-10, "fs {fs}: off the direct sum by {worst}");
+            let peak = u.iter().fold(0.0_f64, |p, v| p.max(v.abs()));
+            assert!(peak <= 2.0 * (1.0 + 1e-12) && peak > 1.8, "peak {peak}");
+        }
+    }
+
+    #[test]
+    fn the_dft_of_any_length_matches_its_definition() {
+        for n in [1usize, 2, 3, 7, 16, 100, 127] {
+            let x: Vec<f64> = (0..n).map(|j| ((j * j + 3) % 11) as f64 - 5.0).collect();
+            let mut c: Vec<Complex> = x.iter().map(|&re| Complex { re, im: 0.0 }).collect();
+            dft(&mut c, Direction::Forward);
+            for (got, want) in c.iter().zip(naive_dft(&x)) {
+                assert!((got.re - want.0).abs() < 1e-9 && (got.im - want.1).abs() < 1e-9, "n = {n}");
+            }
+        }
     }
 }
