@@ -14,6 +14,7 @@
 pub mod convert;
 pub mod error;
 pub mod freq;
+pub mod input;
 pub mod lyapunov;
 pub mod matfun;
 pub mod metrics;

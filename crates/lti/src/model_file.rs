@@ -93,13 +93,8 @@ impl Model {
 
     /// Parses a model file's text. Errors name the key (or JSON line and column) and the problem.
     pub fn from_json_str(text: &str) -> Result<Self> {
-        let value: Value = serde_json::from_str(text).map_err(|e| {
-            // serde_json's message ends with the position again; say it once.
-            let full = e.to_string();
-            let suffix = format!(" at line {} column {}", e.line(), e.column());
-            let what = full.strip_suffix(&suffix).unwrap_or(&full);
-            Error::ModelFile(format!("invalid JSON at line {}, column {}: {what}", e.line(), e.column()))
-        })?;
+        // Strict: a key given twice is an error naming it (serde_json would keep the last).
+        let value: Value = crate::input::parse_strict(text).map_err(|e| Error::ModelFile(e.to_string()))?;
         let Value::Object(obj) = value else {
             return Err(Error::ModelFile("expected a JSON object at the top level".into()));
         };
@@ -109,7 +104,8 @@ impl Model {
     fn from_object(obj: &Map<String, Value>) -> Result<Self> {
         if let Some(k) = obj.keys().find(|k| !KNOWN_KEYS.contains(&k.as_str())) {
             return Err(Error::ModelFile(format!(
-                "unknown key `{k}` (known keys: {})",
+                "unknown key `{}` (known keys: {})",
+                crate::input::quote(k),
                 KNOWN_KEYS.join(", ")
             )));
         }
@@ -117,7 +113,10 @@ impl Model {
             None => {}
             Some(Value::String(s)) if s == FORMAT => {}
             Some(other) => {
-                return Err(Error::ModelFile(format!("key `format`: expected \"{FORMAT}\", got {other}")));
+                return Err(Error::ModelFile(format!(
+                    "key `format`: expected \"{FORMAT}\", got {}",
+                    excerpt(other)
+                )));
             }
         }
         let dt = match obj.get("dt") {
@@ -126,7 +125,8 @@ impl Model {
                 Some(t) if t.is_finite() && t > 0.0 => Some(t),
                 _ => {
                     return Err(Error::ModelFile(format!(
-                        "key `dt`: expected a positive number of seconds or null, got {v}"
+                        "key `dt`: expected a positive number of seconds or null, got {}",
+                        excerpt(v)
                     )));
                 }
             },
@@ -146,6 +146,17 @@ impl Model {
         // Sizes: n from a; m from b (or from d when n = 0); p from c (or from d when n = 0).
         let m = if n > 0 { b.first().map_or(0, Vec::len) } else { d.first().map_or(0, Vec::len) };
         let p = if n > 0 { c.len() } else { d.len() };
+        if n == 0 && m == 0 && p == 0 {
+            return Err(Error::ModelFile(
+                "keys `a`, `b`, `c`, `d` are all empty: a model needs at least one state or a static gain `d`".into(),
+            ));
+        }
+        if p == 0 {
+            return Err(Error::ModelFile(format!(
+                "key `{}`: the model has no outputs (no rows)",
+                if n > 0 { "c" } else { "d" }
+            )));
+        }
         let a = to_mat("a", &a, n, n, "the state matrix is n×n")?;
         let b = to_mat("b", &b, n, m, "n×m: one row per state of `a`")?;
         let c = to_mat("c", &c, p, n, "p×n: one column per state of `a`")?;
@@ -175,7 +186,8 @@ impl Model {
             }
             Some(v) => {
                 return Err(Error::ModelFile(format!(
-                    "key `noise_covariance`: expected an object with q, r, s, got {v}"
+                    "key `noise_covariance`: expected an object with q, r, s, got {}",
+                    excerpt(v)
                 )));
             }
         };
@@ -197,7 +209,9 @@ impl Model {
         let label = match obj.get("label") {
             None | Some(Value::Null) => None,
             Some(Value::String(s)) => Some(s.clone()),
-            Some(v) => return Err(Error::ModelFile(format!("key `label`: expected a string, got {v}"))),
+            Some(v) => {
+                return Err(Error::ModelFile(format!("key `label`: expected a string, got {}", excerpt(v))));
+            }
         };
         let provenance = obj.get("provenance").cloned().unwrap_or(Value::Null);
         Ok(Self { system, kalman_gain, noise_covariance, x0, inputs, outputs, label, provenance })
@@ -255,29 +269,52 @@ fn matrix_value(v: Option<&Value>, key: &str) -> Result<Vec<Vec<f64>>> {
         Error::ModelFile(format!("missing key `{key}` (a matrix, as nested arrays of rows)"))
     })?;
     let Value::Array(rows) = v else {
-        return Err(Error::ModelFile(format!("key `{key}`: expected an array of rows, got {v}")));
+        return Err(Error::ModelFile(format!("key `{key}`: expected an array of rows, got {}", excerpt(v))));
     };
     rows.iter()
         .enumerate()
         .map(|(i, row)| {
             let Value::Array(entries) = row else {
-                return Err(Error::ModelFile(format!("key `{key}`: row {} is not an array: {row}", i + 1)));
+                return Err(Error::ModelFile(format!(
+                    "key `{key}`: row {} is not an array: {}",
+                    i + 1,
+                    excerpt(row)
+                )));
             };
             entries
                 .iter()
                 .enumerate()
                 .map(|(j, e)| {
-                    e.as_f64().filter(|x| x.is_finite()).ok_or_else(|| {
-                        Error::ModelFile(format!(
-                            "key `{key}`: entry at row {}, column {} is not a finite number: {e}",
-                            i + 1,
-                            j + 1
-                        ))
-                    })
+                    let at = || format!("key `{key}`: entry at row {}, column {}", i + 1, j + 1);
+                    let x = e.as_f64().filter(|x| x.is_finite()).ok_or_else(|| {
+                        Error::ModelFile(format!("{} is not a finite number: {}", at(), excerpt(e)))
+                    })?;
+                    check_magnitude(x, at)
                 })
                 .collect()
         })
         .collect()
+}
+
+/// The largest magnitude a model entry may have: the poles, responses and Gramians computed from a
+/// model square and sum its entries, and `1e308` in `A` would overflow them into nonsense (a pole
+/// at `z = 1` that does not exist). No physical model in SI units comes near it.
+pub const MAX_ENTRY_MAGNITUDE: f64 = 1e100;
+
+fn check_magnitude(x: f64, at: impl Fn() -> String) -> Result<f64> {
+    if x.abs() > MAX_ENTRY_MAGNITUDE {
+        return Err(Error::ModelFile(format!(
+            "{} is {x:e}, beyond the ±{MAX_ENTRY_MAGNITUDE:e} a model entry may have (the poles and \
+             responses computed from it would overflow)",
+            at()
+        )));
+    }
+    Ok(x)
+}
+
+/// A JSON value as an error quotes it (at most [`crate::input::QUOTE_MAX_CHARS`] characters).
+fn excerpt(v: &Value) -> String {
+    crate::input::quote(&v.to_string())
 }
 
 fn to_mat(key: &str, rows: &[Vec<f64>], nrows: usize, ncols: usize, why: &str) -> Result<Mat<f64>> {
@@ -310,15 +347,20 @@ fn to_mat(key: &str, rows: &[Vec<f64>], nrows: usize, ncols: usize, why: &str) -
 
 fn number_array(v: &Value, key: &str) -> Result<Vec<f64>> {
     let Value::Array(items) = v else {
-        return Err(Error::ModelFile(format!("key `{key}`: expected an array of numbers, got {v}")));
+        return Err(Error::ModelFile(format!(
+            "key `{key}`: expected an array of numbers, got {}",
+            excerpt(v)
+        )));
     };
     items
         .iter()
         .enumerate()
         .map(|(i, e)| {
-            e.as_f64().filter(|x| x.is_finite()).ok_or_else(|| {
-                Error::ModelFile(format!("key `{key}`: entry {} is not a finite number: {e}", i + 1))
-            })
+            let at = || format!("key `{key}`: entry {}", i + 1);
+            let x = e.as_f64().filter(|x| x.is_finite()).ok_or_else(|| {
+                Error::ModelFile(format!("{} is not a finite number: {}", at(), excerpt(e)))
+            })?;
+            check_magnitude(x, at)
         })
         .collect()
 }
@@ -341,7 +383,9 @@ fn names(obj: &Map<String, Value>, key: &str, count: usize, prefix: &str) -> Res
             }
             Ok(names)
         }
-        Some(v) => Err(Error::ModelFile(format!("key `{key}`: expected an array of strings, got {v}"))),
+        Some(v) => {
+            Err(Error::ModelFile(format!("key `{key}`: expected an array of strings, got {}", excerpt(v))))
+        }
     }
 }
 
@@ -398,6 +442,35 @@ mod tests {
             let err = Model::from_json_str(text).unwrap_err().to_string();
             assert!(err.contains(needle), "{text}: {err}");
         }
+    }
+
+    #[test]
+    fn nonsense_that_parses_is_refused_with_the_key_named() {
+        let cases = [
+            (r#"{"a": [], "b": [], "c": [], "d": []}"#, "keys `a`, `b`, `c`, `d` are all empty"),
+            (r#"{"a": [[]], "b": [[]], "c": [[]], "d": [[]]}"#, "key `a`: must be square"),
+            (r#"{"a": [[0.5]], "b": [[1]], "c": [], "d": []}"#, "key `c`: the model has no outputs"),
+            (
+                r#"{"a": [[1e308]], "b": [[1]], "c": [[1]], "d": [[0]]}"#,
+                "key `a`: entry at row 1, column 1 is 1e308",
+            ),
+            (r#"{"a": [[0.5]], "b": [[1]], "c": [[1]], "d": [[0]], "x0": [-1e101]}"#, "key `x0`: entry 1"),
+            (r#"{"a": [[0.5]], "a": [[1, 2]], "b": [[1]], "c": [[1]], "d": [[0]]}"#, "key `a` appears twice"),
+            (
+                r#"{"a": [[0.5]], "b": [[1]], "c": [[1]], "d": [[0]], "noise_covariance": {"q": [[1]], "q": [[2]]}}"#,
+                "key `noise_covariance.q` appears twice",
+            ),
+        ];
+        for (text, needle) in cases {
+            let err = Model::from_json_str(text).unwrap_err().to_string();
+            assert!(err.contains(needle), "{text}: {err}");
+        }
+        let long = format!(
+            r#"{{"a": [[0.5]], "b": [[1]], "c": [[1]], "d": [[0]], "label": [{}]}}"#,
+            "1,".repeat(100_000) + "1"
+        );
+        let err = Model::from_json_str(&long).unwrap_err().to_string();
+        assert!(err.len() < 300, "{}", err.len());
     }
 
     #[test]
