@@ -57,45 +57,69 @@ pub fn data_err(e: DataError) -> CliError {
 }
 
 impl DataArgs {
-    /// The load options these flags describe; bad flag values are input errors naming the flag.
-    pub fn load_options(&self) -> CliResult<LoadOptions> {
+    /// The load options these flags describe, and where the sample time comes from in words;
+    /// bad flag values are input errors naming the flag. Without `--fs` or `--time-column` the
+    /// sample time is read from the files (a `t`/`time` column, or the sidecar `FILE.json`).
+    pub fn load_options(&self, files: &[PathBuf]) -> CliResult<(LoadOptions, String)> {
         let inputs = parse_column_list(&self.input).map_err(|e| CliError::input(format!("--input: {e}")))?;
         let outputs =
             parse_column_list(&self.output).map_err(|e| CliError::input(format!("--output: {e}")))?;
-        let time = match (&self.fs, &self.time_column) {
+        let (time, source) = match (&self.fs, &self.time_column) {
             (Some(fs), None) => {
                 if !(fs.is_finite() && *fs > 0.0) {
                     return Err(CliError::input(format!(
                         "--fs: expected a positive sample rate in Hz, got {fs}"
                     )));
                 }
-                TimeBase::SampleRate(*fs)
+                (TimeBase::SampleRate(*fs), "--fs".to_string())
             }
-            (None, Some(col)) => TimeBase::TimeColumn(
-                col.parse::<ColumnSpec>().map_err(|e| CliError::input(format!("--time-column: {e}")))?,
+            (None, Some(col)) => (
+                TimeBase::TimeColumn(
+                    col.parse::<ColumnSpec>().map_err(|e| CliError::input(format!("--time-column: {e}")))?,
+                ),
+                format!("the time column `{col}`"),
             ),
-            (None, None) => {
-                return Err(CliError::input(
-                    "the sample time is unknown: give --fs HZ or --time-column NAME",
-                ));
-            }
+            (None, None) => inferred_time_base(files)?,
             (Some(_), Some(_)) => return Err(CliError::input("give either --fs or --time-column, not both")),
         };
         let range = match &self.range {
             None => None,
             Some(r) => Some(r.parse::<SampleRange>().map_err(|e| CliError::input(format!("--range: {e}")))?),
         };
-        Ok(LoadOptions { inputs, outputs, time, range })
+        Ok((LoadOptions { inputs, outputs, time, range }, source))
     }
 
-    /// Loads and detrends the files.
-    pub fn load(&self, files: &[PathBuf]) -> CliResult<DataSet> {
-        let opts = self.load_options()?;
+    /// Loads and detrends the files; also says where the sample time came from.
+    pub fn load(&self, files: &[PathBuf]) -> CliResult<(DataSet, String)> {
+        let (opts, time_source) = self.load_options(files)?;
         let mut set = data::load_experiments(files, &opts).map_err(data_err)?;
         let how: Detrend = self.detrend.into();
         for e in &mut set.experiments {
             data::detrend(e, how);
         }
-        Ok(set)
+        Ok((set, time_source))
     }
+}
+
+/// The sample time read from the files themselves: every file must give the same one.
+fn inferred_time_base(files: &[PathBuf]) -> CliResult<(TimeBase, String)> {
+    let mut first: Option<data::InferredTimeBase> = None;
+    for f in files {
+        let found = data::infer_time_base(f).map_err(data_err)?;
+        match &first {
+            None => first = Some(found),
+            Some(one) if one.time != found.time => {
+                return Err(CliError::input(format!(
+                    "{}: its sample time comes from {}, but that of {} from {}; give --fs HZ or --time-column NAME",
+                    f.display(),
+                    found.source,
+                    files[0].display(),
+                    one.source
+                )));
+            }
+            Some(_) => {}
+        }
+    }
+    let found = first.ok_or_else(|| CliError::input("no data files given"))?;
+    Ok((found.time, found.source))
 }

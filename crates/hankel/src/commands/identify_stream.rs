@@ -45,6 +45,8 @@ pub struct Streamed {
     pub output_names: Vec<String>,
     /// Samples per file.
     pub samples: Vec<usize>,
+    /// Where the sample time came from, in words.
+    pub time_source: String,
 }
 
 /// The horizons `Identification` uses (its rule for a missing `--horizon`).
@@ -121,7 +123,7 @@ pub fn identify_streamed(
     order: &Order,
     identify_err: fn(IdentifyError) -> CliError,
 ) -> CliResult<Option<Streamed>> {
-    let opts = columns.load_options()?;
+    let (opts, time_source) = columns.load_options(files)?;
     let how: Detrend = columns.detrend.into();
     let (m, l) = (opts.inputs.len(), opts.outputs.len());
     let p = m + l;
@@ -229,7 +231,7 @@ pub fn identify_streamed(
         subspace::identify::system::initial_states(&experiments, &a, &b, &c, &d).map_err(identify_err)?;
     id.x0 = x0;
     id.explanation.x0_conditions = conds;
-    Ok(Some(Streamed { id, dt, files: records, input_names, output_names, samples }))
+    Ok(Some(Streamed { id, dt, files: records, input_names, output_names, samples, time_source }))
 }
 
 /// The samples the initial-state estimate uses: up to the first `t` with `‖C Aᵗ‖ < 10⁻¹² ‖C‖`

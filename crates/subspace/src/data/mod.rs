@@ -37,6 +37,7 @@
 
 mod detrend;
 mod reader;
+mod time_base;
 
 use faer::Mat;
 use std::fmt;
@@ -46,6 +47,7 @@ use thiserror::Error;
 
 pub use detrend::detrend;
 pub use reader::{ScanSummary, for_each_sample, scan_samples};
+pub use time_base::{InferredTimeBase, infer_time_base, sidecar_path};
 
 /// One experiment: `N` samples of `m` inputs and `l` outputs, one row per sample.
 #[derive(Clone, Debug, PartialEq)]
@@ -451,6 +453,15 @@ pub enum DataError {
     /// `load_experiments` with no files.
     #[error("no data files given")]
     NoFiles,
+    /// Neither a time column nor a sidecar gives the sample time.
+    #[error(
+        "{file}: the sample time is unknown: the file has no column named `t` or `time` and no sidecar {file}.json \
+         stating `fs_hz` or `dt`; give --fs HZ or --time-column NAME"
+    )]
+    UnknownSampleTime { file: String },
+    /// A sidecar that cannot be used.
+    #[error("{file}: {message}")]
+    Sidecar { file: String, message: String },
 }
 
 fn display_path(path: &Path) -> String {

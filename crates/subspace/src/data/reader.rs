@@ -12,14 +12,14 @@ use std::io::{BufRead, BufReader};
 use std::path::Path;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Delimiter {
+pub(super) enum Delimiter {
     Comma,
     Semicolon,
     Whitespace,
 }
 
 impl Delimiter {
-    fn detect(line: &str) -> Self {
+    pub(super) fn detect(line: &str) -> Self {
         if line.contains(',') {
             Delimiter::Comma
         } else if line.contains(';') {
@@ -31,7 +31,7 @@ impl Delimiter {
 }
 
 /// Splits `line` into field byte ranges (trimmed, one pair of surrounding quotes removed).
-fn split_fields(line: &str, delim: Delimiter, out: &mut Vec<(usize, usize)>) {
+pub(super) fn split_fields(line: &str, delim: Delimiter, out: &mut Vec<(usize, usize)>) {
     out.clear();
     let bytes = line.as_bytes();
     match delim {
