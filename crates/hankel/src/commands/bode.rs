@@ -196,6 +196,17 @@ pub fn run(args: &Args) -> CliResult<()> {
         let started = std::time::Instant::now();
         let mut resp = sys.freq_response(&freqs).map_err(|e| lti_err(&file, e))?;
         response_s += started.elapsed().as_secs_f64();
+        let below_nyquist = match sys.dt() {
+            Some(dt) => freqs.partition_point(|&f| f < 0.5 / dt * (1.0 - 1e-9)),
+            None => freqs.len(),
+        };
+        if !sys.is_stable().map_err(|e| lti_err(&file, e))? {
+            report.push_str(&format!(
+                "warning: {} is unstable: its frequency response is not the steady-state response to a sine, \
+                 and its peaks are not resonances of a system at rest\n",
+                m.label
+            ));
+        }
         let dc = if args.normalize_dc {
             let dc = sys.dc_gain().map_err(|e| CliError::input(format!("{file}: --normalize-dc: {e}")))?;
             resp = resp
@@ -209,7 +220,9 @@ pub fn run(args: &Args) -> CliResult<()> {
         for out in 0..sys.n_outputs() {
             for inp in 0..sys.n_inputs() {
                 let shift_db = dc.as_ref().map_or(0.0, |g| 20.0 * g[(out, inp)].abs().log10());
-                let peaks = resonant_peaks(sys, out, inp, &freqs).map_err(|e| lti_err(&file, e))?;
+                // A discrete response repeats above Nyquist (its maxima there are aliases, e.g. of
+                // DC at multiples of fs): peaks are sought below it only.
+                let peaks = resonant_peaks(sys, out, inp, &freqs[..below_nyquist]).map_err(|e| lti_err(&file, e))?;
                 let prefix = channel_prefix(label, &m.model.outputs, &m.model.inputs, out, inp);
                 // A label shown twice is told apart by its unique CSV form (`P_T_2`).
                 let shown = if *label != sanitize(&m.label) { label.clone() } else { m.label.clone() };

@@ -70,7 +70,7 @@ pub fn run(args: &Args) -> CliResult<()> {
     let file = args.model.display().to_string();
     let mut model = load_model(&args.model)?;
     let label = model_label(&model, &args.model);
-    let set = args.columns.load(&args.data)?;
+    let (set, _time_source) = args.columns.load(&args.data)?;
     let mut notes = Vec::new();
     match model.system.dt() {
         None => {
@@ -93,6 +93,20 @@ pub fn run(args: &Args) -> CliResult<()> {
             }
         }
     }
+    // The channels are named by the columns validated; the model's own names may differ (a model
+    // identified on `uEst, yEst` is validated on `uVal, yVal`).
+    let renamed = |ours: &[String], theirs: &[String]| !ours.is_empty() && ours != theirs;
+    if renamed(&model.inputs, &set.input_names) || renamed(&model.outputs, &set.output_names) {
+        notes.push(format!(
+            "note: {label}'s channels {} -> {} are validated against the columns {} -> {}",
+            model.inputs.join(","),
+            model.outputs.join(","),
+            set.input_names.join(","),
+            set.output_names.join(",")
+        ));
+    }
+    model.inputs = set.input_names.clone();
+    model.outputs = set.output_names.clone();
     let report = validate(&model, &set.experiments).map_err(|e| validate_err(&file, e))?;
 
     let svg = match &args.svg {
