@@ -3,11 +3,16 @@
 //!
 //! Prints the Hankel singular values of the (stable part of the) model, which states are kept,
 //! and Glover's bound `‖G − G_r‖∞ ≤ 2 Σ_{i>r} σᵢ`. Truncation is exact at `s = ∞`, singular
-//! perturbation (residualisation) keeps the DC gain. An unstable part is kept whole and counts in
-//! `R`, unless `--drop-unstable` asks for the stable part `G_s` of `G = G_s + G_u` alone: an
-//! identified high-order model's unstable poles are often noise modes far outside the band the
-//! experiment excited, and keeping them whole would leave no room for the real modes. The reduced model keeps names and label (unless `--label`); a Kalman gain, noise
-//! covariances and `x0` belong to the full state and are not carried over.
+//! perturbation (residualisation) keeps the DC gain.
+//!
+//! A model with unstable poles is split additively, `G = G_s + G_u`, and by default its stable
+//! part `G_s` alone is reduced: the unstable poles are dropped and listed in a warning line. An
+//! identified high-order model's unstable poles are almost always noise states fitted outside the
+//! band the experiment excited (the paper's order-48 `P_I` has several), and Hankel singular
+//! values and the error bound are defined for the stable part only. `--keep-unstable` keeps the
+//! unstable part whole instead (SLICOT AB09MD, MATLAB's `balred`): it counts in `R`. The reduced
+//! model keeps names, label and offsets; a Kalman gain, noise covariances and `x0` belong to the
+//! full state and are not carried over.
 
 use super::{fmt_e, load_model, lti_err, model_label, provenance, sha256_file};
 use crate::error::{CliError, CliResult};
@@ -58,10 +63,14 @@ pub struct Args {
     /// Write the Hankel singular values as an SVG plot with the order marked.
     #[arg(long, value_name = "FILE")]
     pub svg: Option<PathBuf>,
-    /// Reduce the stable part only, dropping the unstable part (the additive decomposition
-    /// G = G_s + G_u); for identified models whose unstable poles are noise modes
-    #[arg(long)]
+    /// Reduce the stable part only, dropping the unstable part of G = G_s + G_u (the default;
+    /// the flag is kept so that scripts may say so)
+    #[arg(long, conflicts_with = "keep_unstable")]
     pub drop_unstable: bool,
+    /// Keep the unstable part whole (it counts in R) and reduce the stable part beside it
+    /// (SLICOT AB09MD, MATLAB balred); default: the unstable part is dropped, with a warning
+    #[arg(long)]
+    pub keep_unstable: bool,
     /// The reduced model file.
     #[arg(long, value_name = "OUT.json")]
     pub out: PathBuf,
@@ -79,16 +88,22 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     check_output_paths(&outs, &[&args.model])?;
     let model = load_model(&args.model)?;
     let file = args.model.display().to_string();
-    let (stable, dropped) = if args.drop_unstable {
-        stable_part(&model.system).map_err(|e| lti_err(&file, e))?
-    } else {
+    if model.system.order() == 0 {
+        return Err(CliError::input(format!(
+            "{file}: the model has no states (a static gain): there is nothing to reduce"
+        )));
+    }
+    let (stable, dropped) = if args.keep_unstable {
         (model.system.clone(), 0)
+    } else {
+        stable_part(&model.system).map_err(|e| lti_err(&file, e))?
     };
     let dropped_poles = if dropped > 0 { unstable_pole_list(&model.system, &file)? } else { String::new() };
     let sys = &stable;
     if sys.order() == 0 {
         return Err(CliError::input(format!(
-            "{file}: --drop-unstable leaves nothing to reduce: all {dropped} poles are unstable ({dropped_poles})"
+            "{file}: all {dropped} poles are unstable ({dropped_poles}), so the stable part is empty; \
+             --keep-unstable keeps the model whole"
         )));
     }
     if args.order == 0 || args.order >= sys.order() {
@@ -167,7 +182,8 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     ));
     if dropped > 0 {
         text.push_str(&format!(
-            "  {dropped} unstable pole(s) dropped (--drop-unstable; pairs listed once), the stable part reduced: {dropped_poles}\n"
+            "warning: {dropped} unstable pole(s) dropped, the stable part reduced (--keep-unstable keeps them; \
+             pairs listed once): {dropped_poles}\n"
         ));
     }
     if reduction.unstable_states_kept > 0 {
