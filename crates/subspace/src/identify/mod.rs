@@ -89,6 +89,7 @@ mod tests;
 use crate::data::Experiment;
 use faer::Mat;
 pub use hankel::{CorrelationAccumulator, ExperimentSummary, RFactor, RFactorPath};
+pub use order::OrderCandidate;
 use lti::{Model, NoiseCovariance, StateSpace};
 use std::fmt;
 use thiserror::Error;
@@ -319,6 +320,8 @@ pub struct Explanation {
     pub singular_values: Vec<f64>,
     pub order: usize,
     pub order_reason: String,
+    /// The candidates of an automatic order chosen by held-out validation (empty otherwise).
+    pub order_candidates: Vec<OrderCandidate>,
     pub ac_condition: f64,
     pub stable_enforced: bool,
     pub bd_method: BdMethod,
@@ -401,6 +404,9 @@ impl fmt::Display for Explanation {
             writeln!(f, "   σ{}…: {}", i * 8 + 1, line.join("  "))?;
         }
         writeln!(f, "4. Order: {}", self.order_reason)?;
+        for c in &self.order_candidates {
+            writeln!(f, "   order {:>3}: {}", c.order, c.verdict)?;
+        }
         let n = self.order;
         writeln!(f, "   Γ_f = W1⁻¹ U₁ S₁^(1/2) is {}×{n}; C = its first {l} row(s) ({l}×{n}).", l * fu)?;
         writeln!(
@@ -490,6 +496,41 @@ impl Identification {
                 });
             }
         }
+        if let Order::Auto { max } = self.order {
+            match self.validated_order(experiments, dt, max, past, future) {
+                Ok(choice) => {
+                    let fixed = Identification {
+                        order: Order::Fixed(choice.order),
+                        horizons: Some((past, future)),
+                        ..self.clone()
+                    };
+                    let mut id = fixed.identify_all(experiments, m, l, past, future, dt)?;
+                    id.order_reason = choice.reason.clone();
+                    id.explanation.order_reason = choice.reason;
+                    id.explanation.order_candidates = choice.candidates;
+                    return Ok(id);
+                }
+                Err(why) => {
+                    let mut id = self.identify_all(experiments, m, l, past, future, dt)?;
+                    id.explanation.order_reason = format!("{} ({why})", id.explanation.order_reason);
+                    id.order_reason = id.explanation.order_reason.clone();
+                    return Ok(id);
+                }
+            }
+        }
+        self.identify_all(experiments, m, l, past, future, dt)
+    }
+
+    /// One R factor of all the experiments, then [`Self::finish`].
+    fn identify_all(
+        &self,
+        experiments: &[Experiment],
+        m: usize,
+        l: usize,
+        past: usize,
+        future: usize,
+        dt: f64,
+    ) -> Result<Identified, IdentifyError> {
         let mut acc = CorrelationAccumulator::new(m, l, past, future)?;
         for e in experiments {
             acc.push_experiment(e)?;
@@ -499,6 +540,166 @@ impl Identification {
             Err((_, ratio)) => RFactor::from_qr(experiments, m, l, past, future, ratio)?,
         };
         self.finish(&rf, acc.experiments().to_vec(), m, l, past, future, dt, Some(experiments))
+    }
+
+    /// The automatic order by held-out validation (see [`order`]): identified on the first two
+    /// thirds of every experiment, each order `1..=max` scored by its simulation fit on the last
+    /// third. `Err` says why the data could not be split or scored.
+    fn validated_order(
+        &self,
+        experiments: &[Experiment],
+        dt: f64,
+        max: Option<usize>,
+        past: usize,
+        future: usize,
+    ) -> Result<OrderChoice, String> {
+        let (m, l) = (experiments[0].u.ncols(), experiments[0].y.ncols());
+        let need = (m + l + 1) * (past + future) - 1;
+        let (mut estimation, mut held_out) = (Vec::new(), Vec::new());
+        for e in experiments {
+            let n = e.n_samples();
+            let cut = (2 * n).div_ceil(3);
+            if cut < need || n - cut < order::MIN_HELD_OUT {
+                return Err(format!(
+                    "{}: {n} samples are too few to hold out a third for validation (two thirds must have {need} \
+                     for these horizons, one third at least {}); the largest gap among stable orders was taken",
+                    e.source,
+                    order::MIN_HELD_OUT
+                ));
+            }
+            estimation.push(rows_of(e, 0, cut));
+            held_out.push(rows_of(e, cut, n));
+        }
+        let scored = (|| -> Result<(Vec<OrderCandidate>, usize), IdentifyError> {
+            let mut acc = CorrelationAccumulator::new(m, l, past, future)?;
+            for e in &estimation {
+                acc.push_experiment(e)?;
+            }
+            let rf = match RFactor::from_accumulator(&acc) {
+                Ok(rf) => rf,
+                Err((_, ratio)) => RFactor::from_qr(&estimation, m, l, past, future, ratio)?,
+            };
+            let blocks = Blocks::new(m, l, past, future);
+            let proj = weights::weighted_projection(&rf, blocks, self.method)?;
+            let n_limit = (l * (future - 1)).min(proj.singular_values.len());
+            let cap = max.unwrap_or(n_limit).min(n_limit);
+            let samples: usize = estimation.iter().map(|e| e.n_samples()).sum();
+            let candidates = (1..=cap)
+                .map(|n| self.score_candidate(&rf, blocks, &proj, n, samples, dt, &held_out))
+                .collect();
+            Ok((candidates, cap))
+        })();
+        let (mut candidates, cap) =
+            scored.map_err(|e| format!("held-out validation was not possible: {e}; the largest gap among stable orders was taken"))?;
+        let best = candidates
+            .iter()
+            .filter_map(|c| c.held_out_fit_percent.map(|f| (c.order, f)))
+            .fold(None, |acc: Option<(usize, f64)>, (n, f)| match acc {
+                Some((_, b)) if b >= f => acc,
+                _ => Some((n, f)),
+            });
+        let Some((best_order, best_fit)) = best else {
+            return Err(format!(
+                "no order in 1..={cap} gave a stable model on the first two thirds of the data; \
+                 the largest gap among stable orders was taken"
+            ));
+        };
+        let tol = order::FIT_TOLERANCE_POINTS;
+        let chosen = candidates
+            .iter()
+            .find(|c| c.held_out_fit_percent.is_some_and(|f| f >= best_fit - tol))
+            .map(|c| c.order)
+            .unwrap_or(best_order);
+        for c in &mut candidates {
+            c.verdict = match (c.largest_pole_modulus, c.held_out_fit_percent) {
+                (None, _) => std::mem::take(&mut c.verdict),
+                (Some(r), None) => format!("rejected: unstable (largest |z| = {r:.4})"),
+                (Some(_), Some(f)) if c.order == chosen => {
+                    format!("chosen: held-out fit {f:.2} %, the smallest order within {tol} point of the best")
+                }
+                (Some(_), Some(f)) if f < best_fit - tol => format!(
+                    "rejected: held-out fit {f:.2} % is more than {tol} point below the best, {best_fit:.2} % (order {best_order})"
+                ),
+                (Some(_), Some(f)) => {
+                    format!("not needed: held-out fit {f:.2} % is within {tol} point of the best, but order {chosen} is smaller")
+                }
+            };
+        }
+        let chosen_fit = candidates[chosen - 1].held_out_fit_percent.unwrap_or(best_fit);
+        let reason = format!(
+            "order {chosen}: by held-out validation among orders 1..={cap} (identified on the first two thirds of each \
+             experiment, simulated on the last third): the smallest stable order whose fit ({chosen_fit:.2} %) is within \
+             {tol} point of the best ({best_fit:.2} %, order {best_order}); the model was then identified from all the data"
+        );
+        Ok(OrderChoice { order: chosen, reason, candidates })
+    }
+
+    /// A candidate order's model from the estimation part, and its fit on the held-out part.
+    #[allow(clippy::too_many_arguments)]
+    fn score_candidate(
+        &self,
+        rf: &RFactor,
+        blocks: Blocks,
+        proj: &weights::WeightedProjection,
+        n: usize,
+        samples: usize,
+        dt: f64,
+        held_out: &[Experiment],
+    ) -> OrderCandidate {
+        let l = held_out[0].y.ncols();
+        let m = held_out[0].u.ncols();
+        let attempt = || -> Result<(f64, Option<f64>), IdentifyError> {
+            let gamma = proj.observability(n);
+            let ac = system::a_c_from_observability(gamma.as_ref(), l, false)?;
+            let rho = system::eigenvalues(&ac.a)?.iter().map(|z| z.norm()).fold(0.0, f64::max);
+            if rho >= 1.0 {
+                return Ok((rho, None));
+            }
+            let bd = match self.bd_method {
+                BdMethod::N4sid => {
+                    system::b_d_n4sid(rf, blocks, gamma.as_ref(), &ac.a, &ac.c, m, self.feedthrough, samples)?
+                }
+                _ => system::b_d_from_states(
+                    rf,
+                    blocks,
+                    gamma.as_ref(),
+                    &ac.a,
+                    &ac.c,
+                    m,
+                    self.feedthrough,
+                    samples,
+                )?,
+            };
+            let numerical = |e: &dyn fmt::Display| IdentifyError::Numerical(e.to_string());
+            let sys = StateSpace::discrete(ac.a, bd.b, ac.c, bd.d, dt).map_err(|e| numerical(&e))?;
+            let (mut sum, mut count) = (0.0, 0usize);
+            for v in held_out {
+                let x0 = crate::validate::estimate_initial_state(&sys, v).map_err(|e| numerical(&e))?;
+                let simulated = sys.simulate(&v.u, Some(&x0)).map_err(|e| numerical(&e))?;
+                for i in 0..l {
+                    let fit = lti::metrics::fit_percent(v.y.col_as_slice(i), simulated.col_as_slice(i))
+                        .map_err(|e| numerical(&e))?;
+                    // A fit of −∞ (a constant held-out output) counts as very poor, not as NaN.
+                    sum += fit.max(-1e6);
+                    count += 1;
+                }
+            }
+            Ok((rho, Some(sum / count.max(1) as f64)))
+        };
+        match attempt() {
+            Ok((rho, fit)) => OrderCandidate {
+                order: n,
+                largest_pole_modulus: Some(rho),
+                held_out_fit_percent: fit,
+                verdict: String::new(),
+            },
+            Err(e) => OrderCandidate {
+                order: n,
+                largest_pole_modulus: None,
+                held_out_fit_percent: None,
+                verdict: format!("rejected: its model could not be computed ({e})"),
+            },
+        }
     }
 
     /// Identifies from a finished accumulator (a streamed record). Needs a usable Cholesky factor
@@ -606,12 +807,47 @@ impl Identification {
                         "the maximum order {mx} was reduced to {n_limit}, the most that the horizon f = {future} allows"
                     ));
                 }
-                order::largest_log_gap(&sv, cap).ok_or_else(|| {
+                let (gap_order, gap_reason) = order::largest_log_gap(&sv, cap).ok_or_else(|| {
                     IdentifyError::InvalidOrder(format!(
                         "no order can be chosen: {} singular value(s) and at most {cap} state(s) allowed",
                         sv.len()
                     ))
-                })?
+                })?;
+                // The largest gap whose model is stable: an unstable model of the largest gap is
+                // noise states, not the system (the gaps are tried from the largest down).
+                let is_stable = |n: usize| -> bool {
+                    system::a_c_from_observability(proj.observability(n).as_ref(), l, false)
+                        .and_then(|ac| system::eigenvalues(&ac.a))
+                        .is_ok_and(|poles| poles.iter().all(|z| z.norm() < 1.0))
+                };
+                let mut unstable = Vec::new();
+                let mut chosen = None;
+                for (n, _) in order::orders_by_gap(&sv, cap) {
+                    if is_stable(n) {
+                        chosen = Some(n);
+                        break;
+                    }
+                    unstable.push(n.to_string());
+                }
+                match chosen {
+                    Some(n) if n == gap_order => (gap_order, gap_reason),
+                    Some(n) => {
+                        let (_, reason) = order::log_gap_at(&sv, n);
+                        (
+                            n,
+                            format!(
+                                "{reason}; the larger drops at order(s) {} give unstable models",
+                                unstable.join(", ")
+                            ),
+                        )
+                    }
+                    None => {
+                        warnings.push(format!(
+                            "every order in 1..={cap} gives an unstable model; the largest gap was taken"
+                        ));
+                        (gap_order, gap_reason)
+                    }
+                }
             }
         };
         if sv[n - 1] <= 1e-12 * sv[0] {
@@ -732,6 +968,7 @@ impl Identification {
             singular_values: sv.clone(),
             order: n,
             order_reason: order_reason.clone(),
+            order_candidates: Vec::new(),
             ac_condition: ac.condition,
             stable_enforced,
             bd_method: match (bd_method, data) {
@@ -781,4 +1018,20 @@ fn moved_poles(before: &[faer::c64], after: &[faer::c64]) -> String {
 
 fn fmt_c(z: faer::c64) -> String {
     if z.im.abs() < 1e-12 { format!("{:.4}", z.re) } else { format!("{:.4}{:+.4}j", z.re, z.im) }
+}
+
+/// The result of [`Identification::validated_order`].
+struct OrderChoice {
+    order: usize,
+    reason: String,
+    candidates: Vec<OrderCandidate>,
+}
+
+/// Samples `first..last` of an experiment.
+fn rows_of(e: &Experiment, first: usize, last: usize) -> Experiment {
+    Experiment {
+        u: e.u.as_ref().subrows(first, last - first).to_owned(),
+        y: e.y.as_ref().subrows(first, last - first).to_owned(),
+        source: format!("{} (samples {}..={})", e.source, first + 1, last),
+    }
 }

@@ -1,27 +1,94 @@
-//! Choosing the order from the singular values.
+//! Choosing the order.
+//!
+//! # The singular values
 //!
 //! Without noise, the weighted projection has rank exactly `n` (it is `W1 Γ_f X W2`, a product
 //! through the `n`-dimensional state), so `n` singular values are nonzero and the rest vanish.
 //! With noise the tail is lifted to a floor, and the order is where the values fall from the
 //! "signal" level to that floor: SLICOT's rule for `TOL < 0` takes the index of the largest gap
-//! between consecutive singular values on a logarithmic scale, `argmax_i log10(σ_i / σ_{i+1})`.
+//! between consecutive singular values on a logarithmic scale, `argmax_i log10(σ_i / σ_{i+1})`
+//! ([`largest_log_gap`]).
+//!
+//! # Held-out validation
+//!
+//! On real data the largest gap alone is fragile: the floor is not flat, a nonlinear plant or a
+//! short record puts the largest gap after a few noise states, and the model of that order can be
+//! unstable. What a user wants of the order is a model that predicts data it was not fitted to.
+//! So, when the data are at hand, [`Order::Auto`](super::Order::Auto) holds out the last third of
+//! every experiment, identifies on the first two thirds (one `R` factor, one SVD: every candidate
+//! order `1..=max` truncates the same `Γ_f`), and scores each candidate by its simulation fit on
+//! the held-out part (the initial state fitted by least squares, as `validate` does):
+//!
+//! 1. an unstable candidate is rejected (its simulation diverges; it is not a model of a system
+//!    that can be run);
+//! 2. among the stable ones, the best held-out fit `F*` (mean over outputs and experiments);
+//! 3. the order chosen is the smallest whose fit is within [`FIT_TOLERANCE_POINTS`] of `F*`:
+//!    parsimony, as long as it costs less than that.
+//!
+//! The model is then identified at that order from all the data. Records too short to split
+//! (fewer than the horizons need in two thirds, or fewer than [`MIN_HELD_OUT`] held-out samples),
+//! and streamed records, fall back to the largest gap among orders whose model is stable.
 
-/// The chosen order and a sentence saying why.
-pub fn largest_log_gap(sv: &[f64], max_order: usize) -> Option<(usize, String)> {
+/// How far (in fit percentage points) below the best held-out fit a smaller order may be.
+pub const FIT_TOLERANCE_POINTS: f64 = 1.0;
+
+/// The fewest held-out samples per experiment for a validation of the order.
+pub const MIN_HELD_OUT: usize = 30;
+
+/// One candidate order of an automatic choice and how it fared.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OrderCandidate {
+    /// The order.
+    pub order: usize,
+    /// The largest pole modulus of its `A` (`None` when its model could not be computed).
+    pub largest_pole_modulus: Option<f64>,
+    /// Its held-out simulation fit, mean over outputs and experiments, in % (stable candidates).
+    pub held_out_fit_percent: Option<f64>,
+    /// Why it was chosen or rejected, in words.
+    pub verdict: String,
+}
+
+/// The log10 drop after each order `1..=min(max_order, len − 1)`, tiny values floored at
+/// `σ1·ε` so that exact zeros do not give infinite drops.
+fn log_gaps(sv: &[f64], max_order: usize) -> Vec<(usize, f64)> {
     if sv.len() < 2 || max_order == 0 {
-        return None;
+        return Vec::new();
     }
     let floor = sv[0] * f64::EPSILON;
     let lg = |x: f64| x.max(floor).max(f64::MIN_POSITIVE).log10();
     let last = max_order.min(sv.len() - 1);
-    let mut best = (1, f64::NEG_INFINITY);
-    for i in 1..=last {
-        let gap = lg(sv[i - 1]) - lg(sv[i]);
-        if gap > best.1 {
-            best = (i, gap);
-        }
-    }
-    let (n, gap) = best;
+    (1..=last).map(|i| (i, lg(sv[i - 1]) - lg(sv[i]))).collect()
+}
+
+/// The orders `1..=max_order` sorted by the drop after them, largest first (ties: smaller order first).
+pub fn orders_by_gap(sv: &[f64], max_order: usize) -> Vec<(usize, f64)> {
+    let mut gaps = log_gaps(sv, max_order);
+    gaps.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+    gaps
+}
+
+/// The drop after order `n` and a sentence describing it.
+pub fn log_gap_at(sv: &[f64], n: usize) -> (f64, String) {
+    let gap = log_gaps(sv, n).last().map_or(0.0, |g| g.1);
+    let reason = format!(
+        "order {n}: the drop between σ{n} = {:.4e} and σ{} = {:.4e} is a factor {:.3} ({gap:.3} decades)",
+        sv[n - 1],
+        n + 1,
+        sv.get(n).copied().unwrap_or(0.0),
+        10f64.powf(gap)
+    );
+    (gap, reason)
+}
+
+/// The chosen order and a sentence saying why.
+pub fn largest_log_gap(sv: &[f64], max_order: usize) -> Option<(usize, String)> {
+    let gaps = log_gaps(sv, max_order);
+    let last = gaps.len();
+    // The first of equal maxima.
+    let &(n, gap) = gaps.iter().fold(None, |best: Option<&(usize, f64)>, g| match best {
+        Some(b) if b.1 >= g.1 => Some(b),
+        _ => Some(g),
+    })?;
     let reason = format!(
         "order {n}: the largest drop between consecutive singular values (log10 scale, orders 1..={last} considered) \
          is between σ{n} = {:.4e} and σ{} = {:.4e}, a factor {:.3} ({gap:.3} decades)",
