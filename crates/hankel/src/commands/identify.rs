@@ -123,6 +123,7 @@ struct DataSummary {
     experiments: usize,
     samples: usize,
     dt: f64,
+    time_source: String,
     files: Vec<subspace::data::FileRecord>,
     input_names: Vec<String>,
     output_names: Vec<String>,
@@ -217,6 +218,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
                 experiments: s.samples.len(),
                 samples: s.samples.iter().sum(),
                 dt: s.dt,
+                time_source: s.time_source,
                 files: s.files,
                 input_names: s.input_names,
                 output_names: s.output_names,
@@ -225,7 +227,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         }
         None => {
             let t_load = Instant::now();
-            let data = args.columns.load(&args.data)?;
+            let (data, time_source) = args.columns.load(&args.data)?;
             load_s = t_load.elapsed().as_secs_f64();
             let peaks: Vec<f64> = (0..data.output_names.len())
                 .map(|j| {
@@ -248,6 +250,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
                 experiments: data.experiments.len(),
                 samples: data.experiments.iter().map(|e| e.n_samples()).sum(),
                 dt: data.dt,
+                time_source,
                 files: data.files,
                 input_names: data.input_names,
                 output_names: data.output_names,
@@ -259,11 +262,12 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     let samples = set.samples;
     // Messages wait until the job has succeeded: a failure prints exactly one line.
     let loaded = format!(
-        "{how_read} {} experiment(s), {samples} samples, {} input(s), {} output(s), dt = {} s{}",
+        "{how_read} {} experiment(s), {samples} samples, {} input(s), {} output(s), dt = {} s (from {}){}",
         set.experiments,
         set.input_names.len(),
         set.output_names.len(),
         super::fmt_g(set.dt),
+        set.time_source,
         if how_read == "loaded" { format!(" ({load_s:.3} s)") } else { String::new() }
     );
 
@@ -317,6 +321,8 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
                 "final_cost": r.final_cost,
                 "iterations": r.iterations,
                 "stop_reason": r.stop_reason,
+                "stabilised_start_poles": r.stabilised_start,
+                "spectral_radius": r.spectral_radius,
             })),
         }),
     );
@@ -370,6 +376,12 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         }
     }
     if let Some(r) = &refined {
+        if let Some(moved) = r.stabilised_start {
+            report.push_str(&format!(
+                "note: the subspace model was unstable; {moved} of its poles were reflected into the unit circle \
+                 (z -> 1/conj(z)) before the refinement, which then kept the model stable\n"
+            ));
+        }
         report.push_str(&format!(
             "refined by output error: cost {} -> {} in {} iteration(s) ({})\n",
             super::fmt_g(r.initial_cost),
@@ -377,6 +389,18 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             r.iterations,
             r.stop_reason
         ));
+        if r.on_stability_boundary() {
+            report.push_str(&format!(
+                "warning: the refined model is barely stable (largest |z| = {:.7}): the output-error optimum lies \
+                 at or beyond the stability boundary; a lower order or more data may serve better\n",
+                r.spectral_radius
+            ));
+        } else if r.spectral_radius >= 1.0 {
+            report.push_str(&format!(
+                "warning: the refined model is unstable (largest |z| = {:.4}): its start could not be stabilised\n",
+                r.spectral_radius
+            ));
+        }
     }
     let stable = model.system.is_stable().ok();
     if stable == Some(false) {

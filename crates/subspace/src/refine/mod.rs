@@ -231,8 +231,19 @@ pub struct Refined {
     pub output_scale: Vec<f64>,
     /// `V` at the start and after each accepted step (non-increasing).
     pub cost_history: Vec<f64>,
-    /// The spectral radius of the refined `A` (below 1 when the start was stable).
+    /// The spectral radius of the refined `A` (below 1 when the start was stable or stabilised).
     pub spectral_radius: f64,
+    /// When the start was unstable: how many of its poles were reflected into the unit circle
+    /// before the refinement (`None`: the start was stable, or could not be stabilised).
+    pub stabilised_start: Option<usize>,
+}
+
+impl Refined {
+    /// Whether the refined model has a pole within `1e-4` of the unit circle: the output-error
+    /// optimum then lies at or beyond the stability boundary, and the model is barely stable.
+    pub fn on_stability_boundary(&self) -> bool {
+        self.spectral_radius < 1.0 && self.spectral_radius > 1.0 - 1e-4
+    }
 }
 
 /// Initial damping relative to the largest `s_q²` (Nielsen's τ).
@@ -270,6 +281,37 @@ pub fn refine_output_error(
     let d_fixed = row_major(sys.d());
     let start =
         Matrices { a: row_major(sys.a()), b: row_major(sys.b()), c: row_major(sys.c()), d: d_fixed.clone() };
+    // An unstable start is stabilised first: its unstable poles are reflected into the unit
+    // circle (z → 1/z̄, the resonances stay where they are), and the exact least-squares B, D, x0
+    // below then fit the reflected A. Output error is then minimised over stable models only, so
+    // data that support a stable model give one.
+    let mut start = start;
+    let mut x0_start = x0_start;
+    let mut stabilised_start = None;
+    if spectral_radius(&start.a, n)? >= 1.0 {
+        let a_start = matrix(&start.a, n, n);
+        let reflected = crate::identify::system::reflect_unstable_poles(&a_start)
+            .map_err(|e| RefineError::Numerical(e.to_string()))?;
+        if let Some(a) = reflected {
+            let before = lti::poles::eigenvalues(&a_start).map_err(|e| RefineError::Numerical(e.to_string()))?;
+            let after = lti::poles::eigenvalues(&a).map_err(|e| RefineError::Numerical(e.to_string()))?;
+            let moved = crate::identify::system::match_poles(&before, &after)
+                .into_iter()
+                .filter(|(z, w)| (z - w).norm() > 1e-9 * z.norm().max(1.0))
+                .count();
+            start.a = row_major(&a);
+            let reflected_sys = StateSpace::discrete(
+                a,
+                matrix(&start.b, n, m),
+                matrix(&start.c, p, n),
+                matrix(&start.d, p, m),
+                sys.dt().unwrap_or(1.0),
+            )
+            .map_err(|e| RefineError::Numerical(e.to_string()))?;
+            x0_start = weighted_initial_states(&reflected_sys, experiments, &scale)?;
+            stabilised_start = Some(moved);
+        }
+    }
     let mut theta = lay.pack(&start, &x0_start);
     let start_stable = spectral_radius(&start.a, n)? < 1.0;
 
@@ -431,6 +473,7 @@ pub fn refine_output_error(
         output_scale: scale,
         cost_history,
         spectral_radius,
+        stabilised_start,
     })
 }
 
