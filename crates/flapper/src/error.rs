@@ -29,6 +29,13 @@ pub enum Error {
     /// The integration produced a non-finite state (the step is far too large or the drive far too strong).
     #[error("simulation diverged at t = {t} s (state not finite); reduce the amplitude or increase substeps")]
     Diverged { t: f64 },
+    /// The actuator tip left the range of `x` where the fourbar assembles (the run stops at the
+    /// first sample outside it).
+    #[error(
+        "at t = {t_s:.6} s the actuator tip reached x = {:.1} um, outside the fourbar's range [{:.1}, {:.1}] um; reduce the amplitude",
+        .x_m * 1e6, .range_m.0 * 1e6, .range_m.1 * 1e6
+    )]
+    OutOfRange { t_s: f64, x_m: f64, range_m: (f64, f64) },
     /// The [`RowSink`](crate::simulate::RowSink) of a streamed run failed (a full disk, a closed pipe).
     #[error("writing the log's rows from row {row} on failed: {source}")]
     Sink { row: usize, source: std::io::Error },

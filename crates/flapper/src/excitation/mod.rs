@@ -25,7 +25,9 @@
 //! authors, so the same seed gives the same sequence on every platform and version).
 
 use crate::Compiled;
+pub mod largest;
 use crate::error::{Error, Result};
+pub use largest::{AmplitudeLimit, largest_amplitude_in_range};
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
 use rand_distr::{Distribution, StandardNormal};

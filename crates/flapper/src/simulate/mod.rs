@@ -772,16 +772,7 @@ impl Mechanics<'_> {
             let x = mechanical[idx::X];
             let (x_lo, x_hi) = self.x_range;
             if x < x_lo || x > x_hi {
-                failure = Some((
-                    k,
-                    Error::Config(format!(
-                        "at t = {:.6} s the actuator tip reached x = {:.1} um, outside the fourbar's range [{:.1}, {:.1}] um; reduce the amplitude",
-                        t + self.dt,
-                        x * 1e6,
-                        x_lo * 1e6,
-                        x_hi * 1e6
-                    )),
-                ));
+                failure = Some((k, Error::OutOfRange { t_s: t + self.dt, x_m: x, range_m: self.x_range }));
                 break;
             }
         }
@@ -1240,7 +1231,8 @@ mod tests {
         config.amplitude_v = 6.0;
         config.duration_s = 0.5;
         match simulate(&preset, &config, &mut |_| {}) {
-            Err(Error::Config(message)) => {
+            Err(e @ Error::OutOfRange { .. }) => {
+                let message = e.to_string();
                 assert!(message.contains("outside the fourbar's range"), "{message}")
             }
             other => panic!("expected the range error, got {other:?}"),
