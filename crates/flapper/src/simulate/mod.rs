@@ -79,6 +79,10 @@ pub struct SimulationConfig {
     pub substeps: usize,
 }
 
+/// The most RK4 substeps a sample may have (as a preset's `simulation.substeps`): far beyond the
+/// 1 % accuracy one substep gives, and each substep adds a record of its stages to every block.
+pub const MAX_SUBSTEPS: usize = 1000;
+
 impl SimulationConfig {
     /// The preset's defaults with its default excitation.
     pub fn from_preset(preset: &Preset) -> SimulationConfig {
@@ -116,8 +120,11 @@ impl SimulationConfig {
         if !(self.amplitude_v.is_finite() && self.amplitude_v >= 0.0) {
             return Err(Error::Config(format!("amplitude {} V must be finite and >= 0", self.amplitude_v)));
         }
-        if self.substeps == 0 {
-            return Err(Error::Config("substeps must be >= 1".into()));
+        if !(1..=MAX_SUBSTEPS).contains(&self.substeps) {
+            return Err(Error::Config(format!(
+                "substeps {} must be 1 to {MAX_SUBSTEPS} (each substep adds a record of its stages to every sample's block)",
+                self.substeps
+            )));
         }
         self.excitation.validate(self.fs_hz)
     }

@@ -11,6 +11,12 @@
 //! the preset, the excitation, the seed and the column descriptions, plus the command line. The
 //! same arguments give the same bytes. A progress bar on stderr accompanies long runs when stderr
 //! is a terminal.
+//!
+//! An amplitude that drives the actuator tip out of the fourbar's range is refused, not limited:
+//! the run stops at the first sample outside (leaving no file), and the error (exit 2) names the
+//! amplitude used, where the tip left the range, and the largest amplitude of the same
+//! experiment that stays inside (three significant figures, found by a few trial runs). Every
+//! preset's default amplitudes stay inside with margin.
 
 use super::{fmt_g, fwmav_err, lti_err, provenance};
 use crate::error::{CliError, CliResult};
@@ -85,7 +91,7 @@ pub struct Args {
     /// With --model: output noise, relative to each output's standard deviation (default 0).
     #[arg(long, value_name = "REL")]
     pub noise: Option<f64>,
-    /// RK4 steps per sample (default: the preset's).
+    /// RK4 steps per sample, 1 to 1000 (default: the preset's).
     #[arg(long, value_name = "K")]
     pub substeps: Option<usize>,
     /// The log file (CSV); the sidecar is written beside it as LOG.csv.json.
@@ -105,6 +111,43 @@ fn flapper_err(e: flapper::Error) -> CliError {
         flapper::Error::Lti(inner) => lti_err("preset", inner),
         other => CliError::input(other.to_string()),
     }
+}
+
+/// The refusal of an amplitude that drives the actuator tip out of the fourbar's range: the
+/// amplitude used, where the run left the range, and the largest amplitude of the same
+/// experiment (excitation, duration, fs, seed, substeps) that stays inside, found by
+/// [`flapper::excitation::largest_amplitude_in_range`].
+fn out_of_range(
+    preset: &Preset,
+    config: &SimulationConfig,
+    amplitude_given: bool,
+    (t_s, x_m, (lo, hi)): (f64, f64, (f64, f64)),
+) -> CliResult<CliError> {
+    let kind = config.excitation.kind();
+    let what = if kind == ExcitationKind::Noise { "RMS amplitude" } else { "amplitude" };
+    let used = if amplitude_given {
+        format!("--amplitude {} V", fmt_g(config.amplitude_v))
+    } else {
+        format!("the preset's default {what} {} V", fmt_g(config.amplitude_v))
+    };
+    let largest =
+        match flapper::excitation::largest_amplitude_in_range(preset, config).map_err(flapper_err)? {
+            Some(limit) if limit.largest_v > 0.0 => format!(
+                "; the largest {what} that stays inside for this {} (this duration, fs and seed) is {} V",
+                kind.name(),
+                fmt_g(limit.largest_v)
+            ),
+            _ => "; no amplitude of this excitation stays inside".into(),
+        };
+    Ok(CliError::input(format!(
+        "{used}: the {} drives the actuator tip to x = {:.1} um at t = {:.4} s, outside the fourbar's \
+         range [{:.1}, {:.1}] um{largest}",
+        kind.name(),
+        x_m * 1e6,
+        t_s,
+        lo * 1e6,
+        hi * 1e6
+    )))
 }
 
 /// The sidecar's path: `LOG.csv` → `LOG.csv.json`.
@@ -182,8 +225,11 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         config.seed = s;
     }
     if let Some(k) = args.substeps {
-        if k == 0 {
-            return Err(CliError::input("--substeps: expected at least 1"));
+        if !(1..=flapper::simulate::MAX_SUBSTEPS).contains(&k) {
+            return Err(CliError::input(format!(
+                "--substeps: expected 1 to {} RK4 steps a sample, got {k}",
+                flapper::simulate::MAX_SUBSTEPS
+            )));
         }
         config.substeps = k;
     }
@@ -227,7 +273,12 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     });
     bar.finish_and_clear();
     if let Some(e) = failure {
-        return Err(flapper_err(e));
+        return Err(match e {
+            flapper::Error::OutOfRange { t_s, x_m, range_m } => {
+                out_of_range(&preset, &config, args.amplitude.is_some(), (t_s, x_m, range_m))?
+            }
+            e => flapper_err(e),
+        });
     }
     let csv = csv?;
     let (mut metadata, sum_of_squares) = finished.expect("a finished run");

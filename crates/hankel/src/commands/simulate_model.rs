@@ -151,6 +151,13 @@ pub fn run(args: &Args, model_path: &Path, argv: &[String]) -> CliResult<()> {
             "{file}: the model has {m} inputs and {p} outputs; a record needs at least one of each"
         )));
     }
+    // u and y are held in memory (8 bytes a value), y twice while the noise is added, plus the
+    // simulation's state trajectory work (n values a sample in blocks, not counted).
+    crate::limits::check_memory(
+        &format!("--samples {samples} of a model with {m} input(s) and {p} output(s)"),
+        "the input and output records, 8 bytes a value, the output twice",
+        8.0 * samples as f64 * (m + 2 * p) as f64,
+    )?;
 
     let kind = match input {
         InputArg::White => InputSignal::White,
