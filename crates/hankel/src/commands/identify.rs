@@ -184,6 +184,9 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     if args.horizon == Some(0) {
         return Err(CliError::input("--horizon: expected at least 2 block rows, got 0"));
     }
+    if let Some(s) = args.horizon {
+        crate::limits::check_identify_horizon(s, &args.columns.input, &args.columns.output)?;
+    }
     let mut builder = Identification::builder()
         .method(args.method.method())
         .order(order)

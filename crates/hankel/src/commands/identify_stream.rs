@@ -123,6 +123,10 @@ pub fn identify_streamed(
     order: &Order,
     identify_err: fn(IdentifyError) -> CliError,
 ) -> CliResult<Option<Streamed>> {
+    // Every pass reopens the files: a pipe would give its data to the first pass only.
+    for path in files {
+        data::check_rereadable(path).map_err(data_err)?;
+    }
     let (opts, time_source) = columns.load_options(files)?;
     let how: Detrend = columns.detrend.into();
     let (m, l) = (opts.inputs.len(), opts.outputs.len());
