@@ -7,4 +7,5 @@
 pub mod data;
 pub mod identify;
 pub mod refine;
+pub mod spectrum;
 pub mod validate;
