@@ -222,7 +222,8 @@ pub fn run(args: &Args) -> CliResult<()> {
                 let shift_db = dc.as_ref().map_or(0.0, |g| 20.0 * g[(out, inp)].abs().log10());
                 // A discrete response repeats above Nyquist (its maxima there are aliases, e.g. of
                 // DC at multiples of fs): peaks are sought below it only.
-                let peaks = resonant_peaks(sys, out, inp, &freqs[..below_nyquist]).map_err(|e| lti_err(&file, e))?;
+                let peaks =
+                    resonant_peaks(sys, out, inp, &freqs[..below_nyquist]).map_err(|e| lti_err(&file, e))?;
                 let prefix = channel_prefix(label, &m.model.outputs, &m.model.inputs, out, inp);
                 // A label shown twice is told apart by its unique CSV form (`P_T_2`).
                 let shown = if *label != sanitize(&m.label) { label.clone() } else { m.label.clone() };
@@ -238,18 +239,37 @@ pub fn run(args: &Args) -> CliResult<()> {
                         fmt_g(fmax)
                     ));
                 }
+                // Beyond the band its identification data excited a model was fitted to noise:
+                // its peaks there are said to be unsupported rather than called resonances.
+                let band = super::excited_band(&m.model.provenance);
+                let supported = |f: f64| band.is_none_or(|(low, high)| f >= low && f <= high);
                 for pk in &peaks {
-                    report.push_str(&format!(
-                        "{name}: resonant peak at {} Hz, {:.2} dB\n",
-                        fmt_g(pk.freq_hz),
-                        pk.magnitude_db - shift_db
-                    ));
+                    if supported(pk.freq_hz) {
+                        report.push_str(&format!(
+                            "{name}: resonant peak at {} Hz, {:.2} dB\n",
+                            fmt_g(pk.freq_hz),
+                            pk.magnitude_db - shift_db
+                        ));
+                    } else if let Some((low, high)) = band {
+                        report.push_str(&format!(
+                            "{name}: peak at {} Hz, {:.2} dB, outside the band its data excited ({} .. {} Hz): not supported by the data\n",
+                            fmt_g(pk.freq_hz),
+                            pk.magnitude_db - shift_db,
+                            fmt_g(low),
+                            fmt_g(high)
+                        ));
+                    }
                 }
                 channels.push(json!({
                     "column_prefix": prefix,
                     "output": m.model.outputs[out],
                     "input": m.model.inputs[inp],
-                    "peaks": peaks.iter().map(|p| json!({"freq_hz": p.freq_hz, "magnitude_db": finite_or_null(p.magnitude_db - shift_db)})).collect::<Vec<_>>(),
+                    "peaks": peaks.iter().map(|p| json!({
+                        "freq_hz": p.freq_hz,
+                        "magnitude_db": finite_or_null(p.magnitude_db - shift_db),
+                        "in_excited_band": band.map(|_| supported(p.freq_hz)),
+                    })).collect::<Vec<_>>(),
+                    "excited_band_hz": band.map(|(low, high)| json!([low, high])),
                 }));
                 curves.push(BodeCurve {
                     label: name,

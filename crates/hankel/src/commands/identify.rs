@@ -80,8 +80,10 @@ pub struct Args {
     /// Past and future horizon s in samples (block rows of the Hankel matrices).
     #[arg(long, value_name = "S")]
     pub horizon: Option<usize>,
-    /// Weighting of the projection.
-    #[arg(long, value_enum, default_value = "moesp")]
+    /// Weighting of the projection. The default, PI-MOESP, is an output-error estimator: every
+    /// state is driven by the input, whatever the colour of the output noise (open-loop data);
+    /// MOESP also models noise dynamics, for prediction with the Kalman gain
+    #[arg(long, value_enum, default_value = "pi-moesp")]
     pub method: MethodArg,
     /// How B and D are estimated.
     #[arg(long = "bd", value_enum, default_value = "states")]
@@ -89,9 +91,15 @@ pub struct Args {
     /// Identify without feedthrough (D = 0).
     #[arg(long)]
     pub no_feedthrough: bool,
-    /// Make an unstable A stable: its unstable poles are reflected into the unit circle (z → 1/z̄) and B, D, x0 re-estimated by simulation error (from a stream: the stable shift equation, which moves every pole)
-    #[arg(long)]
+    /// Make an unstable A stable also when the data are streamed (the stable shift equation,
+    /// which moves every pole); with the data in memory this is the default
+    #[arg(long, conflicts_with = "allow_unstable")]
     pub stable: bool,
+    /// Keep an unstable estimate as it is. By default an unstable A (noise states of an order
+    /// above what the data show) has its unstable poles reflected into the unit circle
+    /// (z -> 1/conj(z), resonances kept) and B, D, x0 re-estimated by simulation error, with a warning
+    #[arg(long)]
+    pub allow_unstable: bool,
     /// Print every step of the identification (Hankel sizes, R factor, weights, conditioning).
     #[arg(long)]
     pub explain: bool,
@@ -121,6 +129,8 @@ pub struct Args {
 /// What the command reports about the data, however they were read.
 struct DataSummary {
     experiments: usize,
+    /// The band the inputs excite (in memory only: a stream is not analysed).
+    band: Option<subspace::spectrum::ExcitedBand>,
     samples: usize,
     dt: f64,
     time_source: String,
@@ -187,11 +197,20 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     if let Some(s) = args.horizon {
         crate::limits::check_identify_horizon(s, &args.columns.input, &args.columns.output)?;
     }
+    if let Some(s) = args.horizon {
+        crate::limits::check_identify_horizon(s, &args.columns.input, &args.columns.output)?;
+    }
+    let bytes: u64 = args.data.iter().filter_map(|p| std::fs::metadata(p).ok()).map(|m| m.len()).sum();
+    let streamable = args.bd != BdArg::SimulationError && !args.refine;
+    let streaming = streamable && (args.stream || bytes > STREAM_THRESHOLD_BYTES);
+    // In memory an unstable estimate is mended by default (reflection keeps every stable pole);
+    // from a stream only on request, since the stable shift equation moves every pole.
+    let stable = args.stable || (!streaming && !args.allow_unstable);
     let mut builder = Identification::builder()
         .method(args.method.method())
         .order(order)
         .feedthrough(!args.no_feedthrough)
-        .stable(args.stable)
+        .stable(stable)
         .bd_method(match args.bd {
             BdArg::States => BdMethod::States,
             BdArg::SimulationError => BdMethod::SimulationError,
@@ -202,15 +221,13 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     }
     let settings = builder.build().map_err(identify_err)?;
 
-    let bytes: u64 = args.data.iter().filter_map(|p| std::fs::metadata(p).ok()).map(|m| m.len()).sum();
-    let streamable = args.bd != BdArg::SimulationError && !args.refine;
     if args.stream && !streamable {
         return Err(CliError::input("--stream: --bd simulation-error and --refine need the data in memory"));
     }
     let mut streamed = None;
     let mut load_s = 0.0;
     let t_id = Instant::now();
-    if streamable && (args.stream || bytes > STREAM_THRESHOLD_BYTES) {
+    if streaming {
         streamed =
             identify_streamed(&args.data, &args.columns, &settings, args.horizon, &order, identify_err)?;
     }
@@ -218,6 +235,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     let (id, set, how_read) = match streamed {
         Some(s) => {
             let set = DataSummary {
+                band: None,
                 experiments: s.samples.len(),
                 samples: s.samples.iter().sum(),
                 dt: s.dt,
@@ -250,6 +268,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
                 );
             }
             let set = DataSummary {
+                band: subspace::spectrum::excited_band(&data.experiments, data.dt),
                 experiments: data.experiments.len(),
                 samples: data.experiments.iter().map(|e| e.n_samples()).sum(),
                 dt: data.dt,
@@ -305,7 +324,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             "detrend": subspace::data::Detrend::from(args.columns.detrend).as_str(),
             "range": args.columns.range,
             "feedthrough": !args.no_feedthrough,
-            "stable": args.stable,
+            "stable": stable,
             "read": how_read,
             "bd_method": match args.bd {
                 BdArg::States => "states",
@@ -314,6 +333,12 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             },
             "r_factor_path": path,
             "dt": set.dt,
+            "excited_band_hz": set.band.map(|b| json!({
+                "low": b.low_hz,
+                "high": b.high_hz,
+                "nyquist": b.nyquist_hz,
+                "meaning": "the band holding all but 0.1 % of the inputs' power (Welch): the model is supported by the data there",
+            })),
             "data": files,
             "singular_values": id.singular_values,
             "x0_per_experiment": id.x0,
@@ -407,7 +432,11 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     }
     let stable = model.system.is_stable().ok();
     if stable == Some(false) {
-        report.push_str("note: the identified model is unstable (try --stable or another order)\n");
+        report.push_str(if args.allow_unstable {
+            "note: the identified model is unstable (--allow-unstable kept it so; without it the unstable poles are reflected)\n"
+        } else {
+            "note: the identified model is unstable (from a stream, --stable makes it stable; or try another order)\n"
+        });
     }
     crate::output::print_report(
         &report,

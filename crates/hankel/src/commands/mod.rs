@@ -21,9 +21,11 @@ use crate::error::{CliError, CliResult};
 use lti::Model;
 use std::path::Path;
 
-/// Reads a text file; an unreadable file is an input error naming it.
+/// Reads a JSON text file (a model, a parameter set, a preset): a regular file or a pipe of at
+/// most [`lti::input::MAX_JSON_BYTES`] (1 GiB); anything else is an input error naming it.
 pub fn read_text(path: &Path) -> CliResult<String> {
-    std::fs::read_to_string(path).map_err(|e| CliError::input(format!("cannot read {}: {e}", path.display())))
+    lti::input::read_text_file(path, lti::input::MAX_JSON_BYTES)
+        .map_err(|e| CliError::input(format!("cannot read {}: {e}", path.display())))
 }
 
 /// Loads a `hankel-model/1` file; every problem is an input error naming the file and the key.
@@ -92,6 +94,22 @@ pub fn provenance(argv: &[String], extra: serde_json::Value) -> serde_json::Valu
         obj.extend(more);
     }
     serde_json::Value::Object(obj)
+}
+
+/// The band of frequencies (Hz) that a model's identification data excited, as `identify`
+/// records it in the provenance (`excited_band_hz`), found through the `source` of models made
+/// from it by `reduce` or `convert`.
+pub fn excited_band(provenance: &serde_json::Value) -> Option<(f64, f64)> {
+    let mut p = provenance;
+    for _ in 0..32 {
+        if let Some(band) = p.get("excited_band_hz") {
+            let low = band.get("low")?.as_f64()?;
+            let high = band.get("high")?.as_f64()?;
+            return (low.is_finite() && high.is_finite() && 0.0 <= low && low < high).then_some((low, high));
+        }
+        p = p.get("source")?.get("provenance")?;
+    }
+    None
 }
 
 /// Loads a physical parameter set (`--params FILE`: its `"physical"` member, or a flapper preset

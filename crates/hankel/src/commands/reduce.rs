@@ -10,15 +10,23 @@
 //! identified high-order model's unstable poles are almost always noise states fitted outside the
 //! band the experiment excited (the paper's order-48 `P_I` has several), and Hankel singular
 //! values and the error bound are defined for the stable part only. `--keep-unstable` keeps the
-//! unstable part whole instead (SLICOT AB09MD, MATLAB's `balred`): it counts in `R`. The reduced
+//! unstable part whole instead (SLICOT AB09MD, MATLAB's `balred`): it counts in `R`.
+//!
+//! A model identified by `hankel identify` records the band its input excited. Outside it the
+//! model was fitted to noise, and a nearly undamped noise mode there can outrank a real mode in
+//! Hankel singular value; so by default (`--band auto`) truncation balances over that band
+//! (frequency-limited balanced truncation, `lti::reduce::frequency_limited`) when it is narrower
+//! than `[0, Nyquist]`. `--band all` balances over every frequency (the ordinary Gramians, with
+//! Glover's bound), `--band LO:HI` over a band in Hz. The reduced
 //! model keeps names, label and offsets; a Kalman gain, noise covariances and `x0` belong to the
 //! full state and are not carried over.
 
-use super::{fmt_e, load_model, lti_err, model_label, provenance, sha256_file};
+use super::{fmt_e, fmt_g, load_model, lti_err, model_label, provenance, sha256_file};
 use crate::error::{CliError, CliResult};
 use crate::output::{check_output_paths, write_all_atomic};
 use crate::plot::singular_values::singular_values_svg;
 use clap::{Args as ClapArgs, ValueEnum};
+use lti::reduce::frequency_limited::frequency_limited_truncation;
 use lti::reduce::{TruncationMethod, balanced_truncation, singular_perturbation, stable_part};
 use lti::{Model, StateSpace};
 use serde_json::json;
@@ -71,6 +79,10 @@ pub struct Args {
     /// (SLICOT AB09MD, MATLAB balred); default: the unstable part is dropped, with a warning
     #[arg(long)]
     pub keep_unstable: bool,
+    /// The band the truncation balances over: `auto` (the band the identification data excited,
+    /// when the model records one narrower than [0, Nyquist]; else all), `all`, or `LO:HI` in Hz
+    #[arg(long, value_name = "auto|all|LO:HI", default_value = "auto")]
+    pub band: String,
     /// The reduced model file.
     #[arg(long, value_name = "OUT.json")]
     pub out: PathBuf,
@@ -118,7 +130,22 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             args.order
         )));
     }
+    // The unstable part kept whole has no band Gramians: `auto` then balances over every frequency.
+    let band = if args.keep_unstable && args.band.trim() == "auto" {
+        None
+    } else {
+        chosen_band(&args.band, &model, sys)?
+    };
+    if band.is_some() && args.method != Method::Truncation {
+        return Err(CliError::input(format!(
+            "--band: a band applies to --method truncation only; give --band all with --method {}",
+            args.method.name()
+        )));
+    }
     let started = std::time::Instant::now();
+    if let Some((low, high, why)) = band {
+        return write_band_limited(args, argv, &model, sys, dropped, &dropped_poles, (low, high, why), &file);
+    }
     let reduction = match args.method {
         Method::Truncation => balanced_truncation(sys, args.order, TruncationMethod::SquareRoot),
         Method::BalancingFree => {
@@ -216,6 +243,148 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
                 "hankel_singular_values": hsv,
                 "error_bound": reduction.error_bound,
                 "unstable_states_kept": reduction.unstable_states_kept,
+                "out": args.out.display().to_string(),
+                "timing": {"reduce_s": reduce_s},
+            })
+        }),
+    );
+    eprintln!("wrote {}", args.out.display());
+    Ok(())
+}
+
+/// The band to balance over, from `--band` and the model's record: `None` for all frequencies.
+fn chosen_band(flag: &str, model: &Model, sys: &StateSpace) -> CliResult<Option<(f64, f64, String)>> {
+    let top = sys.dt().map_or(f64::INFINITY, |dt| 0.5 / dt);
+    match flag.trim() {
+        "all" => Ok(None),
+        "auto" => Ok(super::excited_band(&model.provenance).and_then(|(low, high)| {
+            let whole = low <= 0.01 * top && high >= 0.99 * top;
+            (!whole).then(|| {
+                (
+                    low,
+                    high.min(top),
+                    "the band the identification data excited (--band all balances over every frequency)"
+                        .to_string(),
+                )
+            })
+        })),
+        text => {
+            let parsed = text
+                .split_once(':')
+                .and_then(|(a, b)| Some((a.trim().parse::<f64>().ok()?, b.trim().parse::<f64>().ok()?)));
+            match parsed {
+                Some((low, high))
+                    if low.is_finite()
+                        && high.is_finite()
+                        && 0.0 <= low
+                        && low < high
+                        && high <= top * (1.0 + 1e-12) =>
+                {
+                    Ok(Some((low, high.min(top), "--band".to_string())))
+                }
+                _ => Err(CliError::input(format!(
+                    "--band: expected auto, all or LO:HI in Hz with 0 <= LO < HI <= {} (the model's Nyquist frequency), got `{text}`",
+                    fmt_g(top)
+                ))),
+            }
+        }
+    }
+}
+
+/// Frequency-limited balanced truncation over a band, written and reported like the ordinary one.
+#[allow(clippy::too_many_arguments)]
+fn write_band_limited(
+    args: &Args,
+    argv: &[String],
+    model: &Model,
+    sys: &StateSpace,
+    dropped: usize,
+    dropped_poles: &str,
+    (low, high, why): (f64, f64, String),
+    file: &str,
+) -> CliResult<()> {
+    let started = std::time::Instant::now();
+    let reduction = frequency_limited_truncation(sys, args.order, low, high).map_err(|e| lti_err(file, e))?;
+    let reduce_s = started.elapsed().as_secs_f64();
+    let sv = &reduction.singular_values;
+    let mut out = Model::new(reduction.system.clone());
+    out.inputs = model.inputs.clone();
+    out.outputs = model.outputs.clone();
+    out.label = args.label.clone().or_else(|| model.label.clone());
+    out.provenance = provenance(
+        argv,
+        json!({
+            "operation": "reduce",
+            "method": "frequency-limited truncation",
+            "band_hz": {"low": low, "high": high, "why": why},
+            "order": args.order,
+            "original_order": model.system.order(),
+            "band_hankel_singular_values": sv,
+            "unstable_states_dropped": dropped,
+            "source": {"file": file, "sha256": sha256_file(&args.model)?, "provenance": model.provenance},
+        }),
+    );
+    let svg = match &args.svg {
+        Some(_) => Some(
+            singular_values_svg(
+                &format!(
+                    "Hankel singular values over {} .. {} Hz of {}, order {} kept",
+                    fmt_g(low),
+                    fmt_g(high),
+                    model_label(model, &args.model),
+                    args.order
+                ),
+                sv,
+                Some(args.order),
+                (900, 550),
+            )
+            .map_err(CliError::job)?,
+        ),
+        None => None,
+    };
+    let text = out.to_json_string();
+    let mut files: Vec<(&Path, &[u8])> = vec![(&args.out, text.as_bytes())];
+    if let (Some(p), Some(svg)) = (&args.svg, &svg) {
+        files.push((p, svg.as_bytes()));
+    }
+    write_all_atomic(&files)?;
+    let mut report = format!(
+        "{}: order {} -> {} by balanced truncation over {} .. {} Hz ({why})\n",
+        model_label(model, &args.model),
+        model.system.order(),
+        args.order,
+        fmt_g(low),
+        fmt_g(high)
+    );
+    if dropped > 0 {
+        report.push_str(&format!(
+            "warning: {dropped} unstable pole(s) dropped, the stable part reduced (--keep-unstable keeps them; \
+             pairs listed once): {dropped_poles}\n"
+        ));
+    }
+    report.push_str("  Hankel singular values over the band:\n");
+    for (i, s) in sv.iter().enumerate() {
+        report.push_str(&format!(
+            "    {:>3}  {}{}\n",
+            i + 1,
+            fmt_e(*s, 6),
+            if i < args.order { "  kept" } else { "" }
+        ));
+    }
+    report
+        .push_str("  (frequency-limited truncation has no a-priori error bound; bode compares the models)\n");
+    crate::output::print_report(
+        &report,
+        args.json.then(|| {
+            json!({
+                "order": args.order,
+                "original_order": model.system.order(),
+                "unstable_states_dropped": dropped,
+                "method": "frequency-limited truncation",
+                "band_hz": [low, high],
+                "band_hankel_singular_values": sv,
+                "error_bound": null,
+                "unstable_states_kept": 0,
                 "out": args.out.display().to_string(),
                 "timing": {"reduce_s": reduce_s},
             })
