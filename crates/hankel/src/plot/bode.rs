@@ -1,8 +1,13 @@
 //! The Bode plot: magnitude in dB (top) and phase in degrees (bottom) against frequency in Hz on a
 //! logarithmic axis, several responses overlaid with a legend, resonant peaks marked.
 
-use super::{color, draw_legend, finite_range, finite_segments, plot_err};
+use super::layout::{
+    LegendEntry, LineStyle, Obstacles, draw_legend_strip, draw_text_at, legend_height, place_near, plot_rect,
+    text_height, text_width,
+};
+use super::{finite_range, finite_segments, plot_err};
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 /// One frequency response to draw.
 #[derive(Clone, Debug)]
@@ -19,8 +24,57 @@ pub struct BodeCurve {
     pub peaks_hz: Vec<f64>,
 }
 
-/// Draws the curves as an SVG document of `width × height` pixels.
+/// How one curve of a Bode plot is drawn.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BodeStyle {
+    /// The line.
+    pub line: LineStyle,
+    /// The phase is drawn only up to this frequency (Hz): beyond the band a model was fitted in,
+    /// its phase carries no information and would set the axis.
+    pub phase_up_to_hz: Option<f64>,
+    /// Written before a peak's frequency in its label (`"P_I "`), to tell close peaks apart.
+    pub peak_prefix: String,
+    /// The peaks' frequencies go into the legend entry, not beside the markers (for many
+    /// curves whose peaks crowd one place).
+    pub peaks_in_legend: bool,
+}
+
+impl BodeStyle {
+    /// The `i`-th default style ([`LineStyle::nth`], the whole phase, no prefix).
+    pub fn nth(i: usize) -> BodeStyle {
+        BodeStyle {
+            line: LineStyle::nth(i),
+            phase_up_to_hz: None,
+            peak_prefix: String::new(),
+            peaks_in_legend: false,
+        }
+    }
+}
+
+/// Requested font size of the peak labels.
+const PEAK_FONT: f64 = 14.0;
+/// Radius of a peak marker (px).
+const MARKER_R: i32 = 4;
+
+/// Draws the curves as an SVG document of `width × height` pixels, in the default styles.
 pub fn bode_svg(title: &str, curves: &[BodeCurve], size: (u32, u32)) -> Result<String, String> {
+    let styles: Vec<BodeStyle> = (0..curves.len()).map(BodeStyle::nth).collect();
+    bode_svg_styled(title, curves, &styles, size)
+}
+
+/// Draws the curves, each in its style, as an SVG document of `width × height` pixels: the
+/// legend in a strip above the panels, each peak marked by a circle and labelled where the
+/// label crosses no curve, marker or other label (otherwise its frequency joins the curve's
+/// legend entry).
+pub fn bode_svg_styled(
+    title: &str,
+    curves: &[BodeCurve],
+    styles: &[BodeStyle],
+    size: (u32, u32),
+) -> Result<String, String> {
+    if styles.len() != curves.len() {
+        return Err(format!("{} curves but {} styles", curves.len(), styles.len()));
+    }
     let freqs = curves.iter().flat_map(|c| c.freq_hz.iter()).filter(|f| f.is_finite() && **f > 0.0);
     let (fmin, fmax) = freqs.fold((f64::INFINITY, 0.0f64), |(lo, hi), &f| (lo.min(f), hi.max(f)));
     if !(fmin.is_finite() && fmax > fmin) {
@@ -28,87 +82,226 @@ pub fn bode_svg(title: &str, curves: &[BodeCurve], size: (u32, u32)) -> Result<S
     }
     let (mlo, mhi) = finite_range(curves.iter().flat_map(|c| c.mag_db.iter()), 0.05)
         .ok_or("the magnitude has no finite value to draw")?;
-    let (plo, phi) =
-        finite_range(curves.iter().flat_map(|c| c.phase_deg.iter()), 0.05).unwrap_or((-180.0, 0.0));
+    // The phase as drawn: each curve up to its band's end.
+    let phases: Vec<Vec<f64>> = curves
+        .iter()
+        .zip(styles)
+        .map(|(c, s)| {
+            c.freq_hz
+                .iter()
+                .zip(&c.phase_deg)
+                .map(|(&f, &p)| if s.phase_up_to_hz.is_some_and(|top| f > top) { f64::NAN } else { p })
+                .collect()
+        })
+        .collect();
+    let (plo, phi) = finite_range(phases.iter().flatten(), 0.05).unwrap_or((-180.0, 0.0));
+    let mut entries: Vec<LegendEntry> = curves
+        .iter()
+        .zip(styles)
+        .map(|(c, s)| LegendEntry { style: Some(s.line), text: c.label.clone() })
+        .collect();
+    if styles.iter().any(|s| s.phase_up_to_hz.is_some()) {
+        let cut: Vec<String> = curves
+            .iter()
+            .zip(styles)
+            .filter_map(|(c, s)| s.phase_up_to_hz.map(|f| format!("{} above {} Hz", c.label, format_hz(f))))
+            .collect();
+        entries.push(LegendEntry { style: None, text: format!("phase not drawn: {}", cut.join(", ")) });
+    }
 
+    // A label that fits nowhere moves into its curve's legend entry, which may make the legend
+    // taller and move the panels: the figure is drawn again until every label has a place.
+    let width = f64::from(size.0);
+    let mut moved: Vec<Vec<f64>> = curves
+        .iter()
+        .zip(styles)
+        .map(|(c, s)| if s.peaks_in_legend { c.peaks_hz.clone() } else { Vec::new() })
+        .collect();
+    let mut legend_entries = entries.clone();
     let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_err)?;
-        let root = root.titled(title, ("sans-serif", 22)).map_err(plot_err)?;
-        let panels = root.split_evenly((2, 1));
+    // Each pass moves at least one more label into the legend, so this ends.
+    let total_peaks: usize = curves.iter().map(|c| c.peaks_hz.len()).sum();
+    for _ in 0..=total_peaks {
+        svg.clear();
+        for (i, m) in moved.iter().enumerate() {
+            if !m.is_empty() {
+                let list: Vec<String> = m.iter().map(|f| format!("{f:.1}")).collect();
+                legend_entries[i].text = format!("{}: peak {} Hz", entries[i].text, list.join(", "));
+            }
+        }
+        let legend_h = legend_height(&legend_entries, width - 20.0);
+        let mut unplaced: Vec<Vec<f64>> = vec![Vec::new(); curves.len()];
+        {
+            let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+            root.fill(&WHITE).map_err(plot_err)?;
+            let header = 34.0 + legend_h;
+            let (top, body) = root.split_vertically(header as u32);
+            top.draw(&Text::new(
+                title.to_string(),
+                ((width / 2.0) as i32, 6),
+                TextStyle::from(("sans-serif", 22).into_font()).pos(Pos::new(HPos::Center, VPos::Top)),
+            ))
+            .map_err(plot_err)?;
+            let legend_box = draw_legend_strip(&root, &legend_entries, 10.0, 32.0, width - 20.0)?;
+            let panels = body.split_evenly((2, 1));
 
-        let mut mag = ChartBuilder::on(&panels[0])
-            .margin(10)
-            .x_label_area_size(35)
-            .y_label_area_size(70)
-            .build_cartesian_2d((fmin..fmax).log_scale(), mlo..mhi)
-            .map_err(plot_err)?;
-        mag.configure_mesh()
-            .label_style(("sans-serif", 14))
-            .axis_desc_style(("sans-serif", 16))
-            .x_desc("frequency [Hz]")
-            .y_desc("magnitude [dB]")
-            .x_label_formatter(&|f| format_hz(*f))
-            .draw()
-            .map_err(plot_err)?;
-        for (i, c) in curves.iter().enumerate() {
-            let style = ShapeStyle::from(&color(i)).stroke_width(2);
-            let mut first = true;
-            for seg in finite_segments(&c.freq_hz, &c.mag_db) {
-                let series = mag.draw_series(LineSeries::new(seg, style)).map_err(plot_err)?;
-                if first {
-                    let legend_color = color(i);
-                    series.label(c.label.clone()).legend(move |(x, y)| {
-                        PathElement::new(
-                            vec![(x, y), (x + 20, y)],
-                            ShapeStyle::from(&legend_color).stroke_width(2),
-                        )
-                    });
-                    first = false;
+            let mut mag = ChartBuilder::on(&panels[0])
+                .margin(10)
+                .x_label_area_size(35)
+                .y_label_area_size(70)
+                .build_cartesian_2d((fmin..fmax).log_scale(), mlo..mhi)
+                .map_err(plot_err)?;
+            mag.configure_mesh()
+                .label_style(("sans-serif", 14))
+                .axis_desc_style(("sans-serif", 16))
+                .x_desc("frequency [Hz]")
+                .y_desc("magnitude [dB]")
+                .x_label_formatter(&|_| String::new())
+                .draw()
+                .map_err(plot_err)?;
+            let ticks: Vec<(f64, i32)> = frequency_ticks(fmin, fmax)
+                .into_iter()
+                .map(|f| (f, mag.backend_coord(&(f, mlo)).0))
+                .collect();
+            draw_frequency_labels(&root, &ticks, plot_rect(mag.plotting_area().get_pixel_range()).y1)?;
+            let area = plot_rect(mag.plotting_area().get_pixel_range());
+            let mut obstacles = Obstacles::default();
+            obstacles.add_box(legend_box);
+            let mut mag_pixels = Vec::new();
+            for c in curves {
+                let segs: Vec<Vec<(i32, i32)>> = finite_segments(&c.freq_hz, &c.mag_db)
+                    .into_iter()
+                    .map(|seg| seg.iter().map(|p| mag.backend_coord(p)).collect())
+                    .collect();
+                for s in &segs {
+                    obstacles.add_polyline(s);
+                }
+                mag_pixels.push(segs);
+            }
+            let mut markers = Vec::new();
+            for (i, c) in curves.iter().enumerate() {
+                for &fp in &c.peaks_hz {
+                    if let Some(m) = interpolate(&c.freq_hz, &c.mag_db, fp) {
+                        let px = mag.backend_coord(&(fp, m));
+                        obstacles.add_marker(px, f64::from(MARKER_R));
+                        markers.push((i, fp, px));
+                    }
                 }
             }
-            // Resonant peaks: a circle at the peak, its frequency beside it.
-            for &fp in &c.peaks_hz {
-                if let Some(m) = interpolate(&c.freq_hz, &c.mag_db, fp) {
-                    let col = color(i);
-                    mag.draw_series(std::iter::once(Circle::new((fp, m), 4, col.filled())))
-                        .map_err(plot_err)?;
-                    mag.draw_series(std::iter::once(Text::new(
-                        format!("{fp:.1} Hz"),
-                        (fp, m),
-                        ("sans-serif", 13).into_font().color(&col),
-                    )))
+            let plot_area = root.clone();
+            for (i, segs) in mag_pixels.iter().enumerate() {
+                for s in segs {
+                    styles[i].line.draw_pixels(&plot_area, s)?;
+                }
+            }
+            for &(i, _, px) in &markers {
+                plot_area
+                    .draw(&Circle::new(px, MARKER_R, styles[i].line.color.filled()))
                     .map_err(plot_err)?;
+            }
+            for &(i, fp, px) in &markers {
+                if moved[i].contains(&fp) {
+                    continue;
+                }
+                let text = format!("{}{fp:.1} Hz", styles[i].peak_prefix);
+                let (w, h) = (text_width(&text, PEAK_FONT), text_height(PEAK_FONT));
+                match place_near(&obstacles, &area, (f64::from(px.0), f64::from(px.1)), w, h) {
+                    Some(r) => {
+                        draw_text_at(&plot_area, &text, &r, PEAK_FONT, styles[i].line.color)?;
+                        obstacles.add_box(r);
+                    }
+                    None => unplaced[i].push(fp),
                 }
             }
-        }
-        draw_legend(&mut mag, SeriesLabelPosition::LowerLeft)?;
 
-        let mut phase = ChartBuilder::on(&panels[1])
-            .margin(10)
-            .x_label_area_size(35)
-            .y_label_area_size(70)
-            .build_cartesian_2d((fmin..fmax).log_scale(), plo..phi)
-            .map_err(plot_err)?;
-        phase
-            .configure_mesh()
-            .label_style(("sans-serif", 14))
-            .axis_desc_style(("sans-serif", 16))
-            .x_desc("frequency [Hz]")
-            .y_desc("phase [deg]")
-            .x_label_formatter(&|f| format_hz(*f))
-            .draw()
-            .map_err(plot_err)?;
-        for (i, c) in curves.iter().enumerate() {
-            let style = ShapeStyle::from(&color(i)).stroke_width(2);
-            for seg in finite_segments(&c.freq_hz, &c.phase_deg) {
-                phase.draw_series(LineSeries::new(seg, style)).map_err(plot_err)?;
+            let mut phase = ChartBuilder::on(&panels[1])
+                .margin(10)
+                .x_label_area_size(35)
+                .y_label_area_size(70)
+                .build_cartesian_2d((fmin..fmax).log_scale(), plo..phi)
+                .map_err(plot_err)?;
+            phase
+                .configure_mesh()
+                .label_style(("sans-serif", 14))
+                .axis_desc_style(("sans-serif", 16))
+                .x_desc("frequency [Hz]")
+                .y_desc("phase [deg]")
+                .x_label_formatter(&|_| String::new())
+                .draw()
+                .map_err(plot_err)?;
+            draw_frequency_labels(&root, &ticks, plot_rect(phase.plotting_area().get_pixel_range()).y1)?;
+            for (i, c) in curves.iter().enumerate() {
+                for seg in finite_segments(&c.freq_hz, &phases[i]) {
+                    let px: Vec<(i32, i32)> = seg.iter().map(|p| phase.backend_coord(p)).collect();
+                    styles[i].line.draw_pixels(&plot_area, &px)?;
+                }
             }
+            root.present().map_err(plot_err)?;
         }
-        root.present().map_err(plot_err)?;
+        if unplaced.iter().all(Vec::is_empty) {
+            break;
+        }
+        for (m, u) in moved.iter_mut().zip(unplaced) {
+            m.extend(u);
+        }
     }
     Ok(svg)
+}
+
+/// The labelled frequencies of an axis from `fmin` to `fmax`: 1, 2 and 5 of each decade
+/// (1 only when the range spans more than two decades), and both ends unless a label is near.
+fn frequency_ticks(fmin: f64, fmax: f64) -> Vec<f64> {
+    let steps: &[f64] = if fmax / fmin > 300.0 { &[1.0] } else { &[1.0, 2.0, 5.0] };
+    let mut ticks = Vec::new();
+    let mut decade = 10f64.powf(fmin.log10().floor());
+    while decade <= fmax {
+        for &k in steps {
+            let f = k * decade;
+            if f >= fmin * (1.0 - 1e-9) && f <= fmax * (1.0 + 1e-9) {
+                ticks.push(f);
+            }
+        }
+        decade *= 10.0;
+    }
+    // The ends are labelled unless a label is already (nearly) there; labels that would then
+    // touch are thinned when drawn.
+    let near = |f: f64| ticks.iter().any(|&t| (t / f).log10().abs() < 0.02);
+    let (lo, hi) = (near(fmin), near(fmax));
+    if !lo {
+        ticks.insert(0, fmin);
+    }
+    if !hi {
+        ticks.push(fmax);
+    }
+    ticks
+}
+
+/// Writes the frequency labels centred under their ticks, `y` the bottom of the plotting area.
+fn draw_frequency_labels<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    ticks: &[(f64, i32)],
+    y: f64,
+) -> Result<(), String> {
+    let half_width = |f: f64| 0.5 * text_width(&format_hz(f), 14.0) + 4.0;
+    let n = ticks.len();
+    let mut kept: Vec<(f64, i32)> = Vec::new();
+    for (i, &(f, x)) in ticks.iter().enumerate() {
+        let is_end = i == 0 || i + 1 == n;
+        let clear_of = |&(g, y): &(f64, i32)| (f64::from(x - y)).abs() > half_width(f) + half_width(g);
+        let clear_of_ends = [ticks[0], ticks[n - 1]].iter().filter(|t| t.0 != f).all(clear_of);
+        if is_end || (kept.iter().all(clear_of) && clear_of_ends) {
+            kept.push((f, x));
+        }
+    }
+    for &(f, x) in &kept {
+        area.draw(&Text::new(
+            format_hz(f),
+            (x, (y + 6.0) as i32),
+            TextStyle::from(("sans-serif", 14).into_font()).pos(Pos::new(HPos::Center, VPos::Top)),
+        ))
+        .map_err(plot_err)?;
+    }
+    Ok(())
 }
 
 fn format_hz(f: f64) -> String {
@@ -159,6 +352,13 @@ mod tests {
             assert!(svg.contains(needle), "missing {needle}");
         }
         assert!(bode_svg("x", &[], (800, 600)).is_err());
+    }
+
+    #[test]
+    fn frequency_ticks_cover_the_ends() {
+        assert_eq!(frequency_ticks(40.0, 400.0), vec![40.0, 50.0, 100.0, 200.0, 400.0]);
+        let wide = frequency_ticks(10.0, 4900.0);
+        assert_eq!(wide, vec![10.0, 100.0, 1000.0, 4900.0]);
     }
 
     #[test]

@@ -11,13 +11,15 @@
 //! - [`xy`]: a plain line chart of one or more curves (design studies).
 
 pub mod bode;
+pub mod layout;
 pub mod singular_values;
 pub mod time_series;
 pub mod xy;
 
 use plotters::style::RGBColor;
 
-/// A palette that stays distinguishable when printed in grey (Okabe–Ito).
+/// The Okabe–Ito palette (distinguishable with the common colour-vision deficiencies), yellow
+/// last because it is faint on white.
 pub const PALETTE: [RGBColor; 8] = [
     RGBColor(0, 114, 178),
     RGBColor(213, 94, 0),
@@ -29,29 +31,12 @@ pub const PALETTE: [RGBColor; 8] = [
     RGBColor(240, 228, 66),
 ];
 
+/// A ninth colour, for the figure that needs one more than [`PALETTE`] has.
+pub const GREY: RGBColor = RGBColor(120, 120, 120);
+
 /// The `i`-th colour of [`PALETTE`], cycling.
 pub fn color(i: usize) -> RGBColor {
     PALETTE[i % PALETTE.len()]
-}
-
-/// Draws the series labels in the legend style every figure shares (white box, black border).
-pub(crate) fn draw_legend<
-    'a,
-    DB: plotters::prelude::DrawingBackend + 'a,
-    CT: plotters::coord::CoordTranslate,
->(
-    chart: &mut plotters::prelude::ChartContext<'a, DB, CT>,
-    position: plotters::prelude::SeriesLabelPosition,
-) -> Result<(), String> {
-    use plotters::style::{BLACK, Color, WHITE};
-    chart
-        .configure_series_labels()
-        .label_font(("sans-serif", 14))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(position)
-        .draw()
-        .map_err(plot_err)
 }
 
 /// Formats any plotters error as a one-line message.

@@ -1,6 +1,7 @@
 //! Measured against simulated signals: one panel per channel sharing the time axis.
 
-use super::{color, decimate, draw_legend, finite_range, plot_err};
+use super::layout::{LegendEntry, LineStyle, draw_legend_strip, legend_height};
+use super::{color, decimate, finite_range, plot_err};
 use plotters::prelude::*;
 
 /// One panel: a y-axis label (with unit) and its curves `(legend, values)`.
@@ -27,11 +28,24 @@ pub fn time_series_svg(title: &str, t: &[f64], panels: &[Panel], width: u32) -> 
     let height = 120 + 260 * panels.len() as u32;
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, (width, height)).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_err)?;
-        let root = root.titled(title, ("sans-serif", 22)).map_err(plot_err)?;
+        let canvas = SVGBackend::with_string(&mut svg, (width, height)).into_drawing_area();
+        canvas.fill(&WHITE).map_err(plot_err)?;
+        let root = canvas.titled(title, ("sans-serif", 22)).map_err(plot_err)?;
         let areas = root.split_evenly((panels.len(), 1));
-        for (panel, area) in panels.iter().zip(&areas) {
+        for (panel, full) in panels.iter().zip(&areas) {
+            // The legend in a strip above the panel's data, not over them.
+            let entries: Vec<LegendEntry> = panel
+                .curves
+                .iter()
+                .enumerate()
+                .map(|(i, (label, _))| LegendEntry { style: Some(line_style(i)), text: label.clone() })
+                .collect();
+            let (fx, fy) = full.get_base_pixel();
+            let strip_w = f64::from(full.dim_in_pixel().0) - 95.0;
+            let legend_h = legend_height(&entries, strip_w);
+            draw_legend_strip(&canvas, &entries, f64::from(fx) + 85.0, f64::from(fy) + 4.0, strip_w)?;
+            let (_, area) = full.split_vertically((legend_h + 6.0) as u32);
+            let area = &area;
             let (lo, hi) =
                 finite_range(panel.curves.iter().flat_map(|(_, v)| v.iter()), 0.05).unwrap_or((-1.0, 1.0));
             let mut chart = ChartBuilder::on(area)
@@ -50,20 +64,21 @@ pub fn time_series_svg(title: &str, t: &[f64], panels: &[Panel], width: u32) -> 
                 .map_err(plot_err)?;
             for (i, (label, values)) in panel.curves.iter().enumerate() {
                 let (xs, ys) = decimate(t, values, MAX_POINTS);
-                let col = color(i);
-                let style = ShapeStyle::from(&col).stroke_width(if i == 0 { 2 } else { 1 });
+                let _ = label;
+                let s = line_style(i);
+                let style = ShapeStyle::from(&s.color).stroke_width(s.width);
                 let points: Vec<(f64, f64)> = xs.into_iter().zip(ys).filter(|(_, y)| y.is_finite()).collect();
-                chart
-                    .draw_series(LineSeries::new(points, style))
-                    .map_err(plot_err)?
-                    .label(label.clone())
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
+                chart.draw_series(LineSeries::new(points, style)).map_err(plot_err)?;
             }
-            draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         }
         root.present().map_err(plot_err)?;
     }
     Ok(svg)
+}
+
+/// The first curve of a panel (the measurement) is drawn wider than the others.
+fn line_style(i: usize) -> LineStyle {
+    LineStyle::solid(color(i), if i == 0 { 2 } else { 1 })
 }
 
 #[cfg(test)]

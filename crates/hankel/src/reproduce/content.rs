@@ -1,13 +1,18 @@
 //! What the output folder holds: the figures, the model files, `summary.json` and the report's
 //! text and tables, all built from [`Results`] (pure functions, no I/O).
 
-use super::figures::{Figure, bode_curve, bode_figure, curve, xy_figure};
+use super::figures::{
+    Figure, bode_curve, bode_figure, bode_figure_styled, curve, reference_style, xy_figure,
+};
 use super::report::{Block, Table, render};
 use super::study::{P_I_METHOD, Spread, error_percent};
 use super::{AmplitudePoint, Results, Settings};
 use crate::commands::{fmt_g, provenance};
 use crate::error::{CliError, CliResult};
 use crate::output::finite_or_null;
+use crate::plot::PALETTE;
+use crate::plot::bode::BodeStyle;
+use crate::plot::layout::LineStyle;
 use crate::plot::singular_values::singular_values_svg;
 use crate::plot::time_series::{Panel, time_series_svg};
 use lti::{Model, StateSpace};
@@ -232,74 +237,6 @@ pub fn summary(r: &Results) -> Value {
     })
 }
 
-/// The equivalent `hankel` commands of the headline pipeline and the design figures.
-pub fn commands(r: &Results) -> Vec<String> {
-    let s = &r.settings;
-    let c = &r.headline.run.config;
-    let b = &r.bench.run.config;
-    let (ao, ah) = s.amplitude_order;
-    let (bo, bh) = s.bench_order;
-    let log = log_file("hmf-2011");
-    vec![
-        "# Fig. 5 experiment and P_I".into(),
-        format!(
-            "hankel simulate --preset hmf-2011 --excitation noise --amplitude {} --duration {} --fs {} --seed {} --out {log}",
-            c.amplitude_v, c.duration_s, c.fs_hz, c.seed
-        ),
-        format!(
-            "hankel identify {log} --input u --output y --time-column t --detrend mean --method moesp --order {} --horizon {} --no-feedthrough --stream --svd-svg singular_values.svg --out p_i_48.json",
-            r.headline.identified.order, s.horizon
-        ),
-        "# (reproduce reduces P_I's stable part; `hankel reduce` keeps unstable poles whole, so it needs an order-48 P_I without unstable poles)".into(),
-        format!("hankel reduce p_i_48.json --order {} --out p_i_4.json", s.reduced_order),
-        "hankel convert p_i_4.json --to continuous --method zoh --out p_i_4_continuous.json".into(),
-        "hankel theory --out p_t.json".into(),
-        "hankel bode p_i_48.json p_i_4.json --normalize-dc --svg fig05_p_i.svg".into(),
-        "hankel bode p_t.json p_i_48.json p_i_4_continuous.json --normalize-dc --svg fig15_p_t_vs_p_i.svg"
-            .into(),
-        "# Fig. 9: the actuator bench".into(),
-        format!(
-            "hankel simulate --preset actuator-bench --excitation noise --amplitude {} --duration {} --fs {} --seed {} --out {}",
-            b.amplitude_v,
-            b.duration_s,
-            b.fs_hz,
-            b.seed,
-            log_file("actuator-bench")
-        ),
-        format!(
-            "hankel identify {} --input u --output y --time-column t --detrend mean --order {bo} --horizon {bh} --no-feedthrough --stream --out bench.json",
-            log_file("actuator-bench")
-        ),
-        "# Design figures (Figs 11, 13, 16, 17, 18)".into(),
-        "hankel design transmission --optimize --svg fig11_transmission.svg".into(),
-        "hankel design drag --svg fig13_drag.svg".into(),
-        "hankel design damping --svg fig16_p_t_alpha.svg".into(),
-        format!(
-            "hankel design l3-sweep --l3-um {}:{} --points {} --svg-dir .",
-            fmt_g(s.l3_range.0 * 1e6),
-            fmt_g(s.l3_range.1 * 1e6),
-            s.l3_points
-        ),
-        "# Amplitude study: for each A in the table".into(),
-        format!(
-            "hankel simulate --preset hmf-2011 --excitation noise --amplitude A --duration {} --fs {} --seed {} --out a.csv",
-            s.amplitude_duration_s, s.fs_hz, s.seed
-        ),
-        format!(
-            "hankel identify a.csv --input u --output y --time-column t --detrend mean --order {ao} --horizon {ah} --no-feedthrough --stream --out a.json"
-        ),
-        "# Seed study: for each seed K in the table".into(),
-        format!(
-            "hankel simulate --preset hmf-2011 --excitation noise --duration {} --fs {} --seed K --out k.csv",
-            s.duration_s, s.fs_hz
-        ),
-        format!(
-            "hankel identify k.csv --input u --output y --time-column t --detrend mean --order {} --horizon {} --no-feedthrough --stream --out k.json",
-            r.headline.identified.order, s.horizon
-        ),
-    ]
-}
-
 fn bode_grid(fs_hz: f64) -> Vec<f64> {
     lti::freq::log_space(10.0, 0.49 * fs_hz, 900)
 }
@@ -344,20 +281,40 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
         )?);
     }
 
-    figs.push(bode_figure(
+    // The top of the excitation's band: above it P_I fits noise, and its phase means nothing.
+    let band_top = match &h.run.config.excitation {
+        flapper::Excitation::Noise { f_max_hz, .. } => f_max_hz.min(0.49 * s.fs_hz),
+        _ => 0.49 * s.fs_hz,
+    };
+    figs.push(bode_figure_styled(
         "fig05_p_i.svg",
         "Fig. 5: identified model P_I",
         format!(
-            "P_I identified by {P_I_METHOD} (horizon {}, order {n}) and the balanced truncation of its stable part to order {nr}, both discrete (dt = {} s), normalised to 0 dB at DC. Peaks marked: order {n} at {} Hz; order {nr} at {} Hz. Modes kept at order {nr}: {}. The paper's P_I has its two prominent peaks near 127 Hz and 750 Hz.",
+            "P_I identified by {P_I_METHOD} (horizon {}, order {n}) and the balanced truncation of its stable part to order {nr}, both discrete (dt = {} s), normalised to 0 dB at DC. Peaks marked: order {n} at {} Hz; order {nr} at {} Hz. Modes kept at order {nr}: {}. The paper's P_I has its two prominent peaks near 127 Hz and 750 Hz. The phase is drawn up to {} Hz, the top of the excitation's band: above it the data hold only the laser's noise.",
             s.horizon,
             1.0 / s.fs_hz,
             h.peaks_hz.iter().map(|f| format!("{f:.0}")).collect::<Vec<_>>().join(", "),
             h.reduced_peaks_hz.iter().map(|f| format!("{f:.0}")).collect::<Vec<_>>().join(", "),
             mode_list(&h.reduction.system),
+            fmt_g(band_top),
         ),
         &[
             bode_curve(&format!("P_I, order {n}"), &h.identified.system, &grid, true, h.peaks_hz.clone())?,
             bode_curve(&format!("P_I, order {nr}"), &h.reduction.system, &grid, true, h.reduced_peaks_hz.clone())?,
+        ],
+        &[
+            BodeStyle {
+                line: LineStyle::solid(PALETTE[5], 5),
+                phase_up_to_hz: Some(band_top),
+                peak_prefix: String::new(),
+                peaks_in_legend: false,
+            },
+            BodeStyle {
+                line: LineStyle::dashed(PALETTE[1], 2, 8, 4),
+                phase_up_to_hz: Some(band_top),
+                peak_prefix: String::new(),
+                peaks_in_legend: false,
+            },
         ],
     )?);
 
@@ -423,6 +380,7 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
                 o.fourbar.l1 * 1e6, o.fourbar.l2 * 1e6, o.fourbar.l3 * 1e6, o.fourbar.l4 * 1e6, fmt_g(o.cost), fmt_g(o.start_cost)))
         ),
         &tcurves,
+        None,
         &[],
     )?);
 
@@ -436,28 +394,47 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
             curve("nonlinear (eq. 10)", d.drag.iter().map(|p| (p.t * 1e3, p.nonlinear * 1e6))),
             curve("linearised (eq. 11)", d.drag.iter().map(|p| (p.t * 1e3, p.linearised * 1e6))),
         ],
+        None,
         &[],
     )?);
 
     // Fig. 15.
     let cgrid = lti::freq::log_space(10.0, 0.49 * s.fs_hz, 900);
-    figs.push(bode_figure(
+    let reduced_label = match h.reduced_continuous_peak {
+        Some(p) => format!("P_I, order {nr}, continuous (peak {:.1} Hz)", p.freq_hz),
+        None => format!("P_I, order {nr}, continuous"),
+    };
+    figs.push(bode_figure_styled(
         "fig15_p_t_vs_p_i.svg",
         "Fig. 15: P_T against P_I",
         format!(
-            "P_T from Table I (eq. 17, b_eq from eq. 15) against P_I (order {n}, discrete) and its order-{nr} reduction in continuous time, all DC-normalised. Resonances: P_T {:.1} Hz, P_I {:.1} Hz.",
-            d.p_t_peak.freq_hz, h.peak.freq_hz
+            "P_T from Table I (eq. 17, b_eq from eq. 15) against P_I (order {n}, discrete) and its order-{nr} reduction in continuous time, all DC-normalised. Resonances marked: P_T {:.1} Hz, P_I (order {n}, the headline's) {:.1} Hz; the order-{nr} model's peak is in the legend. P_I's phase is drawn up to {} Hz, the top of the excitation's band.",
+            d.p_t_peak.freq_hz, h.peak.freq_hz, fmt_g(band_top)
         ),
         &[
             bode_curve("P_T (theory)", &d.p_t_system, &cgrid, true, vec![d.p_t_peak.freq_hz])?,
             bode_curve(&format!("P_I, order {n}"), &h.identified.system, &grid, true, vec![h.peak.freq_hz])?,
-            bode_curve(
-                &format!("P_I, order {nr}, continuous"),
-                &h.reduced_continuous,
-                &cgrid,
-                true,
-                pk(h.reduced_continuous_peak),
-            )?,
+            bode_curve(&reduced_label, &h.reduced_continuous, &cgrid, true, vec![])?,
+        ],
+        &[
+            BodeStyle {
+                line: LineStyle::solid(PALETTE[6], 2),
+                phase_up_to_hz: None,
+                peak_prefix: "P_T ".into(),
+                peaks_in_legend: false,
+            },
+            BodeStyle {
+                line: LineStyle::solid(PALETTE[5], 5),
+                phase_up_to_hz: Some(band_top),
+                peak_prefix: "P_I ".into(),
+                peaks_in_legend: false,
+            },
+            BodeStyle {
+                line: LineStyle::dashed(PALETTE[1], 2, 8, 4),
+                phase_up_to_hz: Some(band_top),
+                peak_prefix: String::new(),
+                peaks_in_legend: false,
+            },
         ],
     )?);
 
@@ -498,6 +475,7 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
             curve("f_n (eq. 18)", l3(|p| p.f_n_hz)),
             curve("unloaded actuator", [(lo, d.actuator_resonance_hz), (hi, d.actuator_resonance_hz)]),
         ],
+        Some(&[LineStyle::nth(0), LineStyle::nth(1), reference_style()]),
         &[(table_l3, "Table I".into()), (opt, format!("optimum {opt:.0} µm"))],
     )?);
     figs.push(xy_figure(
@@ -509,6 +487,7 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
             d.l3_optimum.characteristic_velocity, d.l3_optimum.f_d_hz
         ),
         &[curve("φ̇_char", l3(|p| p.characteristic_velocity))],
+        None,
         &[(table_l3, "Table I".into()), (opt, format!("optimum {opt:.0} µm"))],
     )?);
 
@@ -534,6 +513,7 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
             curve("flapper linearised at RMS φ̇", ok.iter().filter_map(|(a, o)| o.linearised_peak.map(|p| (*a, p.freq_hz)))),
             curve("P_T (Table I)", flat(d.p_t_peak.freq_hz)),
         ],
+        Some(&[LineStyle::nth(0), LineStyle::nth(1), reference_style()]),
         &marker,
     )?);
     figs.push(xy_figure(
@@ -546,13 +526,31 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
             curve("flapper linearised at RMS φ̇", ok.iter().filter_map(|(a, o)| o.linearised_pole.map(|p| (*a, p.damping_ratio)))),
             curve("P_T (Table I)", flat(d.p_t.zeta)),
         ],
+        Some(&[LineStyle::nth(0), LineStyle::nth(1), reference_style()]),
         &marker,
     )?);
 
-    // Seed study overlay.
+    // Seed study overlay: P_T black and dashed, each seed its own colour; the peaks in the legend,
+    // since they crowd within a hertz of each other.
     let band = lti::freq::log_space(40.0, 400.0, 500);
-    let mut scurves = vec![bode_curve("P_T", &d.p_t_system, &band, true, vec![])?];
-    for sp in &r.seeds {
+    let mut scurves = vec![bode_curve("P_T", &d.p_t_system, &band, true, vec![d.p_t_peak.freq_hz])?];
+    let mut sstyles = vec![BodeStyle {
+        line: reference_style(),
+        phase_up_to_hz: None,
+        peak_prefix: String::new(),
+        peaks_in_legend: true,
+    }];
+    let seed_colours = [
+        PALETTE[0],
+        PALETTE[1],
+        PALETTE[2],
+        PALETTE[3],
+        PALETTE[4],
+        PALETTE[5],
+        crate::plot::GREY,
+        PALETTE[7],
+    ];
+    for (k, sp) in r.seeds.iter().enumerate() {
         scurves.push(bode_curve(
             &format!("P_I seed {}", sp.seed),
             &sp.system,
@@ -560,16 +558,27 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
             true,
             vec![sp.peak_hz],
         )?);
+        let line = match seed_colours.get(k) {
+            Some(&c) => LineStyle::solid(c, 2),
+            None => LineStyle::nth(k),
+        };
+        sstyles.push(BodeStyle {
+            line,
+            phase_up_to_hz: None,
+            peak_prefix: String::new(),
+            peaks_in_legend: true,
+        });
     }
-    figs.push(bode_figure(
+    figs.push(bode_figure_styled(
         "seed_spread.svg",
         "P_I over repeated experiments",
         format!(
-            "P_I (order {n}, horizon {}) from {} experiments that differ only in the noise seed (excitation and sensor noise), DC-normalised, 40-400 Hz, with P_T.",
+            "P_I (order {n}, horizon {}) from {} experiments that differ only in the noise seed (excitation and sensor noise), DC-normalised, 40-400 Hz, with P_T; each peak is marked and its frequency given in the legend.",
             s.horizon,
             r.seeds.len()
         ),
         &scurves,
+        &sstyles,
     )?);
     Ok(figs)
 }
@@ -910,9 +919,9 @@ pub fn blocks(r: &Results) -> Vec<Block> {
         Block::Table(settings_table(s, r)),
         Block::Heading("How it was made".into()),
         Block::Paragraph(
-            "Each number can be remade with the hankel commands below (the same presets, seeds and settings; `hankel reproduce` runs them in-process, the seed and amplitude experiments on two threads).".into(),
+            "hankel reproduce computes everything in one process (the seed and amplitude experiments on two threads). recipe.sh, written beside this report and shown below, does the same by hand with the hankel commands, every setting given as a flag; run in this folder (sh recipe.sh, with HANKEL=/path/to/hankel if hankel is not on PATH) it writes into by-hand/ the same logs, the same models and the resonances of each (hankel bode --json on the grid searched here).".into(),
         ),
-        Block::Commands(commands(r)),
+        Block::Commands(super::recipe::lines(r)),
         Block::Heading("The experiment and the identified model P_I".into()),
         Block::Figure("experiment.svg".into()),
         Block::Figure("fig05_p_i.svg".into()),
@@ -981,7 +990,7 @@ pub fn build(r: &Results, argv: &[String]) -> CliResult<(Vec<OutputFile>, Value)
             &format!("P_I (order {})", h.identified.order),
             argv,
             json!({
-            "method": "moesp", "order": h.identified.order, "horizon": s.horizon, "detrend": "mean",
+            "method": super::recipe::method_flag(P_I_METHOD), "order": h.identified.order, "horizon": s.horizon, "detrend": "mean",
             "feedthrough": false, "data": data, "singular_values": h.identified.singular_values }),
         ),
     ));
@@ -1022,6 +1031,7 @@ pub fn build(r: &Results, argv: &[String]) -> CliResult<(Vec<OutputFile>, Value)
         serde_json::to_string_pretty(&summary).map_err(|e| CliError::job(format!("summary.json: {e}")))?;
     text.push('\n');
     files.push(("summary.json".into(), text.into_bytes()));
+    files.push(("recipe.sh".into(), super::recipe::text(r).into_bytes()));
     files.push(("report.html".into(), html.into_bytes()));
     Ok((files, summary))
 }

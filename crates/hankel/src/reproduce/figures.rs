@@ -2,8 +2,9 @@
 //! an SVG document (a string) with a file name, a title and a caption saying how it was made.
 
 use crate::error::{CliError, CliResult};
-use crate::plot::bode::{BodeCurve, bode_svg};
-use crate::plot::xy::{Axes, Curve, xy_svg};
+use crate::plot::bode::{BodeCurve, BodeStyle, bode_svg, bode_svg_styled};
+use crate::plot::layout::LineStyle;
+use crate::plot::xy::{Axes, Curve, xy_svg_styled};
 use lti::StateSpace;
 
 /// One figure of the report.
@@ -62,17 +63,40 @@ pub fn bode_figure(file: &str, title: &str, caption: String, curves: &[BodeCurve
     Figure::new(file, title, caption, bode_svg(title, curves, BODE_SIZE))
 }
 
-/// A line chart.
+/// A Bode figure of several curves, each in its style.
+pub fn bode_figure_styled(
+    file: &str,
+    title: &str,
+    caption: String,
+    curves: &[BodeCurve],
+    styles: &[BodeStyle],
+) -> CliResult<Figure> {
+    Figure::new(file, title, caption, bode_svg_styled(title, curves, styles, BODE_SIZE))
+}
+
+/// A line chart; `styles` `None` draws the curves in the default styles.
 pub fn xy_figure(
     file: &str,
     title: &str,
     axes: (&str, &str),
     caption: String,
     curves: &[Curve],
+    styles: Option<&[LineStyle]>,
     markers: &[(f64, String)],
 ) -> CliResult<Figure> {
     let ax = Axes { title, x_desc: axes.0, y_desc: axes.1 };
-    Figure::new(file, title, caption, xy_svg(&ax, curves, markers, XY_SIZE))
+    let default: Vec<LineStyle> = (0..curves.len()).map(LineStyle::nth).collect();
+    Figure::new(
+        file,
+        title,
+        caption,
+        xy_svg_styled(&ax, curves, styles.unwrap_or(&default), markers, XY_SIZE),
+    )
+}
+
+/// A reference line (a constant of the model, drawn across the chart): black, dashed.
+pub fn reference_style() -> LineStyle {
+    LineStyle::dashed(plotters::style::RGBColor(0, 0, 0), 2, 9, 5)
 }
 
 /// A curve from `(x, y)` pairs.

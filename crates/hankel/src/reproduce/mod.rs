@@ -2,9 +2,9 @@
 //!
 //! 1. **Experiment** (Fig. 5's): the `hmf-2011` virtual flapper driven by band-limited noise at the
 //!    preset's default amplitude, 10 s at 10 kHz, seed 1.
-//! 2. **Identification**: `P_I` by MOESP with horizon `s = 60` (past = future) at order 48, without
+//! 2. **Identification**: `P_I` by PI-MOESP ([`study::P_I_METHOD`]) with horizon `s = 60` (past = future) at order 48, without
 //!    feedthrough (the A/D samples `y_k` before `u_k` acts, so `D = 0`), means removed; reduced
-//!    to order 4 by balanced truncation (square-root method), then to continuous time by ZOH
+//!    to order 4 by balanced truncation (square-root method) of its stable part, then to continuous time by ZOH
 //!    (`A_c = log(A_d)/dt`).
 //! 3. **Theory**: `P_T = (F_b/V_max)/(m_eq s² + b_eq s + k_eq)` from Table I (eq. 14–17).
 //! 4. **Comparison**: the resonance of each model is the frequency of its largest magnitude peak
@@ -22,6 +22,7 @@
 
 mod content;
 pub mod figures;
+pub mod recipe;
 pub mod report;
 pub mod study;
 
