@@ -148,3 +148,23 @@ fn an_over_large_amplitude_is_refused_with_the_largest_that_fits() {
         assert!(stderr(&o).contains("outside the fourbar's range"), "{}", stderr(&o));
     }
 }
+
+/// A preset file whose own default amplitude leaves the range: the refusal says it was the
+/// preset's default, and names one that fits.
+#[test]
+fn a_preset_default_that_leaves_the_range_is_named_as_such() {
+    let s = Scratch::new("first-try-preset-default");
+    let text = std::fs::read_to_string(repo_root().join("data/hmf-2011.json")).unwrap();
+    let mut preset: serde_json::Value = serde_json::from_str(&text).unwrap();
+    preset["excitation"]["chirp"]["amplitude"]["value"] = serde_json::json!(3.0);
+    s.write("loud.json", &serde_json::to_string_pretty(&preset).unwrap());
+    let o = run(
+        s.path(),
+        &["simulate", "--params", "loud.json", "--excitation", "chirp", "--duration", "1", "--out", "x.csv"],
+    );
+    let message = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{message}");
+    assert!(message.contains("the preset's default amplitude 3 V"), "{message}");
+    let largest = largest_in(&message);
+    assert!(largest > 0.3 && largest < 3.0, "{message}");
+}

@@ -22,8 +22,8 @@
 //! `p`) the next three-figure value above it leaves the range (within 1 % of `A*`).
 //!
 //! Each trial is a whole run of the same experiment (the rows are only scanned for `x`, not kept);
-//! a trial that leaves the range stops at its first sample outside, so the cost is a few runs.
-//! Typically 4–7 trials.
+//! a trial that leaves the range stops at its first sample outside, so the cost is a few runs
+//! (at most 24).
 
 use crate::error::{Error, Result};
 use crate::plant::Plant;
