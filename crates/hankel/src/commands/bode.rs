@@ -33,10 +33,12 @@ pub struct Args {
     /// Divide every channel by its DC gain (each curve starts at 0 dB, 0 deg).
     #[arg(long)]
     pub normalize_dc: bool,
-    /// Lowest frequency of the grid in Hz.
+    /// Lowest frequency of the grid in Hz (default: a tenth of the slowest pole's frequency, at
+    /// most fmax/100).
     #[arg(long, value_name = "HZ")]
     pub fmin: Option<f64>,
-    /// Highest frequency of the grid in Hz.
+    /// Highest frequency of the grid in Hz (default: the Nyquist frequency of the discrete models;
+    /// for continuous ones ten times the fastest pole's frequency).
     #[arg(long, value_name = "HZ")]
     pub fmax: Option<f64>,
     /// Number of log-spaced frequencies.

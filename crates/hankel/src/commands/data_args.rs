@@ -37,13 +37,15 @@ pub struct DataArgs {
     /// Output columns: header names or 1-based indices, comma-separated.
     #[arg(long, value_name = "COLS")]
     pub output: String,
-    /// Sample rate in Hz (instead of a time column).
+    /// Sample rate in Hz (default: from a column named t or time, else from the sidecar FILE.json
+    /// that `hankel simulate` writes; a headerless file needs it).
     #[arg(long, value_name = "HZ", conflicts_with = "time_column")]
     pub fs: Option<f64>,
-    /// The column of time stamps in seconds (checked for uniform sampling).
+    /// The column of time stamps in seconds, checked for uniform sampling (default: a column named
+    /// t or time, when there is one).
     #[arg(long, value_name = "NAME")]
     pub time_column: Option<String>,
-    /// Keep samples A to B (1-based, inclusive) of every file.
+    /// Keep samples A to B (1-based, inclusive) of every file (default: all).
     #[arg(long, value_name = "A:B")]
     pub range: Option<String>,
     /// Detrending of every channel, per experiment.

@@ -23,6 +23,8 @@ use subspace::refine::{RefineOptions, refine_output_error};
 /// The weighting of the subspace method.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum MethodArg {
+    /// MOESP or PI-MOESP, whichever simulates held-out data (the last third) better.
+    Auto,
     /// MOESP (SLICOT IB01AD METH='M').
     Moesp,
     /// MOESP with past inputs only as instruments (PI-MOESP): output-error, no noise states.
@@ -36,7 +38,7 @@ pub enum MethodArg {
 impl MethodArg {
     fn method(self) -> Method {
         match self {
-            MethodArg::Moesp => Method::Moesp,
+            MethodArg::Auto | MethodArg::Moesp => Method::Moesp,
             MethodArg::PiMoesp => Method::PiMoesp,
             MethodArg::N4sid => Method::N4sid,
             MethodArg::Cva => Method::Cva,
@@ -44,11 +46,22 @@ impl MethodArg {
     }
     fn name(self) -> &'static str {
         match self {
+            MethodArg::Auto => "auto",
             MethodArg::Moesp => "moesp",
             MethodArg::PiMoesp => "pi-moesp",
             MethodArg::N4sid => "n4sid",
             MethodArg::Cva => "cva",
         }
+    }
+}
+
+/// The command-line name of the weighting that ran.
+fn method_name(method: Method) -> &'static str {
+    match method {
+        Method::Moesp => "moesp",
+        Method::PiMoesp => "pi-moesp",
+        Method::N4sid => "n4sid",
+        Method::Cva => "cva",
     }
 }
 
@@ -74,16 +87,17 @@ pub struct Args {
     /// Model order: a number, or `auto` (the largest logarithmic gap of the singular values).
     #[arg(long, value_name = "N|auto", default_value = "auto")]
     pub order: String,
-    /// Largest order `auto` may choose.
+    /// Largest order `auto` may choose (default: l(f-1), the most the horizon allows).
     #[arg(long, value_name = "N")]
     pub order_max: Option<usize>,
-    /// Past and future horizon s in samples (block rows of the Hankel matrices).
+    /// Past and future horizon s in samples, the block rows of the Hankel matrices (default:
+    /// max(10, n + 2) for --order n, max(10, N + 2) with --order-max N, else 10).
     #[arg(long, value_name = "S")]
     pub horizon: Option<usize>,
-    /// Weighting of the projection. The default, PI-MOESP, is an output-error estimator: every
-    /// state is driven by the input, whatever the colour of the output noise (open-loop data);
-    /// MOESP also models noise dynamics, for prediction with the Kalman gain
-    #[arg(long, value_enum, default_value = "pi-moesp")]
+    /// Weighting of the projection. `auto` (the default) identifies with MOESP and with PI-MOESP on
+    /// the first two thirds of the data and keeps the one that simulates the last third better
+    /// (records too short to split: MOESP); the others fix it
+    #[arg(long, value_enum, default_value = "auto")]
     pub method: MethodArg,
     /// How B and D are estimated.
     #[arg(long = "bd", value_enum, default_value = "states")]
@@ -106,7 +120,7 @@ pub struct Args {
     /// Write the singular values as an SVG plot with the chosen order marked.
     #[arg(long, value_name = "FILE")]
     pub svd_svg: Option<PathBuf>,
-    /// Label of the model (legends, CSV column names).
+    /// Label of the model, for legends and CSV column names (default: the output file's stem).
     #[arg(long, value_name = "NAME")]
     pub label: Option<String>,
     /// Refine the subspace estimate by minimising the simulation (output) error with
@@ -206,12 +220,12 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     // In memory an unstable estimate is mended by default (reflection keeps every stable pole);
     // from a stream only on request, since the stable shift equation moves every pole.
     let stable = args.stable || (!streaming && !args.allow_unstable);
-    let mut builder = Identification::builder()
-        .method(args.method.method())
-        .order(order)
-        .feedthrough(!args.no_feedthrough)
-        .stable(stable)
-        .bd_method(match args.bd {
+    let mut builder = Identification::builder().method(args.method.method());
+    if args.method == MethodArg::Auto {
+        builder = builder.auto_method();
+    }
+    let mut builder =
+        builder.order(order).feedthrough(!args.no_feedthrough).stable(stable).bd_method(match args.bd {
             BdArg::States => BdMethod::States,
             BdArg::SimulationError => BdMethod::SimulationError,
             BdArg::N4sid => BdMethod::N4sid,
@@ -316,7 +330,9 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         argv,
         json!({
             "operation": "identify",
-            "method": args.method.name(),
+            "method": method_name(id.method),
+            "method_selection": args.method.name(),
+            "method_reason": id.method_reason,
             "horizon": {"past": horizons.0, "future": horizons.1},
             "order": id.order,
             "order_selection": args.order.trim().to_ascii_lowercase(),
@@ -358,12 +374,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     let svg = match &args.svd_svg {
         Some(_) => Some(
             singular_values_svg(
-                &format!(
-                    "Singular values ({}, s = {}), order {}",
-                    args.method.name().to_uppercase(),
-                    horizons.1,
-                    id.order
-                ),
+                &format!("Singular values ({}, s = {}), order {}", id.method, horizons.1, id.order),
                 &id.singular_values,
                 Some(id.order),
                 (900, 550),
@@ -385,10 +396,11 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     } else {
         report.push_str(&format!(
             "{} weighting, horizons past {} / future {}, R factor by {path}\n",
-            args.method.name().to_uppercase(),
-            horizons.0,
-            horizons.1
+            id.method, horizons.0, horizons.1
         ));
+        if let Some(why) = &id.method_reason {
+            report.push_str(&format!("weighting chosen: {why}\n"));
+        }
         report.push_str("singular values:\n");
         for (i, chunk) in id.singular_values.chunks(6).enumerate() {
             let cells: Vec<String> = chunk.iter().map(|s| fmt_e(*s, 4)).collect();
@@ -444,7 +456,8 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             json!({
                 "order": id.order,
                 "singular_values": id.singular_values,
-                "method": args.method.name(),
+                "method": method_name(id.method),
+                "method_reason": id.method_reason,
                 "path": path,
                 "horizon": {"past": horizons.0, "future": horizons.1},
                 "order_reason": id.order_reason,

@@ -263,7 +263,7 @@ fn chosen_band(flag: &str, model: &Model, sys: &StateSpace) -> CliResult<Option<
                 (
                     low,
                     high.min(top),
-                    "the band the identification data excited (--band all balances over every frequency)"
+                    "the band the identification data excited; --band all balances over every frequency"
                         .to_string(),
                 )
             })

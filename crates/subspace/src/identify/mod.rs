@@ -89,8 +89,8 @@ mod tests;
 use crate::data::Experiment;
 use faer::Mat;
 pub use hankel::{CorrelationAccumulator, ExperimentSummary, RFactor, RFactorPath};
-pub use order::OrderCandidate;
 use lti::{Model, NoiseCovariance, StateSpace};
+pub use order::OrderCandidate;
 use std::fmt;
 use thiserror::Error;
 use weights::Blocks;
@@ -172,6 +172,8 @@ pub enum BdMethod {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Identification {
     method: Method,
+    /// Whether the weighting is chosen from the data (see [`IdentificationBuilder::auto_method`]).
+    auto_method: bool,
     horizons: Option<(usize, usize)>,
     order: Order,
     feedthrough: bool,
@@ -192,6 +194,7 @@ impl Identification {
         IdentificationBuilder {
             settings: Identification {
                 method: Method::Moesp,
+                auto_method: false,
                 horizons: None,
                 order: Order::Auto { max: None },
                 feedthrough: true,
@@ -206,6 +209,18 @@ impl IdentificationBuilder {
     /// The weighting.
     pub fn method(mut self, method: Method) -> Self {
         self.settings.method = method;
+        self.settings.auto_method = false;
+        self
+    }
+    /// Chooses the weighting from the data: MOESP and PI-MOESP are each identified on the first
+    /// two thirds of every experiment (with the order rule and stabilisation as set), and the one
+    /// whose simulation fits the last third better is identified from all the data. PO-MOESP's past
+    /// outputs make it the more efficient estimator when the noise is white; PI-MOESP's input-only
+    /// instruments keep noise with dynamics of its own (a nonlinear plant's distortion, a resonant
+    /// sensor) out of the states. Which one the data favour is a question for held-out data.
+    /// Records too short to split use MOESP. [`Identified::method_reason`] says what was chosen.
+    pub fn auto_method(mut self) -> Self {
+        self.settings.auto_method = true;
         self
     }
     /// Equal past and future horizons `s` (SLICOT's NOBR). Without it: `max(10, n + 2)` for a fixed
@@ -286,6 +301,10 @@ pub struct Identified {
     pub path: RFactorPath,
     /// Things the user should know (poles moved, tiny singular values, …).
     pub warnings: Vec<String>,
+    /// The weighting that ran.
+    pub method: Method,
+    /// Why that weighting, when it was chosen from the data.
+    pub method_reason: Option<String>,
     /// The teaching trace.
     pub explanation: Explanation,
 }
@@ -306,6 +325,8 @@ impl Identified {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Explanation {
     pub method: Method,
+    /// Why that weighting, when it was chosen from the data.
+    pub method_reason: Option<String>,
     pub inputs: usize,
     pub outputs: usize,
     pub past: usize,
@@ -336,6 +357,9 @@ impl fmt::Display for Explanation {
         let (m, l, p, fu) = (self.inputs, self.outputs, self.past, self.future);
         let k = (m + l) * (p + fu);
         writeln!(f, "Subspace identification, {} weighting", self.method)?;
+        if let Some(why) = &self.method_reason {
+            writeln!(f, "   Weighting chosen: {why}")?;
+        }
         writeln!(
             f,
             "1. Data: {} experiment(s), m = {m} input(s), l = {l} output(s).",
@@ -470,6 +494,82 @@ impl Identification {
 
     /// Identifies a model from one or several experiments of the same system, sampled every `dt` s.
     pub fn run(&self, experiments: &[Experiment], dt: f64) -> Result<Identified, IdentifyError> {
+        if self.auto_method {
+            return self.run_with_chosen_method(experiments, dt);
+        }
+        self.run_weighted(experiments, dt)
+    }
+
+    /// [`Self::run`] with the weighting chosen by held-out simulation fit.
+    fn run_with_chosen_method(
+        &self,
+        experiments: &[Experiment],
+        dt: f64,
+    ) -> Result<Identified, IdentifyError> {
+        let fixed = |method: Method| Identification { method, auto_method: false, ..self.clone() };
+        let split = split_held_out(experiments, 0);
+        let mut scores: Vec<(Method, Result<f64, String>)> = Vec::new();
+        if let Some((estimation, held_out)) = &split {
+            for method in [Method::Moesp, Method::PiMoesp] {
+                let score = fixed(method)
+                    .run_weighted(estimation, dt)
+                    .map_err(|e| e.to_string())
+                    .and_then(|id| held_out_fit(&id.system, held_out).map_err(|e| e.to_string()));
+                scores.push((method, score));
+            }
+        }
+        let fits: Vec<(Method, f64)> =
+            scores.iter().filter_map(|(m, s)| s.as_ref().ok().map(|f| (*m, *f))).collect();
+        let describe = |m: Method, s: &Result<f64, String>| match s {
+            Ok(f) => format!("{m} {f:.2} %"),
+            Err(e) => format!("{m} failed ({e})"),
+        };
+        let (chosen, reason) = match fits.iter().copied().fold(None, |best: Option<(Method, f64)>, c| {
+            match best {
+                Some(b) if b.1 >= c.1 => Some(b),
+                _ => Some(c),
+            }
+        }) {
+            Some((m, _)) => (
+                m,
+                format!(
+                    "{m}, the better held-out simulation fit (identified on the first two thirds of each experiment, \
+                     simulated on the last third): {}",
+                    scores.iter().map(|(m, s)| describe(*m, s)).collect::<Vec<_>>().join(", ")
+                ),
+            ),
+            None if split.is_none() => (
+                Method::Moesp,
+                "MOESP: the records are too short to hold out a third for choosing".to_string(),
+            ),
+            None => (
+                Method::Moesp,
+                format!(
+                    "MOESP: neither weighting could be scored on held-out data ({})",
+                    scores.iter().map(|(m, s)| describe(*m, s)).collect::<Vec<_>>().join(", ")
+                ),
+            ),
+        };
+        let other = if chosen == Method::Moesp { Method::PiMoesp } else { Method::Moesp };
+        let (mut id, reason) = match fixed(chosen).run_weighted(experiments, dt) {
+            Ok(id) => (id, reason),
+            // What worked on two thirds can fail on the whole (a rank lost to rounding): the
+            // other weighting then, said so.
+            Err(first) => match fixed(other).run_weighted(experiments, dt) {
+                Ok(id) => (
+                    id,
+                    format!("{other}: {chosen} was preferred ({reason}) but failed on all the data: {first}"),
+                ),
+                Err(_) => return Err(first),
+            },
+        };
+        id.explanation.method_reason = Some(reason.clone());
+        id.method_reason = Some(reason);
+        Ok(id)
+    }
+
+    /// [`Self::run`] with the weighting as set.
+    fn run_weighted(&self, experiments: &[Experiment], dt: f64) -> Result<Identified, IdentifyError> {
         let first = experiments
             .first()
             .ok_or_else(|| IdentifyError::InvalidData("no experiments were given".into()))?;
@@ -555,21 +655,13 @@ impl Identification {
     ) -> Result<OrderChoice, String> {
         let (m, l) = (experiments[0].u.ncols(), experiments[0].y.ncols());
         let need = (m + l + 1) * (past + future) - 1;
-        let (mut estimation, mut held_out) = (Vec::new(), Vec::new());
-        for e in experiments {
-            let n = e.n_samples();
-            let cut = (2 * n).div_ceil(3);
-            if cut < need || n - cut < order::MIN_HELD_OUT {
-                return Err(format!(
-                    "{}: {n} samples are too few to hold out a third for validation (two thirds must have {need} \
-                     for these horizons, one third at least {}); the largest gap among stable orders was taken",
-                    e.source,
-                    order::MIN_HELD_OUT
-                ));
-            }
-            estimation.push(rows_of(e, 0, cut));
-            held_out.push(rows_of(e, cut, n));
-        }
+        let (estimation, held_out) = split_held_out(experiments, need).ok_or_else(|| {
+            format!(
+                "the records are too short to hold out a third for validation (two thirds must have {need} samples \
+                 for these horizons, one third at least {}); the largest gap among stable orders was taken",
+                order::MIN_HELD_OUT
+            )
+        })?;
         let scored = (|| -> Result<(Vec<OrderCandidate>, usize), IdentifyError> {
             let mut acc = CorrelationAccumulator::new(m, l, past, future)?;
             for e in &estimation {
@@ -585,19 +677,22 @@ impl Identification {
             let cap = max.unwrap_or(n_limit).min(n_limit);
             let samples: usize = estimation.iter().map(|e| e.n_samples()).sum();
             let candidates = (1..=cap)
-                .map(|n| self.score_candidate(&rf, blocks, &proj, n, samples, dt, &held_out))
+                .map(|n| self.score_candidate(&rf, blocks, &proj, n, samples, dt, &estimation, &held_out))
                 .collect();
             Ok((candidates, cap))
         })();
-        let (mut candidates, cap) =
-            scored.map_err(|e| format!("held-out validation was not possible: {e}; the largest gap among stable orders was taken"))?;
-        let best = candidates
-            .iter()
-            .filter_map(|c| c.held_out_fit_percent.map(|f| (c.order, f)))
-            .fold(None, |acc: Option<(usize, f64)>, (n, f)| match acc {
+        let (mut candidates, cap) = scored.map_err(|e| {
+            format!(
+                "held-out validation was not possible: {e}; the largest gap among stable orders was taken"
+            )
+        })?;
+        let best = candidates.iter().filter_map(|c| c.held_out_fit_percent.map(|f| (c.order, f))).fold(
+            None,
+            |acc: Option<(usize, f64)>, (n, f)| match acc {
                 Some((_, b)) if b >= f => acc,
                 _ => Some((n, f)),
-            });
+            },
+        );
         let Some((best_order, best_fit)) = best else {
             return Err(format!(
                 "no order in 1..={cap} gave a stable model on the first two thirds of the data; \
@@ -611,18 +706,24 @@ impl Identification {
             .map(|c| c.order)
             .unwrap_or(best_order);
         for c in &mut candidates {
+            let mended = match c.largest_pole_modulus {
+                Some(r) if r >= 1.0 => format!("unstable (largest |z| = {r:.4}), its poles reflected; "),
+                _ => String::new(),
+            };
             c.verdict = match (c.largest_pole_modulus, c.held_out_fit_percent) {
                 (None, _) => std::mem::take(&mut c.verdict),
                 (Some(r), None) => format!("rejected: unstable (largest |z| = {r:.4})"),
                 (Some(_), Some(f)) if c.order == chosen => {
-                    format!("chosen: held-out fit {f:.2} %, the smallest order within {tol} point of the best")
+                    format!(
+                        "chosen: {mended}held-out fit {f:.2} %, the smallest order within {tol} point of the best"
+                    )
                 }
                 (Some(_), Some(f)) if f < best_fit - tol => format!(
-                    "rejected: held-out fit {f:.2} % is more than {tol} point below the best, {best_fit:.2} % (order {best_order})"
+                    "rejected: {mended}held-out fit {f:.2} % is more than {tol} point below the best, {best_fit:.2} % (order {best_order})"
                 ),
-                (Some(_), Some(f)) => {
-                    format!("not needed: held-out fit {f:.2} % is within {tol} point of the best, but order {chosen} is smaller")
-                }
+                (Some(_), Some(f)) => format!(
+                    "not needed: {mended}held-out fit {f:.2} % is within {tol} point of the best, but order {chosen} is smaller"
+                ),
             };
         }
         let chosen_fit = candidates[chosen - 1].held_out_fit_percent.unwrap_or(best_fit);
@@ -644,6 +745,7 @@ impl Identification {
         n: usize,
         samples: usize,
         dt: f64,
+        estimation: &[Experiment],
         held_out: &[Experiment],
     ) -> OrderCandidate {
         let l = held_out[0].y.ncols();
@@ -653,7 +755,14 @@ impl Identification {
             let ac = system::a_c_from_observability(gamma.as_ref(), l, false)?;
             let rho = system::eigenvalues(&ac.a)?.iter().map(|z| z.norm()).fold(0.0, f64::max);
             if rho >= 1.0 {
-                return Ok((rho, None));
+                // Scored as it would be returned: mended like the final model (reflected poles,
+                // B, D by simulation error on the estimation part), or rejected.
+                let mended = if self.stable { system::reflect_unstable_poles(&ac.a)? } else { None };
+                let Some(a) = mended else { return Ok((rho, None)) };
+                let fit = system::simulation_least_squares(estimation, &a, &ac.c, m, self.feedthrough)?;
+                let sys = StateSpace::discrete(a, fit.b, ac.c, fit.d, dt)
+                    .map_err(|e| IdentifyError::Numerical(e.to_string()))?;
+                return Ok((rho, Some(held_out_fit(&sys, held_out)?)));
             }
             let bd = match self.bd_method {
                 BdMethod::N4sid => {
@@ -670,21 +779,9 @@ impl Identification {
                     samples,
                 )?,
             };
-            let numerical = |e: &dyn fmt::Display| IdentifyError::Numerical(e.to_string());
-            let sys = StateSpace::discrete(ac.a, bd.b, ac.c, bd.d, dt).map_err(|e| numerical(&e))?;
-            let (mut sum, mut count) = (0.0, 0usize);
-            for v in held_out {
-                let x0 = crate::validate::estimate_initial_state(&sys, v).map_err(|e| numerical(&e))?;
-                let simulated = sys.simulate(&v.u, Some(&x0)).map_err(|e| numerical(&e))?;
-                for i in 0..l {
-                    let fit = lti::metrics::fit_percent(v.y.col_as_slice(i), simulated.col_as_slice(i))
-                        .map_err(|e| numerical(&e))?;
-                    // A fit of −∞ (a constant held-out output) counts as very poor, not as NaN.
-                    sum += fit.max(-1e6);
-                    count += 1;
-                }
-            }
-            Ok((rho, Some(sum / count.max(1) as f64)))
+            let sys = StateSpace::discrete(ac.a, bd.b, ac.c, bd.d, dt)
+                .map_err(|e| IdentifyError::Numerical(e.to_string()))?;
+            Ok((rho, Some(held_out_fit(&sys, held_out)?)))
         };
         match attempt() {
             Ok((rho, fit)) => OrderCandidate {
@@ -954,6 +1051,7 @@ impl Identification {
         let columns = rf.columns;
         let explanation = Explanation {
             method: self.method,
+            method_reason: None,
             inputs: m,
             outputs: l,
             past,
@@ -990,6 +1088,8 @@ impl Identification {
             order_reason,
             path: rf.path,
             warnings,
+            method: self.method,
+            method_reason: None,
             explanation,
         })
     }
@@ -1027,6 +1127,20 @@ struct OrderChoice {
     candidates: Vec<OrderCandidate>,
 }
 
+/// The first two thirds and the last third of every experiment, or `None` when a first part
+/// would have fewer than `need` samples or a last part fewer than [`order::MIN_HELD_OUT`].
+fn split_held_out(experiments: &[Experiment], need: usize) -> Option<(Vec<Experiment>, Vec<Experiment>)> {
+    experiments
+        .iter()
+        .map(|e| {
+            let n = e.n_samples();
+            let cut = (2 * n).div_ceil(3);
+            (cut >= need && n - cut >= order::MIN_HELD_OUT).then(|| (rows_of(e, 0, cut), rows_of(e, cut, n)))
+        })
+        .collect::<Option<Vec<_>>>()
+        .map(|pairs| pairs.into_iter().unzip())
+}
+
 /// Samples `first..last` of an experiment.
 fn rows_of(e: &Experiment, first: usize, last: usize) -> Experiment {
     Experiment {
@@ -1034,4 +1148,25 @@ fn rows_of(e: &Experiment, first: usize, last: usize) -> Experiment {
         y: e.y.as_ref().subrows(first, last - first).to_owned(),
         source: format!("{} (samples {}..={})", e.source, first + 1, last),
     }
+}
+
+/// The simulation fit (mean over outputs and experiments, %) of `sys` on `held_out`, each
+/// experiment's initial state fitted by least squares; an unstable model scores an error.
+fn held_out_fit(sys: &StateSpace, held_out: &[Experiment]) -> Result<f64, IdentifyError> {
+    let numerical = |e: &dyn fmt::Display| IdentifyError::Numerical(e.to_string());
+    if !sys.is_stable().map_err(|e| numerical(&e))? {
+        return Err(IdentifyError::Numerical("the model is unstable".into()));
+    }
+    let (mut sum, mut count) = (0.0, 0usize);
+    for v in held_out {
+        let x0 = crate::validate::estimate_initial_state(sys, v).map_err(|e| numerical(&e))?;
+        let simulated = sys.simulate(&v.u, Some(&x0)).map_err(|e| numerical(&e))?;
+        for i in 0..v.y.ncols() {
+            let fit = lti::metrics::fit_percent(v.y.col_as_slice(i), simulated.col_as_slice(i))
+                .map_err(|e| numerical(&e))?;
+            sum += fit.max(-1e6);
+            count += 1;
+        }
+    }
+    Ok(sum / count.max(1) as f64)
 }

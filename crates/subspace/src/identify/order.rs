@@ -19,8 +19,9 @@
 //! order `1..=max` truncates the same `Γ_f`), and scores each candidate by its simulation fit on
 //! the held-out part (the initial state fitted by least squares, as `validate` does):
 //!
-//! 1. an unstable candidate is rejected (its simulation diverges; it is not a model of a system
-//!    that can be run);
+//! 1. an unstable candidate is mended as the final model would be (its unstable poles reflected,
+//!    `B`, `D` by simulation error on the first two thirds) when stabilisation is on, and
+//!    rejected otherwise (its simulation diverges);
 //! 2. among the stable ones, the best held-out fit `F*` (mean over outputs and experiments);
 //! 3. the order chosen is the smallest whose fit is within [`FIT_TOLERANCE_POINTS`] of `F*`:
 //!    parsimony, as long as it costs less than that.
