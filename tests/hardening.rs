@@ -181,7 +181,11 @@ const CASES: &[Case] = &[
         "2000 samples, but at least 2399 are needed",
     ),
     case("identify good.csv {D} --fs 1000 --horizon 0 --out out.json", 2, "--horizon"),
-    case("identify good.csv {D} --fs 1000 --order 2 --horizon 100000000000 --out out.json", 2, "are needed"),
+    case(
+        "identify good.csv {D} --fs 1000 --order 2 --horizon 100000000000 --out out.json",
+        2,
+        "--horizon 100000000000 with 1 input and 1 output: would need",
+    ),
     case("identify const.csv {D} --fs 1000 --order 2 --out out.json", 1, "not persistently exciting"),
     case("identify sine.csv {D} --fs 1000 --order 2 --out out.json", 1, "not persistently exciting"),
     case(
@@ -702,4 +706,168 @@ fn ten_million_rows_are_identified_in_bounded_memory() {
         .expect("peak RSS in /usr/bin/time's report");
     eprintln!("peak RSS {:.1} MB\n{err}", kb as f64 / 1024.0);
     assert!(kb < 200 * 1024, "peak RSS {kb} kB");
+}
+
+/// Runs `hankel` with `args` (any bytes) in `cwd`; kills it and fails if it has not finished
+/// within `limit` (generous: the point is that it finishes at all, not how fast).
+fn run_bounded(cwd: &Path, args: &[&std::ffi::OsStr], limit: Duration) -> std::process::Output {
+    let mut child = Command::new(hankel_bin())
+        .args(args)
+        .current_dir(cwd)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn hankel");
+    let start = Instant::now();
+    loop {
+        if child.try_wait().unwrap().is_some() {
+            return child.wait_with_output().unwrap();
+        }
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            let out = child.wait_with_output().unwrap();
+            panic!("hankel {args:?} did not finish within {limit:?}; stderr: {}", stderr(&out));
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn os(args: &str) -> Vec<std::ffi::OsString> {
+    args.split_whitespace().map(std::ffi::OsString::from).collect()
+}
+
+/// Checks exit status 2 and one `error: ` line containing every needle.
+fn assert_refused(out: &std::process::Output, what: &str, needles: &[&str]) {
+    let err = stderr(out);
+    assert_eq!(out.status.code(), Some(2), "{what}: {err}");
+    let lines: Vec<&str> = err.lines().collect();
+    assert_eq!(lines.len(), 1, "{what}: expected one line, got {err}");
+    assert!(lines[0].starts_with("error: "), "{what}: {err}");
+    for n in needles {
+        assert!(err.contains(n), "{what}: the message lacks `{n}`: {err}");
+    }
+}
+
+/// Class: memory asked for before it is checked. What is not a regular file or a pipe is refused
+/// before a byte is read; a line longer than 1 MiB (a sparse 2 GB file, /dev/zero) is refused
+/// after 1 MiB; flags whose memory grows (--horizon, --states, --inputs, --samples, --substeps)
+/// are refused before allocating, naming the flag, the need and what the machine has.
+#[test]
+fn inputs_and_flags_that_would_exhaust_memory_are_refused_at_once() {
+    let s = fixtures();
+    let limit = Duration::from_secs(60);
+    // A sparse 2 GB file of zero bytes: one endless "line".
+    let sparse = std::fs::File::create(s.file("sparse.csv")).unwrap();
+    sparse.set_len(2 << 30).unwrap();
+    drop(sparse);
+    let mut long_line = "u,y\n".to_string();
+    long_line.push_str(&"1".repeat(1_100_000));
+    long_line.push_str(",2\n");
+    s.write("long_line.csv", &long_line);
+    std::fs::create_dir(s.file("folder.json")).unwrap();
+    let cases: &[(&str, &[&str])] = &[
+        ("show /dev/zero", &["/dev/zero", "character device"]),
+        ("show folder.json", &["folder.json", "a folder"]),
+        ("bode /dev/zero --csv out.csv", &["/dev/zero", "character device"]),
+        ("theory --params /dev/zero --out out.json", &["/dev/zero", "character device"]),
+        ("simulate --params /dev/zero --out out.csv", &["/dev/zero", "character device"]),
+        (
+            "identify /dev/zero --input 1 --output 2 --fs 1000 --out out.json",
+            &["/dev/zero", "character device"],
+        ),
+        ("identify /dev/zero --input 1 --output 2 --out out.json", &["/dev/zero", "character device"]),
+        ("identify . --input 1 --output 2 --fs 1000 --out out.json", &["a folder"]),
+        ("validate m.json /dev/zero --input 1 --output 2 --fs 1000", &["/dev/zero", "character device"]),
+        (
+            "identify sparse.csv --input 1 --output 2 --fs 1000 --out out.json",
+            &["sparse.csv, row 1: the line is longer than 1048576 bytes"],
+        ),
+        (
+            "identify long_line.csv --input u --output y --fs 1000 --out out.json",
+            &["long_line.csv, row 2: the line is longer"],
+        ),
+        (
+            "identify good.csv --input u --output y --fs 1000 --horizon 100000 --out out.json",
+            &["--horizon 100000 with 1 input and 1 output: would need about 3.84 TB", "the machine has"],
+        ),
+        ("random-model --states 100000 --out out.json", &["--states 100000", "would need about 1.20 TB"]),
+        ("random-model --states 2 --inputs 100000000 --out out.json", &["--inputs 100000000", "would need"]),
+        ("random-model --states 1 --outputs 100000000000 --out out.json", &["--outputs 100000000000"]),
+        ("simulate --preset linear --substeps 1000000 --out out.csv", &["--substeps: expected 1 to 1000"]),
+        (
+            "simulate --model wide.json --samples 50000000 --out out.csv",
+            &["--samples 50000000 of a model with 400 input(s) and 1 output(s): would need"],
+        ),
+    ];
+    // A model with 400 inputs: 50 million samples of it would be 160 GB.
+    let b = format!("[[{}]]", vec!["1"; 400].join(", "));
+    let d = format!("[[{}]]", vec!["0"; 400].join(", "));
+    s.write("wide.json", &format!("{{\"dt\": 1, \"a\": [[0.5]], \"b\": {b}, \"c\": [[1]], \"d\": {d}}}"));
+    for (args, needles) in cases {
+        let out = run_bounded(s.path(), &os(args).iter().map(|a| a.as_os_str()).collect::<Vec<_>>(), limit);
+        assert_refused(&out, args, needles);
+    }
+    // The old results are untouched.
+    for f in ["out.json", "out.csv"] {
+        assert_eq!(std::fs::read_to_string(s.file(f)).unwrap(), "OLD RESULT\n", "{f}");
+    }
+}
+
+/// Class: a non-UTF-8 argument. A path may be any bytes (it is then simply a file that does not
+/// exist here); any other flag's value gets one error line naming the argument.
+#[test]
+#[cfg(unix)]
+fn non_utf8_arguments_are_one_error_line_not_a_panic() {
+    use std::os::unix::ffi::OsStrExt;
+    let s = fixtures();
+    let bad = std::ffi::OsStr::from_bytes(b"\xff\xfe.json");
+    let limit = Duration::from_secs(60);
+    let out = run_bounded(s.path(), &["show".as_ref(), bad], limit);
+    assert_refused(&out, "show <non-UTF-8>", &["cannot read", ".json"]);
+    let out = run_bounded(
+        s.path(),
+        &["reduce".as_ref(), "m.json".as_ref(), "--order".as_ref(), "1".as_ref(), "--out".as_ref(), bad],
+        limit,
+    );
+    assert_eq!(out.status.code(), Some(0), "a non-UTF-8 output path is a path: {}", stderr(&out));
+    let mut args = os("identify good.csv --output y --fs 1000 --out out.json");
+    args.push("--input".into());
+    args.push(std::ffi::OsString::from(std::ffi::OsStr::from_bytes(b"u\xff")));
+    let out = run_bounded(s.path(), &args.iter().map(|a| a.as_os_str()).collect::<Vec<_>>(), limit);
+    assert_refused(&out, "identify --input <non-UTF-8>", &["argument 10 (after --input)", "is not UTF-8"]);
+}
+
+/// Class: a non-seekable input read twice. `--stream` reads its files in several passes: a pipe
+/// is refused at once with the reason; read into memory, a pipe is read once and works.
+#[test]
+#[cfg(unix)]
+fn a_pipe_is_read_once_or_refused_at_once() {
+    let s = fixtures();
+    let fifo = s.file("fifo.csv");
+    let made = Command::new("mkfifo").arg(&fifo).status();
+    if !made.is_ok_and(|st| st.success()) {
+        eprintln!("mkfifo is unavailable; skipped");
+        return;
+    }
+    let limit = Duration::from_secs(60);
+    let args = os("identify fifo.csv --input u --output y --fs 1000 --order 2 --stream --out out.json");
+    let out = run_bounded(s.path(), &args.iter().map(|a| a.as_os_str()).collect::<Vec<_>>(), limit);
+    assert_refused(&out, "identify FIFO --stream", &["fifo.csv: a pipe can be read only once", "--stream"]);
+    // Without --fs the time base would have to be looked for in the pipe: refused too.
+    let args = os("identify fifo.csv --input u --output y --order 2 --out out.json");
+    let out = run_bounded(s.path(), &args.iter().map(|a| a.as_os_str()).collect::<Vec<_>>(), limit);
+    assert_refused(&out, "identify FIFO without a time base", &["fifo.csv: a pipe", "--fs"]);
+    // Read into memory, once.
+    let data = std::fs::read(s.file("good.csv")).unwrap();
+    let writer_path = fifo.clone();
+    let writer = std::thread::spawn(move || {
+        use std::io::Write;
+        let mut f = std::fs::OpenOptions::new().write(true).open(writer_path).unwrap();
+        let _ = f.write_all(&data);
+    });
+    let args = os("identify fifo.csv --input u --output y --fs 1000 --order 2 --out new.json");
+    let out = run_bounded(s.path(), &args.iter().map(|a| a.as_os_str()).collect::<Vec<_>>(), limit);
+    writer.join().unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
 }

@@ -8,6 +8,7 @@
 
 pub mod commands;
 pub mod error;
+pub mod limits;
 pub mod output;
 pub mod plot;
 pub mod reproduce;

@@ -58,7 +58,12 @@ impl std::error::Error for FileError {}
 /// Refuses an opened input that is not a regular file or a pipe (FIFO): a folder, a character or
 /// block device (`/dev/zero`, `/dev/sda`), a socket.
 pub fn check_input_kind(file: &File) -> Result<(), FileError> {
-    let meta = file.metadata().map_err(|e| FileError::Io(e.to_string()))?;
+    check_metadata_kind(&file.metadata().map_err(|e| FileError::Io(e.to_string()))?)
+}
+
+/// [`check_input_kind`] of a path's metadata (`std::fs::metadata`, which does not open it: opening
+/// a pipe waits for its writer).
+pub fn check_metadata_kind(meta: &std::fs::Metadata) -> Result<(), FileError> {
     let kind = meta.file_type();
     if kind.is_file() {
         return Ok(());

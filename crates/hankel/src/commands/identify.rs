@@ -211,9 +211,6 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     if let Some(s) = args.horizon {
         crate::limits::check_identify_horizon(s, &args.columns.input, &args.columns.output)?;
     }
-    if let Some(s) = args.horizon {
-        crate::limits::check_identify_horizon(s, &args.columns.input, &args.columns.output)?;
-    }
     let bytes: u64 = args.data.iter().filter_map(|p| std::fs::metadata(p).ok()).map(|m| m.len()).sum();
     let streamable = args.bd != BdArg::SimulationError && !args.refine;
     let streaming = streamable && (args.stream || bytes > STREAM_THRESHOLD_BYTES);

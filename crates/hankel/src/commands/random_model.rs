@@ -21,22 +21,23 @@ use std::path::PathBuf;
 /// Arguments of `hankel random-model`.
 #[derive(Debug, ClapArgs)]
 pub struct Args {
-    /// Number of states (the model order).
+    /// Number of states (the model order): at least 1; at most what the memory allows, about
+    /// 120 bytes per entry of A, B, C and D (3000 states: 1.1 GB), checked before anything is drawn.
     #[arg(long, value_name = "N")]
     pub states: usize,
-    /// Number of inputs.
+    /// Number of inputs: at least 1; the memory check of --states counts B and D.
     #[arg(long, value_name = "M", default_value_t = 1)]
     pub inputs: usize,
-    /// Number of outputs.
+    /// Number of outputs: at least 1; the memory check of --states counts C and D.
     #[arg(long, value_name = "L", default_value_t = 1)]
     pub outputs: usize,
-    /// Seed of the random numbers.
+    /// Seed of the random numbers: any whole number 0 to 2^64 − 1.
     #[arg(long, value_name = "S", default_value_t = 0)]
     pub seed: u64,
     /// Band of the pole radii, MIN:MAX with 0 < MIN <= MAX < 1 (one number: every pole on that circle).
     #[arg(long, value_name = "MIN:MAX", default_value = "0.5:0.95")]
     pub radius: String,
-    /// Sample time in seconds.
+    /// Sample time in seconds: positive and finite.
     #[arg(long, value_name = "S", default_value_t = lti::random::DEFAULT_DT)]
     pub dt: f64,
     /// Make D zero (no direct feedthrough from input to output).
@@ -94,6 +95,15 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         .dt(args.dt)
         .feedthrough(!args.no_feedthrough);
     settings.validate().map_err(random_err)?;
+    // A, the modal form, T, T⁻¹ and the QR's work (about 6 n×n matrices), the matrices as rows
+    // and JSON values, and the pretty-printed text: about 120 bytes an entry of A, B, C, D.
+    let (n, m, l) = (args.states as f64, args.inputs as f64, args.outputs as f64);
+    let entries = n * n + n * (m + l) + l * m;
+    crate::limits::check_memory(
+        &format!("--states {} --inputs {} --outputs {}", args.states, args.inputs, args.outputs),
+        &format!("{entries:.3e} matrix entries at about 120 bytes each"),
+        120.0 * entries,
+    )?;
     check_output_path(&args.out, &[])?;
     let drawn = settings.build().map_err(random_err)?;
 

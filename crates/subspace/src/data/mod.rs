@@ -15,7 +15,10 @@
 //!
 //! The delimiter is found on the first row: a comma if it has one, else a semicolon if it has one,
 //! else runs of spaces and tabs. Blank lines and lines starting with `#` or `%` are skipped. Fields
-//! may be wrapped in double quotes (header names usually are); quoted delimiters are not supported.
+//! may be wrapped in double quotes as a spreadsheet writes them (RFC 4180: a quoted field may hold
+//! the delimiter, `""` inside it is one quote; a field may not span lines), and a UTF-8 byte-order
+//! mark at the start of the file is ignored. A line may have at most [`MAX_LINE_BYTES`] (1 MiB);
+//! the file must be a regular file or a pipe (a folder or a device is refused before reading).
 //!
 //! The reader streams: it reads one line at a time and keeps only the selected columns, as `f64`,
 //! so a long log costs the memory of its selected data and no more; [`for_each_sample`] keeps
@@ -46,7 +49,7 @@ use std::str::FromStr;
 use thiserror::Error;
 
 pub use detrend::detrend;
-pub use reader::{ScanSummary, for_each_sample, scan_samples};
+pub use reader::{MAX_LINE_BYTES, ScanSummary, check_rereadable, for_each_sample, scan_samples};
 pub use time_base::{InferredTimeBase, infer_time_base, sidecar_path};
 
 /// One experiment: `N` samples of `m` inputs and `l` outputs, one row per sample.
@@ -104,7 +107,7 @@ impl FromStr for Detrend {
             "none" => Ok(Detrend::None),
             "mean" => Ok(Detrend::Mean),
             "linear" => Ok(Detrend::Linear),
-            _ => Err(DataError::InvalidDetrend(s.to_string())),
+            _ => Err(DataError::InvalidDetrend(lti::input::quote(s))),
         }
     }
 }
@@ -138,19 +141,19 @@ impl FromStr for ColumnSpec {
         let t = s.trim();
         if t.is_empty() {
             return Err(DataError::InvalidColumnSpec {
-                text: s.to_string(),
+                text: lti::input::quote(s),
                 reason: "a column name or 1-based index is empty".into(),
             });
         }
         if t.bytes().all(|b| b.is_ascii_digit()) {
             return match t.parse::<usize>() {
                 Ok(0) => Err(DataError::InvalidColumnSpec {
-                    text: s.to_string(),
+                    text: lti::input::quote(s),
                     reason: "column indices are 1-based; the first column is 1".into(),
                 }),
                 Ok(i) => Ok(ColumnSpec::Index(i)),
                 Err(_) => Err(DataError::InvalidColumnSpec {
-                    text: s.to_string(),
+                    text: lti::input::quote(s),
                     reason: "the column index is too large".into(),
                 }),
             };
@@ -172,7 +175,7 @@ impl fmt::Display for ColumnSpec {
 pub fn parse_column_list(s: &str) -> Result<Vec<ColumnSpec>, DataError> {
     if s.trim().is_empty() {
         return Err(DataError::InvalidColumnSpec {
-            text: s.to_string(),
+            text: lti::input::quote(s),
             reason: "the column list is empty".into(),
         });
     }
@@ -215,7 +218,8 @@ impl FromStr for SampleRange {
     type Err = DataError;
     /// `"A:B"`, 1-based and inclusive, `1 ≤ A ≤ B`.
     fn from_str(s: &str) -> Result<Self, DataError> {
-        let bad = |reason: &str| DataError::InvalidRange { text: s.to_string(), reason: reason.to_string() };
+        let bad =
+            |reason: &str| DataError::InvalidRange { text: lti::input::quote(s), reason: reason.to_string() };
         let (a, b) = s.split_once(':').ok_or_else(|| bad("expected FIRST:LAST, e.g. 1:900"))?;
         let first: usize = a.trim().parse().map_err(|_| bad("FIRST is not a whole number"))?;
         let last: usize = b.trim().parse().map_err(|_| bad("LAST is not a whole number"))?;
@@ -363,6 +367,24 @@ pub enum DataError {
     /// The file cannot be opened or read.
     #[error("{file}: cannot read: {message}")]
     Io { file: String, message: String },
+    /// A folder, a device or a socket given as a data file.
+    #[error("{file}: {what}")]
+    NotAFile { file: String, what: String },
+    /// A line longer than [`MAX_LINE_BYTES`].
+    #[error(
+        "{file}, row {row}: the line is longer than {limit} bytes, the most a data row may have (is this a text data file?)"
+    )]
+    LineTooLong { file: String, row: usize, limit: usize },
+    /// A pipe whose sample time would have to be looked for in its header.
+    #[error(
+        "{file}: a pipe, which cannot be searched for a time column without consuming it; give --fs HZ or --time-column NAME"
+    )]
+    PipeTimeBase { file: String },
+    /// A pipe given where the file is read in several passes.
+    #[error(
+        "{file}: a pipe can be read only once, but streaming reads the file in several passes; give a regular file, or read it into memory once (without --stream)"
+    )]
+    NotRereadable { file: String },
     /// A line that is not UTF-8 text.
     #[error("{file}, row {row}: not UTF-8 text")]
     NotText { file: String, row: usize },

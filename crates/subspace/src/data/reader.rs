@@ -5,6 +5,7 @@ use super::{
     TimeCheck, UNIFORM_SAMPLING_TOLERANCE, display_path,
 };
 use faer::Mat;
+use lti::input::quote;
 use sha2::{Digest, Sha256};
 use std::collections::HashMap;
 use std::fs::File;
@@ -19,10 +20,22 @@ pub(super) enum Delimiter {
 }
 
 impl Delimiter {
+    /// A comma if the line has one outside double quotes, else a semicolon if it has one, else
+    /// whitespace.
     pub(super) fn detect(line: &str) -> Self {
-        if line.contains(',') {
+        let mut quoted = false;
+        let (mut comma, mut semicolon) = (false, false);
+        for c in line.bytes() {
+            match c {
+                b'"' => quoted = !quoted,
+                b',' if !quoted => comma = true,
+                b';' if !quoted => semicolon = true,
+                _ => {}
+            }
+        }
+        if comma {
             Delimiter::Comma
-        } else if line.contains(';') {
+        } else if semicolon {
             Delimiter::Semicolon
         } else {
             Delimiter::Whitespace
@@ -30,58 +43,134 @@ impl Delimiter {
     }
 }
 
-/// Splits `line` into field byte ranges (trimmed, one pair of surrounding quotes removed).
+/// Splits `line` into field byte ranges, as a spreadsheet writes them (RFC 4180): fields are
+/// trimmed of spaces and tabs; a field that starts with `"` runs to the next `"` not doubled, so it
+/// may hold the delimiter, and its range is what is between the quotes (a doubled `""` inside is
+/// one quote: see [`unescape`]). A quote left open runs to the end of the line (fields spanning
+/// lines are not supported). With whitespace as the delimiter, runs of spaces and tabs separate.
 pub(super) fn split_fields(line: &str, delim: Delimiter, out: &mut Vec<(usize, usize)>) {
     out.clear();
-    let bytes = line.as_bytes();
-    match delim {
-        Delimiter::Whitespace => {
-            let mut start = None;
-            for (i, &b) in bytes.iter().enumerate() {
-                let ws = b == b' ' || b == b'\t';
-                match (start, ws) {
-                    (None, false) => start = Some(i),
-                    (Some(s), true) => {
-                        out.push(unquote(bytes, s, i));
-                        start = None;
-                    }
-                    _ => {}
-                }
-            }
-            if let Some(s) = start {
-                out.push(unquote(bytes, s, bytes.len()));
-            }
+    let b = line.as_bytes();
+    let n = b.len();
+    let is_space = |c: u8| c == b' ' || c == b'\t';
+    let is_delim = |c: u8| match delim {
+        Delimiter::Comma => c == b',',
+        Delimiter::Semicolon => c == b';',
+        Delimiter::Whitespace => is_space(c),
+    };
+    let mut i = 0;
+    loop {
+        while i < n && is_space(b[i]) {
+            i += 1;
         }
-        Delimiter::Comma | Delimiter::Semicolon => {
-            let d = if delim == Delimiter::Comma { b',' } else { b';' };
-            let mut s = 0;
-            for (i, &b) in bytes.iter().enumerate() {
-                if b == d {
-                    out.push(unquote(bytes, s, i));
-                    s = i + 1;
+        if delim == Delimiter::Whitespace && i == n {
+            break;
+        }
+        if i < n && b[i] == b'"' {
+            let first = i + 1;
+            let mut j = first;
+            while j < n {
+                if b[j] == b'"' {
+                    if j + 1 < n && b[j + 1] == b'"' {
+                        j += 2;
+                        continue;
+                    }
+                    break;
                 }
+                j += 1;
             }
-            out.push(unquote(bytes, s, bytes.len()));
-            // A trailing delimiter ("1,2,") does not make an extra, empty column.
-            if out.len() > 1 && out.last().is_some_and(|&(a, b)| a == b) {
-                out.pop();
+            out.push((first, j.min(n)));
+            i = (j + 1).min(n);
+            // Anything between the closing quote and the delimiter is not part of the field.
+            while i < n && !is_delim(b[i]) {
+                i += 1;
             }
+        } else {
+            let first = i;
+            while i < n && !is_delim(b[i]) {
+                i += 1;
+            }
+            let mut last = i;
+            while last > first && is_space(b[last - 1]) {
+                last -= 1;
+            }
+            out.push((first, last));
+        }
+        if i >= n {
+            break;
+        }
+        i += 1; // the delimiter
+        if delim != Delimiter::Whitespace && i == n {
+            out.push((n, n));
+            break;
+        }
+    }
+    // A trailing delimiter ("1,2,") does not make an extra, empty column.
+    if delim != Delimiter::Whitespace && out.len() > 1 && out.last().is_some_and(|&(a, b)| a == b) {
+        out.pop();
+    }
+}
+
+/// A field's text as a spreadsheet meant it: a doubled quote `""` inside a quoted field is one `"`.
+pub(super) fn unescape(field: &str) -> String {
+    if field.contains("\"\"") { field.replace("\"\"", "\"") } else { field.to_string() }
+}
+
+/// The longest line a data file may have: 1 MiB, room for thousands of columns; a longer "line"
+/// (a binary file, `/dev/zero`, a sparse file) is refused after reading that much, not held whole.
+pub const MAX_LINE_BYTES: usize = 1 << 20;
+
+/// Reads one line (with its `\n`) into `buf`, at most [`MAX_LINE_BYTES`] bytes: `Ok(false)` at
+/// the end of the file, `Err(None)` for a longer line.
+fn read_line_bounded<R: BufRead>(reader: &mut R, buf: &mut Vec<u8>) -> Result<bool, Option<std::io::Error>> {
+    buf.clear();
+    loop {
+        let chunk = match reader.fill_buf() {
+            Ok(c) => c,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            Err(e) => return Err(Some(e)),
+        };
+        if chunk.is_empty() {
+            return Ok(!buf.is_empty());
+        }
+        let (take, done) = match chunk.iter().position(|&c| c == b'\n') {
+            Some(k) => (k + 1, true),
+            None => (chunk.len(), false),
+        };
+        if buf.len() + take > MAX_LINE_BYTES + 1 {
+            return Err(None);
+        }
+        buf.extend_from_slice(&chunk[..take]);
+        reader.consume(take);
+        if done {
+            return Ok(true);
         }
     }
 }
 
-fn unquote(bytes: &[u8], mut a: usize, mut b: usize) -> (usize, usize) {
-    while a < b && bytes[a].is_ascii_whitespace() {
-        a += 1;
+/// Refuses, without reading it, a path that streaming cannot read in several passes: a pipe (or
+/// anything but a regular file) can be read once only.
+pub fn check_rereadable(path: &Path) -> Result<(), DataError> {
+    let file = display_path(path);
+    let meta =
+        std::fs::metadata(path).map_err(|e| DataError::Io { file: file.clone(), message: e.to_string() })?;
+    if meta.is_file() {
+        return Ok(());
     }
-    while b > a && bytes[b - 1].is_ascii_whitespace() {
-        b -= 1;
+    Err(DataError::NotRereadable { file })
+}
+
+/// The most header names an error lists.
+const LISTED_COLUMNS: usize = 20;
+
+/// The header's names for an error: each quoted, at most [`LISTED_COLUMNS`] of them.
+fn list_columns(header: &[String]) -> String {
+    let mut names: Vec<String> =
+        header.iter().take(LISTED_COLUMNS).map(|s| format!("`{}`", quote(s))).collect();
+    if header.len() > LISTED_COLUMNS {
+        names.push(format!("… ({} columns)", header.len()));
     }
-    if b >= a + 2 && bytes[a] == b'"' && bytes[b - 1] == b'"' {
-        a += 1;
-        b -= 1;
-    }
-    (a, b)
+    names.join(", ")
 }
 
 /// The columns chosen, resolved to 0-based positions.
@@ -107,7 +196,7 @@ fn resolve(
             if let Some(&first) = positions.get(name.as_str()) {
                 return Err(DataError::DuplicateColumn {
                     file: file.into(),
-                    name: name.clone(),
+                    name: quote(name),
                     first: first + 1,
                     second: j + 1,
                 });
@@ -125,18 +214,18 @@ fn resolve(
                 }
             }
             ColumnSpec::Name(n) => match header {
-                None => Err(DataError::NoHeader { file: file.into(), name: n.clone(), columns: ncols }),
+                None => Err(DataError::NoHeader { file: file.into(), name: quote(n), columns: ncols }),
                 Some(h) => positions.get(n.as_str()).copied().ok_or_else(|| DataError::UnknownColumn {
                     file: file.into(),
-                    name: n.clone(),
-                    available: h.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", "),
+                    name: quote(n),
+                    available: list_columns(h),
                 }),
             },
         }
     };
     let labels: Vec<String> = (0..ncols)
         .map(|j| match header {
-            Some(h) => format!("`{}`", h[j]),
+            Some(h) => format!("`{}`", quote(&h[j])),
             None => (j + 1).to_string(),
         })
         .collect();
@@ -196,7 +285,10 @@ where
         return Err(DataError::InvalidSampleRate(fs));
     }
     let io_err = |e: std::io::Error| DataError::Io { file: file.clone(), message: e.to_string() };
-    let mut reader = BufReader::with_capacity(1 << 16, File::open(path).map_err(io_err)?);
+    let opened = File::open(path).map_err(io_err)?;
+    lti::input::check_input_kind(&opened)
+        .map_err(|e| DataError::NotAFile { file: file.clone(), what: e.to_string() })?;
+    let mut reader = BufReader::with_capacity(1 << 16, opened);
     let mut hasher = Sha256::new();
     let mut buf: Vec<u8> = Vec::with_capacity(256);
     let mut ranges: Vec<(usize, usize)> = Vec::new();
@@ -212,15 +304,20 @@ where
     let range = opts.range.unwrap_or(SampleRange { first: 1, last: usize::MAX });
     let mut prev_t: Option<f64> = None;
     loop {
-        buf.clear();
-        let n = reader.read_until(b'\n', &mut buf).map_err(io_err)?;
-        if n == 0 {
-            break;
+        match read_line_bounded(&mut reader, &mut buf) {
+            Ok(true) => {}
+            Ok(false) => break,
+            Err(Some(e)) => return Err(io_err(e)),
+            Err(None) => {
+                return Err(DataError::LineTooLong { file, row: line_no + 1, limit: MAX_LINE_BYTES });
+            }
         }
         hasher.update(&buf);
         line_no += 1;
         let text =
             std::str::from_utf8(&buf).map_err(|_| DataError::NotText { file: file.clone(), row: line_no })?;
+        // A spreadsheet's UTF-8 byte-order mark is no part of the first header name.
+        let text = if line_no == 1 { text.strip_prefix('\u{feff}').unwrap_or(text) } else { text };
         let line = text.trim_matches(|c: char| c.is_ascii_whitespace());
         if line.is_empty() || line.starts_with('#') || line.starts_with('%') {
             continue;
@@ -232,7 +329,7 @@ where
             ncols = ranges.len();
             let is_header = (0..ncols).any(|k| field(k).parse::<f64>().is_err());
             let header: Option<Vec<String>> =
-                is_header.then(|| (0..ncols).map(|k| field(k).to_string()).collect());
+                is_header.then(|| (0..ncols).map(|k| unescape(field(k))).collect());
             let s = resolve(&file, header.as_deref(), ncols, opts)?;
             urow = vec![0.0; s.inputs.len()];
             yrow = vec![0.0; s.outputs.len()];
@@ -261,7 +358,7 @@ where
                 file: file.clone(),
                 row: line_no,
                 column: s.labels[j].clone(),
-                text: t.to_string(),
+                text: quote(t),
             })?;
             if !v.is_finite() {
                 let what = if v.is_nan() {

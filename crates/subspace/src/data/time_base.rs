@@ -40,6 +40,15 @@ pub fn sidecar_path(path: &Path) -> PathBuf {
 /// Finds the sample time of `path` from a `t`/`time` column or its sidecar (see the module docs).
 pub fn infer_time_base(path: &Path) -> Result<InferredTimeBase, DataError> {
     let file = display_path(path);
+    // A folder or a device is refused as the data reader would; a pipe cannot be peeked at
+    // without consuming what the reader needs.
+    if let Ok(meta) = std::fs::metadata(path) {
+        lti::input::check_metadata_kind(&meta)
+            .map_err(|e| DataError::NotAFile { file: file.clone(), what: e.to_string() })?;
+        if !meta.is_file() {
+            return Err(DataError::PipeTimeBase { file });
+        }
+    }
     if let Some(name) = time_column_name(path, &file)? {
         return Ok(InferredTimeBase {
             source: format!("the time column `{name}`"),
