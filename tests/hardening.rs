@@ -88,6 +88,10 @@ fn fixtures() -> Scratch {
         &model("[[1.5, 0, 0], [0, 1.2, 0], [0, 0, 0.3]]", "[[1], [1], [1]]", "[[1, 1, 1]]", "[[0]]", "0.001"),
     );
     s.write("all_unstable.json", &model("[[1.5, 0], [0, 1.2]]", "[[1], [1]]", "[[1, 1]]", "[[0]]", "0.001"));
+    // Headerless and without a sidecar: the sample time is unknown.
+    let body: String =
+        second_order_csv(300, |_, r| r.next(), 1.0).lines().skip(1).map(|l| format!("{l}\n")).collect();
+    s.write("noheader.dat", &body);
     s.write("continuous.json", &model("[[-1]]", "[[1]]", "[[1]]", "[[0]]", "null"));
     s.write("empty.json", "");
     s.write("params_bad.json", "{\"physical\": ");
@@ -156,7 +160,7 @@ const CASES: &[Case] = &[
         "--fs: expected a positive sample rate in Hz, got -5",
     ),
     case("identify good.csv {D} --fs nan --out out.json", 2, "--fs"),
-    case("identify good.csv {D} --out out.json", 2, "give --fs HZ or --time-column"),
+    case("identify noheader.dat --input 2 --output 3 --out out.json", 2, "give --fs HZ or --time-column"),
     case(
         "identify good.csv {D} --fs 1000 --range 1500:2500 --out out.json",
         2,
@@ -233,7 +237,7 @@ const CASES: &[Case] = &[
     case("reduce m.json --order 2 --out out.json", 2, "--order: expected 1 ≤ R < 2"),
     case("reduce m.json --order 5 --out out.json", 2, "--order"),
     case("reduce m.json --order 0 --out out.json", 2, "--order"),
-    case("reduce unstable.json --order 1 --out out.json", 2, "2 unstable poles"),
+    case("reduce unstable.json --order 1 --keep-unstable --out out.json", 2, "2 unstable poles"),
     case(
         "reduce unstable.json --order 1 --drop-unstable --out out.json",
         2,
@@ -375,7 +379,7 @@ fn the_same_data_identify_successfully_so_the_cases_fail_for_their_stated_reason
     for args in [
         "identify good.csv --input u --output y --fs 1000 --order 2 --out new.json",
         "identify good.csv --input u --output y --time-column t --order 2 --out new2.json",
-        "reduce unstable.json --order 2 --out r.json",
+        "reduce unstable.json --order 2 --keep-unstable --out r.json",
         "convert pole_neg.json --to continuous --method tustin --out c.json",
         "show m.json",
         "validate m.json good.csv --input u --output y --fs 1000",
@@ -478,6 +482,8 @@ fn streamed_identification_equals_the_in_memory_one() {
             "1000",
             "--order",
             "2",
+            "--method",
+            "moesp",
             "--detrend",
             detrend,
         ];

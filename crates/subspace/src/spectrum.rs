@@ -104,10 +104,10 @@ pub fn welch_power(x: &[f64], segment: usize) -> Vec<f64> {
         let end = (start + segment).min(x.len());
         let piece = &x[start..end];
         let mean = piece.iter().sum::<f64>() / piece.len().max(1) as f64;
-        for k in 0..segment {
-            re[k] = piece.get(k).map_or(0.0, |v| (v - mean) * window[k]);
-            im[k] = 0.0;
+        for (k, (r, w)) in re.iter_mut().zip(&window).enumerate() {
+            *r = piece.get(k).map_or(0.0, |v| (v - mean) * w);
         }
+        im.iter_mut().for_each(|v| *v = 0.0);
         fft_in_place(&mut re, &mut im);
         for (q, p) in power.iter_mut().enumerate() {
             let line = re[q] * re[q] + im[q] * im[q];

@@ -55,7 +55,7 @@ pub struct Args {
     /// Sample time in seconds (required with --to discrete).
     #[arg(long, value_name = "S")]
     pub dt: Option<f64>,
-    /// Tustin prewarp frequency in Hz (discrete and continuous responses agree there).
+    /// Tustin prewarp frequency in Hz (discrete and continuous responses agree there; default: none).
     #[arg(long, value_name = "HZ")]
     pub prewarp: Option<f64>,
     /// The converted model file.

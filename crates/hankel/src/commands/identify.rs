@@ -84,10 +84,12 @@ pub struct Args {
     pub data: Vec<PathBuf>,
     #[command(flatten)]
     pub columns: DataArgs,
-    /// Model order: a number, or `auto` (the largest logarithmic gap of the singular values).
-    #[arg(long, value_name = "N|auto", default_value = "auto")]
+    /// Model order: a number; `auto`, by held-out validation (the first two thirds identify, the
+    /// last third scores every order; the smallest stable order within 1 point of the best); or
+    /// `gap`, the largest logarithmic gap of the singular values among stable orders (SLICOT's rule)
+    #[arg(long, value_name = "N|auto|gap", default_value = "auto")]
     pub order: String,
-    /// Largest order `auto` may choose (default: l(f-1), the most the horizon allows).
+    /// Largest order `auto` or `gap` may choose (default: l(f-1), the most the horizon allows).
     #[arg(long, value_name = "N")]
     pub order_max: Option<usize>,
     /// Past and future horizon s in samples, the block rows of the Hankel matrices (default:
@@ -185,14 +187,17 @@ fn parse_order(text: &str, max: Option<usize>) -> CliResult<Order> {
     if t.eq_ignore_ascii_case("auto") {
         return Ok(Order::Auto { max });
     }
+    if t.eq_ignore_ascii_case("gap") {
+        return Ok(Order::LargestGap { max });
+    }
     if max.is_some() {
-        return Err(CliError::input("--order-max applies only to --order auto"));
+        return Err(CliError::input("--order-max applies only to --order auto or gap"));
     }
     match t.parse::<usize>() {
         Ok(n) if n > 0 => Ok(Order::Fixed(n)),
-        _ => {
-            Err(CliError::input(format!("--order: expected a positive whole number or `auto`, got `{text}`")))
-        }
+        _ => Err(CliError::input(format!(
+            "--order: expected a positive whole number, `auto` or `gap`, got `{text}`"
+        ))),
     }
 }
 

@@ -55,8 +55,10 @@ pub fn horizons(horizon: Option<usize>, order: &Order) -> (usize, usize) {
         return (s, s);
     }
     let s = match order {
-        Order::Fixed(n) | Order::Auto { max: Some(n) } => (n + 2).max(10),
-        Order::Auto { max: None } => 10,
+        Order::Fixed(n) | Order::Auto { max: Some(n) } | Order::LargestGap { max: Some(n) } => {
+            (n + 2).max(10)
+        }
+        Order::Auto { max: None } | Order::LargestGap { max: None } => 10,
     };
     (s, s)
 }

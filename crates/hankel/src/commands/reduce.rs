@@ -114,8 +114,14 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     let sys = &stable;
     if sys.order() == 0 {
         return Err(CliError::input(format!(
-            "{file}: all {dropped} poles are unstable ({dropped_poles}), so the stable part is empty; \
-             --keep-unstable keeps the model whole"
+            "{file}: dropping the unstable part leaves nothing to reduce: all {dropped} poles are unstable \
+             ({dropped_poles}); --keep-unstable keeps the model whole"
+        )));
+    }
+    if dropped > 0 && sys.order() == 1 {
+        return Err(CliError::input(format!(
+            "{file}: its stable part, {dropped} unstable pole(s) dropped, has 1 state: there is nothing to reduce \
+             (--keep-unstable keeps the unstable part whole: {dropped_poles})"
         )));
     }
     if args.order == 0 || args.order >= sys.order() {

@@ -58,7 +58,7 @@ impl From<ExcitationArg> for ExcitationKind {
 /// Arguments of `hankel simulate`.
 #[derive(Debug, ClapArgs)]
 pub struct Args {
-    /// A built-in preset (hmf-2011, linear, actuator-bench).
+    /// A built-in preset: hmf-2011, linear, actuator-bench (default: hmf-2011).
     #[arg(long, value_name = "NAME", conflicts_with = "params")]
     pub preset: Option<String>,
     /// A preset file (JSON).

@@ -237,11 +237,14 @@ mod tests {
         (a - b).norm_l2() / b.norm_l2()
     }
 
-    /// Two lightly damped modes, 100 Hz and 3 kHz, at fs = 10 kHz (ZOH of a continuous model).
+    /// Two lightly damped modes, 100 Hz (ζ 0.05) and 3 kHz (ζ 0.002), in real modal form (each
+    /// block `[σ ω; −ω σ]` is normal, so the Gramians are well conditioned); discrete by ZOH at
+    /// fs = 10 kHz.
     fn two_modes(dt: Option<f64>) -> StateSpace {
         let mode = |f: f64, zeta: f64| {
             let w = 2.0 * std::f64::consts::PI * f;
-            [[0.0, 1.0], [-w * w, -2.0 * zeta * w]]
+            let (sigma, wd) = (-zeta * w, w * (1.0 - zeta * zeta).sqrt());
+            [[sigma, wd], [-wd, sigma]]
         };
         let (m1, m2) = (mode(100.0, 0.05), mode(3000.0, 0.002));
         let a = Mat::from_fn(4, 4, |i, j| match (i / 2, j / 2) {
@@ -250,15 +253,9 @@ mod tests {
             _ => 0.0,
         });
         let b = Mat::from_fn(4, 1, |i, _| if i % 2 == 1 { 1.0 } else { 0.0 });
-        let c = Mat::from_fn(1, 4, |_, j| {
-            if j == 0 {
-                4e5
-            } else if j == 2 {
-                4e5
-            } else {
-                0.0
-            }
-        });
+        // Output gains that make the 3 kHz mode the larger over all frequencies (|c|/|σ|), the
+        // 100 Hz one within 0–1 kHz.
+        let c = Mat::from_fn(1, 4, |_, j| [200.0, 0.0, 400.0, 0.0][j]);
         let sys = StateSpace::continuous(a, b, c, Mat::zeros(1, 1)).unwrap();
         match dt {
             Some(dt) => sys.c2d(dt, crate::convert::Discretization::Zoh).unwrap(),
@@ -275,9 +272,10 @@ mod tests {
         assert!(rel(&q, &q0) < 1e-9, "Q: {}", rel(&q, &q0));
         // Continuous time: the band [0, ∞) is approached by a wide band.
         let cont = two_modes(None);
-        let (p, _) = frequency_limited_gramians(&cont, 0.0, 1e7).unwrap();
+        // The tail beyond 10⁸ Hz holds about 1/(2π·10⁸·|σ|) of a mode's energy.
+        let (p, _) = frequency_limited_gramians(&cont, 0.0, 1e8).unwrap();
         let p0 = controllability_gramian(&cont).unwrap();
-        assert!(rel(&p, &p0) < 1e-6, "continuous P: {}", rel(&p, &p0));
+        assert!(rel(&p, &p0) < 1e-5, "continuous P: {}", rel(&p, &p0));
     }
 
     #[test]

@@ -40,7 +40,8 @@
 //! # Step 3: the order
 //!
 //! `W1 Γ_f X̂_f W2` has rank `n`: `n` singular values stand above the noise floor, the others are
-//! zero without noise. [`Order::Auto`] takes the largest drop on a log scale (SLICOT's TOL < 0 rule).
+//! zero without noise. [`Order::LargestGap`] takes the largest drop on a log scale (SLICOT's TOL < 0 rule);
+//! [`Order::Auto`] validates the candidates on held-out data (see [`order`]).
 //! The SVD `W1 O W2 = U₁ S₁ V₁ᵀ + U₂ S₂ V₂ᵀ` then gives `Γ_f = W1⁻¹ U₁ S₁^{1/2}` (`l f × n`), in
 //! some state basis (any other differs by a similarity `T`).
 //!
@@ -148,8 +149,12 @@ impl fmt::Display for Method {
 pub enum Order {
     /// This order.
     Fixed(usize),
-    /// The largest logarithmic gap of the singular values, at most `max` (default `l(f−1)`).
+    /// By held-out validation when the data are at hand (see [`order`]), else the largest
+    /// logarithmic gap among orders whose model is stable; at most `max` (default `l(f−1)`).
     Auto { max: Option<usize> },
+    /// The largest logarithmic gap of the singular values (SLICOT's rule for `TOL < 0`), among
+    /// orders whose model is stable; at most `max` (default `l(f−1)`).
+    LargestGap { max: Option<usize> },
 }
 
 /// How `B` and `D` are estimated once `A` and `C` are known.
@@ -263,7 +268,7 @@ impl IdentificationBuilder {
                     "order 0 has no dynamics to identify; ask for at least 1 state".into(),
                 ));
             }
-            Order::Auto { max: Some(0) } => {
+            Order::Auto { max: Some(0) } | Order::LargestGap { max: Some(0) } => {
                 return Err(IdentifyError::InvalidOrder("the maximum order must be at least 1".into()));
             }
             _ => {}
@@ -486,8 +491,8 @@ impl Identification {
         }
         let s = match self.order {
             Order::Fixed(n) => (n + 2).max(10),
-            Order::Auto { max: Some(n) } => (n + 2).max(10),
-            Order::Auto { max: None } => 10,
+            Order::Auto { max: Some(n) } | Order::LargestGap { max: Some(n) } => (n + 2).max(10),
+            Order::Auto { max: None } | Order::LargestGap { max: None } => 10,
         };
         (s, s)
     }
@@ -895,7 +900,7 @@ impl Identification {
                 }
                 (n, format!("order {n}: fixed by the user"))
             }
-            Order::Auto { max } => {
+            Order::Auto { max } | Order::LargestGap { max } => {
                 let cap = max.unwrap_or(n_limit).min(n_limit);
                 if let Some(mx) = max
                     && mx > n_limit

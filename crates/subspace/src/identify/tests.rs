@@ -52,7 +52,7 @@ fn ib01ad_singular_values_and_order() {
     let id = Identification::builder()
         .method(Method::Moesp)
         .horizon(15)
-        .order(Order::Auto { max: None })
+        .order(Order::LargestGap { max: None })
         .build()
         .unwrap()
         .run(&[e], 1.0)
@@ -371,7 +371,7 @@ mod properties {
             let mut rng = Rng(seed);
             let (sys, poles) = random_system(&mut rng, n, 2, 2, (0.3, 0.9), 0.05);
             let e = simulate(&mut rng, &sys, 2000, 0.0);
-            let id = identify(Method::Moesp, std::slice::from_ref(&e), 8, Order::Auto { max: None });
+            let id = identify(Method::Moesp, std::slice::from_ref(&e), 8, Order::LargestGap { max: None });
             prop_assert_eq!(id.order, n, "{}", id.order_reason);
             prop_assert_eq!(id.path, RFactorPath::Qr);
             let err = pole_error(&id.system, &poles);
@@ -464,11 +464,11 @@ fn pi_moesp_sees_only_the_input_driven_dynamics_under_resonant_output_noise() {
     let mut e = simulate(&mut rng, &sys, 20_000, 0.0);
     add_resonant_noise(&mut rng, &mut e, 0.3, c64::from_polar(0.98, 1.8));
     let exps = std::slice::from_ref(&e);
-    let pi = identify(Method::PiMoesp, exps, 10, Order::Auto { max: Some(6) });
+    let pi = identify(Method::PiMoesp, exps, 10, Order::LargestGap { max: Some(6) });
     assert_eq!(pi.order, 2, "PI-MOESP: {} {:?}", pi.order_reason, &pi.singular_values[..6]);
     let err = pole_error(&pi.system, &[truth, truth.conj()]);
     assert!(err < 0.01, "PI-MOESP pole error {err:e}");
-    let po = identify(Method::Moesp, exps, 10, Order::Auto { max: Some(6) });
+    let po = identify(Method::Moesp, exps, 10, Order::LargestGap { max: Some(6) });
     assert_eq!(po.order, 4, "PO-MOESP: {} {:?}", po.order_reason, &po.singular_values[..6]);
     let est = system::eigenvalues(po.system.a()).unwrap();
     let noise_pole = c64::from_polar(0.98, 1.8);
@@ -483,7 +483,7 @@ fn n4sid_cva_and_pi_moesp_recover_the_poles_of_noise_free_data() {
         let (sys, poles) = random_system(&mut rng, 4, 2, 2, (0.3, 0.9), 0.05);
         let e = simulate(&mut rng, &sys, 1500, 0.0);
         for method in [Method::N4sid, Method::Cva, Method::PiMoesp] {
-            let id = identify(method, std::slice::from_ref(&e), 6, Order::Auto { max: None });
+            let id = identify(method, std::slice::from_ref(&e), 6, Order::LargestGap { max: None });
             assert_eq!(id.order, 4, "{method}: {}", id.order_reason);
             let err = pole_error(&id.system, &poles);
             assert!(err < 1e-6, "{method} seed {seed}: pole error {err:e}");
