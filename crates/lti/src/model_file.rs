@@ -422,6 +422,22 @@ mod tests {
         m.provenance = json!({"command": "test"});
         let back = Model::from_json_str(&m.to_json_string()).unwrap();
         assert_eq!(back, m);
+        // every bit of many ordinary numbers: serde_json's default parser (without its
+        // `float_roundtrip` feature) reads e.g. -1.0640430077746281 one ulp off
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+        let n = 300;
+        let a = Mat::from_fn(n, n, |i, j| if i == j { 0.5 } else { 0.0 });
+        let mut c = Mat::from_fn(1, n, |_, _| rng.random_range(-3.0..3.0));
+        c[(0, 0)] = -1.0640430077746281;
+        let sys =
+            StateSpace::discrete(a, Mat::from_fn(n, 1, |i, _| 1e-3 * i as f64), c, Mat::zeros(1, 1), 0.1)
+                .unwrap();
+        let m = Model::new(sys);
+        let back = Model::from_json_str(&m.to_json_string()).unwrap();
+        for j in 0..n {
+            assert_eq!(back.system.c()[(0, j)].to_bits(), m.system.c()[(0, j)].to_bits(), "C[0][{j}]");
+        }
     }
 
     #[test]
