@@ -296,6 +296,14 @@ fn small_block(
         out.w_perp[1][0] = t;
         return Ok(out);
     }
+    // υ is linear in r and S, α, W⊥ do not depend on its scale: solve with r scaled (by a power
+    // of two, exactly) to max |r| ∈ [1, 2) and scale υ back at the end. The factor's rows decay with
+    // the Gramian's eigenvalues (to 1e-80 and below for a few hundred states), and unscaled the
+    // entries of X22 ~ r² and the products x11·x22 ~ r⁴ underflow: X22 then looks singular, S comes
+    // out huge, and the next Sylvester step is refused as singular.
+    let r_max = r.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+    let r_scale = r_max.log2().floor().clamp(-1000.0, 1000.0).exp2();
+    let r = &r.map(|row| row.map(|v| v / r_scale));
     // X22 = υυᵀ from τ X + X τᵀ = −r rᵀ (or τ X τᵀ − X = −r rᵀ); unknown X[c][d] ↔ c + 2d
     let mut kk = [[0.0; 4]; 4];
     let mut rhs = [0.0; 4];
@@ -348,6 +356,7 @@ fn small_block(
             out.s[i][j] = acc;
         }
     }
+    out.upsilon = out.upsilon.map(|row| row.map(|v| v * r_scale));
     if discrete {
         let wmat: [[f64; 2]; 4] =
             [out.s[0], out.s[1], [out.alpha[0][0], out.alpha[1][0]], [out.alpha[0][1], out.alpha[1][1]]];
@@ -499,6 +508,55 @@ mod tests {
             let q = observability_gramian(&sys).unwrap();
             assert!((&s * s.transpose() - &p).norm_max() < 1e-12 * p.norm_max());
             assert!((&r * r.transpose() - &q).norm_max() < 1e-12 * q.norm_max());
+        }
+    }
+
+    /// `X = S Sᵀ` is quadratic in `B`, so `S` is linear: `B·2^k` must give `S·2^k` (to rounding)
+    /// however small or large the scale. Unscaled, the 2×2 blocks' `X22 ~ r²` and `x11·x22 ~ r⁴`
+    /// underflowed for `r` below about 1e-80, as the factor's rows do deep into the recursion of a
+    /// model with a few hundred states.
+    #[test]
+    fn the_factor_scales_with_the_right_hand_side() {
+        let mut rng = StdRng::seed_from_u64(33);
+        for discrete in [true, false] {
+            let a = random_stable(&mut rng, 12, discrete, 0.8);
+            let b = random_matrix(&mut rng, 12, 1);
+            let solve = |b: &Mat<f64>| {
+                if discrete {
+                    solve_stein_factor(&a, b).unwrap()
+                } else {
+                    solve_continuous_lyapunov_factor(&a, b).unwrap()
+                }
+            };
+            let s = solve(&b);
+            for k in [-900, -600, -300, -200, 200, 600, 900] {
+                let scale = f64::from(k).exp2();
+                let sk = solve(&Mat::from_fn(12, 1, |i, j| b[(i, j)] * scale));
+                let err = (0..12)
+                    .flat_map(|i| (0..12).map(move |j| (i, j)))
+                    .map(|(i, j)| (sk[(i, j)] / scale - s[(i, j)]).abs())
+                    .fold(0.0, f64::max);
+                assert!(
+                    err < 1e-12 * s.norm_max(),
+                    "B·2^{k}: S/2^{k} differs by {err:e} (discrete = {discrete})"
+                );
+            }
+        }
+    }
+
+    /// The Stein factor of the 600-state seeded random model (where the unscaled 2×2 blocks
+    /// underflowed), checked by its residual relative to the data.
+    #[test]
+    fn stein_factor_residual_at_600_states() {
+        let sys = crate::random::RandomStable::new(600, 1, 1).seed(1).build().unwrap().system;
+        let (a, at) = (sys.a(), sys.a().transpose().to_owned());
+        for (a, b) in [(a, sys.b().clone()), (&at, sys.c().transpose().to_owned())] {
+            let s = solve_stein_factor(a, &b).unwrap();
+            assert_upper_triangular(&s);
+            let x = &s * s.transpose();
+            let res = (a * &x * a.transpose() - &x + &b * b.transpose()).norm_max();
+            let scale = a.norm_max().powi(2) * x.norm_max() * 600.0 + b.norm_max().powi(2);
+            assert!(res < 1e-14 * scale, "‖A X Aᵀ − X + B Bᵀ‖ = {res:e}, scale {scale:e}");
         }
     }
 

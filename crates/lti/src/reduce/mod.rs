@@ -899,6 +899,58 @@ mod tests {
         }
     }
 
+    // ---------- large models against SLICOT AB09AD ----------
+
+    /// Checks the Hankel singular values of `hankel random-model --states n --seed 1` against
+    /// data/hsv_reference/seed1_n{n}.json (SLICOT AB09AD, checked against SciPy; made by
+    /// scripts/hsv_reference.py): the leading 20 to 1e-8 relative, the rest below them.
+    fn hsv_against_slicot(n: usize) {
+        let path = format!("{}/../../data/hsv_reference/seed1_n{n}.json", env!("CARGO_MANIFEST_DIR"));
+        let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
+        let reference: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let number = |v: &serde_json::Value| v.as_f64().unwrap();
+        // the same settings as `hankel random-model --states n --seed 1`
+        let sys = crate::random::RandomStable::new(n, 1, 1).seed(1).build().unwrap().system;
+        let fp = &reference["fingerprint"];
+        let a_sum: f64 = (0..n).flat_map(|i| (0..n).map(move |j| (i, j))).map(|(i, j)| sys.a()[(i, j)]).sum();
+        assert_eq!(sys.a()[(0, 0)], number(&fp["a00"]), "the generator no longer makes the reference model");
+        assert_eq!(sys.b()[(0, 0)], number(&fp["b00"]));
+        assert_eq!(sys.c()[(0, 0)], number(&fp["c00"]));
+        assert!((a_sum - number(&fp["a_sum"])).abs() < 1e-10 * n as f64);
+        let want: Vec<f64> = reference["hsv_slicot_ab09ad"].as_array().unwrap().iter().map(number).collect();
+        let hsv = hankel_singular_values(&sys).unwrap();
+        assert_eq!(hsv.len(), n);
+        for (i, (got, want)) in hsv.iter().zip(&want).enumerate() {
+            let rel = (got - want).abs() / want;
+            assert!(rel < 1e-8, "n = {n}: σ{} = {got:.15e}, SLICOT {want:.15e} (relative {rel:.1e})", i + 1);
+        }
+        assert!(hsv[want.len()..].iter().all(|&s| s <= want[want.len() - 1] * (1.0 + 1e-8)));
+        // and the reduction that failed as "singular" before goes through
+        let red = balanced_truncation(&sys, 10, TruncationMethod::SquareRoot).unwrap();
+        assert_eq!(red.system.order(), 10);
+        assert!(red.system.is_stable().unwrap());
+        assert!((red.error_bound - 2.0 * hsv[10..].iter().sum::<f64>()).abs() < 1e-12 * red.error_bound);
+    }
+
+    #[test]
+    fn hankel_singular_values_of_600_states_match_slicot() {
+        hsv_against_slicot(600);
+    }
+
+    /// About 15 s in release: `cargo test --release -p lti -- --ignored hankel_singular_values_of_1000`
+    #[test]
+    #[ignore]
+    fn hankel_singular_values_of_1000_states_match_slicot() {
+        hsv_against_slicot(1000);
+    }
+
+    /// About 2 minutes in release: `cargo test --release -p lti -- --ignored hankel_singular_values_of_2000`
+    #[test]
+    #[ignore]
+    fn hankel_singular_values_of_2000_states_match_slicot() {
+        hsv_against_slicot(2000);
+    }
+
     #[test]
     fn the_stable_part_of_a_parallel_connection_is_its_stable_branch() {
         // G = 1/(s + 1) + 2/(s − 3) + 1 in a coupled (non-diagonal) basis.

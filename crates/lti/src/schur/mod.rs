@@ -322,11 +322,39 @@ pub(crate) fn block_eigenvalues(t: &Mat<f64>, start: usize, size: usize) -> Vec<
 
 /// Householder vector of `[alpha; x]` (LAPACK `dlarfg`): returns `(beta, tau)` and overwrites `x`
 /// with `v[1..]` (with `v[0] = 1`) so that `(I − τ v vᵀ)[alpha; x] = [beta; 0]`.
+///
+/// `‖x‖` comes from the sum of squares where that can neither overflow nor underflow; otherwise
+/// `[alpha; x]` is first scaled by a power of two (exact) into the safe range, as `dlarfg` and
+/// `dnrm2` do. Without this, entries below about 1e-154, whose squares underflow, were taken for
+/// zeros and dropped, and a vector below 1e-162 gave no reflection at all.
 pub(crate) fn householder(alpha: f64, x: &mut [f64]) -> (f64, f64) {
-    let xnorm = x.iter().map(|v| v * v).sum::<f64>().sqrt();
-    if xnorm == 0.0 {
+    let sum_sq = x.iter().map(|v| v * v).sum::<f64>();
+    if sum_sq > SAFE_SUM_SQ.0 && sum_sq < SAFE_SUM_SQ.1 && alpha.abs() < 1e150 {
+        return householder_in_range(alpha, sum_sq.sqrt(), x);
+    }
+    let big = x.iter().fold(alpha.abs(), |m, v| m.max(v.abs()));
+    let xmax = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if xmax == 0.0 || !big.is_finite() {
+        // nothing to annihilate (or NaN / ∞, which the callers have excluded)
         return (alpha, 0.0);
     }
+    // 2^(−e) with big·2^(−e) in [1, 2), at most 2^1000 so that it is finite
+    let exponent = big.log2().floor().clamp(-1000.0, 1000.0);
+    let scale = (-exponent).exp2();
+    for v in x.iter_mut() {
+        *v *= scale;
+    }
+    let sum_sq = x.iter().map(|v| v * v).sum::<f64>();
+    let (beta, tau) = householder_in_range(alpha * scale, sum_sq.sqrt(), x);
+    (beta / scale, tau)
+}
+
+/// The sums of squares `‖x‖²` that [`householder`] takes as they are: above the range the squares
+/// may overflow, below it the small entries' squares underflow.
+const SAFE_SUM_SQ: (f64, f64) = (1e-290, 1e290);
+
+/// [`householder`] once `‖x‖ > 0` is known accurately.
+fn householder_in_range(alpha: f64, xnorm: f64, x: &mut [f64]) -> (f64, f64) {
     // √(α² + ‖x‖²) without libm's slow `hypot` where the squares can neither overflow nor underflow
     let big = alpha.abs().max(xnorm);
     let norm =
@@ -1030,6 +1058,29 @@ pub(crate) mod tests {
             let diag = Mat::from_fn(n, n, |i, j| if i == j { i as f64 } else { 0.0 });
             check_decomposition(&diag, &real_schur(&diag).unwrap());
         }
+    }
+
+    /// A reflection of a vector whose squares underflow (or overflow) annihilates it all the same:
+    /// it was taken for zero below about 1e-162 and left unreflected.
+    #[test]
+    fn householder_vectors_of_any_scale() {
+        for k in [-1070, -1000, -600, -540, -300, 0, 300, 600, 1000] {
+            let scale = f64::from(k).exp2();
+            let (alpha, mut x) = (3.0 * scale, [4.0 * scale, -12.0 * scale]);
+            let (beta, tau) = householder(alpha, &mut x);
+            // ‖[3, 4, −12]‖ = 13; β takes the opposite sign of α
+            assert!((beta / scale + 13.0).abs() < 1e-14, "2^{k}: β = {beta:e}");
+            let v = [1.0, x[0], x[1]];
+            let orig = [3.0, 4.0, -12.0];
+            let dot: f64 = v.iter().zip(&orig).map(|(a, b)| a * b).sum();
+            for (i, (vi, oi)) in v.iter().zip(&orig).enumerate() {
+                let reflected = oi - tau * dot * vi;
+                let want = if i == 0 { -13.0 } else { 0.0 };
+                assert!((reflected - want).abs() < 1e-13, "2^{k}: component {i} = {reflected:e}");
+            }
+        }
+        // only zeros to annihilate: no reflection
+        assert_eq!(householder(2.0, &mut [0.0, 0.0]), (2.0, 0.0));
     }
 
     #[test]
