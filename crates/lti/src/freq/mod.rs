@@ -217,6 +217,24 @@ struct HessenbergLu {
 impl HessenbergModel {
     fn new(sys: &StateSpace) -> Self {
         let (n, m, p) = (sys.order(), sys.n_inputs(), sys.n_outputs());
+        let row_major = |x: &Mat<f64>| -> Vec<f64> {
+            (0..x.nrows()).flat_map(|i| (0..x.ncols()).map(move |j| (i, j))).map(|(i, j)| x[(i, j)]).collect()
+        };
+        if n >= crate::schur::BLOCKED_HESSENBERG_MIN {
+            // blocked (matrix-product) reflections, carrying [B Cᵀ] along: Q₀ᵀ B and (C Q₀)ᵀ
+            let x = Mat::from_fn(n, m + p, |i, j| if j < m { sys.b()[(i, j)] } else { sys.c()[(j - m, i)] });
+            let (h, qx) = crate::schur::hessenberg_blocked(sys.a(), Some(&x));
+            return HessenbergModel {
+                n,
+                m,
+                p,
+                h: row_major(&h),
+                b: row_major(&Mat::from_fn(n, m, |i, j| qx[(i, j)])),
+                c: row_major(&Mat::from_fn(p, n, |i, j| qx[(j, m + i)])),
+                d: row_major(sys.d()),
+                dt: sys.dt(),
+            };
+        }
         let mut a = sys.a().clone();
         let mut b = sys.b().clone();
         let mut c = sys.c().clone();
@@ -261,9 +279,6 @@ impl HessenbergModel {
                 a[(i, k)] = 0.0;
             }
         }
-        let row_major = |x: &Mat<f64>| -> Vec<f64> {
-            (0..x.nrows()).flat_map(|i| (0..x.ncols()).map(move |j| (i, j))).map(|(i, j)| x[(i, j)]).collect()
-        };
         HessenbergModel {
             n,
             m,

@@ -368,15 +368,45 @@ fn householder_in_range(alpha: f64, xnorm: f64, x: &mut [f64]) -> (f64, f64) {
     (beta, tau)
 }
 
+/// From this order on the Hessenberg reduction is faer's blocked one ([`hessenberg_blocked`]).
+pub(crate) const BLOCKED_HESSENBERG_MIN: usize = 128;
+
 /// Householder reduction to upper Hessenberg form: returns `(H, Q)` with `A = Q H Qᵀ`.
 ///
-/// Works on column-major copies; every update is an axpy or a dot product over contiguous
-/// column slices (`P H` column by column, `H P` and `Q P` as `w = Σ_r v_r h_{:,k+1+r}` followed by
-/// rank-one column updates).
+/// Below [`BLOCKED_HESSENBERG_MIN`] it works on column-major copies; every update is an axpy or a
+/// dot product over contiguous column slices (`P H` column by column, `H P` and `Q P` as
+/// `w = Σ_r v_r h_{:,k+1+r}` followed by rank-one column updates). Each reflection reads the whole
+/// trailing matrix twice, so at a few thousand states (72 MB at n = 3000) the reduction is bound by
+/// memory traffic; from that order on the reflections are accumulated in blocks and applied as
+/// matrix products (faer's `hessenberg_in_place`, the compact WY form of LAPACK's `dgehrd`).
 fn hessenberg(a: &Mat<f64>, tr: &mut Transforms) -> Mat<f64> {
     let n = a.nrows();
     if n < 3 {
         return a.clone();
+    }
+    if n >= BLOCKED_HESSENBERG_MIN {
+        return match tr {
+            Transforms::Vectors(q) => {
+                let (h, q0) = hessenberg_blocked(a, None);
+                for j in 0..n {
+                    for i in 0..n {
+                        q[i + n * j] = q0[(i, j)];
+                    }
+                }
+                h
+            }
+            Transforms::Applied(x) => {
+                let m = x.len() / n;
+                let xm = Mat::from_fn(n, m, |i, j| x[i + n * j]);
+                let (h, qx) = hessenberg_blocked(a, Some(&xm));
+                for j in 0..m {
+                    for i in 0..n {
+                        x[i + n * j] = qx[(i, j)];
+                    }
+                }
+                h
+            }
+        };
     }
     let mut h: Vec<f64> = (0..n * n).map(|p| a[(p % n, p / n)]).collect();
     let mut v = vec![0.0; n];
@@ -419,6 +449,63 @@ fn hessenberg(a: &Mat<f64>, tr: &mut Transforms) -> Mat<f64> {
         }
     }
     Mat::from_fn(n, n, |i, j| h[i + n * j])
+}
+
+/// The blocked Hessenberg reduction `A = Q₀ H Q₀ᵀ` (faer, sequential): returns `H` (zero below the
+/// subdiagonal) and `Q₀ᵀ X` when `x` is given, `Q₀` itself otherwise. `A` square, `n ≥ 3`.
+pub(crate) fn hessenberg_blocked(a: &Mat<f64>, x: Option<&Mat<f64>>) -> (Mat<f64>, Mat<f64>) {
+    use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+    use faer::linalg::{evd::hessenberg, householder};
+    use faer::{Conj, Par};
+    let n = a.nrows();
+    let bs = faer::linalg::qr::no_pivoting::factor::recommended_block_size::<f64>(n - 1, n - 1);
+    let cols = x.map_or(n, |x| x.ncols());
+    let mut buffer = MemBuffer::new(StackReq::any_of(&[
+        hessenberg::hessenberg_in_place_scratch::<f64>(n, bs, Par::Seq, Default::default()),
+        householder::apply_block_householder_sequence_transpose_on_the_left_in_place_scratch::<f64>(
+            n - 1,
+            bs,
+            cols,
+        ),
+        householder::apply_block_householder_sequence_on_the_right_in_place_scratch::<f64>(n - 1, bs, n - 1),
+    ]));
+    let stack = MemStack::new(&mut buffer);
+    let mut h = a.clone();
+    let mut factor = Mat::<f64>::zeros(bs, n - 1);
+    hessenberg::hessenberg_in_place(h.as_mut(), factor.as_mut(), Par::Seq, stack, Default::default());
+    // the reflectors are stored below the subdiagonal and act on rows/columns 1..n
+    let out = match x {
+        Some(x) => {
+            let mut qx = x.clone();
+            householder::apply_block_householder_sequence_transpose_on_the_left_in_place_with_conj(
+                h.as_ref().submatrix(1, 0, n - 1, n - 1),
+                factor.as_ref(),
+                Conj::No,
+                qx.as_mut().submatrix_mut(1, 0, n - 1, cols),
+                Par::Seq,
+                stack,
+            );
+            qx
+        }
+        None => {
+            let mut q = Mat::<f64>::identity(n, n);
+            householder::apply_block_householder_sequence_on_the_right_in_place_with_conj(
+                h.as_ref().submatrix(1, 0, n - 1, n - 1),
+                factor.as_ref(),
+                Conj::No,
+                q.as_mut().submatrix_mut(1, 1, n - 1, n - 1),
+                Par::Seq,
+                stack,
+            );
+            q
+        }
+    };
+    for j in 0..n {
+        for i in j + 2..n {
+            h[(i, j)] = 0.0;
+        }
+    }
+    (h, out)
 }
 
 /// Applies the plane rotation `[c s; −s c]` to rows `r1, r2` of `m` over columns `cols`.
