@@ -35,10 +35,21 @@ pub fn eigenvalues(a: &Mat<f64>) -> Result<Vec<c64>> {
 }
 
 impl StateSpace {
+    /// The eigenvalues of `A` (unsorted), computed on the first call and kept: the poles, the
+    /// stability test and the spectral abscissa share one eigenvalue computation.
+    pub fn eigenvalues(&self) -> Result<Vec<c64>> {
+        if let Some(eig) = self.eigenvalue_cache().get() {
+            return Ok(eig.clone());
+        }
+        let eig = eigenvalues(self.a())?;
+        Ok(self.eigenvalue_cache().get_or_init(|| eig).clone())
+    }
+
     /// The poles with their natural frequency (Hz) and damping ratio, sorted by natural frequency
     /// (then by imaginary part, so a conjugate pair is adjacent with the negative part first).
     pub fn poles(&self) -> Result<Vec<Pole>> {
-        let mut poles: Vec<Pole> = eigenvalues(self.a())?
+        let mut poles: Vec<Pole> = self
+            .eigenvalues()?
             .into_iter()
             .map(|z| {
                 let s = match self.dt() {
@@ -65,7 +76,7 @@ impl StateSpace {
 
     /// Whether every pole is strictly stable: `Re s < 0` in continuous time, `|z| < 1` in discrete.
     pub fn is_stable(&self) -> Result<bool> {
-        let eig = eigenvalues(self.a())?;
+        let eig = self.eigenvalues()?;
         Ok(match self.dt() {
             None => eig.iter().all(|s| s.re < 0.0),
             Some(_) => eig.iter().all(|z| z.norm() < 1.0),
@@ -74,7 +85,7 @@ impl StateSpace {
 
     /// The largest pole magnitude (discrete) or real part (continuous): the stability margin's sign.
     pub fn spectral_abscissa(&self) -> Result<f64> {
-        let eig = eigenvalues(self.a())?;
+        let eig = self.eigenvalues()?;
         Ok(match self.dt() {
             None => eig.iter().map(|s| s.re).fold(f64::NEG_INFINITY, f64::max),
             Some(_) => eig.iter().map(|z| z.norm()).fold(0.0, f64::max),

@@ -15,13 +15,28 @@ use crate::error::{Error, Result};
 use faer::Mat;
 
 /// A continuous- or discrete-time state-space model `(A, B, C, D, dt)`.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub struct StateSpace {
     a: Mat<f64>,
     b: Mat<f64>,
     c: Mat<f64>,
     d: Mat<f64>,
     dt: Option<f64>,
+    /// The eigenvalues of `A`, computed once on first use ([`StateSpace::eigenvalues`]): the poles,
+    /// the stability test and the spectral abscissa all need them, and at a few thousand states
+    /// each computation takes seconds. The model is immutable, so they cannot go stale.
+    eigenvalues: std::sync::OnceLock<Vec<faer::c64>>,
+}
+
+/// Two models are equal when their matrices and sample times are (the cache does not count).
+impl PartialEq for StateSpace {
+    fn eq(&self, other: &Self) -> bool {
+        self.a == other.a
+            && self.b == other.b
+            && self.c == other.c
+            && self.d == other.d
+            && self.dt == other.dt
+    }
 }
 
 impl StateSpace {
@@ -61,7 +76,7 @@ impl StateSpace {
         {
             return Err(Error::InvalidSampleTime(t));
         }
-        Ok(Self { a, b, c, d, dt })
+        Ok(Self { a, b, c, d, dt, eigenvalues: std::sync::OnceLock::new() })
     }
 
     /// A continuous-time model.
@@ -77,6 +92,10 @@ impl StateSpace {
     /// The state matrix `A` (n×n).
     pub fn a(&self) -> &Mat<f64> {
         &self.a
+    }
+    /// Where [`StateSpace::eigenvalues`] keeps the eigenvalues of `A`.
+    pub(crate) fn eigenvalue_cache(&self) -> &std::sync::OnceLock<Vec<faer::c64>> {
+        &self.eigenvalues
     }
     /// The input matrix `B` (n×m).
     pub fn b(&self) -> &Mat<f64> {
