@@ -209,8 +209,9 @@ impl RandomStable {
         let q = orthogonal_factor(&gaussian, n);
         let sigma: Vec<f64> = (0..n).map(|_| uniform(&mut rng, 0.5, 2.0)).collect();
         let scaled: Vec<f64> = (0..n * n).map(|ij| sigma[ij / n] * modal[ij] / sigma[ij % n]).collect();
-        let qm = mul(&q, &scaled, n, n, n);
-        let a = Mat::from_fn(n, n, |i, j| (0..n).map(|k| qm[i * n + k] * q[j * n + k]).sum::<f64>());
+        let qm = mul_block_diagonal(&q, &scaled, n);
+        let a = mul_transposed(&qm, &q, n);
+        let a = Mat::from_fn(n, n, |i, j| a[i * n + j]);
 
         // 4: B, C, D.
         let mut normal = |rows: usize, cols: usize| -> Mat<f64> {
@@ -235,14 +236,58 @@ fn uniform(rng: &mut Xoshiro256PlusPlus, lo: f64, hi: f64) -> f64 {
     lo + (hi - lo) * u
 }
 
-/// `rows × inner` times `inner × cols`, all row-major, by plain loops (bitwise reproducible).
-fn mul(x: &[f64], y: &[f64], rows: usize, inner: usize, cols: usize) -> Vec<f64> {
-    let mut out = vec![0.0; rows * cols];
-    for i in 0..rows {
-        for k in 0..inner {
-            let xik = x[i * inner + k];
-            for j in 0..cols {
-                out[i * cols + j] += xik * y[k * cols + j];
+// The three O(n³) steps below (the orthogonal factor, `Q (Σ M Σ⁻¹)` and `(…) Qᵀ`) give the bits
+// of the plain scalar loops they replaced (kept in the tests as `reference`): every entry is the
+// same sequence of IEEE operations in the same order (sums from −0.0, as `Iterator::sum`, in
+// ascending index order; no fused multiply-add). Only the order in which *independent* entries are
+// computed changed, so that the loops stream through cache-sized blocks and run over contiguous
+// memory (which the compiler vectorises) instead of striding through 72 MB at n = 3000.
+
+/// `Q Y` for row-major `n × n` matrices where `Y` has at most a few nonzeros a row (the scaled
+/// modal matrix): the terms `Q_ik · 0` that a dense product would add change nothing (a sum that
+/// starts at +0.0 never becomes −0.0), so they are skipped: O(n²) instead of O(n³).
+fn mul_block_diagonal(q: &[f64], y: &[f64], n: usize) -> Vec<f64> {
+    let nonzeros: Vec<Vec<(usize, f64)>> = (0..n)
+        .map(|k| (0..n).filter(|&j| y[k * n + j] != 0.0).map(|j| (j, y[k * n + j])).collect())
+        .collect();
+    let mut out = vec![0.0; n * n];
+    for i in 0..n {
+        let row = &mut out[i * n..(i + 1) * n];
+        for (k, entries) in nonzeros.iter().enumerate() {
+            let qik = q[i * n + k];
+            for &(j, ykj) in entries {
+                row[j] += qik * ykj;
+            }
+        }
+    }
+    out
+}
+
+/// `X Qᵀ` for row-major `n × n` matrices: entry `(i, j)` is `Σ_k X_ik Q_jk`, summed from −0.0 in
+/// ascending `k`, in blocks of `k` (outermost, ascending) and `j` so that a block of `Qᵀ` stays in
+/// cache while every row of `X` passes it.
+fn mul_transposed(x: &[f64], q: &[f64], n: usize) -> Vec<f64> {
+    const KB: usize = 64;
+    const JB: usize = 512;
+    let mut qt = vec![0.0; n * n];
+    for j in 0..n {
+        for k in 0..n {
+            qt[k * n + j] = q[j * n + k];
+        }
+    }
+    let mut out = vec![-0.0; n * n];
+    for k0 in (0..n).step_by(KB) {
+        let k1 = (k0 + KB).min(n);
+        for j0 in (0..n).step_by(JB) {
+            let j1 = (j0 + JB).min(n);
+            for i in 0..n {
+                let row = &mut out[i * n + j0..i * n + j1];
+                for k in k0..k1 {
+                    let xik = x[i * n + k];
+                    for (o, t) in row.iter_mut().zip(&qt[k * n + j0..k * n + j1]) {
+                        *o += xik * t;
+                    }
+                }
             }
         }
     }
@@ -252,40 +297,87 @@ fn mul(x: &[f64], y: &[f64], rows: usize, inner: usize, cols: usize) -> Vec<f64>
 /// The orthogonal factor `Q` of `G = Q R` (row-major `n × n`) by Householder reflections:
 /// `Q = H₁ H₂ ⋯ Hₙ₋₁` with `Hₖ = I − 2 v vᵀ / (vᵀv)` zeroing column `k` of `R` below the diagonal.
 /// A column that is already zero is skipped (`Hₖ = I`), so `Q` is orthogonal for any `G`.
+///
+/// Column `j` of `R` meets the reflectors `H₁, …` in order, and row `i` of `Q` too, but columns
+/// (rows) are independent of each other: `R` is reduced a panel of columns at a time (each panel
+/// first receives every earlier reflector, then makes its own), and `Q` is built a block of rows at
+/// a time (each block receives all the reflectors), each panel or block held transposed so that the
+/// innermost loop runs over its contiguous columns.
 fn orthogonal_factor(g: &[f64], n: usize) -> Vec<f64> {
-    let mut r = g.to_vec();
-    let mut q = vec![0.0; n * n];
-    for i in 0..n {
-        q[i * n + i] = 1.0;
-    }
-    let mut v = vec![0.0; n];
-    for k in 0..n.saturating_sub(1) {
-        let norm = (k..n).map(|i| r[i * n + k] * r[i * n + k]).sum::<f64>().sqrt();
-        if norm == 0.0 {
-            continue;
+    const PANEL: usize = 32;
+    // reflector k: (v[k..n], vᵀv), or None when skipped
+    let mut reflectors: Vec<Option<(Vec<f64>, f64)>> = Vec::with_capacity(n.saturating_sub(1));
+    let mut panel = vec![0.0; n * PANEL];
+    let mut dots = [0.0; PANEL];
+    // applies reflector k (v = v[k..n]) to the first `width` columns of a transposed block (row l
+    // of the block at l·PANEL), only to its columns `from..width`
+    let apply =
+        |block: &mut [f64], k: usize, v: &[f64], vv: f64, from: usize, width: usize, dots: &mut [f64]| {
+            let d = &mut dots[from..width];
+            d.fill(-0.0);
+            for (l, &vl) in (k..n).zip(v) {
+                for (dc, x) in d.iter_mut().zip(&block[l * PANEL + from..l * PANEL + width]) {
+                    *dc += vl * x;
+                }
+            }
+            for dc in d.iter_mut() {
+                *dc = 2.0 * *dc / vv;
+            }
+            for (l, &vl) in (k..n).zip(v) {
+                for (x, s) in block[l * PANEL + from..l * PANEL + width].iter_mut().zip(d.iter()) {
+                    *x -= s * vl;
+                }
+            }
+        };
+    let last = n.saturating_sub(1); // reflectors 0..n−1 come from columns 0..n−1
+    for p0 in (0..last).step_by(PANEL) {
+        let width = PANEL.min(last - p0);
+        for i in 0..n {
+            panel[i * PANEL..i * PANEL + width].copy_from_slice(&g[i * n + p0..i * n + p0 + width]);
         }
-        // α = −sign(x₀)‖x‖ avoids cancellation in v₀ = x₀ − α.
-        let alpha = if r[k * n + k] >= 0.0 { -norm } else { norm };
-        for i in k..n {
-            v[i] = r[i * n + k];
-        }
-        v[k] -= alpha;
-        let vv = (k..n).map(|i| v[i] * v[i]).sum::<f64>();
-        if vv == 0.0 {
-            continue;
-        }
-        // R ← Hₖ R on rows k.., columns k...
-        for j in k..n {
-            let s = 2.0 * (k..n).map(|i| v[i] * r[i * n + j]).sum::<f64>() / vv;
-            for i in k..n {
-                r[i * n + j] -= s * v[i];
+        for (k, refl) in reflectors.iter().enumerate() {
+            if let Some((v, vv)) = refl {
+                apply(&mut panel, k, v, *vv, 0, width, &mut dots);
             }
         }
-        // Q ← Q Hₖ on columns k...
-        for i in 0..n {
-            let s = 2.0 * (k..n).map(|l| q[i * n + l] * v[l]).sum::<f64>() / vv;
-            for l in k..n {
-                q[i * n + l] -= s * v[l];
+        for c in 0..width {
+            let k = p0 + c;
+            let norm = (k..n).map(|i| panel[i * PANEL + c] * panel[i * PANEL + c]).sum::<f64>().sqrt();
+            if norm == 0.0 {
+                reflectors.push(None);
+                continue;
+            }
+            // α = −sign(x₀)‖x‖ avoids cancellation in v₀ = x₀ − α.
+            let alpha = if panel[k * PANEL + c] >= 0.0 { -norm } else { norm };
+            let mut v: Vec<f64> = (k..n).map(|i| panel[i * PANEL + c]).collect();
+            v[0] -= alpha;
+            let vv = v.iter().map(|x| x * x).sum::<f64>();
+            if vv == 0.0 {
+                reflectors.push(None);
+                continue;
+            }
+            // the column itself is not needed again; the later columns of the panel are
+            apply(&mut panel, k, &v, vv, c + 1, width, &mut dots);
+            reflectors.push(Some((v, vv)));
+        }
+    }
+    // Q = I H₁ H₂ ⋯, a block of rows at a time (transposed: block[l·PANEL + r] = Q[i0 + r][l])
+    let mut q = vec![0.0; n * n];
+    let mut block = vec![0.0; n * PANEL];
+    for i0 in (0..n).step_by(PANEL) {
+        let rows = PANEL.min(n - i0);
+        block.fill(0.0);
+        for r in 0..rows {
+            block[(i0 + r) * PANEL + r] = 1.0;
+        }
+        for (k, refl) in reflectors.iter().enumerate() {
+            if let Some((v, vv)) = refl {
+                apply(&mut block, k, v, *vv, 0, rows, &mut dots);
+            }
+        }
+        for r in 0..rows {
+            for l in 0..n {
+                q[(i0 + r) * n + l] = block[l * PANEL + r];
             }
         }
     }
@@ -356,6 +448,101 @@ pub fn add_output_noise(y: &mut Mat<f64>, relative: f64, seed: u64) -> Result<Ve
 mod tests {
     use super::*;
     use crate::poles::eigenvalues;
+
+    /// The plain scalar loops the blocked ones replaced, for the bit-for-bit comparison.
+    mod reference {
+        /// `rows × inner` times `inner × cols`, all row-major, by plain loops (bitwise reproducible).
+        pub(super) fn mul(x: &[f64], y: &[f64], rows: usize, inner: usize, cols: usize) -> Vec<f64> {
+            let mut out = vec![0.0; rows * cols];
+            for i in 0..rows {
+                for k in 0..inner {
+                    let xik = x[i * inner + k];
+                    for j in 0..cols {
+                        out[i * cols + j] += xik * y[k * cols + j];
+                    }
+                }
+            }
+            out
+        }
+
+        /// The orthogonal factor `Q` of `G = Q R` (row-major `n × n`) by Householder reflections:
+        /// `Q = H₁ H₂ ⋯ Hₙ₋₁` with `Hₖ = I − 2 v vᵀ / (vᵀv)` zeroing column `k` of `R` below the diagonal.
+        /// A column that is already zero is skipped (`Hₖ = I`), so `Q` is orthogonal for any `G`.
+        pub(super) fn orthogonal_factor(g: &[f64], n: usize) -> Vec<f64> {
+            let mut r = g.to_vec();
+            let mut q = vec![0.0; n * n];
+            for i in 0..n {
+                q[i * n + i] = 1.0;
+            }
+            let mut v = vec![0.0; n];
+            for k in 0..n.saturating_sub(1) {
+                let norm = (k..n).map(|i| r[i * n + k] * r[i * n + k]).sum::<f64>().sqrt();
+                if norm == 0.0 {
+                    continue;
+                }
+                // α = −sign(x₀)‖x‖ avoids cancellation in v₀ = x₀ − α.
+                let alpha = if r[k * n + k] >= 0.0 { -norm } else { norm };
+                for i in k..n {
+                    v[i] = r[i * n + k];
+                }
+                v[k] -= alpha;
+                let vv = (k..n).map(|i| v[i] * v[i]).sum::<f64>();
+                if vv == 0.0 {
+                    continue;
+                }
+                // R ← Hₖ R on rows k.., columns k...
+                for j in k..n {
+                    let s = 2.0 * (k..n).map(|i| v[i] * r[i * n + j]).sum::<f64>() / vv;
+                    for i in k..n {
+                        r[i * n + j] -= s * v[i];
+                    }
+                }
+                // Q ← Q Hₖ on columns k...
+                for i in 0..n {
+                    let s = 2.0 * (k..n).map(|l| q[i * n + l] * v[l]).sum::<f64>() / vv;
+                    for l in k..n {
+                        q[i * n + l] -= s * v[l];
+                    }
+                }
+            }
+            q
+        }
+    }
+
+    /// The blocked, vectorised steps give every bit of the plain loops they replaced (so a seed
+    /// still makes the model it made before, and the reference data in data/ stay valid).
+    #[test]
+    fn the_blocked_construction_gives_the_bits_of_the_plain_loops() {
+        use rand::rngs::StdRng;
+        use rand::{RngExt, SeedableRng};
+        let mut rng = StdRng::seed_from_u64(17);
+        for n in [1, 2, 3, 5, 31, 32, 33, 64, 65, 97, 130] {
+            let g: Vec<f64> = (0..n * n).map(|_| rng.random_range(-2.0..2.0)).collect();
+            let q = orthogonal_factor(&g, n);
+            let q_ref = reference::orthogonal_factor(&g, n);
+            assert!(q.iter().zip(&q_ref).all(|(x, y)| x.to_bits() == y.to_bits()), "Q differs at n = {n}");
+            // a block-diagonal Y like the scaled modal matrix
+            let y: Vec<f64> = (0..n * n)
+                .map(|ij| if (ij / n) / 2 == (ij % n) / 2 { rng.random_range(-1.0..1.0) } else { 0.0 })
+                .collect();
+            let qm = mul_block_diagonal(&q, &y, n);
+            assert!(qm.iter().zip(&reference::mul(&q, &y, n, n, n)).all(|(x, y)| x.to_bits() == y.to_bits()));
+            let a = mul_transposed(&qm, &q, n);
+            for i in 0..n {
+                for j in 0..n {
+                    let want = (0..n).map(|k| qm[i * n + k] * q[j * n + k]).sum::<f64>();
+                    assert_eq!(a[i * n + j].to_bits(), want.to_bits(), "A[{i}][{j}] differs at n = {n}");
+                }
+            }
+        }
+        // a zero column is skipped as before
+        let mut g: Vec<f64> = (0..36).map(|k| (k as f64).sin()).collect();
+        for i in 0..6 {
+            g[i * 6 + 2] = 0.0;
+        }
+        let (q, q_ref) = (orthogonal_factor(&g, 6), reference::orthogonal_factor(&g, 6));
+        assert!(q.iter().zip(&q_ref).all(|(x, y)| x.to_bits() == y.to_bits()));
+    }
 
     /// The largest distance from a computed eigenvalue to its nearest recorded pole, and back.
     fn pole_distance(computed: &[c64], recorded: &[c64]) -> f64 {
@@ -430,7 +617,7 @@ mod tests {
                 qt[j * n + i] = q[i * n + j];
             }
         }
-        let qtq = mul(&qt, &q, n, n, n);
+        let qtq = reference::mul(&qt, &q, n, n, n);
         for i in 0..n {
             for j in 0..n {
                 let want = if i == j { 1.0 } else { 0.0 };
@@ -438,7 +625,7 @@ mod tests {
             }
         }
         // Qᵀ G is upper triangular (it is R).
-        let r = mul(&qt, &g, n, n, n);
+        let r = reference::mul(&qt, &g, n, n, n);
         for i in 0..n {
             for j in 0..i {
                 assert!(r[i * n + j].abs() < 1e-12, "R({i},{j}) = {}", r[i * n + j]);
