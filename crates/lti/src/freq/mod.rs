@@ -38,9 +38,10 @@
 //! dλ/df = j2π (continuous)  or  j2π·dt·z (discrete),
 //! ```
 //!
-//! which costs a second solve with the same Hessenberg factorisation. Bisection on a sign change from
-//! `+` to `−` converges to the peak frequency to machine precision; when the derivative has no such
-//! sign change inside the bracket we fall back to golden-section search on `|G|`.
+//! which costs a second solve with the same Hessenberg factorisation. Regula falsi (Illinois
+//! variant, bracketing) on a sign change from `+` to `−` converges superlinearly to the peak
+//! frequency, to machine precision; when the derivative has no such sign change inside the bracket
+//! we fall back to golden-section search on `|G|`.
 
 use crate::error::{Error, Result};
 use crate::statespace::StateSpace;
@@ -497,9 +498,9 @@ pub fn resonant_peaks(sys: &StateSpace, out: usize, inp: usize, freqs_hz: &[f64]
         let bracket = if sc == 0.0 {
             None
         } else if sc > 0.0 && sr < 0.0 {
-            Some((fc, fr))
+            Some(((fc, sc), (fr, sr)))
         } else if sl > 0.0 && sc < 0.0 {
-            Some((fl, fc))
+            Some(((fl, sl), (fc, sc)))
         } else {
             None
         };
@@ -508,24 +509,8 @@ pub fn resonant_peaks(sys: &StateSpace, out: usize, inp: usize, freqs_hz: &[f64]
             None => golden_section_max(fl, fr, |f| {
                 model.eval_channel_with_derivative(f, out, inp, &mut lu).map(|(g, _)| g.norm()).unwrap_or(0.0)
             }),
-            Some((mut a, mut b)) => {
-                // Bisection on the sign of the slope: + at a, − at b.
-                for _ in 0..200 {
-                    let mid = 0.5 * (a + b);
-                    if mid <= a || mid >= b || b - a <= 2.0 * f64::EPSILON * b {
-                        break;
-                    }
-                    let s = slope(model.eval_channel_with_derivative(mid, out, inp, &mut lu)?);
-                    if s > 0.0 {
-                        a = mid;
-                    } else if s < 0.0 {
-                        b = mid;
-                    } else {
-                        a = mid;
-                        b = mid;
-                    }
-                }
-                0.5 * (a + b)
+            Some((lo, hi)) => {
+                slope_zero(lo, hi, |f| Ok(slope(model.eval_channel_with_derivative(f, out, inp, &mut lu)?)))?
             }
         };
         let g = model.eval_channel_with_derivative(f_peak, out, inp, &mut lu)?.0.norm();
@@ -534,6 +519,57 @@ pub fn resonant_peaks(sys: &StateSpace, out: usize, inp: usize, freqs_hz: &[f64]
         peaks.push(Peak { freq_hz: f_peak, magnitude_db: 20.0 * g.log10() });
     }
     Ok(peaks)
+}
+
+/// The zero of the slope `s(f)` between `(a, s(a) > 0)` and `(b, s(b) < 0)`, to machine precision.
+///
+/// Regula falsi with the Illinois modification (the end that stays twice in a row has its slope
+/// halved, so that both ends keep moving), which converges superlinearly on the smooth slope near a
+/// peak: about ten evaluations where bisection to machine precision took about fifty, each a
+/// Hessenberg factorisation (tens of milliseconds at a few thousand states). A step that would
+/// leave the bracket or not shrink it is replaced by a bisection step, so the bracket always holds
+/// the sign change.
+fn slope_zero(
+    (mut a, mut sa): (f64, f64),
+    (mut b, mut sb): (f64, f64),
+    mut slope: impl FnMut(f64) -> Result<f64>,
+) -> Result<f64> {
+    let mut kept = 0i32; // > 0: `a` was kept that many times in a row, < 0: `b`
+    for _ in 0..200 {
+        if b - a <= 2.0 * f64::EPSILON * b.abs() {
+            break;
+        }
+        let mut c = b - sb * (b - a) / (sb - sa);
+        if !(c > a && c < b) || !c.is_finite() {
+            c = 0.5 * (a + b);
+            if c <= a || c >= b {
+                break;
+            }
+        }
+        let sc = slope(c)?;
+        if sc > 0.0 {
+            a = c;
+            sa = sc;
+            if kept < 0 {
+                kept -= 1;
+                sb *= 0.5;
+            } else {
+                kept = -1;
+            }
+        } else if sc < 0.0 {
+            b = c;
+            sb = sc;
+            if kept > 0 {
+                kept += 1;
+                sa *= 0.5;
+            } else {
+                kept = 1;
+            }
+        } else {
+            return Ok(c);
+        }
+    }
+    Ok(0.5 * (a + b))
 }
 
 /// The maximiser of a unimodal `f` on `[a, b]` by golden-section search.
@@ -579,6 +615,26 @@ mod tests {
             mat(&[&[0.0]]),
         )
         .unwrap()
+    }
+
+    /// The bracketing regula falsi finds the zero of a smooth slope to a few ulp in far fewer
+    /// evaluations than bisection (about 50 to machine precision), and keeps the bracket on a
+    /// slope that is nearly flat on one side.
+    #[test]
+    fn the_slope_zero_is_found_to_machine_precision_in_few_steps() {
+        for (f0, a, b, bend) in
+            [(129.0, 100.0, 150.0, 1.0), (0.7, 0.5, 0.71, 40.0), (751.3, 700.0, 800.0, 1e-3)]
+        {
+            let mut count = 0;
+            let s = |f: f64| (f0 - f) * (1.0 + bend * (f - a) * (f - a));
+            let z = slope_zero((a, s(a)), (b, s(b)), |f| {
+                count += 1;
+                Ok(s(f))
+            })
+            .unwrap();
+            assert!((z - f0).abs() <= 4.0 * f64::EPSILON * f0, "zero {z} vs {f0}");
+            assert!(count <= 25, "{count} evaluations for f0 = {f0}");
+        }
     }
 
     #[test]
