@@ -601,6 +601,28 @@ mod tests {
         }
     }
 
+    /// Bartels–Stewart on the 600-state seeded random model (`hankel random-model --states 600
+    /// --seed 1`), whose Gramians span hundreds of decades: the residual relative to the data.
+    #[test]
+    fn stein_residual_at_600_states() {
+        let sys = crate::random::RandomStable::new(600, 1, 1).seed(1).build().unwrap().system;
+        let a = sys.a();
+        let q = sys.b() * sys.b().transpose();
+        let x = solve_stein(a, &q).unwrap();
+        let res = (a * &x * a.transpose() - &x + &q).norm_max();
+        let scale = a.norm_max().powi(2) * x.norm_max() * 600.0 + q.norm_max();
+        assert!(res < 1e-14 * scale, "‖A X Aᵀ − X + Q‖ = {res:e}, scale {scale:e}");
+        assert_spd_diagonal(&x);
+    }
+
+    /// A positive semidefinite `X` has a nonnegative diagonal (its small eigenvalues are below
+    /// rounding here, so the full test of `assert_spd` does not apply).
+    fn assert_spd_diagonal(x: &Mat<f64>) {
+        for i in 0..x.nrows() {
+            assert!(x[(i, i)] > 0.0, "X[{i}][{i}] = {} ≤ 0", x[(i, i)]);
+        }
+    }
+
     #[test]
     fn non_symmetric_right_hand_side() {
         let mut rng = StdRng::seed_from_u64(23);
