@@ -213,6 +213,9 @@ struct HessenbergLu {
     u: Vec<c64>,
     swapped: Vec<bool>,
     multiplier: Vec<c64>,
+    /// Working rows of the elimination (the pivot row and the next row).
+    current: Vec<c64>,
+    next: Vec<c64>,
 }
 
 impl HessenbergModel {
@@ -310,42 +313,53 @@ impl HessenbergModel {
             u: vec![c64::new(0.0, 0.0); self.n * self.n],
             swapped: vec![false; self.n],
             multiplier: vec![c64::new(0.0, 0.0); self.n],
+            current: vec![c64::new(0.0, 0.0); self.n],
+            next: vec![c64::new(0.0, 0.0); self.n],
         }
     }
 
     /// Factorises `λI − H` into `lu`; fails when `λ` is (numerically exactly) an eigenvalue.
+    ///
+    /// Row `k` of `U` is final once step `k` has chosen between it and row `k + 1` of `λI − H`,
+    /// which no earlier step touched; so the elimination carries two working rows (the pivot row
+    /// and the next row, read straight from `H`) and writes each row of `U` once. At a few thousand
+    /// states that is one pass over `H` and one over `U` instead of copying `λI − H` into `U` first
+    /// and then passing over it again (the factorisation is bound by memory traffic there).
     fn factor(&self, lambda: c64, lu: &mut HessenbergLu) -> Result<()> {
         let n = self.n;
-        let u = &mut lu.u;
-        for i in 0..n {
-            let lo = i.saturating_sub(1);
-            for j in lo..n {
-                u[i * n + j] = c64::new(-self.h[i * n + j], 0.0);
-            }
-            u[i * n + i] += lambda;
+        let h = &self.h;
+        let HessenbergLu { u, swapped, multiplier, current, next, .. } = lu;
+        let zero = c64::new(0.0, 0.0);
+        if n == 0 {
+            return Ok(());
         }
+        for (j, x) in current.iter_mut().enumerate() {
+            *x = c64::new(-h[j], 0.0);
+        }
+        current[0] += lambda;
         for k in 0..n.saturating_sub(1) {
-            let below = u[(k + 1) * n + k];
-            let swap = below.norm_sqr() > u[k * n + k].norm_sqr();
-            if swap {
-                for j in k..n {
-                    u.swap(k * n + j, (k + 1) * n + j);
-                }
+            // row k + 1 of λI − H, from its subdiagonal entry on
+            for (x, &hv) in next[k..].iter_mut().zip(&h[(k + 1) * n + k..(k + 2) * n]) {
+                *x = c64::new(-hv, 0.0);
             }
-            let pivot = u[k * n + k];
-            let l = if pivot.norm_sqr() == 0.0 { c64::new(0.0, 0.0) } else { u[(k + 1) * n + k] / pivot };
+            next[k + 1] += lambda;
+            let swap = next[k].norm_sqr() > current[k].norm_sqr();
+            if swap {
+                std::mem::swap(current, next);
+            }
+            let pivot = current[k];
+            let l = if pivot.norm_sqr() == 0.0 { zero } else { next[k] / pivot };
             if l.norm_sqr() != 0.0 {
-                let (upper, lower) = u.split_at_mut((k + 1) * n);
-                let row_k = &upper[k * n + k + 1..k * n + n];
-                let row_k1 = &mut lower[k + 1..n];
-                for (x, y) in row_k1.iter_mut().zip(row_k) {
+                for (x, y) in next[k + 1..].iter_mut().zip(&current[k + 1..]) {
                     *x -= l * y;
                 }
             }
-            u[(k + 1) * n + k] = c64::new(0.0, 0.0);
-            lu.swapped[k] = swap;
-            lu.multiplier[k] = l;
+            u[k * n + k..(k + 1) * n].copy_from_slice(&current[k..]);
+            swapped[k] = swap;
+            multiplier[k] = l;
+            std::mem::swap(current, next);
         }
+        u[n * n - 1] = current[n - 1];
         if (0..n).any(|i| u[i * n + i].norm_sqr() == 0.0) {
             return Err(Error::Numerical(format!(
                 "the frequency response is infinite at λ = {:e}{:+e}j: a pole lies exactly there",
