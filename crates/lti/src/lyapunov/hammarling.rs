@@ -61,7 +61,7 @@
 // the 2×2 and 4×2 algebra below is written index by index, as the formulas read
 #![allow(clippy::needless_range_loop)]
 
-use super::solve_tiny;
+use super::solve_tiny_with_floor;
 use crate::error::{Error, Result};
 use crate::schur::{block_eigenvalues, blocks, householder};
 use faer::Mat;
@@ -191,7 +191,7 @@ pub(crate) fn factor_quasi_triangular(t: &Mat<f64>, f: &Mat<f64>, discrete: bool
                 }
                 rhs[0] /= kk[0][0];
             } else {
-                solve_tiny(&mut kk, &mut rhs, m, what)?;
+                solve_tiny_with_floor(&mut kk, &mut rhs, m, what, 1e3 * f64::EPSILON)?;
             }
             let ui = |a: usize, b: usize| rhs[a + ni * b];
             for b in 0..p {
@@ -323,7 +323,7 @@ fn small_block(
             }
         }
     }
-    solve_tiny(&mut kk, &mut rhs, 4, what)?;
+    solve_tiny_with_floor(&mut kk, &mut rhs, 4, what, 1e3 * f64::EPSILON)?;
     let (x11, x12, x22) = (rhs[0], 0.5 * (rhs[1] + rhs[2]), rhs[3]);
     // upper Cholesky: [x11 x12; x12 x22] = [a b; 0 c][a 0; b c]
     let c = x22.max(0.0).sqrt();

@@ -72,7 +72,7 @@
 mod hammarling;
 
 use crate::error::{Error, Result};
-use crate::schur::{blocks, real_schur, solve_complete_pivoting};
+use crate::schur::{block_eigenvalues, blocks, real_schur, solve_complete_pivoting};
 use crate::statespace::StateSpace;
 use faer::Mat;
 
@@ -326,6 +326,13 @@ fn solve_quasi_triangular(t: &Mat<f64>, c: &Mat<f64>, eq: Equation) -> Result<Ma
     // a symmetric C gives a symmetric Y: the blocks below the diagonal are the transposes of blocks
     // of block columns already solved
     let symmetric = (0..n).all(|j| (0..j).all(|i| c[(i, j)] == c[(j, i)]));
+    let eig: Vec<Vec<faer::c64>> =
+        bl.iter().map(|&(start, size)| block_eigenvalues(t, start, size)).collect();
+    let mut index_of = vec![0usize; n];
+    for (idx, &(start, _)) in bl.iter().enumerate() {
+        index_of[start] = idx;
+    }
+    let block_index = |start: usize| index_of[start];
     for &(j0, nj) in bl.iter().rev() {
         let tjj = |a: usize, b: usize| tv[j0 + a + n * (j0 + b)];
         for jj in 0..nj {
@@ -384,6 +391,9 @@ fn solve_quasi_triangular(t: &Mat<f64>, c: &Mat<f64>, eq: Equation) -> Result<Ma
                     }
                 }
             } else {
+                if block_pair_singular(&eig[block_index(i0)], &eig[block_index(j0)], eq) {
+                    return Err(singular(what));
+                }
                 solve_tiny(&mut k, &mut rhs, m, what)?;
             }
             let mut z = [[0.0; 2]; 2];
@@ -420,10 +430,29 @@ fn solve_quasi_triangular(t: &Mat<f64>, c: &Mat<f64>, eq: Equation) -> Result<Ma
 }
 
 /// Solves the `m × m` (m ≤ 4) system `K x = rhs` in place by Gaussian elimination with complete
-/// pivoting; errors when a pivot falls below `1e3·ε·max|K|` (a (nearly) singular equation).
+/// pivoting; errors only when a pivot is exactly zero or the solution is not finite.
+///
+/// Whether the equation is singular is decided from the eigenvalues of the blocks by the caller
+/// ([`block_pair_singular`]), not here: a pivot threshold relative to `max|K|` (`1e3·ε·max|K|`, as
+/// before) refused well-posed equations whose 2×2 blocks are far from normal, e.g. the ZOH of a
+/// lightly damped 3 kHz mode at 10 kHz, whose block has off-diagonal entries 5e-5 and −1.8e4 and so
+/// a Kronecker matrix with entries from 1e-9 to 3e8.
 fn solve_tiny(k: &mut [[f64; 4]; 4], rhs: &mut [f64; 4], m: usize, what: &str) -> Result<()> {
+    solve_tiny_with_floor(k, rhs, m, what, 0.0)
+}
+
+/// [`solve_tiny`] that also refuses a pivot below `relative_floor·max|K|`: Hammarling's steps keep
+/// the old test (`1e3·ε`), so that a step made from an ill-conditioned 2×2 factor fails loudly
+/// instead of returning a wrong factor.
+pub(super) fn solve_tiny_with_floor(
+    k: &mut [[f64; 4]; 4],
+    rhs: &mut [f64; 4],
+    m: usize,
+    what: &str,
+    relative_floor: f64,
+) -> Result<()> {
     let kmax = k.iter().take(m).flat_map(|row| row[..m].iter()).fold(0.0f64, |acc, v| acc.max(v.abs()));
-    let smin = (1e3 * f64::EPSILON * kmax).max(f64::MIN_POSITIVE * 1e3);
+    let smin = (relative_floor * kmax).max(f64::MIN_POSITIVE);
     if m == 2 {
         // the same elimination written out: pivot on the largest entry, then the other one
         let (pi, pj) = [(0, 0), (0, 1), (1, 0), (1, 1)]
@@ -443,7 +472,7 @@ fn solve_tiny(k: &mut [[f64; 4]; 4], rhs: &mut [f64; 4], m: usize, what: &str) -
         let x_pj = (rhs[pi] - k[pi][oj] * x_oj) / piv;
         rhs[pj] = x_pj;
         rhs[oj] = x_oj;
-        return Ok(());
+        return if x_pj.is_finite() && x_oj.is_finite() { Ok(()) } else { Err(singular(what)) };
     }
     let mut col_perm = [0usize, 1, 2, 3];
     for step in 0..m {
@@ -488,7 +517,20 @@ fn solve_tiny(k: &mut [[f64; 4]; 4], rhs: &mut [f64; 4], m: usize, what: &str) -
     for (pos, &orig) in col_perm.iter().enumerate().take(m) {
         rhs[orig] = x[pos];
     }
-    Ok(())
+    if rhs[..m].iter().all(|v| v.is_finite()) { Ok(()) } else { Err(singular(what)) }
+}
+
+/// Whether the Stein (`λ μ = 1`) or Lyapunov (`λ + μ = 0`) operator of two diagonal blocks with
+/// eigenvalues `li`, `lj` is singular to working precision: `|λμ − 1| ≤ 1e3·ε·(1 + |λ||μ|)`, resp.
+/// `|λ + μ| ≤ 1e3·ε·(|λ| + |μ|)` — the eigenvalues of the small Kronecker operator are exactly these.
+fn block_pair_singular(li: &[faer::c64], lj: &[faer::c64], eq: Equation) -> bool {
+    let tol = 1e3 * f64::EPSILON;
+    li.iter().any(|&a| {
+        lj.iter().any(|&b| match eq {
+            Equation::Stein => (a * b - 1.0).norm() <= tol * (1.0 + a.norm() * b.norm()),
+            Equation::Lyapunov => (a + b).norm() <= tol * (a.norm() + b.norm()),
+        })
+    })
 }
 
 /// Solves `S X + X T = C` with `S` (m×m) and `T` (n×n) both upper quasi-triangular (e.g. Schur
