@@ -554,7 +554,7 @@ fn slope_zero(
             break;
         }
         let mut c = b - sb * (b - a) / (sb - sa);
-        if !(c > a && c < b) || !c.is_finite() {
+        if !(c > a && c < b && c.is_finite()) {
             c = 0.5 * (a + b);
             if c <= a || c >= b {
                 break;
