@@ -38,9 +38,10 @@
 //! dλ/df = j2π (continuous)  or  j2π·dt·z (discrete),
 //! ```
 //!
-//! which costs a second solve with the same Hessenberg factorisation. Bisection on a sign change from
-//! `+` to `−` converges to the peak frequency to machine precision; when the derivative has no such
-//! sign change inside the bracket we fall back to golden-section search on `|G|`.
+//! which costs a second solve with the same Hessenberg factorisation. Regula falsi (Illinois
+//! variant, bracketing) on a sign change from `+` to `−` converges superlinearly to the peak
+//! frequency, to machine precision; when the derivative has no such sign change inside the bracket
+//! we fall back to golden-section search on `|G|`.
 
 use crate::error::{Error, Result};
 use crate::statespace::StateSpace;
@@ -212,11 +213,32 @@ struct HessenbergLu {
     u: Vec<c64>,
     swapped: Vec<bool>,
     multiplier: Vec<c64>,
+    /// Working rows of the elimination (the pivot row and the next row).
+    current: Vec<c64>,
+    next: Vec<c64>,
 }
 
 impl HessenbergModel {
     fn new(sys: &StateSpace) -> Self {
         let (n, m, p) = (sys.order(), sys.n_inputs(), sys.n_outputs());
+        let row_major = |x: &Mat<f64>| -> Vec<f64> {
+            (0..x.nrows()).flat_map(|i| (0..x.ncols()).map(move |j| (i, j))).map(|(i, j)| x[(i, j)]).collect()
+        };
+        if n >= crate::schur::BLOCKED_HESSENBERG_MIN {
+            // blocked (matrix-product) reflections, carrying [B Cᵀ] along: Q₀ᵀ B and (C Q₀)ᵀ
+            let x = Mat::from_fn(n, m + p, |i, j| if j < m { sys.b()[(i, j)] } else { sys.c()[(j - m, i)] });
+            let (h, qx) = crate::schur::hessenberg_blocked(sys.a(), Some(&x));
+            return HessenbergModel {
+                n,
+                m,
+                p,
+                h: row_major(&h),
+                b: row_major(&Mat::from_fn(n, m, |i, j| qx[(i, j)])),
+                c: row_major(&Mat::from_fn(p, n, |i, j| qx[(j, m + i)])),
+                d: row_major(sys.d()),
+                dt: sys.dt(),
+            };
+        }
         let mut a = sys.a().clone();
         let mut b = sys.b().clone();
         let mut c = sys.c().clone();
@@ -261,9 +283,6 @@ impl HessenbergModel {
                 a[(i, k)] = 0.0;
             }
         }
-        let row_major = |x: &Mat<f64>| -> Vec<f64> {
-            (0..x.nrows()).flat_map(|i| (0..x.ncols()).map(move |j| (i, j))).map(|(i, j)| x[(i, j)]).collect()
-        };
         HessenbergModel {
             n,
             m,
@@ -294,42 +313,53 @@ impl HessenbergModel {
             u: vec![c64::new(0.0, 0.0); self.n * self.n],
             swapped: vec![false; self.n],
             multiplier: vec![c64::new(0.0, 0.0); self.n],
+            current: vec![c64::new(0.0, 0.0); self.n],
+            next: vec![c64::new(0.0, 0.0); self.n],
         }
     }
 
     /// Factorises `λI − H` into `lu`; fails when `λ` is (numerically exactly) an eigenvalue.
+    ///
+    /// Row `k` of `U` is final once step `k` has chosen between it and row `k + 1` of `λI − H`,
+    /// which no earlier step touched; so the elimination carries two working rows (the pivot row
+    /// and the next row, read straight from `H`) and writes each row of `U` once. At a few thousand
+    /// states that is one pass over `H` and one over `U` instead of copying `λI − H` into `U` first
+    /// and then passing over it again (the factorisation is bound by memory traffic there).
     fn factor(&self, lambda: c64, lu: &mut HessenbergLu) -> Result<()> {
         let n = self.n;
-        let u = &mut lu.u;
-        for i in 0..n {
-            let lo = i.saturating_sub(1);
-            for j in lo..n {
-                u[i * n + j] = c64::new(-self.h[i * n + j], 0.0);
-            }
-            u[i * n + i] += lambda;
+        let h = &self.h;
+        let HessenbergLu { u, swapped, multiplier, current, next, .. } = lu;
+        let zero = c64::new(0.0, 0.0);
+        if n == 0 {
+            return Ok(());
         }
+        for (j, x) in current.iter_mut().enumerate() {
+            *x = c64::new(-h[j], 0.0);
+        }
+        current[0] += lambda;
         for k in 0..n.saturating_sub(1) {
-            let below = u[(k + 1) * n + k];
-            let swap = below.norm_sqr() > u[k * n + k].norm_sqr();
-            if swap {
-                for j in k..n {
-                    u.swap(k * n + j, (k + 1) * n + j);
-                }
+            // row k + 1 of λI − H, from its subdiagonal entry on
+            for (x, &hv) in next[k..].iter_mut().zip(&h[(k + 1) * n + k..(k + 2) * n]) {
+                *x = c64::new(-hv, 0.0);
             }
-            let pivot = u[k * n + k];
-            let l = if pivot.norm_sqr() == 0.0 { c64::new(0.0, 0.0) } else { u[(k + 1) * n + k] / pivot };
+            next[k + 1] += lambda;
+            let swap = next[k].norm_sqr() > current[k].norm_sqr();
+            if swap {
+                std::mem::swap(current, next);
+            }
+            let pivot = current[k];
+            let l = if pivot.norm_sqr() == 0.0 { zero } else { next[k] / pivot };
             if l.norm_sqr() != 0.0 {
-                let (upper, lower) = u.split_at_mut((k + 1) * n);
-                let row_k = &upper[k * n + k + 1..k * n + n];
-                let row_k1 = &mut lower[k + 1..n];
-                for (x, y) in row_k1.iter_mut().zip(row_k) {
+                for (x, y) in next[k + 1..].iter_mut().zip(&current[k + 1..]) {
                     *x -= l * y;
                 }
             }
-            u[(k + 1) * n + k] = c64::new(0.0, 0.0);
-            lu.swapped[k] = swap;
-            lu.multiplier[k] = l;
+            u[k * n + k..(k + 1) * n].copy_from_slice(&current[k..]);
+            swapped[k] = swap;
+            multiplier[k] = l;
+            std::mem::swap(current, next);
         }
+        u[n * n - 1] = current[n - 1];
         if (0..n).any(|i| u[i * n + i].norm_sqr() == 0.0) {
             return Err(Error::Numerical(format!(
                 "the frequency response is infinite at λ = {:e}{:+e}j: a pole lies exactly there",
@@ -482,9 +512,9 @@ pub fn resonant_peaks(sys: &StateSpace, out: usize, inp: usize, freqs_hz: &[f64]
         let bracket = if sc == 0.0 {
             None
         } else if sc > 0.0 && sr < 0.0 {
-            Some((fc, fr))
+            Some(((fc, sc), (fr, sr)))
         } else if sl > 0.0 && sc < 0.0 {
-            Some((fl, fc))
+            Some(((fl, sl), (fc, sc)))
         } else {
             None
         };
@@ -493,24 +523,8 @@ pub fn resonant_peaks(sys: &StateSpace, out: usize, inp: usize, freqs_hz: &[f64]
             None => golden_section_max(fl, fr, |f| {
                 model.eval_channel_with_derivative(f, out, inp, &mut lu).map(|(g, _)| g.norm()).unwrap_or(0.0)
             }),
-            Some((mut a, mut b)) => {
-                // Bisection on the sign of the slope: + at a, − at b.
-                for _ in 0..200 {
-                    let mid = 0.5 * (a + b);
-                    if mid <= a || mid >= b || b - a <= 2.0 * f64::EPSILON * b {
-                        break;
-                    }
-                    let s = slope(model.eval_channel_with_derivative(mid, out, inp, &mut lu)?);
-                    if s > 0.0 {
-                        a = mid;
-                    } else if s < 0.0 {
-                        b = mid;
-                    } else {
-                        a = mid;
-                        b = mid;
-                    }
-                }
-                0.5 * (a + b)
+            Some((lo, hi)) => {
+                slope_zero(lo, hi, |f| Ok(slope(model.eval_channel_with_derivative(f, out, inp, &mut lu)?)))?
             }
         };
         let g = model.eval_channel_with_derivative(f_peak, out, inp, &mut lu)?.0.norm();
@@ -519,6 +533,57 @@ pub fn resonant_peaks(sys: &StateSpace, out: usize, inp: usize, freqs_hz: &[f64]
         peaks.push(Peak { freq_hz: f_peak, magnitude_db: 20.0 * g.log10() });
     }
     Ok(peaks)
+}
+
+/// The zero of the slope `s(f)` between `(a, s(a) > 0)` and `(b, s(b) < 0)`, to machine precision.
+///
+/// Regula falsi with the Illinois modification (the end that stays twice in a row has its slope
+/// halved, so that both ends keep moving), which converges superlinearly on the smooth slope near a
+/// peak: about ten evaluations where bisection to machine precision took about fifty, each a
+/// Hessenberg factorisation (tens of milliseconds at a few thousand states). A step that would
+/// leave the bracket or not shrink it is replaced by a bisection step, so the bracket always holds
+/// the sign change.
+fn slope_zero(
+    (mut a, mut sa): (f64, f64),
+    (mut b, mut sb): (f64, f64),
+    mut slope: impl FnMut(f64) -> Result<f64>,
+) -> Result<f64> {
+    let mut kept = 0i32; // > 0: `a` was kept that many times in a row, < 0: `b`
+    for _ in 0..200 {
+        if b - a <= 2.0 * f64::EPSILON * b.abs() {
+            break;
+        }
+        let mut c = b - sb * (b - a) / (sb - sa);
+        if !(c > a && c < b && c.is_finite()) {
+            c = 0.5 * (a + b);
+            if c <= a || c >= b {
+                break;
+            }
+        }
+        let sc = slope(c)?;
+        if sc > 0.0 {
+            a = c;
+            sa = sc;
+            if kept < 0 {
+                kept -= 1;
+                sb *= 0.5;
+            } else {
+                kept = -1;
+            }
+        } else if sc < 0.0 {
+            b = c;
+            sb = sc;
+            if kept > 0 {
+                kept += 1;
+                sa *= 0.5;
+            } else {
+                kept = 1;
+            }
+        } else {
+            return Ok(c);
+        }
+    }
+    Ok(0.5 * (a + b))
 }
 
 /// The maximiser of a unimodal `f` on `[a, b]` by golden-section search.
@@ -564,6 +629,26 @@ mod tests {
             mat(&[&[0.0]]),
         )
         .unwrap()
+    }
+
+    /// The bracketing regula falsi finds the zero of a smooth slope to a few ulp in far fewer
+    /// evaluations than bisection (about 50 to machine precision), and keeps the bracket on a
+    /// slope that is nearly flat on one side.
+    #[test]
+    fn the_slope_zero_is_found_to_machine_precision_in_few_steps() {
+        for (f0, a, b, bend) in
+            [(129.0, 100.0, 150.0, 1.0), (0.7, 0.5, 0.71, 40.0), (751.3, 700.0, 800.0, 1e-3)]
+        {
+            let mut count = 0;
+            let s = |f: f64| (f0 - f) * (1.0 + bend * (f - a) * (f - a));
+            let z = slope_zero((a, s(a)), (b, s(b)), |f| {
+                count += 1;
+                Ok(s(f))
+            })
+            .unwrap();
+            assert!((z - f0).abs() <= 4.0 * f64::EPSILON * f0, "zero {z} vs {f0}");
+            assert!(count <= 25, "{count} evaluations for f0 = {f0}");
+        }
     }
 
     #[test]

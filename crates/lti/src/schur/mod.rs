@@ -322,11 +322,39 @@ pub(crate) fn block_eigenvalues(t: &Mat<f64>, start: usize, size: usize) -> Vec<
 
 /// Householder vector of `[alpha; x]` (LAPACK `dlarfg`): returns `(beta, tau)` and overwrites `x`
 /// with `v[1..]` (with `v[0] = 1`) so that `(I − τ v vᵀ)[alpha; x] = [beta; 0]`.
+///
+/// `‖x‖` comes from the sum of squares where that can neither overflow nor underflow; otherwise
+/// `[alpha; x]` is first scaled by a power of two (exact) into the safe range, as `dlarfg` and
+/// `dnrm2` do. Without this, entries below about 1e-154, whose squares underflow, were taken for
+/// zeros and dropped, and a vector below 1e-162 gave no reflection at all.
 pub(crate) fn householder(alpha: f64, x: &mut [f64]) -> (f64, f64) {
-    let xnorm = x.iter().map(|v| v * v).sum::<f64>().sqrt();
-    if xnorm == 0.0 {
+    let sum_sq = x.iter().map(|v| v * v).sum::<f64>();
+    if sum_sq > SAFE_SUM_SQ.0 && sum_sq < SAFE_SUM_SQ.1 && alpha.abs() < 1e150 {
+        return householder_in_range(alpha, sum_sq.sqrt(), x);
+    }
+    let big = x.iter().fold(alpha.abs(), |m, v| m.max(v.abs()));
+    let xmax = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if xmax == 0.0 || !big.is_finite() {
+        // nothing to annihilate (or NaN / ∞, which the callers have excluded)
         return (alpha, 0.0);
     }
+    // 2^(−e) with big·2^(−e) in [1, 2), at most 2^1000 so that it is finite
+    let exponent = big.log2().floor().clamp(-1000.0, 1000.0);
+    let scale = (-exponent).exp2();
+    for v in x.iter_mut() {
+        *v *= scale;
+    }
+    let sum_sq = x.iter().map(|v| v * v).sum::<f64>();
+    let (beta, tau) = householder_in_range(alpha * scale, sum_sq.sqrt(), x);
+    (beta / scale, tau)
+}
+
+/// The sums of squares `‖x‖²` that [`householder`] takes as they are: above the range the squares
+/// may overflow, below it the small entries' squares underflow.
+const SAFE_SUM_SQ: (f64, f64) = (1e-290, 1e290);
+
+/// [`householder`] once `‖x‖ > 0` is known accurately.
+fn householder_in_range(alpha: f64, xnorm: f64, x: &mut [f64]) -> (f64, f64) {
     // √(α² + ‖x‖²) without libm's slow `hypot` where the squares can neither overflow nor underflow
     let big = alpha.abs().max(xnorm);
     let norm =
@@ -340,15 +368,45 @@ pub(crate) fn householder(alpha: f64, x: &mut [f64]) -> (f64, f64) {
     (beta, tau)
 }
 
+/// From this order on the Hessenberg reduction is faer's blocked one ([`hessenberg_blocked`]).
+pub(crate) const BLOCKED_HESSENBERG_MIN: usize = 128;
+
 /// Householder reduction to upper Hessenberg form: returns `(H, Q)` with `A = Q H Qᵀ`.
 ///
-/// Works on column-major copies; every update is an axpy or a dot product over contiguous
-/// column slices (`P H` column by column, `H P` and `Q P` as `w = Σ_r v_r h_{:,k+1+r}` followed by
-/// rank-one column updates).
+/// Below [`BLOCKED_HESSENBERG_MIN`] it works on column-major copies; every update is an axpy or a
+/// dot product over contiguous column slices (`P H` column by column, `H P` and `Q P` as
+/// `w = Σ_r v_r h_{:,k+1+r}` followed by rank-one column updates). Each reflection reads the whole
+/// trailing matrix twice, so at a few thousand states (72 MB at n = 3000) the reduction is bound by
+/// memory traffic; from that order on the reflections are accumulated in blocks and applied as
+/// matrix products (faer's `hessenberg_in_place`, the compact WY form of LAPACK's `dgehrd`).
 fn hessenberg(a: &Mat<f64>, tr: &mut Transforms) -> Mat<f64> {
     let n = a.nrows();
     if n < 3 {
         return a.clone();
+    }
+    if n >= BLOCKED_HESSENBERG_MIN {
+        return match tr {
+            Transforms::Vectors(q) => {
+                let (h, q0) = hessenberg_blocked(a, None);
+                for j in 0..n {
+                    for i in 0..n {
+                        q[i + n * j] = q0[(i, j)];
+                    }
+                }
+                h
+            }
+            Transforms::Applied(x) => {
+                let m = x.len() / n;
+                let xm = Mat::from_fn(n, m, |i, j| x[i + n * j]);
+                let (h, qx) = hessenberg_blocked(a, Some(&xm));
+                for j in 0..m {
+                    for i in 0..n {
+                        x[i + n * j] = qx[(i, j)];
+                    }
+                }
+                h
+            }
+        };
     }
     let mut h: Vec<f64> = (0..n * n).map(|p| a[(p % n, p / n)]).collect();
     let mut v = vec![0.0; n];
@@ -391,6 +449,63 @@ fn hessenberg(a: &Mat<f64>, tr: &mut Transforms) -> Mat<f64> {
         }
     }
     Mat::from_fn(n, n, |i, j| h[i + n * j])
+}
+
+/// The blocked Hessenberg reduction `A = Q₀ H Q₀ᵀ` (faer, sequential): returns `H` (zero below the
+/// subdiagonal) and `Q₀ᵀ X` when `x` is given, `Q₀` itself otherwise. `A` square, `n ≥ 3`.
+pub(crate) fn hessenberg_blocked(a: &Mat<f64>, x: Option<&Mat<f64>>) -> (Mat<f64>, Mat<f64>) {
+    use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+    use faer::linalg::{evd::hessenberg, householder};
+    use faer::{Conj, Par};
+    let n = a.nrows();
+    let bs = faer::linalg::qr::no_pivoting::factor::recommended_block_size::<f64>(n - 1, n - 1);
+    let cols = x.map_or(n, |x| x.ncols());
+    let mut buffer = MemBuffer::new(StackReq::any_of(&[
+        hessenberg::hessenberg_in_place_scratch::<f64>(n, bs, Par::Seq, Default::default()),
+        householder::apply_block_householder_sequence_transpose_on_the_left_in_place_scratch::<f64>(
+            n - 1,
+            bs,
+            cols,
+        ),
+        householder::apply_block_householder_sequence_on_the_right_in_place_scratch::<f64>(n - 1, bs, n - 1),
+    ]));
+    let stack = MemStack::new(&mut buffer);
+    let mut h = a.clone();
+    let mut factor = Mat::<f64>::zeros(bs, n - 1);
+    hessenberg::hessenberg_in_place(h.as_mut(), factor.as_mut(), Par::Seq, stack, Default::default());
+    // the reflectors are stored below the subdiagonal and act on rows/columns 1..n
+    let out = match x {
+        Some(x) => {
+            let mut qx = x.clone();
+            householder::apply_block_householder_sequence_transpose_on_the_left_in_place_with_conj(
+                h.as_ref().submatrix(1, 0, n - 1, n - 1),
+                factor.as_ref(),
+                Conj::No,
+                qx.as_mut().submatrix_mut(1, 0, n - 1, cols),
+                Par::Seq,
+                stack,
+            );
+            qx
+        }
+        None => {
+            let mut q = Mat::<f64>::identity(n, n);
+            householder::apply_block_householder_sequence_on_the_right_in_place_with_conj(
+                h.as_ref().submatrix(1, 0, n - 1, n - 1),
+                factor.as_ref(),
+                Conj::No,
+                q.as_mut().submatrix_mut(1, 1, n - 1, n - 1),
+                Par::Seq,
+                stack,
+            );
+            q
+        }
+    };
+    for j in 0..n {
+        for i in j + 2..n {
+            h[(i, j)] = 0.0;
+        }
+    }
+    (h, out)
 }
 
 /// Applies the plane rotation `[c s; −s c]` to rows `r1, r2` of `m` over columns `cols`.
@@ -1030,6 +1145,29 @@ pub(crate) mod tests {
             let diag = Mat::from_fn(n, n, |i, j| if i == j { i as f64 } else { 0.0 });
             check_decomposition(&diag, &real_schur(&diag).unwrap());
         }
+    }
+
+    /// A reflection of a vector whose squares underflow (or overflow) annihilates it all the same:
+    /// it was taken for zero below about 1e-162 and left unreflected.
+    #[test]
+    fn householder_vectors_of_any_scale() {
+        for k in [-1070, -1000, -600, -540, -300, 0, 300, 600, 1000] {
+            let scale = f64::from(k).exp2();
+            let (alpha, mut x) = (3.0 * scale, [4.0 * scale, -12.0 * scale]);
+            let (beta, tau) = householder(alpha, &mut x);
+            // ‖[3, 4, −12]‖ = 13; β takes the opposite sign of α
+            assert!((beta / scale + 13.0).abs() < 1e-14, "2^{k}: β = {beta:e}");
+            let v = [1.0, x[0], x[1]];
+            let orig = [3.0, 4.0, -12.0];
+            let dot: f64 = v.iter().zip(&orig).map(|(a, b)| a * b).sum();
+            for (i, (vi, oi)) in v.iter().zip(&orig).enumerate() {
+                let reflected = oi - tau * dot * vi;
+                let want = if i == 0 { -13.0 } else { 0.0 };
+                assert!((reflected - want).abs() < 1e-13, "2^{k}: component {i} = {reflected:e}");
+            }
+        }
+        // only zeros to annihilate: no reflection
+        assert_eq!(householder(2.0, &mut [0.0, 0.0]), (2.0, 0.0));
     }
 
     #[test]
