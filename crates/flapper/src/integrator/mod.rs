@@ -15,6 +15,10 @@
 //! (zero-order hold, as a D/A converter does) and takes `substeps` RK4 steps inside it, so
 //! the right-hand side is smooth inside every step and the 4th order is kept. A fixed step
 //! makes the result a deterministic function of the input: the same input, the same bytes.
+//!
+//! The updates are written with `mul_add` (`x + c·k` rounded once), which is correctly rounded
+//! with or without a fused multiply-add instruction: the bits do not depend on the CPU, and the
+//! simulation's engine, which unrolls these stages, reproduces them exactly.
 
 /// A right-hand side `ẋ = f(t, x)` on a fixed-size state.
 pub trait Dynamics<const N: usize> {
@@ -38,19 +42,20 @@ pub fn rk4_step<const N: usize, D: Dynamics<N> + ?Sized>(system: &D, t: f64, h: 
     let mut stage = [0.0; N];
     system.derivative(t, x, &mut k1);
     for i in 0..N {
-        stage[i] = x[i] + 0.5 * h * k1[i];
+        stage[i] = (0.5 * h).mul_add(k1[i], x[i]);
     }
     system.derivative(t + 0.5 * h, &stage, &mut k2);
     for i in 0..N {
-        stage[i] = x[i] + 0.5 * h * k2[i];
+        stage[i] = (0.5 * h).mul_add(k2[i], x[i]);
     }
     system.derivative(t + 0.5 * h, &stage, &mut k3);
     for i in 0..N {
-        stage[i] = x[i] + h * k3[i];
+        stage[i] = h.mul_add(k3[i], x[i]);
     }
     system.derivative(t + h, &stage, &mut k4);
     for i in 0..N {
-        x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        // x + h/6·(k1 + 2k2 + 2k3 + k4)
+        x[i] = (h / 6.0).mul_add(2.0f64.mul_add(k3[i], 2.0f64.mul_add(k2[i], k1[i])) + k4[i], x[i]);
     }
 }
 
