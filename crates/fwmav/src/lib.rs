@@ -8,6 +8,8 @@
 //!
 //! All quantities are SI (m, kg, s, N, rad, V).
 
+#![forbid(unsafe_code)]
+
 pub mod actuator;
 pub mod aero;
 pub mod design;

@@ -6,6 +6,8 @@
 //! only parses the command line, calls [`run`] and maps the error to one stderr line and an exit
 //! status (2 bad input, 1 a job that could not succeed, 0 success).
 
+#![forbid(unsafe_code)]
+
 pub mod commands;
 pub mod error;
 pub mod output;

@@ -1,5 +1,7 @@
 //! The `hankel` binary: parse, run, report one error line, exit 0 / 1 / 2.
 
+#![forbid(unsafe_code)]
+
 use clap::{CommandFactory, FromArgMatches};
 use std::io::Write;
 

@@ -11,6 +11,8 @@
 //!
 //! Matrices are [`faer::Mat<f64>`]; all quantities are in SI units.
 
+#![forbid(unsafe_code)]
+
 pub mod convert;
 pub mod error;
 pub mod freq;

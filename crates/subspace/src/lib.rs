@@ -4,6 +4,8 @@
 //! `x[k+1] = A x[k] + B u[k] + K e[k]`, `y[k] = C x[k] + D u[k] + e[k]` ([`identify`]), and the
 //! checks of a model against data ([`validate`]).
 
+#![forbid(unsafe_code)]
+
 pub mod data;
 pub mod identify;
 pub mod refine;
