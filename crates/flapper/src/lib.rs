@@ -13,6 +13,7 @@
 //! - [`preset`]: parameter sets (`hmf-2011`, `linear`, `actuator-bench`) with sources;
 //! - [`simulate()`]: one run, returning a [`Log`] (CSV + JSON sidecar); [`simulate_to()`]: the
 //!   same rows streamed block by block to a [`RowSink`] (e.g. [`CsvRows`]), for runs of any length;
+//!   [`simulate_reference()`]: the definition of a run, one plain loop, giving the same bits;
 //! - [`linear`]: the exact linear model of a preset ([`linear_model`]) for tests and comparison.
 //!
 //! ```no_run
@@ -25,6 +26,10 @@
 //! let sidecar = flapper::simulate_to(&preset, &config, &mut csv, &mut |_| {})?;
 //! # Ok::<(), flapper::Error>(())
 //! ```
+
+// `unsafe` only where a measured gain needs it, each site allowed where it stands: calling the
+// loops compiled with fused multiply-add (see `simulate`'s engine and `excitation`).
+#![deny(unsafe_code)]
 
 pub mod error;
 pub mod excitation;
@@ -70,5 +75,6 @@ pub use linear::{equivalent_damping, linear_model, linear_model_with_damping};
 pub use log::{CsvRows, Log};
 pub use preset::Preset;
 pub use simulate::{
-    AccuracyReport, COLUMNS, RowSink, SimulationConfig, simulate, simulate_to, step_halving_check,
+    AccuracyReport, COLUMNS, RowSink, SimulationConfig, simulate, simulate_reference, simulate_to,
+    step_halving_check,
 };

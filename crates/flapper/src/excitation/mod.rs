@@ -559,6 +559,7 @@ struct NoiseBand {
 fn band_limited_noise(band: NoiseBand, u: &mut [f64], compiled: Compiled) {
     #[cfg(target_arch = "x86_64")]
     if compiled.fma() {
+        #[allow(unsafe_code)]
         // SAFETY: the CPU has the feature the function is compiled for.
         return unsafe { band_limited_noise_fma(band, u) };
     }

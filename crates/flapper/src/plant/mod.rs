@@ -332,6 +332,7 @@ fn with_sign_of(v: f64, s: f64) -> f64 {
     {
         use std::arch::x86_64::{_mm_and_pd, _mm_cvtsd_f64, _mm_set_sd, _mm_xor_pd};
         // SAFETY: SSE2 is part of the x86-64 baseline, so these instructions always exist.
+        #[allow(unsafe_code)]
         unsafe {
             let sign = _mm_and_pd(_mm_set_sd(s), _mm_set_sd(-0.0));
             _mm_cvtsd_f64(_mm_xor_pd(_mm_set_sd(v), sign))
@@ -531,6 +532,8 @@ impl Drive<'_> {
 pub struct SensorFilter {
     phi: [[f64; 2]; 2],
     gamma: [[f64; 4]; 2],
+    /// The step (s).
+    h: f64,
 }
 
 impl SensorFilter {
@@ -548,7 +551,15 @@ impl SensorFilter {
             phi = [[phi[0][0], 0.0], [0.0, 0.0]];
             gamma[1] = [0.0; 4];
         }
-        SensorFilter { phi, gamma }
+        SensorFilter { phi, gamma, h }
+    }
+
+    /// Advances the filter state `(s₁, s₂)` over one step, from the measured quantity and its
+    /// rate `(m, ṁ)` at the step's start to their values at its end.
+    #[inline(always)]
+    pub fn advance_between(&self, s1: &mut f64, s2: &mut f64, start: (f64, f64), end: (f64, f64)) {
+        let h = self.h;
+        self.advance(s1, s2, [start.0, h * start.1, end.0, h * end.1]);
     }
 
     /// Advances the filter state `(s₁, s₂)` over one step.
@@ -584,6 +595,8 @@ impl SensorFilter {
 pub struct LiftSensorStep {
     phi: [[f64; 2]; 2],
     gamma: [[f64; 8]; 2],
+    /// The step (s).
+    h: f64,
     /// `ω² m_w`: the reading is `q − ω² m_w z_w`.
     reading_offset: f64,
 }
@@ -601,7 +614,27 @@ impl LiftSensorStep {
                 gamma[i][4 + j] = height_gain * values[j][i] + rate_gain / h * rates[j][i];
             }
         }
-        LiftSensorStep { phi, gamma, reading_offset }
+        LiftSensorStep { phi, gamma, h, reading_offset }
+    }
+
+    /// Advances the beam's state `(q, q̇)` over one step, from the wing's load at the step's
+    /// start to its load at the end.
+    #[inline(always)]
+    pub fn advance_between(&self, q: &mut LiftSensorState, start: &WingLoad, end: &WingLoad) {
+        let h = self.h;
+        self.advance(
+            q,
+            [
+                start.lift,
+                h * start.lift_rate,
+                end.lift,
+                h * end.lift_rate,
+                start.z_w,
+                h * start.zd_w,
+                end.z_w,
+                h * end.zd_w,
+            ],
+        );
     }
 
     /// Advances the beam's state `(q, q̇)` over one step with the Hermite data `c`.
@@ -1166,6 +1199,11 @@ impl Plant {
 
     /// The wing's load on the lift sensor at `(t, φ̇, φ̈)` (`φ̈` gives the rates through the
     /// slopes in `φ̇`).
+    pub fn wing_load(&self, t: f64, phidot: f64, phiddot: f64) -> WingLoad {
+        self.wing_load_with(&AnyTables(self), t, phidot, phiddot)
+    }
+
+    /// [`Plant::wing_load`] with the table lookups given (see [`Plant::direct_tables`]).
     #[inline(always)]
     pub(crate) fn wing_load_with(
         &self,

@@ -117,6 +117,7 @@ impl<const K: usize> QuinticTable<K> {
         };
         debug_assert!(i <= last);
         // SAFETY: `i ≤ last < cells.len()` on both paths (the table has at least one cell).
+        #[allow(unsafe_code)]
         (unsafe { self.cells.get_unchecked(i) }, t)
     }
 
