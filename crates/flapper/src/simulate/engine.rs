@@ -80,9 +80,12 @@ type Failure = (usize, Error);
 /// A block of records from the mechanics: first sample, number of samples, values.
 type RecordBlock = (usize, usize, Vec<f64>);
 
-/// A block of rows completed by the sensor thread: first row, number of rows, one vector per
-/// column.
-type RowBlock = (usize, usize, Vec<Vec<f64>>);
+/// `SINK_BLOCK_ROWS` rows, one array per column (of fixed length, so that writing a row checks
+/// its index once, not once a column).
+type Rows = Box<[[f64; SINK_BLOCK_ROWS]]>;
+
+/// A block of rows completed by the sensor thread: first row, number of rows, the rows.
+type RowBlock = (usize, usize, Rows);
 
 /// Runs the preset under `config` (validated), giving the rows to `sink` block by block.
 pub(super) fn run(
@@ -134,9 +137,9 @@ pub(super) fn run(
     };
     let mut carried =
         Carried { mechanical: rest[..MECHANICAL_STATES].try_into().expect("5 of 10"), v: rest[idx::V] };
-    let (pool, pooled) = std::sync::mpsc::channel::<Vec<Vec<f64>>>();
+    let (pool, pooled) = std::sync::mpsc::channel::<Rows>();
     for _ in 0..SINK_BLOCKS {
-        let _ = pool.send(vec![vec![0.0; SINK_BLOCK_ROWS]; COLUMNS.len()]);
+        let _ = pool.send(vec![[0.0; SINK_BLOCK_ROWS]; COLUMNS.len()].into_boxed_slice());
     }
     let (full, blocks) = std::sync::mpsc::sync_channel::<RecordBlock>(RECORD_BLOCKS_IN_FLIGHT);
     let (spare, spares) = std::sync::mpsc::channel::<Vec<f64>>();
@@ -387,7 +390,7 @@ struct SensorWork<'a> {
     blocks: Receiver<RecordBlock>,
     spare: Sender<Vec<f64>>,
     /// Empty blocks of rows, and where the completed ones go.
-    pool: Receiver<Vec<Vec<f64>>>,
+    pool: Receiver<Rows>,
     done: Sender<RowBlock>,
 }
 
@@ -447,7 +450,7 @@ fn run_sensors_body(listened: Listened<'_>, work: SensorWork<'_>, tables: &impl 
     // The measured quantity and rate, and the wing's load, at the last substep's start.
     let mut before: Option<((f64, f64), WingLoad)> = None;
     // The block of rows being written, and its first row.
-    let mut block: Option<(usize, Vec<Vec<f64>>)> = None;
+    let mut block: Option<(usize, Rows)> = None;
     let mut end = 0;
     for (first, count, records) in blocks {
         for (r, rec) in records.chunks_exact(stride).take(count).enumerate() {
