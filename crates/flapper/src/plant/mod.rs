@@ -319,27 +319,13 @@ fn coefficient_slope(f: impl Fn(f64) -> f64, alpha: f64) -> f64 {
     (f(alpha + eps) - f(alpha - eps)) / (2.0 * eps)
 }
 
-/// `v · sign(s)` (for `s = ±0` the sign of the zero) by flipping the sign bit: the odd
-/// functions of `φ̇` are tabulated in `|φ̇|`, and this sits on the critical path.
-///
-/// On x86-64 the bit operations are the SSE2 ones on the floating-point registers: written with
-/// `to_bits`, the compiler moved both values to integer registers and back (about 8 cycles
-/// instead of 2, between the drag's table and the acceleration). Elsewhere, the same bits by
-/// `to_bits`.
+/// `v · sign(s)`, with the sign of a zero `s` taken: the odd functions of `φ̇` are tabulated in
+/// `|φ̇|`. Multiplying by ±1 is exact; it costs the mechanics 6 instructions a sample more than
+/// SSE2's and/xor by intrinsics (an `unsafe` block), and about as much as flipping the bit by
+/// `to_bits` or a branch on the sign.
 #[inline(always)]
 fn with_sign_of(v: f64, s: f64) -> f64 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::{_mm_and_pd, _mm_cvtsd_f64, _mm_set_sd, _mm_xor_pd};
-        // SAFETY: SSE2 is part of the x86-64 baseline, so these instructions always exist.
-        #[allow(unsafe_code)]
-        unsafe {
-            let sign = _mm_and_pd(_mm_set_sd(s), _mm_set_sd(-0.0));
-            _mm_cvtsd_f64(_mm_xor_pd(_mm_set_sd(v), sign))
-        }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    f64::from_bits(v.to_bits() ^ (s.to_bits() & (1 << 63)))
+    v * 1f64.copysign(s)
 }
 
 /// The quasi-static wing at `φ̇` from its table (exactly beyond it).

@@ -37,9 +37,8 @@ struct Cell<const K: usize> {
     slope: [[f64; 5]; K],
 }
 
-/// `1.5·2⁵²`: adding it to `|u| < 2⁵¹` rounds `u` to the nearest integer, which is then the low
-/// bits of the sum (the classic float-to-int trick, shorter on the critical path than a
-/// conversion instruction and back).
+/// `1.5·2⁵²`: adding it to `|u| < 2⁵¹` rounds `u` to the nearest integer (ties to even), since
+/// the sum's last place is 1, and leaves that integer in the low bits of the sum.
 const ROUNDER: f64 = 6_755_399_441_055_744.0;
 
 impl<const K: usize> QuinticTable<K> {
@@ -101,10 +100,10 @@ impl<const K: usize> QuinticTable<K> {
         // `r = ROUNDER + i` with `i` the nearest integer of the position `x/h − origin`, in one
         // multiply-add (its addend is exact). For |i| < 2⁵¹, `r` has ROUNDER's exponent and its
         // bits are ROUNDER's plus `i`; anything else (far beyond the table, ±∞, NaN) leaves the
-        // difference of the bits far outside `0..cells`. So one integer comparison is the range
-        // test, and the floating-point ports, which the mechanics keep busy, are spared two. It
-        // is a branch, not a clamp: predicted, it keeps the drag's lookup, on the critical path,
-        // shorter (measured: a clamp by min/max made the mechanics 5 % slower).
+        // difference of the bits far outside `0..cells`. So the index is one integer subtraction
+        // away from `r` (a conversion to an integer, range checks included, took the mechanics
+        // from 670 to 889 instructions a sample). A branch, not a clamp: predicted, it keeps the
+        // drag's lookup, on the critical path, shorter (a clamp by min/max was 5 % slower).
         let r = x.mul_add(self.inv_h, self.bias);
         let offset = r.to_bits().wrapping_sub(ROUNDER.to_bits());
         let (i, t) = if offset < self.cells.len() as u64 {
@@ -116,8 +115,12 @@ impl<const K: usize> QuinticTable<K> {
             (i, x.mul_add(self.inv_h, -(i as f64 + self.origin)))
         };
         debug_assert!(i <= last);
-        // SAFETY: `i ≤ last < cells.len()` on both paths (the table has at least one cell).
+        // Unchecked: indexed with a check (in this form, or with one index per branch, or after
+        // asserting a non-empty table), the mechanics took 732–764 instructions a sample instead
+        // of 670, the lookups' second `t` being computed on every call.
         #[allow(unsafe_code)]
+        // SAFETY: `i ≤ last < cells.len()` on both paths (the table has at least one cell, see
+        // `new`; tested at the edges below).
         (unsafe { self.cells.get_unchecked(i) }, t)
     }
 
