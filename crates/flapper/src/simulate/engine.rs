@@ -81,8 +81,10 @@ type Failure = (usize, Error);
 type RecordBlock = (usize, usize, Vec<f64>);
 
 /// `SINK_BLOCK_ROWS` rows, one array per column (of fixed length, so that writing a row checks
-/// its index once, not once a column).
-type Rows = Box<[[f64; SINK_BLOCK_ROWS]]>;
+/// its index once, not once a column). Each array is one cache line longer than the rows: with
+/// columns exactly 16 KiB apart, a row's 16 values would all fall in one set of the L1 cache,
+/// which holds 8 lines of a set.
+type Rows = Box<[[f64; SINK_BLOCK_ROWS + 8]]>;
 
 /// A block of rows completed by the sensor thread: first row, number of rows, the rows.
 type RowBlock = (usize, usize, Rows);
@@ -139,7 +141,7 @@ pub(super) fn run(
         Carried { mechanical: rest[..MECHANICAL_STATES].try_into().expect("5 of 10"), v: rest[idx::V] };
     let (pool, pooled) = std::sync::mpsc::channel::<Rows>();
     for _ in 0..SINK_BLOCKS {
-        let _ = pool.send(vec![[0.0; SINK_BLOCK_ROWS]; COLUMNS.len()].into_boxed_slice());
+        let _ = pool.send(vec![[0.0; SINK_BLOCK_ROWS + 8]; COLUMNS.len()].into_boxed_slice());
     }
     let (full, blocks) = std::sync::mpsc::sync_channel::<RecordBlock>(RECORD_BLOCKS_IN_FLIGHT);
     let (spare, spares) = std::sync::mpsc::channel::<Vec<f64>>();
