@@ -233,7 +233,13 @@ pub fn summary(r: &Results) -> Value {
             "transmission_optimum_um": d.optimum.as_ref().map(|o| [o.fourbar.l1 * 1e6, o.fourbar.l2 * 1e6, o.fourbar.l3 * 1e6, o.fourbar.l4 * 1e6]),
         },
         "errata": d.errata.iter().map(|e| json!({
-            "location": e.location, "printed": e.printed, "recomputed": e.recomputed, "note": e.note })).collect::<Vec<_>>(),
+            "location": e.location, "printed": e.printed, "recomputed": e.recomputed, "note": e.note,
+            "misprint": is_misprint(e) })).collect::<Vec<_>>(),
+        "errata_counts": {
+            "entries": errata_counts(&d.errata).0,
+            "misprints": errata_counts(&d.errata).1,
+            "not_misprints": errata_counts(&d.errata).0 - errata_counts(&d.errata).1,
+        },
     })
 }
 
@@ -881,6 +887,46 @@ fn seed_table(r: &Results) -> Table {
     )
 }
 
+/// Whether an entry of the errata list is a misprint: the list also records checks that found
+/// the paper right, whose note says "not a misprint".
+pub fn is_misprint(e: &fwmav::theory::Erratum) -> bool {
+    !e.note.starts_with("not a misprint")
+}
+
+/// `(entries, misprints)` of the errata list.
+pub fn errata_counts(errata: &[fwmav::theory::Erratum]) -> (usize, usize) {
+    (errata.len(), errata.iter().filter(|e| is_misprint(e)).count())
+}
+
+/// The sentence that states the errata list's counts (the README says the same).
+pub fn errata_sentence(errata: &[fwmav::theory::Erratum]) -> String {
+    let (n, m) = errata_counts(errata);
+    format!(
+        "{n} entries: {m} misprints or inconsistencies of the paper, and {} checks that found the paper right (\"not a misprint\").",
+        n - m
+    )
+}
+
+/// Why the stroke at the Fig. 5 amplitude differs between the headline run and the amplitude
+/// study: the peak to peak of a random response grows with the record's length.
+fn stroke_note(r: &Results) -> String {
+    let h = &r.headline;
+    let same = r.amplitudes.iter().find(|a| a.amplitude_v == h.run.config.amplitude_v);
+    match same.and_then(|a| a.outcome.as_ref().ok()) {
+        Some(o) => format!(
+            "The strokes are peak to peak over each record after its first 5 %: at {} V RMS the headline's {} s record reaches {:.1}°, this study's {} s record {:.1}°. Under a random drive the extremes grow with the record's length (a longer record holds rarer peaks), while the RMS wing velocity does not ({:.0} against {:.0} rad/s); the stroke is a property of the record, the RMS velocity of the drive level.",
+            h.run.config.amplitude_v,
+            r.settings.duration_s,
+            h.stroke_pp_deg,
+            r.settings.amplitude_duration_s,
+            o.stroke_pp_deg,
+            h.phidot_rms,
+            o.phidot_rms
+        ),
+        None => String::new(),
+    }
+}
+
 fn errata_table(r: &Results) -> Table {
     Table::new(
         "Misprints and inconsistencies of the paper (values recomputed from Table I by fwmav::theory::errata_for)",
@@ -946,12 +992,14 @@ pub fn blocks(r: &Results) -> Vec<Block> {
         ),
         Block::Table(amplitude_table(r)),
         Block::Paragraph(low_order_check(r)),
+        Block::Paragraph(stroke_note(r)),
         Block::Figure("amplitude_resonance.svg".into()),
         Block::Figure("amplitude_damping.svg".into()),
         Block::Heading("Beyond the paper: repeated experiments".into()),
         Block::Table(seed_table(r)),
         Block::Figure("seed_spread.svg".into()),
         Block::Heading("Misprints found".into()),
+        Block::Paragraph(format!("The list has {}", errata_sentence(&d.errata))),
         Block::Table(errata_table(r)),
         Block::Heading("Files".into()),
         Block::Paragraph(format!(
