@@ -877,3 +877,18 @@ fn a_pipe_is_read_once_or_refused_at_once() {
     writer.join().unwrap();
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
 }
+
+/// Class: files. Overwriting an output keeps the old file's mode (600 stays 600).
+#[test]
+#[cfg(unix)]
+fn a_replaced_output_keeps_its_mode() {
+    use std::os::unix::fs::PermissionsExt;
+    let s = fixtures();
+    let out = s.file("private.json");
+    std::fs::write(&out, "old").unwrap();
+    std::fs::set_permissions(&out, std::fs::Permissions::from_mode(0o600)).unwrap();
+    let r = run(s.path(), &["reduce", "m.json", "--order", "1", "--out", "private.json"]);
+    assert_eq!(r.status.code(), Some(0), "{}", stderr(&r));
+    assert_ne!(std::fs::read_to_string(&out).unwrap(), "old");
+    assert_eq!(std::fs::metadata(&out).unwrap().permissions().mode() & 0o777, 0o600);
+}

@@ -271,6 +271,8 @@ where
         .ok_or_else(|| CliError::input(format!("output {shown} has no file name")))?
         .to_string_lossy()
         .into_owned();
+    // A replaced file keeps its permissions (a log kept private with mode 600 stays so).
+    let old_permissions = fs::metadata(&target).ok().filter(|m| m.is_file()).map(|m| m.permissions());
     let seq = TEMP_SEQUENCE.fetch_add(1, Ordering::Relaxed);
     let temp = dir.join(format!(".{name}.{}.{seq}.tmp", std::process::id()));
     // Created and registered under the registry's lock, so an interrupt sees it.
@@ -285,6 +287,9 @@ where
         live.push(temp.clone());
         file
     };
+    if let Some(p) = old_permissions {
+        let _ = file.set_permissions(p);
+    }
     // From here on the temporary is owned by `staged`, which removes it on any early return.
     let staged = Staged { temp: Some((temp, target)), shown };
     write_and_sync(file, fill).map_err(|e| CliError::job(format!("writing {} failed: {e}", staged.shown)))?;
