@@ -96,6 +96,8 @@ fn bode_peaks(dir: &std::path::Path, model: &str) -> Vec<(f64, f64)> {
         .as_array()
         .unwrap()
         .iter()
+        // Peaks beyond the band the identification data excited are fitted to noise (bode says so).
+        .filter(|p| p["in_excited_band"].as_bool() != Some(false))
         .map(|p| (p["freq_hz"].as_f64().unwrap(), p["magnitude_db"].as_f64().unwrap()))
         .collect()
 }

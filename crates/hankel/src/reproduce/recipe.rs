@@ -36,27 +36,11 @@ fn num(x: f64) -> String {
     format!("{x}")
 }
 
-/// ` --LONG VALUE` when `hankel COMMAND` of this binary has the flag `--LONG`, else nothing: for a
-/// flag that pins what reproduce does against a default that may have changed (a newer
-/// `identify` mends an unstable estimate unless told `--allow-unstable`; a newer `reduce`
-/// balances over the excited band unless told `--band all`), in whichever binary writes the
-/// recipe.
-fn pin(command: &str, long: &str, value: &str) -> String {
-    use clap::CommandFactory;
-    let cli = crate::Cli::command();
-    let has =
-        cli.find_subcommand(command).is_some_and(|c| c.get_arguments().any(|a| a.get_long() == Some(long)));
-    match (has, value.is_empty()) {
-        (false, _) => String::new(),
-        (true, true) => format!(" --{long}"),
-        (true, false) => format!(" --{long} {value}"),
-    }
-}
-
 /// The flags that make `hankel reduce` do what [`super::headline`] does: balanced truncation
-/// (square root) of the stable part, balanced over every frequency.
+/// (square root) of the stable part, balanced over every frequency (the default would balance
+/// over the band the input excited).
 fn reduce_flags() -> String {
-    format!("--method truncation --drop-unstable{}", pin("reduce", "band", "all"))
+    "--method truncation --drop-unstable --band all".to_string()
 }
 
 /// The lines of `recipe.sh` (without the final newline).
@@ -96,9 +80,8 @@ pub fn lines(r: &Results) -> Vec<String> {
                     extra: &str,
                     out: &str| {
         format!(
-            "\"$HANKEL\" identify {data} --input u --output y --fs {} --detrend mean --method {method} --order {order} --horizon {horizon} --no-feedthrough --bd states{}{extra} --out {out}",
+            "\"$HANKEL\" identify {data} --input u --output y --fs {} --detrend mean --method {method} --order {order} --horizon {horizon} --no-feedthrough --bd states --allow-unstable{extra} --out {out}",
             num(fs),
-            pin("identify", "allow-unstable", "")
         )
     };
     let amplitudes: Vec<String> = r.amplitudes.iter().map(|a| num(a.amplitude_v)).collect();

@@ -97,6 +97,13 @@ fn check_band(sys: &StateSpace, low_hz: f64, high_hz: f64) -> Result<()> {
 fn panel_edges(sys: &StateSpace, low: f64, high: f64) -> Result<Vec<f64>> {
     let mut edges: Vec<f64> =
         (0..=UNIFORM_PANELS).map(|i| low + (high - low) * i as f64 / UNIFORM_PANELS as f64).collect();
+    // Logarithmic panels too, 16 a decade, for the integrand's 1/f² tail over a wide band.
+    let first = low.max(1e-9 * high);
+    let decades = (high / first).log10();
+    if decades > 1.0 {
+        let count = (16.0 * decades).ceil() as usize;
+        edges.extend((0..=count).map(|i| first * 10f64.powf(decades * i as f64 / count as f64)));
+    }
     for z in crate::poles::eigenvalues(sys.a())? {
         let (f, width) = match sys.dt() {
             Some(dt) => {

@@ -293,7 +293,8 @@ pub fn refine_output_error(
         let reflected = crate::identify::system::reflect_unstable_poles(&a_start)
             .map_err(|e| RefineError::Numerical(e.to_string()))?;
         if let Some(a) = reflected {
-            let before = lti::poles::eigenvalues(&a_start).map_err(|e| RefineError::Numerical(e.to_string()))?;
+            let before =
+                lti::poles::eigenvalues(&a_start).map_err(|e| RefineError::Numerical(e.to_string()))?;
             let after = lti::poles::eigenvalues(&a).map_err(|e| RefineError::Numerical(e.to_string()))?;
             let moved = crate::identify::system::match_poles(&before, &after)
                 .into_iter()
