@@ -116,8 +116,7 @@ pub const QUOTE_MAX_CHARS: usize = 80;
 /// so the message stays one line.
 pub fn quote(text: &str) -> String {
     let mut out = String::new();
-    let mut count = 0usize;
-    for c in text.chars() {
+    for (count, c) in text.chars().enumerate() {
         if count == QUOTE_MAX_CHARS {
             let total = text.chars().count();
             out.push_str(&format!("… ({total} characters)"));
@@ -128,7 +127,6 @@ pub fn quote(text: &str) -> String {
         } else {
             out.push(c);
         }
-        count += 1;
     }
     out
 }

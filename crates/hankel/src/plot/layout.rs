@@ -359,6 +359,6 @@ mod tests {
             .collect();
         assert!(legend_height(&e, 300.0) > legend_height(&e, 900.0));
         assert_eq!(legend_height(&[], 300.0), 0.0);
-        assert_ne!(LineStyle::nth(0), LineStyle::nth(8 + 0));
+        assert_ne!(LineStyle::nth(0), LineStyle::nth(8));
     }
 }
