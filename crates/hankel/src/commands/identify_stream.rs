@@ -228,7 +228,8 @@ pub fn identify_streamed(
             source: rec.path.clone(),
         });
     }
-    if keep > X0_MAX_SAMPLES {
+    // Only a file longer than the cap had samples left out of its x0 estimate.
+    if keep > X0_MAX_SAMPLES && records.iter().any(|r| r.rows > X0_MAX_SAMPLES) {
         id.warnings.push(format!(
             "x0 was estimated from the first {X0_MAX_SAMPLES} samples of each file (C Aᵗ decays slowly)"
         ));
