@@ -149,53 +149,86 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         )));
     }
     let started = std::time::Instant::now();
-    if let Some((low, high, why)) = band {
-        return write_band_limited(args, argv, &model, sys, dropped, &dropped_poles, (low, high, why), &file);
-    }
-    let reduction = match args.method {
-        Method::Truncation => balanced_truncation(sys, args.order, TruncationMethod::SquareRoot),
-        Method::BalancingFree => {
-            balanced_truncation(sys, args.order, TruncationMethod::BalancingFreeSquareRoot)
+    let outcome = match band {
+        Some((low, high, why)) => {
+            let r =
+                frequency_limited_truncation(sys, args.order, low, high).map_err(|e| lti_err(&file, e))?;
+            Outcome {
+                system: r.system,
+                singular_values: r.singular_values,
+                unstable_states_kept: 0,
+                error_bound: None,
+                band: Some((low, high, why)),
+            }
         }
-        Method::SingularPerturbation => singular_perturbation(sys, args.order),
-    }
-    .map_err(|e| lti_err(&file, e))?;
+        None => {
+            let r = match args.method {
+                Method::Truncation => balanced_truncation(sys, args.order, TruncationMethod::SquareRoot),
+                Method::BalancingFree => {
+                    balanced_truncation(sys, args.order, TruncationMethod::BalancingFreeSquareRoot)
+                }
+                Method::SingularPerturbation => singular_perturbation(sys, args.order),
+            }
+            .map_err(|e| lti_err(&file, e))?;
+            Outcome {
+                system: r.system,
+                singular_values: r.hankel_singular_values,
+                unstable_states_kept: r.unstable_states_kept,
+                error_bound: Some(r.error_bound),
+                band: None,
+            }
+        }
+    };
     // The reduction alone (stable/unstable split excluded), for benchmarks.
     let reduce_s = started.elapsed().as_secs_f64();
-    let hsv = &reduction.hankel_singular_values;
-    let stable_kept = args.order - reduction.unstable_states_kept;
+    let sv = &outcome.singular_values;
+    let stable_kept = args.order - outcome.unstable_states_kept;
+    let label = model_label(&model, &args.model);
 
-    let mut out = Model::new(reduction.system.clone());
+    let mut out = Model::new(outcome.system.clone());
     out.inputs = model.inputs.clone();
     out.outputs = model.outputs.clone();
     out.label = args.label.clone().or_else(|| model.label.clone());
+    let source = json!({"file": file, "sha256": sha256_file(&args.model)?, "provenance": model.provenance});
     out.provenance = provenance(
         argv,
-        json!({
-            "operation": "reduce",
-            "method": args.method.name(),
-            "order": args.order,
-            "original_order": model.system.order(),
-            "hankel_singular_values": hsv,
-            "error_bound": reduction.error_bound,
-            "unstable_states_kept": reduction.unstable_states_kept,
-            "unstable_states_dropped": dropped,
-            "source": {"file": file, "sha256": sha256_file(&args.model)?, "provenance": model.provenance},
-        }),
+        match (&outcome.band, outcome.error_bound) {
+            (Some((low, high, why)), _) => json!({
+                "operation": "reduce",
+                "method": "frequency-limited truncation",
+                "band_hz": {"low": low, "high": high, "why": why},
+                "order": args.order,
+                "original_order": model.system.order(),
+                "band_hankel_singular_values": sv,
+                "unstable_states_dropped": dropped,
+                "source": source,
+            }),
+            (None, bound) => json!({
+                "operation": "reduce",
+                "method": args.method.name(),
+                "order": args.order,
+                "original_order": model.system.order(),
+                "hankel_singular_values": sv,
+                "error_bound": bound,
+                "unstable_states_kept": outcome.unstable_states_kept,
+                "unstable_states_dropped": dropped,
+                "source": source,
+            }),
+        },
     );
     let svg = match &args.svg {
-        Some(_) => Some(
-            singular_values_svg(
-                &format!(
-                    "Hankel singular values of {}, order {stable_kept} kept",
-                    model_label(&model, &args.model)
+        Some(_) => {
+            let title = match &outcome.band {
+                Some((low, high, _)) => format!(
+                    "Hankel singular values over {} .. {} Hz of {label}, order {} kept",
+                    fmt_g(*low),
+                    fmt_g(*high),
+                    args.order
                 ),
-                hsv,
-                Some(stable_kept),
-                (900, 550),
-            )
-            .map_err(CliError::job)?,
-        ),
+                None => format!("Hankel singular values of {label}, order {stable_kept} kept"),
+            };
+            Some(singular_values_svg(&title, sv, Some(stable_kept), (900, 550)).map_err(CliError::job)?)
+        }
         None => None,
     };
     let text = out.to_json_string();
@@ -205,28 +238,36 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     }
     write_all_atomic(&files)?;
 
-    let mut text = String::new();
-    text.push_str(&format!(
-        "{}: order {} -> {} by {}\n",
-        model_label(&model, &args.model),
-        model.system.order(),
-        args.order,
-        args.method.name()
-    ));
+    let mut text = match &outcome.band {
+        Some((low, high, why)) => format!(
+            "{label}: order {} -> {} by balanced truncation over {} .. {} Hz ({why})\n",
+            model.system.order(),
+            args.order,
+            fmt_g(*low),
+            fmt_g(*high)
+        ),
+        None => {
+            format!("{label}: order {} -> {} by {}\n", model.system.order(), args.order, args.method.name())
+        }
+    };
     if dropped > 0 {
         text.push_str(&format!(
             "warning: {dropped} unstable pole(s) dropped, the stable part reduced (--keep-unstable keeps them; \
              pairs listed once): {dropped_poles}\n"
         ));
     }
-    if reduction.unstable_states_kept > 0 {
+    if outcome.unstable_states_kept > 0 {
         text.push_str(&format!(
             "  {} unstable state(s) kept unchanged; the Hankel singular values are those of the stable part\n",
-            reduction.unstable_states_kept
+            outcome.unstable_states_kept
         ));
     }
-    text.push_str("  Hankel singular values:\n");
-    for (i, s) in hsv.iter().enumerate() {
+    text.push_str(if outcome.band.is_some() {
+        "  Hankel singular values over the band:\n"
+    } else {
+        "  Hankel singular values:\n"
+    });
+    for (i, s) in sv.iter().enumerate() {
         text.push_str(&format!(
             "    {:>3}  {}{}\n",
             i + 1,
@@ -234,28 +275,56 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             if i < stable_kept { "  kept" } else { "" }
         ));
     }
-    text.push_str(&format!(
-        "  error bound ‖G − G_r‖∞ ≤ 2 Σ discarded σ = {}\n",
-        fmt_e(reduction.error_bound, 6)
-    ));
+    match outcome.error_bound {
+        Some(bound) => {
+            text.push_str(&format!("  error bound ‖G − G_r‖∞ ≤ 2 Σ discarded σ = {}\n", fmt_e(bound, 6)))
+        }
+        None => text.push_str(
+            "  (frequency-limited truncation has no a-priori error bound; bode compares the models)\n",
+        ),
+    }
     crate::output::print_report(
         &text,
-        args.json.then(|| {
-            json!({
+        args.json.then(|| match &outcome.band {
+            Some((low, high, _)) => json!({
+                "order": args.order,
+                "original_order": model.system.order(),
+                "unstable_states_dropped": dropped,
+                "method": "frequency-limited truncation",
+                "band_hz": [low, high],
+                "band_hankel_singular_values": sv,
+                "error_bound": null,
+                "unstable_states_kept": 0,
+                "out": args.out.display().to_string(),
+                "timing": {"reduce_s": reduce_s},
+            }),
+            None => json!({
                 "order": args.order,
                 "original_order": model.system.order(),
                 "unstable_states_dropped": dropped,
                 "method": args.method.name(),
-                "hankel_singular_values": hsv,
-                "error_bound": reduction.error_bound,
-                "unstable_states_kept": reduction.unstable_states_kept,
+                "hankel_singular_values": sv,
+                "error_bound": outcome.error_bound,
+                "unstable_states_kept": outcome.unstable_states_kept,
                 "out": args.out.display().to_string(),
                 "timing": {"reduce_s": reduce_s},
-            })
+            }),
         }),
     );
     eprintln!("wrote {}", args.out.display());
     Ok(())
+}
+
+/// A reduction by either route: ordinary balancing (with Glover's bound) or over a band.
+struct Outcome {
+    system: StateSpace,
+    /// The Hankel singular values of the stable part (over the band, for a band).
+    singular_values: Vec<f64>,
+    unstable_states_kept: usize,
+    /// Glover's bound; a frequency-limited truncation has none.
+    error_bound: Option<f64>,
+    /// The band balanced over, and why.
+    band: Option<(f64, f64, String)>,
 }
 
 /// The band to balance over, from `--band` and the model's record: `None` for all frequencies.
@@ -295,109 +364,6 @@ fn chosen_band(flag: &str, model: &Model, sys: &StateSpace) -> CliResult<Option<
             }
         }
     }
-}
-
-/// Frequency-limited balanced truncation over a band, written and reported like the ordinary one.
-#[allow(clippy::too_many_arguments)]
-fn write_band_limited(
-    args: &Args,
-    argv: &[String],
-    model: &Model,
-    sys: &StateSpace,
-    dropped: usize,
-    dropped_poles: &str,
-    (low, high, why): (f64, f64, String),
-    file: &str,
-) -> CliResult<()> {
-    let started = std::time::Instant::now();
-    let reduction = frequency_limited_truncation(sys, args.order, low, high).map_err(|e| lti_err(file, e))?;
-    let reduce_s = started.elapsed().as_secs_f64();
-    let sv = &reduction.singular_values;
-    let mut out = Model::new(reduction.system.clone());
-    out.inputs = model.inputs.clone();
-    out.outputs = model.outputs.clone();
-    out.label = args.label.clone().or_else(|| model.label.clone());
-    out.provenance = provenance(
-        argv,
-        json!({
-            "operation": "reduce",
-            "method": "frequency-limited truncation",
-            "band_hz": {"low": low, "high": high, "why": why},
-            "order": args.order,
-            "original_order": model.system.order(),
-            "band_hankel_singular_values": sv,
-            "unstable_states_dropped": dropped,
-            "source": {"file": file, "sha256": sha256_file(&args.model)?, "provenance": model.provenance},
-        }),
-    );
-    let svg = match &args.svg {
-        Some(_) => Some(
-            singular_values_svg(
-                &format!(
-                    "Hankel singular values over {} .. {} Hz of {}, order {} kept",
-                    fmt_g(low),
-                    fmt_g(high),
-                    model_label(model, &args.model),
-                    args.order
-                ),
-                sv,
-                Some(args.order),
-                (900, 550),
-            )
-            .map_err(CliError::job)?,
-        ),
-        None => None,
-    };
-    let text = out.to_json_string();
-    let mut files: Vec<(&Path, &[u8])> = vec![(&args.out, text.as_bytes())];
-    if let (Some(p), Some(svg)) = (&args.svg, &svg) {
-        files.push((p, svg.as_bytes()));
-    }
-    write_all_atomic(&files)?;
-    let mut report = format!(
-        "{}: order {} -> {} by balanced truncation over {} .. {} Hz ({why})\n",
-        model_label(model, &args.model),
-        model.system.order(),
-        args.order,
-        fmt_g(low),
-        fmt_g(high)
-    );
-    if dropped > 0 {
-        report.push_str(&format!(
-            "warning: {dropped} unstable pole(s) dropped, the stable part reduced (--keep-unstable keeps them; \
-             pairs listed once): {dropped_poles}\n"
-        ));
-    }
-    report.push_str("  Hankel singular values over the band:\n");
-    for (i, s) in sv.iter().enumerate() {
-        report.push_str(&format!(
-            "    {:>3}  {}{}\n",
-            i + 1,
-            fmt_e(*s, 6),
-            if i < args.order { "  kept" } else { "" }
-        ));
-    }
-    report
-        .push_str("  (frequency-limited truncation has no a-priori error bound; bode compares the models)\n");
-    crate::output::print_report(
-        &report,
-        args.json.then(|| {
-            json!({
-                "order": args.order,
-                "original_order": model.system.order(),
-                "unstable_states_dropped": dropped,
-                "method": "frequency-limited truncation",
-                "band_hz": [low, high],
-                "band_hankel_singular_values": sv,
-                "error_bound": null,
-                "unstable_states_kept": 0,
-                "out": args.out.display().to_string(),
-                "timing": {"reduce_s": reduce_s},
-            })
-        }),
-    );
-    eprintln!("wrote {}", args.out.display());
-    Ok(())
 }
 
 /// The unstable poles of a model as "f Hz (ζ z)" (or the pole itself when it has no frequency).
