@@ -8,7 +8,7 @@
 //! checked before the data are read and written only once identification has succeeded.
 
 use super::data_args::DataArgs;
-use super::identify_stream::{STREAM_THRESHOLD_BYTES, identify_streamed};
+use super::identify_stream::{STREAM_THRESHOLD_BYTES, check_outputs_not_zero, identify_streamed};
 use super::{fmt_e, provenance};
 use crate::error::{CliError, CliResult};
 use crate::output::{check_output_paths, write_all_atomic};
@@ -153,22 +153,6 @@ struct DataSummary {
     files: Vec<subspace::data::FileRecord>,
     input_names: Vec<String>,
     output_names: Vec<String>,
-}
-
-/// An output that is zero in every sample of every file carries no information about the system:
-/// a job error naming the column (`peaks`: the largest |sample| of each output).
-pub fn check_outputs_not_zero(
-    names: &[String],
-    peaks: &[f64],
-    how: subspace::data::Detrend,
-) -> CliResult<()> {
-    let after = if how == subspace::data::Detrend::None { "" } else { " after detrending" };
-    match names.iter().zip(peaks).find(|(_, p)| **p == 0.0) {
-        Some((name, _)) => Err(CliError::job(format!(
-            "output column `{name}` is zero in every sample{after}: there is no response to identify a model from"
-        ))),
-        None => Ok(()),
-    }
 }
 
 /// Classifies an identification error: data that cannot support the job on valid settings

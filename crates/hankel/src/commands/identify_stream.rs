@@ -194,7 +194,7 @@ pub fn identify_streamed(
         trends.push(trend);
     }
     let (dt, input_names, output_names) = first.ok_or_else(|| CliError::input("no data files given"))?;
-    super::identify::check_outputs_not_zero(&output_names, &out_peak, how)?;
+    check_outputs_not_zero(&output_names, &out_peak, how)?;
 
     // Pass 2's result: A, C, B, D from the correlations.
     let mut id = match settings.run_accumulated(&acc, dt) {
@@ -239,6 +239,22 @@ pub fn identify_streamed(
     id.x0 = x0;
     id.explanation.x0_conditions = conds;
     Ok(Some(Streamed { id, dt, files: records, input_names, output_names, samples, time_source }))
+}
+
+/// An output that is zero in every sample of every file carries no information about the system:
+/// a job error naming the column (`peaks`: the largest |sample| of each output).
+pub fn check_outputs_not_zero(
+    names: &[String],
+    peaks: &[f64],
+    how: subspace::data::Detrend,
+) -> CliResult<()> {
+    let after = if how == subspace::data::Detrend::None { "" } else { " after detrending" };
+    match names.iter().zip(peaks).find(|(_, p)| **p == 0.0) {
+        Some((name, _)) => Err(CliError::job(format!(
+            "output column `{name}` is zero in every sample{after}: there is no response to identify a model from"
+        ))),
+        None => Ok(()),
+    }
 }
 
 /// The samples the initial-state estimate uses: up to the first `t` with `‖C Aᵗ‖ < 10⁻¹² ‖C‖`

@@ -6,7 +6,7 @@ use super::figures::{
 };
 use super::report::{Block, Table, render};
 use super::study::{P_I_METHOD, Spread, error_percent};
-use super::{AmplitudePoint, Results, Settings};
+use super::{AmplitudePoint, Results, Settings, log_file};
 use crate::commands::{fmt_g, provenance};
 use crate::error::{CliError, CliResult};
 use crate::output::finite_or_null;
@@ -30,11 +30,6 @@ pub type OutputFile = (String, Vec<u8>);
 
 /// File names of the model files.
 pub const MODEL_FILES: [&str; 4] = ["p_i_48.json", "p_i_4.json", "p_i_4_continuous.json", "p_t.json"];
-
-/// The CSV file a preset's log is written to (its sidecar adds `.json`).
-pub fn log_file(preset: &str) -> String {
-    format!("{preset}.csv")
-}
 
 fn f1(x: f64) -> String {
     if x.is_finite() { format!("{x:.1}") } else { "–".into() }

@@ -42,6 +42,11 @@ use std::time::Instant;
 use study::{ModalPole, RESONANCE_BAND_HZ, Resonance, Run};
 use subspace::identify::{Identified, Method};
 
+/// The CSV file a preset's log is written to (its sidecar adds `.json`).
+pub fn log_file(preset: &str) -> String {
+    format!("{preset}.csv")
+}
+
 /// Arguments of `hankel reproduce`.
 #[derive(Debug, ClapArgs)]
 pub struct Args {
@@ -683,10 +688,10 @@ fn write_outputs(dir: &Path, results: &Results, files: Vec<content::OutputFile>)
         staged.push(stage_with(&dir.join(name), |w| w.write_all(bytes))?);
     }
     for run in [&results.headline.run, &results.bench.run] {
-        let csv = dir.join(content::log_file(&run.preset));
+        let csv = dir.join(log_file(&run.preset));
         staged.push(stage_with(&csv, |mut w| run.log.to_csv(&mut w))?);
         let meta = format!("{}\n", run.log.metadata_json());
-        staged.push(stage_with(&dir.join(format!("{}.json", content::log_file(&run.preset))), |w| {
+        staged.push(stage_with(&dir.join(format!("{}.json", log_file(&run.preset))), |w| {
             w.write_all(meta.as_bytes())
         })?);
     }

@@ -12,7 +12,7 @@
 //! annotation than `hankel bode` (the same curves and peaks).
 
 use super::Results;
-use super::content::log_file;
+use super::log_file;
 use super::study::{P_I_METHOD, RESONANCE_BAND_HZ};
 use fwmav::theory::OperatingPoint;
 use subspace::identify::Method;
