@@ -330,3 +330,83 @@ fn help_states_the_defaults() {
     assert!(text.contains("max(10, n + 2)"), "{text}");
     assert!(text.contains("[default: auto]"), "{text}");
 }
+
+/// The simulation fit of the first output from `validate --json`.
+fn validated_fit(o: &std::process::Output) -> f64 {
+    let v = json_of(o);
+    v["experiments"][0]["outputs"][0]["simulation_fit_percent"]
+        .as_f64()
+        .unwrap_or_else(|| panic!("no fit in {v}"))
+}
+
+/// A model identified with `--detrend` stores what was removed (`offsets`) and every consumer
+/// applies it: validating the raw record scores what validating the detrended one scores, in
+/// memory and streamed alike, and `simulate --model` writes a record about the operating point.
+#[test]
+fn detrending_offsets_travel_with_the_model() {
+    let s = Scratch::new("first-try-offsets");
+    let dryer = repo_root().join("data/daisy/dryer.dat");
+    let p = dryer.to_str().unwrap();
+    let cols = ["--input", "1", "--output", "2", "--fs", "12.5", "--range", "1:500"];
+    for how in ["mean", "linear"] {
+        let mut offsets = Vec::new();
+        for stream in [false, true] {
+            let mut args = vec!["identify", p];
+            args.extend(cols);
+            args.extend(["--order", "4", "--detrend", how, "--out", "m.json"]);
+            if stream {
+                args.push("--stream");
+            }
+            ok(&run(s.path(), &args), "identify --detrend");
+            let model: Value =
+                serde_json::from_str(&std::fs::read_to_string(s.file("m.json")).unwrap()).unwrap();
+            let off = model["offsets"].clone();
+            assert!(off["u0"][0].as_f64().is_some(), "{how}: no offsets in {model}");
+            assert_eq!(off["u_slope"].is_array(), how == "linear", "{how}: {off}");
+            offsets.push(off);
+
+            let mut raw = vec!["validate", "m.json", p];
+            raw.extend(cols);
+            raw.push("--json");
+            let raw_fit = validated_fit(&run(s.path(), &raw));
+            let mut detrended = raw.clone();
+            detrended.extend(["--detrend", how]);
+            let detrended_fit = validated_fit(&run(s.path(), &detrended));
+            assert!(
+                (raw_fit - detrended_fit).abs() < 0.01,
+                "{how}, stream {stream}: {raw_fit} against {detrended_fit}"
+            );
+
+            // Without its offsets the same model scores far worse on the raw record.
+            let mut bare = model.clone();
+            bare.as_object_mut().unwrap().remove("offsets");
+            std::fs::write(s.file("bare.json"), bare.to_string()).unwrap();
+            let mut raw_bare = raw.clone();
+            raw_bare[1] = "bare.json";
+            let bare_fit = validated_fit(&run(s.path(), &raw_bare));
+            assert!(bare_fit < raw_fit - 5.0, "{how}: {bare_fit} without offsets, {raw_fit} with");
+        }
+        let (a, b) = (&offsets[0], &offsets[1]);
+        for key in ["u0", "y0"] {
+            let (x, y) = (a[key][0].as_f64().unwrap(), b[key][0].as_f64().unwrap());
+            assert!((x - y).abs() < 1e-9 * x.abs(), "{how} {key}: in memory {x}, streamed {y}");
+        }
+    }
+    // A mean-detrended model simulates about its operating point (the dryer's input is near 5 V).
+    let mut args = vec!["identify", p];
+    args.extend(cols);
+    args.extend(["--order", "4", "--detrend", "mean", "--out", "m.json"]);
+    ok(&run(s.path(), &args), "identify");
+    ok(
+        &run(s.path(), &["simulate", "--model", "m.json", "--samples", "4000", "--out", "sim.csv"]),
+        "simulate",
+    );
+    let text = std::fs::read_to_string(s.file("sim.csv")).unwrap();
+    let rows: Vec<Vec<f64>> =
+        text.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    let mean_u = rows.iter().map(|r| r[0]).sum::<f64>() / rows.len() as f64;
+    assert!((mean_u - 5.0).abs() < 0.1, "mean input {mean_u}");
+    let show = run(s.path(), &["show", "m.json"]);
+    ok(&show, "show");
+    assert!(stdout(&show).contains("operating point"), "{}", stdout(&show));
+}

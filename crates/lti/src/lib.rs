@@ -6,7 +6,8 @@
 //! ([`convert`]), matrix functions ([`matfun`]), the real Schur form ([`schur`]), Lyapunov and
 //! Stein equations ([`lyapunov`]), the discrete Riccati equation and Kalman gain ([`riccati`]),
 //! model reduction ([`reduce`]), random stable systems with known poles and their excitation
-//! ([`random`]), the model file `hankel-model/1` ([`model_file`]) and fit metrics
+//! ([`random`]), the model file `hankel-model/1` ([`model_file`]), the operating point detrending removed
+//! ([`offsets`]) and fit metrics
 //! ([`metrics`]).
 //!
 //! Matrices are [`faer::Mat<f64>`]; all quantities are in SI units.
@@ -21,6 +22,7 @@ pub mod lyapunov;
 pub mod matfun;
 pub mod metrics;
 pub mod model_file;
+pub mod offsets;
 pub mod poles;
 pub mod random;
 pub mod reduce;
@@ -32,5 +34,6 @@ pub mod statespace;
 pub use error::{Error, Result};
 pub use faer;
 pub use model_file::{Model, NoiseCovariance};
+pub use offsets::Offsets;
 pub use poles::Pole;
 pub use statespace::{StateSpace, mat};

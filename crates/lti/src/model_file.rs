@@ -13,11 +13,14 @@
 //!
 //! Matrices are row-major nested arrays. `dt` is in seconds; absent or `null` means continuous
 //! time. `k` (Kalman gain, n×p), `noise_covariance` (`{"q": n×n, "r": p×p, "s": n×p}`), `x0`
-//! (initial state), `label`, names and provenance are optional, so a hand-written file with only
+//! (initial state), `offsets` (the operating point detrending removed: `{"u0": m, "y0": p,
+//! "u_slope": m, "y_slope": p}`, slopes in units per second and only after a linear detrend; see
+//! [`crate::offsets`]), `label`, names and provenance are optional, so a hand-written file with only
 //! `a, b, c, d` (and `dt`) loads. `format` may be omitted in a hand-written file but, when present,
 //! must be `hankel-model/1`. Every error names the key and what is wrong with it.
 
 use crate::error::{Error, Result};
+use crate::offsets::Offsets;
 use crate::statespace::{StateSpace, mat_to_rows};
 use faer::Mat;
 use serde_json::{Map, Value, json};
@@ -35,6 +38,7 @@ const KNOWN_KEYS: &[&str] = &[
     "k",
     "noise_covariance",
     "x0",
+    "offsets",
     "inputs",
     "outputs",
     "label",
@@ -64,6 +68,8 @@ pub struct Model {
     pub noise_covariance: Option<NoiseCovariance>,
     /// Initial state, when estimated.
     pub x0: Option<Vec<f64>>,
+    /// The operating point (what detrending removed), when the data were detrended.
+    pub offsets: Option<Offsets>,
     /// Input names (`u1, u2, ...` when the file has none).
     pub inputs: Vec<String>,
     /// Output names (`y1, y2, ...` when the file has none).
@@ -84,11 +90,29 @@ impl Model {
             kalman_gain: None,
             noise_covariance: None,
             x0: None,
+            offsets: None,
             inputs,
             outputs,
             label: None,
             provenance: Value::Null,
         }
+    }
+
+    /// Simulates the (discrete) model on a logged input record `u` (N×m) from `x0` (zero when
+    /// `None`): the operating point's input trend is removed first and the output trend added
+    /// to the result ([`crate::offsets`]), so the output is in the units of the logged outputs.
+    /// Without offsets this is [`StateSpace::simulate`].
+    pub fn simulate_logged(&self, u: &Mat<f64>, x0: Option<&[f64]>) -> Result<Mat<f64>> {
+        let Some(off) = &self.offsets else {
+            return self.system.simulate(u, x0);
+        };
+        let dt = self.system.dt().unwrap_or(1.0);
+        let mut deviation = u.clone();
+        let mut none = Mat::zeros(0, 0);
+        off.remove(&mut deviation, &mut none, dt);
+        let mut y = self.system.simulate(&deviation, x0)?;
+        off.add_to_outputs(&mut y, dt);
+        Ok(y)
     }
 
     /// Parses a model file's text. Errors name the key (or JSON line and column) and the problem.
@@ -204,6 +228,16 @@ impl Model {
                 Some(x)
             }
         };
+        let offsets = match obj.get("offsets") {
+            None | Some(Value::Null) => None,
+            Some(Value::Object(o)) => Some(offsets(o, m, p)?),
+            Some(v) => {
+                return Err(Error::ModelFile(format!(
+                    "key `offsets`: expected an object with u0, y0 (and u_slope, y_slope), got {}",
+                    excerpt(v)
+                )));
+            }
+        };
         let inputs = names(obj, "inputs", m, "u")?;
         let outputs = names(obj, "outputs", p, "y")?;
         let label = match obj.get("label") {
@@ -214,7 +248,7 @@ impl Model {
             }
         };
         let provenance = obj.get("provenance").cloned().unwrap_or(Value::Null);
-        Ok(Self { system, kalman_gain, noise_covariance, x0, inputs, outputs, label, provenance })
+        Ok(Self { system, kalman_gain, noise_covariance, x0, offsets, inputs, outputs, label, provenance })
     }
 
     /// The model as pretty-printed JSON in the `hankel-model/1` format (numbers round-trip exactly).
@@ -241,6 +275,18 @@ impl Model {
         }
         if let Some(x0) = &self.x0 {
             obj.insert("x0".into(), json!(x0));
+        }
+        if let Some(off) = &self.offsets {
+            let mut o = Map::new();
+            o.insert("u0".into(), json!(off.u0));
+            o.insert("y0".into(), json!(off.y0));
+            if let Some(s) = &off.u_slope {
+                o.insert("u_slope".into(), json!(s));
+            }
+            if let Some(s) = &off.y_slope {
+                o.insert("y_slope".into(), json!(s));
+            }
+            obj.insert("offsets".into(), Value::Object(o));
         }
         obj.insert("inputs".into(), json!(self.inputs));
         obj.insert("outputs".into(), json!(self.outputs));
@@ -365,6 +411,46 @@ fn number_array(v: &Value, key: &str) -> Result<Vec<f64>> {
         .collect()
 }
 
+/// The `offsets` object: `u0` (m entries) and `y0` (p entries), with `u_slope` and `y_slope` both
+/// or neither.
+fn offsets(o: &Map<String, Value>, m: usize, p: usize) -> Result<Offsets> {
+    const KEYS: &[&str] = &["u0", "y0", "u_slope", "y_slope"];
+    if let Some(k) = o.keys().find(|k| !KEYS.contains(&k.as_str())) {
+        return Err(Error::ModelFile(format!(
+            "key `offsets.{}`: unknown (known: {})",
+            crate::input::quote(k),
+            KEYS.join(", ")
+        )));
+    }
+    let vector = |key: &str, len: usize, per: &str| -> Result<Option<Vec<f64>>> {
+        let full = format!("offsets.{key}");
+        match o.get(key) {
+            None | Some(Value::Null) => Ok(None),
+            Some(v) => {
+                let x = number_array(v, &full)?;
+                if x.len() != len {
+                    return Err(Error::ModelFile(format!(
+                        "key `{full}`: expected {len} entries (one per {per}), got {}",
+                        x.len()
+                    )));
+                }
+                Ok(Some(x))
+            }
+        }
+    };
+    let missing = |key: &str| Error::ModelFile(format!("key `offsets`: missing `{key}`"));
+    let u0 = vector("u0", m, "input")?.ok_or_else(|| missing("u0"))?;
+    let y0 = vector("y0", p, "output")?.ok_or_else(|| missing("y0"))?;
+    let u_slope = vector("u_slope", m, "input")?;
+    let y_slope = vector("y_slope", p, "output")?;
+    if u_slope.is_some() != y_slope.is_some() {
+        return Err(Error::ModelFile(
+            "key `offsets`: give both `u_slope` and `y_slope` (a linear trend) or neither".into(),
+        ));
+    }
+    Ok(Offsets { u0, y0, u_slope, y_slope })
+}
+
 fn names(obj: &Map<String, Value>, key: &str, count: usize, prefix: &str) -> Result<Vec<String>> {
     match obj.get(key) {
         None | Some(Value::Null) => Ok(default_names(prefix, count)),
@@ -420,6 +506,14 @@ mod tests {
         m.x0 = Some(vec![1.0, -2.0]);
         m.label = Some("P_I".into());
         m.provenance = json!({"command": "test"});
+        let back = Model::from_json_str(&m.to_json_string()).unwrap();
+        assert_eq!(back, m);
+        m.offsets = Some(Offsets {
+            u0: vec![0.1, -3.0],
+            y0: vec![2.5],
+            u_slope: Some(vec![0.0, 1e-3]),
+            y_slope: Some(vec![-7.0]),
+        });
         let back = Model::from_json_str(&m.to_json_string()).unwrap();
         assert_eq!(back, m);
         // every bit of many ordinary numbers: serde_json's default parser (without its
@@ -493,5 +587,34 @@ mod tests {
     fn a_static_gain_loads() {
         let m = Model::from_json_str(r#"{"a": [], "b": [], "c": [], "d": [[2, 3]], "dt": 1}"#).unwrap();
         assert_eq!((m.system.order(), m.system.n_inputs(), m.system.n_outputs()), (0, 2, 1));
+    }
+
+    #[test]
+    fn offsets_are_checked_against_the_channels() {
+        let base = r#""a": [[0.5]], "b": [[1, 0]], "c": [[2]], "d": [[0, 0]], "dt": 0.01"#;
+        let load = |extra: &str| Model::from_json_str(&format!("{{{base}, {extra}}}"));
+        let ok = load(r#""offsets": {"u0": [1, 2], "y0": [3]}"#).unwrap();
+        assert_eq!(ok.offsets, Some(Offsets::constant(vec![1.0, 2.0], vec![3.0])));
+        let err = |extra: &str| load(extra).unwrap_err().to_string();
+        assert!(err(r#""offsets": {"u0": [1], "y0": [3]}"#).contains("offsets.u0`: expected 2 entries"));
+        assert!(err(r#""offsets": {"u0": [1, 2]}"#).contains("missing `y0`"));
+        assert!(err(r#""offsets": {"u0": [1, 2], "y0": [3], "u_slope": [0, 0]}"#).contains("both"));
+        assert!(err(r#""offsets": {"u0": [1, 2], "y0": [3], "bias": 1}"#).contains("offsets.bias"));
+        assert!(err(r#""offsets": {"u0": [1, 2], "y0": ["x"]}"#).contains("not a finite number"));
+        assert!(err(r#""offsets": [1]"#).contains("expected an object"));
+    }
+
+    #[test]
+    fn a_logged_input_is_simulated_about_the_operating_point() {
+        // y = 2 u (static gain) about u0 = 1, y0 = 10: u = 1 gives y = 10, u = 2 gives y = 12.
+        let sys = StateSpace::discrete(mat(&[&[0.0]]), mat(&[&[0.0]]), mat(&[&[0.0]]), mat(&[&[2.0]]), 0.5)
+            .unwrap();
+        let mut m = Model::new(sys);
+        m.offsets = Some(Offsets::constant(vec![1.0], vec![10.0]));
+        let u = Mat::from_fn(2, 1, |k, _| [1.0, 2.0][k]);
+        let y = m.simulate_logged(&u, None).unwrap();
+        assert_eq!((y[(0, 0)], y[(1, 0)]), (10.0, 12.0));
+        m.offsets = None;
+        assert_eq!(m.simulate_logged(&u, None).unwrap()[(1, 0)], 4.0);
     }
 }

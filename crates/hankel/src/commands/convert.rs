@@ -119,6 +119,8 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     out.inputs = model.inputs.clone();
     out.outputs = model.outputs.clone();
     out.label = model.label.clone();
+    // The operating point is that of the signals, whatever the time domain of the model.
+    out.offsets = model.offsets.clone();
     out.provenance = provenance(
         argv,
         json!({

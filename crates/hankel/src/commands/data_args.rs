@@ -4,7 +4,8 @@ use crate::error::{CliError, CliResult};
 use clap::{Args as ClapArgs, ValueEnum};
 use std::path::PathBuf;
 use subspace::data::{
-    self, ColumnSpec, DataError, DataSet, Detrend, LoadOptions, SampleRange, TimeBase, parse_column_list,
+    self, ColumnSpec, DataError, DataSet, Detrend, LoadOptions, SampleRange, TimeBase, Trend,
+    parse_column_list,
 };
 
 /// How to detrend each channel of each experiment.
@@ -91,15 +92,15 @@ impl DataArgs {
         Ok((LoadOptions { inputs, outputs, time, range }, source))
     }
 
-    /// Loads and detrends the files; also says where the sample time came from.
-    pub fn load(&self, files: &[PathBuf]) -> CliResult<(DataSet, String)> {
+    /// Loads and detrends the files; also says where the sample time came from and returns the
+    /// operating point detrending removed (`None` with `--detrend none`).
+    pub fn load(&self, files: &[PathBuf]) -> CliResult<(DataSet, String, Option<lti::Offsets>)> {
         let (opts, time_source) = self.load_options(files)?;
         let mut set = data::load_experiments(files, &opts).map_err(data_err)?;
         let how: Detrend = self.detrend.into();
-        for e in &mut set.experiments {
-            data::detrend(e, how);
-        }
-        Ok((set, time_source))
+        let trends: Vec<Trend> = set.experiments.iter_mut().map(|e| data::detrend(e, how)).collect();
+        let offsets = Trend::pooled_offsets(&trends, set.dt);
+        Ok((set, time_source, offsets))
     }
 }
 

@@ -7,8 +7,7 @@
 //! with their SHA-256 and the singular values. Nothing is written on any error: all outputs are
 //! checked before the data are read and written only once identification has succeeded.
 
-use super::data_args::DataArgs;
-use super::identify_stream::{STREAM_THRESHOLD_BYTES, check_outputs_not_zero, identify_streamed};
+use super::data_args::{DataArgs, data_err};
 use super::{fmt_e, provenance};
 use crate::error::{CliError, CliResult};
 use crate::output::{check_output_paths, write_all_atomic};
@@ -17,7 +16,10 @@ use clap::{Args as ClapArgs, ValueEnum};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use subspace::identify::{BdMethod, Identification, IdentifyError, Method, Order, RFactorPath};
+use subspace::identify::{
+    BdMethod, Identification, IdentifyError, Method, Order, RFactorPath, ReadPath, StreamError,
+    check_outputs_not_zero,
+};
 use subspace::refine::{RefineOptions, refine_output_error};
 
 /// The weighting of the subspace method.
@@ -159,12 +161,16 @@ struct DataSummary {
 /// (not persistently exciting, a numerical failure) exit 1; bad settings or data exit 2.
 pub fn identify_err(e: IdentifyError) -> CliError {
     match e {
-        IdentifyError::NotPersistentlyExciting(_) | IdentifyError::Numerical(_) => {
-            CliError::job(e.to_string())
-        }
+        IdentifyError::NotPersistentlyExciting(_)
+        | IdentifyError::Numerical(_)
+        | IdentifyError::CholeskyUnusable { .. }
+        | IdentifyError::ZeroOutput { .. } => CliError::job(e.to_string()),
         _ => CliError::input(e.to_string()),
     }
 }
+
+/// Records of more bytes than this (all files together) are streamed by default.
+pub const STREAM_THRESHOLD_BYTES: u64 = 64 << 20;
 
 fn parse_order(text: &str, max: Option<usize>) -> CliResult<Order> {
     let t = text.trim();
@@ -219,7 +225,9 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     if let Some(s) = args.horizon {
         builder = builder.horizon(s);
     }
-    let settings = builder.build().map_err(identify_err)?;
+    let settings = builder.clone().build().map_err(identify_err)?;
+    // A stream is detrended by the library as it reads (loaded data are detrended on loading).
+    let stream_settings = builder.detrend(args.columns.detrend.into()).build().map_err(identify_err)?;
 
     if args.stream && !streamable {
         return Err(CliError::input("--stream: --bd simulation-error and --refine need the data in memory"));
@@ -228,27 +236,39 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     let mut load_s = 0.0;
     let t_id = Instant::now();
     if streaming {
-        streamed =
-            identify_streamed(&args.data, &args.columns, &settings, args.horizon, &order, identify_err)?;
+        let (opts, time_source) = args.columns.load_options(&args.data)?;
+        let s = stream_settings.run_files(&args.data, &opts).map_err(|e| match e {
+            StreamError::Data(e) => data_err(e),
+            StreamError::Identify(e) => identify_err(e),
+        })?;
+        streamed = Some((s, time_source));
     }
     let mut refined = None;
+    // What detrending removed, from whichever path read the data.
+    let offsets: Option<lti::Offsets>;
     let (id, set, how_read) = match streamed {
-        Some(s) => {
+        Some((s, time_source)) => {
+            offsets = s.id.offsets.clone();
             let set = DataSummary {
                 band: None,
                 experiments: s.samples.len(),
                 samples: s.samples.iter().sum(),
                 dt: s.dt,
-                time_source: s.time_source,
+                time_source,
                 files: s.files,
                 input_names: s.input_names,
                 output_names: s.output_names,
             };
-            (s.id, set, "streamed")
+            let how_read = match s.read {
+                ReadPath::Streamed => "streamed",
+                ReadPath::LoadedAfterAll => "loaded",
+            };
+            (s.id, set, how_read)
         }
         None => {
             let t_load = Instant::now();
-            let (data, time_source) = args.columns.load(&args.data)?;
+            let (data, time_source, found) = args.columns.load(&args.data)?;
+            offsets = found;
             load_s = t_load.elapsed().as_secs_f64();
             let peaks: Vec<f64> = (0..data.output_names.len())
                 .map(|j| {
@@ -258,7 +278,8 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
                         .fold(0.0f64, |a, x| a.max(x.abs()))
                 })
                 .collect();
-            check_outputs_not_zero(&data.output_names, &peaks, args.columns.detrend.into())?;
+            check_outputs_not_zero(&data.output_names, &peaks, args.columns.detrend.into())
+                .map_err(identify_err)?;
             let id = settings.run(&data.experiments, data.dt).map_err(identify_err)?;
             if args.refine {
                 let options = RefineOptions { feedthrough: !args.no_feedthrough, ..RefineOptions::default() };
@@ -299,6 +320,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     };
     let horizons = (id.explanation.past, id.explanation.future);
     let mut model = id.model();
+    model.offsets = offsets.or_else(|| id.offsets.clone());
     if let Some(r) = &refined {
         model.system = r.system.clone();
         model.x0 = r.x0.first().cloned();
@@ -392,11 +414,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             let cells: Vec<String> = chunk.iter().map(|s| fmt_e(*s, 4)).collect();
             report.push_str(&format!("  {:>3}: {}\n", i * 6 + 1, cells.join("  ")));
         }
-        if id.order_reason.starts_with("order") {
-            report.push_str(&format!("chosen {}\n", id.order_reason));
-        } else {
-            report.push_str(&format!("order {}: {}\n", id.order, id.order_reason));
-        }
+        report.push_str(&format!("order {}: {}\n", id.order, id.order_reason));
         for w in &id.warnings {
             report.push_str(&format!("warning: {w}\n"));
         }

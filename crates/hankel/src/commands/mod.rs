@@ -8,7 +8,6 @@ pub mod convert;
 pub mod data_args;
 pub mod design;
 pub mod identify;
-pub mod identify_stream;
 pub mod random_model;
 pub mod reduce;
 pub mod show;

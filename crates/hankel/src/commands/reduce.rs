@@ -189,6 +189,8 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     out.inputs = model.inputs.clone();
     out.outputs = model.outputs.clone();
     out.label = args.label.clone().or_else(|| model.label.clone());
+    // The reduced model relates the same deviations, about the same operating point.
+    out.offsets = model.offsets.clone();
     let source = json!({"file": file, "sha256": sha256_file(&args.model)?, "provenance": model.provenance});
     out.provenance = provenance(
         argv,

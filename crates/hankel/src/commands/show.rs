@@ -57,6 +57,9 @@ pub fn run(args: &Args) -> CliResult<()> {
             "poles": poles_json,
             "dc_gain": dc.as_ref().ok().map(mat_to_rows),
             "has_kalman_gain": model.kalman_gain.is_some(),
+            "offsets": model.offsets.as_ref().map(|o| json!({
+                "u0": o.u0, "y0": o.y0, "u_slope": o.u_slope, "y_slope": o.y_slope,
+            })),
         }));
         return Ok(());
     }
@@ -86,6 +89,12 @@ pub fn run(args: &Args) -> CliResult<()> {
     }
     if model.kalman_gain.is_some() {
         out.push_str("  Kalman gain K: present (one-step prediction available)\n");
+    }
+    if let Some(off) = &model.offsets {
+        out.push_str(&format!(
+            "  operating point (removed by detrending; the model relates deviations from it): {}\n",
+            super::validate::describe_offsets(off, &model.inputs, &model.outputs)
+        ));
     }
     match &dc {
         Ok(g) => {

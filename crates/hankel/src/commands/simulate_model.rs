@@ -163,11 +163,17 @@ pub fn run(args: &Args, model_path: &Path, argv: &[String]) -> CliResult<()> {
         InputArg::White => InputSignal::White,
         InputArg::Prbs => InputSignal::Binary,
     };
-    let u = input_signal(kind, samples, m, seed);
+    let mut u = input_signal(kind, samples, m, seed);
     let mut y = sys.simulate(&u, None).map_err(|e| lti_err(&file, e))?;
     let clean_std = column_std(&y);
     let noise_std = add_output_noise(&mut y, noise, seed ^ NOISE_SEED_MIX)
         .map_err(|e| CliError::input(format!("--noise: {e}")))?;
+    // A model identified from detrended data relates deviations: the record is written about the
+    // operating point it was identified at, as the logged data were.
+    if let Some(off) = &model.offsets {
+        off.add_to_inputs(&mut u, dt);
+        off.add_to_outputs(&mut y, dt);
+    }
     if let Some(j) = (0..p).find(|&j| y.col(j).iter().any(|v| !v.is_finite())) {
         return Err(CliError::job(format!(
             "{file}: output y{} is not finite; the model is unstable for this input",
@@ -213,6 +219,10 @@ pub fn run(args: &Args, model_path: &Path, argv: &[String]) -> CliResult<()> {
         "dt": dt,
         "fs_hz": 1.0 / dt,
         "x0": "zero",
+        "operating_point": model.offsets.as_ref().map(|off| json!({
+            "u0": off.u0, "y0": off.y0, "u_slope": off.u_slope, "y_slope": off.y_slope,
+            "meaning": "the model's offsets (what detrending removed before identification), added to the input and output",
+        })),
         "columns": columns,
         "csv": args.out.file_name().map(|n| n.to_string_lossy().into_owned()),
         "provenance": provenance(argv, json!({"operation": "simulate-model"})),

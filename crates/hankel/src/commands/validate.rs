@@ -7,7 +7,7 @@
 //! A continuous-time model is first discretised by ZOH at the data's sample time (a note says so);
 //! a discrete model must have the data's sample time.
 
-use super::data_args::DataArgs;
+use super::data_args::{DataArgs, DetrendArg};
 use super::{fmt_g, load_model, lti_err, model_label};
 use crate::error::{CliError, CliResult};
 use crate::output::{check_output_paths, write_atomic};
@@ -47,6 +47,25 @@ fn validate_err(file: &str, e: ValidateError) -> CliError {
     }
 }
 
+/// `u = 1.5, y = -0.2` (and the slopes per second, when a line was removed).
+pub fn describe_offsets(off: &lti::Offsets, inputs: &[String], outputs: &[String]) -> String {
+    let mut parts = Vec::new();
+    let name = |names: &[String], i: usize, prefix: &str| {
+        names.get(i).cloned().unwrap_or_else(|| format!("{prefix}{}", i + 1))
+    };
+    for (j, v) in off.u0.iter().enumerate() {
+        parts.push(format!("{} = {}", name(inputs, j, "u"), fmt_g(*v)));
+    }
+    for (i, v) in off.y0.iter().enumerate() {
+        parts.push(format!("{} = {}", name(outputs, i, "y"), fmt_g(*v)));
+    }
+    if let (Some(su), Some(sy)) = (&off.u_slope, &off.y_slope) {
+        let slopes: Vec<String> = su.iter().chain(sy).map(|s| fmt_g(*s)).collect();
+        parts.push(format!("at the first sample, slopes {} per second", slopes.join(", ")));
+    }
+    parts.join(", ")
+}
+
 fn describe_test(t: &CorrelationTest) -> String {
     if t.negligible_signal {
         return "negligible signal (passes)".into();
@@ -70,8 +89,22 @@ pub fn run(args: &Args) -> CliResult<()> {
     let file = args.model.display().to_string();
     let mut model = load_model(&args.model)?;
     let label = model_label(&model, &args.model);
-    let (set, _time_source) = args.columns.load(&args.data)?;
+    let (set, _time_source, _) = args.columns.load(&args.data)?;
     let mut notes = Vec::new();
+    if let Some(off) = &model.offsets {
+        if args.columns.detrend == DetrendArg::None {
+            notes.push(format!(
+                "note: {label} relates deviations from its operating point ({}); it is removed from the data first",
+                describe_offsets(off, &set.input_names, &set.output_names)
+            ));
+        } else {
+            // The data are deviations from their own trend already; the model's would count twice.
+            model.offsets = None;
+            notes.push(format!(
+                "note: the data were detrended by --detrend; {label}'s stored operating point is not applied"
+            ));
+        }
+    }
     match model.system.dt() {
         None => {
             model.system = model.system.c2d(set.dt, Discretization::Zoh).map_err(|e| lti_err(&file, e))?;

@@ -1005,7 +1005,10 @@ pub fn blocks(r: &Results) -> Vec<Block> {
         )),
     ];
     if !h.identified.warnings.is_empty() {
-        b.push(Block::Paragraph(format!("Identification warnings: {}", h.identified.warnings.join("; "))));
+        b.push(Block::Paragraph(format!(
+            "Identification warnings: {}",
+            h.identified.warnings.iter().map(ToString::to_string).collect::<Vec<_>>().join("; ")
+        )));
     }
     b
 }

@@ -14,7 +14,7 @@ use flapper::{ExcitationKind, Log, Preset, SimulationConfig};
 use lti::StateSpace;
 use lti::faer::Mat;
 use subspace::data::{Detrend, Experiment, detrend};
-use subspace::identify::{CorrelationAccumulator, Identification, Identified, Method, Order};
+use subspace::identify::{Identification, Identified, Method, Order};
 
 /// The band in which the first (wing) resonance is looked for (Hz): above the low-frequency
 /// ripple a noisy high-order model may have, below the airframe's 750 Hz mode.
@@ -94,19 +94,13 @@ pub fn identify_log(run: &Run, method: Method, order: usize, horizon: usize) -> 
         .horizon(horizon)
         .order(Order::Fixed(order))
         .feedthrough(false)
+        // The studies compare dynamics only: no initial-state fit.
+        .initial_state(false)
         .build()
         .map_err(|e| CliError::job(format!("identification settings: {e}")))?;
-    // The correlation path needs one pass and no initial-state fit (not needed here); the
-    // data path (QR fallback, x0) is used only when the Gram matrix is too ill-conditioned.
-    let mut acc = CorrelationAccumulator::new(1, 1, horizon, horizon)
-        .map_err(|e| CliError::job(format!("identification settings: {e}")))?;
-    let streamed = acc.push_experiment(&exp).and_then(|()| id.run_accumulated(&acc, dt));
-    match streamed {
-        Ok(r) => Ok(r),
-        Err(_) => id.run(std::slice::from_ref(&exp), dt).map_err(|e| {
-            CliError::job(format!("identifying {} (order {order}, horizon {horizon}): {e}", exp.source))
-        }),
-    }
+    id.run(std::slice::from_ref(&exp), dt).map_err(|e| {
+        CliError::job(format!("identifying {} (order {order}, horizon {horizon}): {e}", exp.source))
+    })
 }
 
 /// A peak of a model's magnitude response.

@@ -48,7 +48,7 @@ use std::path::{Path, PathBuf};
 use std::str::FromStr;
 use thiserror::Error;
 
-pub use detrend::detrend;
+pub use detrend::{Trend, detrend};
 pub use reader::{MAX_LINE_BYTES, ScanSummary, check_rereadable, for_each_sample, scan_samples};
 pub use time_base::{InferredTimeBase, infer_time_base, sidecar_path};
 

@@ -419,13 +419,7 @@ impl RFactor {
                 cholesky_diagonal_ratio: ratio,
                 columns: acc.columns(),
             }),
-            (None, ratio) => Err((
-                IdentifyError::Numerical(format!(
-                    "the correlation matrix is too ill-conditioned for its Cholesky factor (diagonal ratio {ratio:.1e}); \
-                     the QR fallback needs the data themselves, not a stream"
-                )),
-                ratio,
-            )),
+            (None, ratio) => Err((IdentifyError::CholeskyUnusable { diagonal_ratio: ratio }, ratio)),
         }
     }
 

@@ -81,18 +81,20 @@
 pub mod hankel;
 mod linalg;
 pub mod order;
+mod stream;
 pub mod system;
 pub mod weights;
 
 #[cfg(test)]
 mod tests;
 
-use crate::data::Experiment;
+use crate::data::{Detrend, Experiment, Trend, detrend};
 use faer::Mat;
 pub use hankel::{CorrelationAccumulator, ExperimentSummary, RFactor, RFactorPath};
-use lti::{Model, NoiseCovariance, StateSpace};
+use lti::{Model, NoiseCovariance, Offsets, StateSpace};
 pub use order::OrderCandidate;
 use std::fmt;
+pub use stream::{ReadPath, StreamError, Streamed, X0_MAX_SAMPLES};
 use thiserror::Error;
 use weights::Blocks;
 
@@ -117,6 +119,126 @@ pub enum IdentifyError {
     /// A numerical method failed.
     #[error("numerical failure: {0}")]
     Numerical(String),
+    /// The Cholesky factor of accumulated correlations is unusable; the QR path needs the data.
+    #[error(
+        "the correlation matrix is too ill-conditioned for its Cholesky factor (diagonal ratio {diagonal_ratio:.1e}); \
+         the QR path needs the data themselves, not only their correlations"
+    )]
+    CholeskyUnusable {
+        /// Smallest over largest diagonal entry of the attempted factor (0 when it failed outright).
+        diagonal_ratio: f64,
+    },
+    /// An output that is zero in every sample: there is no response to identify.
+    #[error(
+        "output column `{output}` is zero in every sample{}: there is no response to identify a model from",
+        if *after_detrending { " after detrending" } else { "" }
+    )]
+    ZeroOutput {
+        /// The output's name.
+        output: String,
+        /// Whether it became zero by detrending (a constant output).
+        after_detrending: bool,
+    },
+}
+
+/// What the user should know about an identification that succeeded. The library never prints:
+/// callers render these (`Display` gives one line each).
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum Warning {
+    /// The maximum order asked for exceeds what the future horizon allows.
+    MaxOrderReduced {
+        /// The maximum asked for.
+        asked: usize,
+        /// The most the horizon allows.
+        allowed: usize,
+        /// The future horizon.
+        future: usize,
+    },
+    /// Every order up to the maximum gave an unstable model; the largest singular-value gap was taken.
+    EveryOrderUnstable {
+        /// The largest order tried.
+        max: usize,
+    },
+    /// The chosen order's singular value is at the rounding level of the largest.
+    OrderAtRoundingLevel {
+        /// The order.
+        order: usize,
+        /// `σ_n`.
+        sigma_n: f64,
+        /// `σ_1`.
+        sigma_1: f64,
+    },
+    /// The unstable poles of `A` were reflected into the unit circle, and `B, D, x0` refitted.
+    UnstablePolesReflected {
+        /// The poles that moved, `z (|z|) → z' (|z'|)`.
+        moved: String,
+    },
+    /// `A` was made stable by the stable shift equation, which moves every pole.
+    UnstablePolesShifted {
+        /// The poles that moved.
+        moved: String,
+    },
+    /// The Riccati equation gave no Kalman gain.
+    NoKalmanGain {
+        /// Why.
+        reason: String,
+    },
+    /// `x0` of a streamed record was estimated from its first samples only.
+    InitialStateWindowCapped {
+        /// How many.
+        samples: usize,
+    },
+}
+
+impl fmt::Display for Warning {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Warning::MaxOrderReduced { asked, allowed, future } => write!(
+                f,
+                "the maximum order {asked} was reduced to {allowed}, the most that the horizon f = {future} allows"
+            ),
+            Warning::EveryOrderUnstable { max } => {
+                write!(f, "every order in 1..={max} gives an unstable model; the largest gap was taken")
+            }
+            Warning::OrderAtRoundingLevel { order, sigma_n, sigma_1 } => write!(
+                f,
+                "σ{order} = {sigma_n:.3e} is at the rounding level of σ1 = {sigma_1:.3e}: the data do not show {order} states"
+            ),
+            Warning::UnstablePolesReflected { moved } => write!(
+                f,
+                "A was unstable; its unstable poles were reflected into the unit circle (z → 1/z̄), the others kept: {moved}; \
+                 B, D and x0 were then estimated by simulation-error least squares"
+            ),
+            Warning::UnstablePolesShifted { moved } => {
+                write!(f, "A was unstable; the stable solution of Γ_f A = [Γ_↓; 0] moved the poles: {moved}")
+            }
+            Warning::NoKalmanGain { reason } => write!(f, "no Kalman gain: {reason}"),
+            Warning::InitialStateWindowCapped { samples } => write!(
+                f,
+                "x0 was estimated from the first {samples} samples of each file (C Aᵗ decays slowly)"
+            ),
+        }
+    }
+}
+
+impl serde::Serialize for Warning {
+    /// As its one-line message (model provenance and `--json` summaries are read by people).
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
+/// An output that is zero in every sample of every experiment carries no information about the
+/// system: [`IdentifyError::ZeroOutput`] naming it (`peaks`: the largest |sample| of each output,
+/// after detrending `how`).
+pub fn check_outputs_not_zero(names: &[String], peaks: &[f64], how: Detrend) -> Result<(), IdentifyError> {
+    match names.iter().zip(peaks).find(|(_, p)| **p == 0.0) {
+        Some((name, _)) => {
+            Err(IdentifyError::ZeroOutput { output: name.clone(), after_detrending: how != Detrend::None })
+        }
+        None => Ok(()),
+    }
 }
 
 /// The weighting of the projection (see [`weights`]).
@@ -184,6 +306,8 @@ pub struct Identification {
     feedthrough: bool,
     stable: bool,
     bd_method: BdMethod,
+    detrend: Detrend,
+    initial_state: bool,
 }
 
 /// Builder for [`Identification`].
@@ -205,6 +329,8 @@ impl Identification {
                 feedthrough: true,
                 stable: false,
                 bd_method: BdMethod::States,
+                detrend: Detrend::None,
+                initial_state: true,
             },
         }
     }
@@ -259,6 +385,20 @@ impl IdentificationBuilder {
         self.settings.bd_method = bd;
         self
     }
+    /// Detrending of every channel of every experiment before identification (default: none).
+    /// What was removed is kept as the model's operating point, [`Identified::offsets`], so that
+    /// the model meets logged data again (see [`lti::offsets`]).
+    pub fn detrend(mut self, how: Detrend) -> Self {
+        self.settings.detrend = how;
+        self
+    }
+    /// Whether each experiment's initial state `x0` is estimated (default: yes). Without it
+    /// [`Identified::x0`] is empty, which saves a pass over the data when only the model's
+    /// dynamics are wanted (simulation-error `B, D` estimate `x0` jointly all the same).
+    pub fn initial_state(mut self, on: bool) -> Self {
+        self.settings.initial_state = on;
+        self
+    }
     /// Checks the settings that do not depend on the data.
     pub fn build(self) -> Result<Identification, IdentifyError> {
         let s = &self.settings;
@@ -305,13 +445,15 @@ pub struct Identified {
     /// Which factorisation produced the `R` factor.
     pub path: RFactorPath,
     /// Things the user should know (poles moved, tiny singular values, …).
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Warning>,
     /// The weighting that ran.
     pub method: Method,
     /// Why that weighting, when it was chosen from the data.
     pub method_reason: Option<String>,
     /// The teaching trace.
     pub explanation: Explanation,
+    /// The operating point detrending removed (`None` without detrending).
+    pub offsets: Option<Offsets>,
 }
 
 impl Identified {
@@ -322,6 +464,7 @@ impl Identified {
         model.kalman_gain = self.kalman_gain.clone();
         model.noise_covariance = self.noise_covariance.clone();
         model.x0 = self.x0.first().cloned();
+        model.offsets = self.offsets.clone();
         model
     }
 }
@@ -354,7 +497,7 @@ pub struct Explanation {
     pub bd_condition: f64,
     pub x0_conditions: Vec<f64>,
     pub kalman: String,
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Warning>,
 }
 
 impl fmt::Display for Explanation {
@@ -498,7 +641,19 @@ impl Identification {
     }
 
     /// Identifies a model from one or several experiments of the same system, sampled every `dt` s.
+    /// With [`IdentificationBuilder::detrend`], the experiments are detrended (on a copy) first.
     pub fn run(&self, experiments: &[Experiment], dt: f64) -> Result<Identified, IdentifyError> {
+        if self.detrend == Detrend::None {
+            return self.run_detrended(experiments, dt);
+        }
+        let mut copies = experiments.to_vec();
+        let trends: Vec<Trend> = copies.iter_mut().map(|e| detrend(e, self.detrend)).collect();
+        let mut id = self.run_detrended(&copies, dt)?;
+        id.offsets = Trend::pooled_offsets(&trends, dt);
+        Ok(id)
+    }
+
+    fn run_detrended(&self, experiments: &[Experiment], dt: f64) -> Result<Identified, IdentifyError> {
         if self.auto_method {
             return self.run_with_chosen_method(experiments, dt);
         }
@@ -898,16 +1053,14 @@ impl Identification {
                         n.div_ceil(l) + 1
                     )));
                 }
-                (n, format!("order {n}: fixed by the user"))
+                (n, "fixed by the user".to_string())
             }
             Order::Auto { max } | Order::LargestGap { max } => {
                 let cap = max.unwrap_or(n_limit).min(n_limit);
                 if let Some(mx) = max
                     && mx > n_limit
                 {
-                    warnings.push(format!(
-                        "the maximum order {mx} was reduced to {n_limit}, the most that the horizon f = {future} allows"
-                    ));
+                    warnings.push(Warning::MaxOrderReduced { asked: mx, allowed: n_limit, future });
                 }
                 let (gap_order, gap_reason) = order::largest_log_gap(&sv, cap).ok_or_else(|| {
                     IdentifyError::InvalidOrder(format!(
@@ -944,20 +1097,14 @@ impl Identification {
                         )
                     }
                     None => {
-                        warnings.push(format!(
-                            "every order in 1..={cap} gives an unstable model; the largest gap was taken"
-                        ));
+                        warnings.push(Warning::EveryOrderUnstable { max: cap });
                         (gap_order, gap_reason)
                     }
                 }
             }
         };
         if sv[n - 1] <= 1e-12 * sv[0] {
-            warnings.push(format!(
-                "σ{n} = {:.3e} is at the rounding level of σ1 = {:.3e}: the data do not show {n} states",
-                sv[n - 1],
-                sv[0]
-            ));
+            warnings.push(Warning::OrderAtRoundingLevel { order: n, sigma_n: sv[n - 1], sigma_1: sv[0] });
         }
 
         let gamma = proj.observability(n);
@@ -975,19 +1122,14 @@ impl Identification {
         };
         if let Some(a_reflected) = reflection {
             let moved = moved_poles(&poles, &system::eigenvalues(&a_reflected)?);
-            warnings.push(format!(
-                "A was unstable; its unstable poles were reflected into the unit circle (z → 1/z̄), the others kept: {moved}; \
-                 B, D and x0 were then estimated by simulation-error least squares"
-            ));
+            warnings.push(Warning::UnstablePolesReflected { moved });
             ac.a = a_reflected;
             stable_enforced = true;
             reflected = true;
         } else if mend {
             let st = system::a_c_from_observability(gamma.as_ref(), l, true)?;
             let moved = moved_poles(&poles, &system::eigenvalues(&st.a)?);
-            warnings.push(format!(
-                "A was unstable; the stable solution of Γ_f A = [Γ_↓; 0] moved the poles: {moved}"
-            ));
+            warnings.push(Warning::UnstablePolesShifted { moved });
             ac = st;
             stable_enforced = true;
         }
@@ -1017,11 +1159,11 @@ impl Identification {
                 let fit = system::simulation_least_squares(exps, &a, &c, m, self.feedthrough)?;
                 (fit.b, fit.d, fit.x0, Vec::new(), fit.condition)
             }
-            (_, Some(exps)) => {
+            (_, Some(exps)) if self.initial_state => {
                 let (x0, conds) = system::initial_states(exps, &a, &states.b, &c, &states.d)?;
                 (states.b.clone(), states.d.clone(), x0, conds, states.condition)
             }
-            (_, None) => (states.b.clone(), states.d.clone(), Vec::new(), Vec::new(), states.condition),
+            (_, _) => (states.b.clone(), states.d.clone(), Vec::new(), Vec::new(), states.condition),
         };
 
         // Noise covariances from the residuals of the state equations.
@@ -1039,7 +1181,7 @@ impl Identification {
                 (Some(kf.gain), text)
             }
             Err(e) => {
-                warnings.push(format!("no Kalman gain: {e}"));
+                warnings.push(Warning::NoKalmanGain { reason: e.to_string() });
                 (
                     None,
                     format!(
@@ -1096,6 +1238,7 @@ impl Identification {
             method: self.method,
             method_reason: None,
             explanation,
+            offsets: None,
         })
     }
 }

@@ -454,8 +454,7 @@ pub fn initial_states(
             }
             std::mem::swap(&mut x, &mut xn);
             cak = &cak * a;
-            let growth = cak.norm_l2() / cnorm;
-            if !(1e-12..=1e6).contains(&growth) {
+            if !row_informs(&cak, cnorm) {
                 break;
             }
         }
@@ -464,6 +463,26 @@ pub fn initial_states(
         conditions.push(sol.condition);
     }
     Ok((states, conditions))
+}
+
+/// Whether the regressor row `C Aᵗ` still informs the initial-state fit: `1e-12 ≤ ‖C Aᵗ‖/‖C‖ ≤ 1e6`.
+fn row_informs(cak: &Mat<f64>, cnorm: f64) -> bool {
+    (1e-12..=1e6).contains(&(cak.norm_l2() / cnorm))
+}
+
+/// The number of samples [`initial_states`] uses of a record longer than `cap`: up to the first
+/// `t` whose row `C Aᵗ⁺¹` no longer informs the fit, plus one; `cap + 1` when that is beyond `cap`
+/// (a streamed record keeps only these samples for `x0`).
+pub fn initial_state_window(a: &Mat<f64>, c: &Mat<f64>, cap: usize) -> usize {
+    let cnorm = c.norm_l2().max(f64::MIN_POSITIVE);
+    let mut cak = c.clone();
+    for t in 0..=cap {
+        cak = &cak * a;
+        if !row_informs(&cak, cnorm) {
+            return t + 1;
+        }
+    }
+    cap + 1
 }
 
 /// Solves normal equations `N θ = r` after Jacobi scaling, reporting `√cond(N)` (the condition of

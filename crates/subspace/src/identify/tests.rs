@@ -565,8 +565,9 @@ fn an_unstable_estimate_is_made_stable_with_a_warning() {
     let id = Identification::builder().horizon(5).order(Order::Fixed(2)).stable(true).build().unwrap();
     let id = id.run(std::slice::from_ref(&e), 1.0).unwrap();
     assert!(id.system.is_stable().unwrap());
-    let w = id.warnings.join(" ");
-    assert!(w.contains("1.0200") && w.contains("reflected"), "{w}");
+    let w: Vec<String> = id.warnings.iter().map(Warning::to_string).collect();
+    assert!(matches!(id.warnings[..], [Warning::UnstablePolesReflected { .. }]), "{w:?}");
+    assert!(w[0].contains("1.0200") && w[0].contains("reflected"), "{w:?}");
     assert!(id.explanation.stable_enforced);
     // Only the unstable pole moved, to 1/1.02; the one at 0.5 is kept.
     let mut p: Vec<f64> = system::eigenvalues(id.system.a()).unwrap().iter().map(|z| z.re).collect();
@@ -580,7 +581,12 @@ fn an_unstable_estimate_is_made_stable_with_a_warning() {
     let st = Identification::builder().horizon(5).order(Order::Fixed(2)).stable(true).build().unwrap();
     let st = st.run_accumulated(&acc, 1.0).unwrap();
     assert!(st.system.is_stable().unwrap());
-    assert!(st.warnings.join(" ").contains("moved the poles"), "{:?}", st.warnings);
+    assert!(
+        st.warnings.iter().any(|w| matches!(w, Warning::UnstablePolesShifted { .. })
+            && w.to_string().contains("moved the poles")),
+        "{:?}",
+        st.warnings
+    );
 }
 
 #[test]

@@ -17,6 +17,13 @@
 //!
 //! A model validated on its own noise-free output scores 100 % and leaves residuals that are zero
 //! to rounding; the residual tests then report `negligible_signal` and pass.
+//!
+//! A model that carries an operating point ([`lti::Offsets`], from detrending before
+//! identification) relates deviations from it: its trends are removed from the data first, the
+//! fits and residuals are those of the deviations, and the simulated and predicted outputs of the
+//! report have the output trend added back, in the units of the logged record. Validating the raw
+//! record then scores what validating the detrended estimation record scores. Data that were
+//! detrended already must be validated with a model without offsets.
 
 pub mod correlation;
 mod initial_state;
@@ -213,7 +220,18 @@ pub fn validate(model: &lti::Model, exps: &[Experiment]) -> Result<ValidationRep
     let p = sys.n_outputs();
     let name = |i: usize| model.outputs.get(i).cloned().unwrap_or_else(|| format!("y{}", i + 1));
     let mut experiments = Vec::with_capacity(exps.len());
-    for exp in exps {
+    let dt = sys.dt().unwrap_or(1.0);
+    for logged in exps {
+        let deviations;
+        let exp = match &model.offsets {
+            Some(off) => {
+                let mut e = logged.clone();
+                off.remove(&mut e.u, &mut e.y, dt);
+                deviations = e;
+                &deviations
+            }
+            None => logged,
+        };
         let x0 = estimate_initial_state(sys, exp)?;
         let simulated = sys.simulate(&exp.u, Some(&x0))?;
         let (predicted, predictor_x0) = match &pred_sys {
@@ -248,6 +266,13 @@ pub fn validate(model: &lti::Model, exps: &[Experiment]) -> Result<ValidationRep
                 residual_autocorrelation,
                 input_residual_cross_correlation,
             });
+        }
+        let (mut simulated, mut predicted) = (simulated, predicted);
+        if let Some(off) = &model.offsets {
+            off.add_to_outputs(&mut simulated, dt);
+            if let Some(p) = predicted.as_mut() {
+                off.add_to_outputs(p, dt);
+            }
         }
         experiments.push(ExperimentValidation {
             source: exp.source.clone(),
