@@ -410,3 +410,67 @@ fn detrending_offsets_travel_with_the_model() {
     ok(&show, "show");
     assert!(stdout(&show).contains("operating point"), "{}", stdout(&show));
 }
+
+/// N4SID against MOESP on every DaISy set in data/, on the literature's splits, with the default
+/// order rule: both stable, and N4SID's validation fit within 10 points of MOESP's (the account
+/// of the fixed-order gaps is in `subspace::identify::weights`).
+#[test]
+fn n4sid_is_stable_and_close_to_moesp_on_the_daisy_sets() {
+    let s = Scratch::new("first-try-n4sid");
+    let daisy = repo_root().join("data/daisy");
+    let cases = [
+        ("dryer.dat", "1", "2", "15", "1:1000", "1:1000"),
+        ("CD_player_arm.dat", "1,2", "3,4", "15", "1:1024", "1025:2048"),
+        ("glassfurnace.dat", "2,3,4", "5,6,7,8,9,10", "10", "1:900", "901:1247"),
+        ("evaporator.dat", "1,2,3", "4,5,6", "10", "1:3300", "3301:6305"),
+        ("robot_arm.dat", "1", "2", "20", "1:800", "801:1024"),
+    ];
+    for (file, inp, out, horizon, est, val) in cases {
+        let path = daisy.join(file);
+        let p = path.to_str().unwrap();
+        let mut fits = Vec::new();
+        for method in ["moesp", "n4sid"] {
+            let id = run(
+                s.path(),
+                &[
+                    "identify",
+                    p,
+                    "--input",
+                    inp,
+                    "--output",
+                    out,
+                    "--fs",
+                    "1",
+                    "--horizon",
+                    horizon,
+                    "--range",
+                    est,
+                    "--method",
+                    method,
+                    "--out",
+                    "m.json",
+                    "--json",
+                ],
+            );
+            ok(&id, "identify");
+            assert_eq!(json_of(&id)["stable"], true, "{file} {method}: {}", stdout(&id));
+            let v = run(
+                s.path(),
+                &[
+                    "validate", "m.json", p, "--input", inp, "--output", out, "--fs", "1", "--range", val,
+                    "--json",
+                ],
+            );
+            ok(&v, "validate");
+            let v = json_of(&v);
+            let per_output: Vec<f64> = v["experiments"][0]["outputs"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|o| o["simulation_fit_percent"].as_f64().unwrap())
+                .collect();
+            fits.push(per_output.iter().sum::<f64>() / per_output.len() as f64);
+        }
+        assert!(fits[1] > fits[0] - 10.0, "{file}: N4SID {:.1} % against MOESP {:.1} %", fits[1], fits[0]);
+    }
+}

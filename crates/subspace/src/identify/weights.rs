@@ -31,6 +31,35 @@
 //! For MOESP the matrix is SLICOT IB01ND's `[R_24; R_34]ᵀ`, so the singular values are SLICOT's.
 //! For CVA they are the canonical correlations between future outputs and the past (both with
 //! the future inputs removed), numbers in `[0, 1]`. In every case `Γ_f = W1⁻¹ U₁ S₁^{1/2}`.
+//!
+//! # N4SID against the textbook, and where it trails MOESP
+//!
+//! Step by step against Van Overschee & De Moor (1996), ch. 4: the oblique projection
+//! `O_i = Y_f /_{U_f} W_p` is `L32 L22⁺ [L21 L22] [Q1; Q2]ᵀ` (their eq. 4.23 with the LQ factor of
+//! §6.1), and since `Q` is orthonormal the SVD of `O_i` is that of `[L32 L22⁺ L21, L32 L22⁺ L22]`,
+//! which is what is decomposed here (`W1 = W2 = I`, their Table 4.1 row "N4SID"). `Γ_f = U₁ S₁^{1/2}`
+//! (eq. 4.28), and `A, C` and `B, D` then follow their robust Algorithm 3 (Fig. 4.8): `A, C` from
+//! the shift of `Γ_f`, `B, D` by the structured least squares on the state sequences, the same
+//! route as SLICOT's MOESP. On the DaISy sets in `data/`, on the literature's splits, with
+//! `--order auto` both weightings give stable models and N4SID's validation fit is within 10 points
+//! of MOESP's (dryer 88.8 against 86.9 %, CD player 76.8/73.7, glass furnace 70.5/67.7, evaporator
+//! 53.6/46.2, robot arm 95.4/95.8; `tests/first_try.rs` checks it). At a fixed, too-low order two
+//! gaps remain, and they have different causes:
+//!
+//! - **`B, D`** (CD player arm at order 4: 13 and −91 % against 56 and 72 %). `A, C` are sound —
+//!   with `B, D` by simulation error (`--bd simulation-error`) N4SID scores 65/74 against 66/75 —
+//!   but the structured least squares builds its regressors from `Γ_f`'s block rows rather than
+//!   from powers of `A`, and an unweighted `Γ_f` of an under-modelled system is far from shift
+//!   invariant. `--bd simulation-error` closes this gap on every set.
+//! - **`A, C`** (robot arm at orders 2 and 4: 9 and 74 % against 73 and 95 %, with simulation-error
+//!   `B, D`). Its input is a periodic sine sweep: the input block `[U_f; U_p]` has condition number
+//!   1.7·10⁶ at horizon 20, so `L22⁺` amplifies the directions of the past that the future inputs
+//!   almost explain, and the unweighted projection spends its leading singular vectors on them.
+//!   At order 4 it misses the 0.058 cycles/sample mode and puts two real poles there. MOESP's
+//!   `W2 = Π_{U_f⊥}` drops exactly that part (it decomposes `L32`, not `L32 L22⁺ L21`). This is
+//!   the known sensitivity of the unweighted oblique projection to coloured inputs (Chiuso and
+//!   Picci 2004), not an error of the implementation; at the order `--order auto` picks (7) the
+//!   gap is gone.
 
 use super::hankel::RFactor;
 use super::linalg::{block, lstsq};
