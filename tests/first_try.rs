@@ -327,7 +327,7 @@ fn help_states_the_defaults() {
     let h = run(s.path(), &["identify", "--help"]);
     ok(&h, "identify --help");
     let text = stdout(&h);
-    assert!(text.contains("max(10, n + 2)"), "{text}");
+    assert!(text.contains("max(10, ceil(n/l) + 2)"), "{text}");
     assert!(text.contains("[default: auto]"), "{text}");
 }
 

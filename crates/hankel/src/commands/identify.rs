@@ -94,8 +94,9 @@ pub struct Args {
     /// Largest order `auto` or `gap` may choose (default: l(f-1), the most the horizon allows).
     #[arg(long, value_name = "N")]
     pub order_max: Option<usize>,
-    /// Past and future horizon s in samples, the block rows of the Hankel matrices (default:
-    /// max(10, n + 2) for --order n, max(10, N + 2) with --order-max N, else 10).
+    /// Past and future horizon s in samples, the block rows of the Hankel matrices (default, with
+    /// l outputs: max(10, ceil(n/l) + 2) for --order n or --order-max n, else 10; less when the
+    /// shortest record cannot support it). Range 1 to what memory allows.
     #[arg(long, value_name = "S")]
     pub horizon: Option<usize>,
     /// Weighting of the projection. `auto` (the default) identifies with MOESP and with PI-MOESP on

@@ -64,6 +64,18 @@ pub struct Experiment {
 }
 
 impl Experiment {
+    /// An experiment from its inputs (`N × m`) and outputs (`N × l`), one row per sample; `source`
+    /// names it in messages.
+    pub fn new(u: Mat<f64>, y: Mat<f64>, source: impl Into<String>) -> Self {
+        Self { u, y, source: source.into() }
+    }
+
+    /// A single-input single-output experiment from two slices of samples (of equal length; the
+    /// identification checks it).
+    pub fn siso(u: &[f64], y: &[f64], source: impl Into<String>) -> Self {
+        Self::new(Mat::from_fn(u.len(), 1, |k, _| u[k]), Mat::from_fn(y.len(), 1, |k, _| y[k]), source)
+    }
+
     /// The number of samples `N`.
     pub fn n_samples(&self) -> usize {
         self.y.nrows()

@@ -229,6 +229,25 @@ impl serde::Serialize for Warning {
     }
 }
 
+/// The default horizon (see [`IdentificationBuilder::horizon`]).
+fn default_horizon(order: &Order, m: usize, l: usize, shortest: Option<usize>) -> usize {
+    let l = l.max(1);
+    let least = |n: usize| n.div_ceil(l) + 1;
+    let (s, need) = match order {
+        Order::Fixed(n) | Order::Auto { max: Some(n) } | Order::LargestGap { max: Some(n) } => {
+            ((n.div_ceil(l) + 2).max(10), least(*n).max(2))
+        }
+        Order::Auto { max: None } | Order::LargestGap { max: None } => (10, 2),
+    };
+    match shortest {
+        Some(n_samples) => {
+            let supported = (n_samples + 1) / (2 * (m + l + 1));
+            s.min(supported.max(need))
+        }
+        None => s,
+    }
+}
+
 /// An output that is zero in every sample of every experiment carries no information about the
 /// system: [`IdentifyError::ZeroOutput`] naming it (`peaks`: the largest |sample| of each output,
 /// after detrending `how`).
@@ -354,8 +373,13 @@ impl IdentificationBuilder {
         self.settings.auto_method = true;
         self
     }
-    /// Equal past and future horizons `s` (SLICOT's NOBR). Without it: `max(10, n + 2)` for a fixed
-    /// order `n`, `max(10, max + 2)` for an automatic order with a maximum, else 10.
+    /// Equal past and future horizons `s` (SLICOT's NOBR). Without it, from the order and the
+    /// channels: `max(10, ⌈n/l⌉ + 2)` for a fixed order `n` (or an automatic order with maximum
+    /// `n`), else 10; `A` from the shift of `Γ_f` needs `n ≤ l(f − 1)`, so `l` outputs need only
+    /// `⌈n/l⌉ + 1` block rows, and the correlation matrix has `2(m+l)s` rows, so a horizon sized
+    /// for one output would cost a wide MIMO record `(m+l)²` times the memory for nothing. When
+    /// the shortest record is known and too short for that `s`, the largest `s` it supports
+    /// (`N ≥ 2s(m+l+1) − 1`) is used instead, down to the least the order needs.
     pub fn horizon(mut self, s: usize) -> Self {
         self.settings.horizons = Some((s, s));
         self
@@ -628,15 +652,13 @@ impl fmt::Display for Explanation {
 }
 
 impl Identification {
-    fn resolve_horizons(&self) -> (usize, usize) {
+    /// The horizons: as set, or the default rule of [`IdentificationBuilder::horizon`] for `m`
+    /// inputs, `l` outputs and (when known) the shortest record of `shortest` samples.
+    fn resolve_horizons(&self, m: usize, l: usize, shortest: Option<usize>) -> (usize, usize) {
         if let Some(h) = self.horizons {
             return h;
         }
-        let s = match self.order {
-            Order::Fixed(n) => (n + 2).max(10),
-            Order::Auto { max: Some(n) } | Order::LargestGap { max: Some(n) } => (n + 2).max(10),
-            Order::Auto { max: None } | Order::LargestGap { max: None } => 10,
-        };
+        let s = default_horizon(&self.order, m, l, shortest);
         (s, s)
     }
 
@@ -744,7 +766,8 @@ impl Identification {
             return Err(IdentifyError::InvalidData("no output columns".into()));
         }
         check_dt(dt)?;
-        let (past, future) = self.resolve_horizons();
+        let shortest = experiments.iter().map(|e| e.u.nrows()).min();
+        let (past, future) = self.resolve_horizons(m, l, shortest);
         let need = (m + l + 1) * (past + future) - 1;
         for (i, e) in experiments.iter().enumerate() {
             hankel::check_experiment(e, m, l, i)?;

@@ -151,7 +151,8 @@ impl Identification {
         let how = self.detrend;
         let (m, l) = (opts.inputs.len(), opts.outputs.len());
         let p = m + l;
-        let (past, future) = self.resolve_horizons();
+        // The record lengths are not known before the first pass: the rule of the channels alone.
+        let (past, future) = self.resolve_horizons(m, l, None);
         let need = (m + l + 1) * (past + future) - 1;
         let mut acc = CorrelationAccumulator::new(m, l, past, future)?;
         let mut trends = Vec::with_capacity(files.len());

@@ -770,3 +770,20 @@ fn n4sid_b_d_work_on_a_streamed_record() {
     let (rs, rw) = (streamed.noise_covariance.unwrap().r[(0, 0)], whole.noise_covariance.unwrap().r[(0, 0)]);
     assert!((rs - rw).abs() < 1e-12, "Ry {rs} vs {rw}");
 }
+
+#[test]
+fn the_default_horizon_follows_the_order_the_outputs_and_the_record() {
+    let s = |order: Order, m, l, n| default_horizon(&order, m, l, n);
+    // One output: n + 2 block rows, at least 10 (the paper's order 48 gets 50).
+    assert_eq!(s(Order::Fixed(48), 1, 1, None), 50);
+    assert_eq!(s(Order::Fixed(4), 1, 1, None), 10);
+    assert_eq!(s(Order::Auto { max: Some(20) }, 1, 1, None), 22);
+    assert_eq!(s(Order::Auto { max: None }, 1, 1, None), 10);
+    // Fifty outputs need only ⌈20/50⌉ + 1 block rows for order 20: the floor of 10 applies.
+    assert_eq!(s(Order::Fixed(20), 50, 50, None), 10);
+    assert_eq!(s(Order::Fixed(120), 2, 4, None), 32);
+    // A short record: the largest s with N ≥ 2s(m+l+1) − 1, but never below what the order needs.
+    assert_eq!(s(Order::Fixed(4), 1, 1, Some(50)), 8);
+    assert_eq!(s(Order::Fixed(4), 1, 1, Some(10)), 5);
+    assert_eq!(s(Order::Fixed(48), 1, 1, Some(100_000)), 50);
+}
