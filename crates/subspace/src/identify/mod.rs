@@ -96,6 +96,7 @@ pub use order::OrderCandidate;
 use std::fmt;
 pub use stream::{ReadPath, StreamError, Streamed, X0_MAX_SAMPLES};
 use thiserror::Error;
+use system::BdProblem;
 use weights::Blocks;
 
 /// What can go wrong in identification. Each message says what the data or settings cannot support.
@@ -652,9 +653,19 @@ impl fmt::Display for Explanation {
 }
 
 impl Identification {
-    /// The horizons: as set, or the default rule of [`IdentificationBuilder::horizon`] for `m`
-    /// inputs, `l` outputs and (when known) the shortest record of `shortest` samples.
-    fn resolve_horizons(&self, m: usize, l: usize, shortest: Option<usize>) -> (usize, usize) {
+    /// `B, D` (and the state-equation residuals) by the settings' method from the R factor; the
+    /// simulation-error estimate starts from these too.
+    fn b_d(&self, problem: &BdProblem<'_>) -> Result<system::BdEstimate, IdentifyError> {
+        match self.bd_method {
+            BdMethod::N4sid => system::b_d_n4sid(problem),
+            BdMethod::States | BdMethod::SimulationError => system::b_d_from_states(problem),
+        }
+    }
+
+    /// The past and future horizons these settings use: as set, or the default rule of
+    /// [`IdentificationBuilder::horizon`] for `m` inputs, `l` outputs and (when known) the shortest
+    /// record of `shortest` samples. Callers that size memory before running use it.
+    pub fn horizons_for(&self, m: usize, l: usize, shortest: Option<usize>) -> (usize, usize) {
         if let Some(h) = self.horizons {
             return h;
         }
@@ -767,7 +778,7 @@ impl Identification {
         }
         check_dt(dt)?;
         let shortest = experiments.iter().map(|e| e.u.nrows()).min();
-        let (past, future) = self.resolve_horizons(m, l, shortest);
+        let (past, future) = self.horizons_for(m, l, shortest);
         let need = (m + l + 1) * (past + future) - 1;
         for (i, e) in experiments.iter().enumerate() {
             hankel::check_experiment(e, m, l, i)?;
@@ -947,21 +958,16 @@ impl Identification {
                     .map_err(|e| IdentifyError::Numerical(e.to_string()))?;
                 return Ok((rho, Some(held_out_fit(&sys, held_out)?)));
             }
-            let bd = match self.bd_method {
-                BdMethod::N4sid => {
-                    system::b_d_n4sid(rf, blocks, gamma.as_ref(), &ac.a, &ac.c, m, self.feedthrough, samples)?
-                }
-                _ => system::b_d_from_states(
-                    rf,
-                    blocks,
-                    gamma.as_ref(),
-                    &ac.a,
-                    &ac.c,
-                    m,
-                    self.feedthrough,
-                    samples,
-                )?,
-            };
+            let bd = self.b_d(&BdProblem {
+                rf,
+                blocks,
+                gamma: gamma.as_ref(),
+                a: &ac.a,
+                c: &ac.c,
+                m,
+                feedthrough: self.feedthrough,
+                samples,
+            })?;
             let sys = StateSpace::discrete(ac.a, bd.b, ac.c, bd.d, dt)
                 .map_err(|e| IdentifyError::Numerical(e.to_string()))?;
             Ok((rho, Some(held_out_fit(&sys, held_out)?)))
@@ -1161,21 +1167,16 @@ impl Identification {
         // B, D and the residual covariances from the R factor: the structured least squares on
         // the given basis (States, also the covariances for SimulationError) or IB01PD's N4SID
         // branch (N4sid), which also gives its own covariances.
-        let states = match self.bd_method {
-            BdMethod::N4sid => {
-                system::b_d_n4sid(rf, blocks, gamma.as_ref(), &a, &c, m, self.feedthrough, total_samples)?
-            }
-            _ => system::b_d_from_states(
-                rf,
-                blocks,
-                gamma.as_ref(),
-                &a,
-                &c,
-                m,
-                self.feedthrough,
-                total_samples,
-            )?,
-        };
+        let states = self.b_d(&BdProblem {
+            rf,
+            blocks,
+            gamma: gamma.as_ref(),
+            a: &a,
+            c: &c,
+            m,
+            feedthrough: self.feedthrough,
+            samples: total_samples,
+        })?;
         let bd_method = if reflected { BdMethod::SimulationError } else { self.bd_method };
         let (b, d, x0, x0_conditions, bd_condition) = match (bd_method, data) {
             (BdMethod::SimulationError, Some(exps)) => {

@@ -152,7 +152,7 @@ impl Identification {
         let (m, l) = (opts.inputs.len(), opts.outputs.len());
         let p = m + l;
         // The record lengths are not known before the first pass: the rule of the channels alone.
-        let (past, future) = self.resolve_horizons(m, l, None);
+        let (past, future) = self.horizons_for(m, l, None);
         let need = (m + l + 1) * (past + future) - 1;
         let mut acc = CorrelationAccumulator::new(m, l, past, future)?;
         let mut trends = Vec::with_capacity(files.len());

@@ -73,6 +73,29 @@ fn toeplitz(a: &Mat<f64>, b: &Mat<f64>, c: &Mat<f64>, d: &Mat<f64>, f: usize) ->
     h
 }
 
+/// What both `B, D` estimates take: the R factor and its block sizes, the observability matrix
+/// from the SVD, the `A, C` found from it, the input count, whether `D` is estimated, and the
+/// samples behind the R factor (for the covariances `ρρᵀ/N`).
+#[derive(Clone, Copy)]
+pub struct BdProblem<'a> {
+    /// The R factor of the data.
+    pub rf: &'a RFactor,
+    /// Its block sizes.
+    pub blocks: Blocks,
+    /// `Γ_f` from the SVD (`l f × n`).
+    pub gamma: MatRef<'a, f64>,
+    /// `A` (`n × n`).
+    pub a: &'a Mat<f64>,
+    /// `C` (`l × n`).
+    pub c: &'a Mat<f64>,
+    /// Inputs `m`.
+    pub m: usize,
+    /// Whether `D` is estimated (`false`: `D = 0`).
+    pub feedthrough: bool,
+    /// Samples over all experiments.
+    pub samples: usize,
+}
+
 /// `B, D` (and the residual covariances) given `A, C, Γ_f` from the state-sequence equation of
 /// Van Overschee & De Moor (N4SID, as SLICOT IB01PD with METH='N'):
 ///
@@ -85,16 +108,8 @@ fn toeplitz(a: &Mat<f64>, b: &Mat<f64>, c: &Mat<f64>, d: &Mat<f64>, f: usize) ->
 /// and `𝒦` is linear in `(B, D)`. On `L` the projections are truncations: `Z_i` keeps the first `k`
 /// coordinates of the `Y_f` rows, `Z_{i+1}` the first `k + l` of the `Y_f⁻` rows.
 #[allow(clippy::too_many_arguments)]
-pub fn b_d_from_states(
-    rf: &RFactor,
-    blocks: Blocks,
-    gamma: MatRef<'_, f64>,
-    a: &Mat<f64>,
-    c: &Mat<f64>,
-    m: usize,
-    feedthrough: bool,
-    samples: usize,
-) -> Result<BdEstimate, IdentifyError> {
+pub fn b_d_from_states(problem: &BdProblem<'_>) -> Result<BdEstimate, IdentifyError> {
+    let BdProblem { rf, blocks, gamma, a, c, m, feedthrough, samples } = *problem;
     let lo = rf.lower.as_ref();
     let (mf, k, lf, total) = (blocks.mf, blocks.k(), blocks.lf, blocks.total());
     let (n, l) = (a.nrows(), c.nrows());
@@ -243,16 +258,8 @@ pub fn b_d_from_states(
 /// Without feedthrough the `D` columns are dropped (`D = 0` exactly), where SLICOT would solve
 /// for both and discard `D`.
 #[allow(clippy::too_many_arguments)]
-pub fn b_d_n4sid(
-    rf: &RFactor,
-    blocks: Blocks,
-    gamma: MatRef<'_, f64>,
-    a: &Mat<f64>,
-    c: &Mat<f64>,
-    m: usize,
-    feedthrough: bool,
-    samples: usize,
-) -> Result<BdEstimate, IdentifyError> {
+pub fn b_d_n4sid(problem: &BdProblem<'_>) -> Result<BdEstimate, IdentifyError> {
+    let BdProblem { rf, blocks, gamma, a, c, m, feedthrough, samples } = *problem;
     let lo = rf.lower.as_ref();
     let (mf, k, lf) = (blocks.mf, blocks.k(), blocks.lf);
     let (n, l) = (a.nrows(), c.nrows());
