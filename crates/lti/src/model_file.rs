@@ -217,6 +217,24 @@ impl Model {
         Ok(Self { system, kalman_gain, noise_covariance, x0, inputs, outputs, label, provenance })
     }
 
+    /// The band of frequencies (Hz) that the model's identification data excited, as `identify`
+    /// records it in the provenance (`excited_band_hz`: `low`, `high`), found through the
+    /// `source` of models made from it by `reduce` or `convert`; `None` when no valid band is
+    /// recorded.
+    pub fn excited_band_hz(&self) -> Option<(f64, f64)> {
+        let mut p = &self.provenance;
+        for _ in 0..32 {
+            if let Some(band) = p.get("excited_band_hz") {
+                let low = band.get("low")?.as_f64()?;
+                let high = band.get("high")?.as_f64()?;
+                return (low.is_finite() && high.is_finite() && 0.0 <= low && low < high)
+                    .then_some((low, high));
+            }
+            p = p.get("source")?.get("provenance")?;
+        }
+        None
+    }
+
     /// The model as pretty-printed JSON in the `hankel-model/1` format (numbers round-trip exactly).
     pub fn to_json_string(&self) -> String {
         let s = &self.system;

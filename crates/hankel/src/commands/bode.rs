@@ -243,7 +243,7 @@ pub fn run(args: &Args) -> CliResult<()> {
                 }
                 // Beyond the band its identification data excited a model was fitted to noise:
                 // its peaks there are said to be unsupported rather than called resonances.
-                let band = super::excited_band(&m.model.provenance);
+                let band = super::excited_band(&m.model);
                 let supported = |f: f64| band.is_none_or(|(low, high)| f >= low && f <= high);
                 for pk in &peaks {
                     if supported(pk.freq_hz) {

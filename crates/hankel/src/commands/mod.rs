@@ -99,17 +99,8 @@ pub fn provenance(argv: &[String], extra: serde_json::Value) -> serde_json::Valu
 /// The band of frequencies (Hz) that a model's identification data excited, as `identify`
 /// records it in the provenance (`excited_band_hz`), found through the `source` of models made
 /// from it by `reduce` or `convert`.
-pub fn excited_band(provenance: &serde_json::Value) -> Option<(f64, f64)> {
-    let mut p = provenance;
-    for _ in 0..32 {
-        if let Some(band) = p.get("excited_band_hz") {
-            let low = band.get("low")?.as_f64()?;
-            let high = band.get("high")?.as_f64()?;
-            return (low.is_finite() && high.is_finite() && 0.0 <= low && low < high).then_some((low, high));
-        }
-        p = p.get("source")?.get("provenance")?;
-    }
-    None
+pub fn excited_band(model: &Model) -> Option<(f64, f64)> {
+    model.excited_band_hz()
 }
 
 /// Loads a physical parameter set (`--params FILE`: its `"physical"` member, or a flapper preset

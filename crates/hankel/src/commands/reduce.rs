@@ -332,7 +332,7 @@ fn chosen_band(flag: &str, model: &Model, sys: &StateSpace) -> CliResult<Option<
     let top = sys.dt().map_or(f64::INFINITY, |dt| 0.5 / dt);
     match flag.trim() {
         "all" => Ok(None),
-        "auto" => Ok(super::excited_band(&model.provenance).and_then(|(low, high)| {
+        "auto" => Ok(super::excited_band(model).and_then(|(low, high)| {
             let whole = low <= 0.01 * top && high >= 0.99 * top;
             (!whole).then(|| {
                 (
