@@ -86,6 +86,9 @@ class Model:
     def explanation(self) -> Optional[str]:
         """The step-by-step trace of the identification that made the model."""
     @property
+    def compute_seconds(self) -> Optional[float]:
+        """Seconds the library computed the identification that made the model (GIL released)."""
+    @property
     def provenance(self) -> Dict[str, Any]: ...
     def poles(self) -> npt.NDArray[np.complex128]:
         """The eigenvalues of A (z for discrete, s for continuous)."""

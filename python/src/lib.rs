@@ -294,6 +294,7 @@ fn identify<'py>(
         }
     }
     let exps = &data.list;
+    let started = std::time::Instant::now();
     let (id, refined, band) = py
         .detach(|| -> Result<_, String> {
             let id = settings.run(exps, dt).map_err(|e: IdentifyError| e.to_string())?;
@@ -309,6 +310,7 @@ fn identify<'py>(
             Ok((id, refined, subspace::spectrum::excited_band(exps, dt)))
         })
         .map_err(hankel_error)?;
+    let compute_seconds = started.elapsed().as_secs_f64();
 
     let mut model = id.model();
     if let Some(r) = &refined {
@@ -377,6 +379,7 @@ fn identify<'py>(
     }));
     let mut out = PyModel::new(model);
     out.explanation = Some(id.explanation.to_string());
+    out.compute_seconds = Some(compute_seconds);
     Ok(out)
 }
 

@@ -19,11 +19,13 @@ pub struct PyModel {
     pub model: Model,
     /// The step-by-step trace of the identification that made it (not stored in the file).
     pub explanation: Option<String>,
+    /// Seconds the library computed for the call that made it, with the GIL released (not stored).
+    pub compute_seconds: Option<f64>,
 }
 
 impl PyModel {
     pub fn new(model: Model) -> Self {
-        PyModel { model, explanation: None }
+        PyModel { model, explanation: None, compute_seconds: None }
     }
 
     fn sys(&self) -> &StateSpace {
@@ -249,6 +251,13 @@ impl PyModel {
     #[getter]
     fn explanation(&self) -> Option<String> {
         self.explanation.clone()
+    }
+    /// The seconds the library spent computing the identification that made this model (the GIL
+    /// released; without checking and copying the arrays); None for other models. The call's
+    /// wall time minus this is what the Python layer cost.
+    #[getter]
+    fn compute_seconds(&self) -> Option<f64> {
+        self.compute_seconds
     }
     /// The model file's provenance record as a dict (command, version, settings, data).
     #[getter]
