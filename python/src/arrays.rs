@@ -95,6 +95,20 @@ pub fn signal<'py>(py: Python<'py>, obj: &Bound<'py, PyAny>, name: &str) -> PyRe
         .map_err(|e| hankel_error(format!("{name}: the array cannot be read ({e}); pass a copy")))?;
     let view = ro.as_array();
     let shape = view.shape().to_vec();
+    // The common case, a C-contiguous (N,) array: one copy of the buffer, one vectorisable scan.
+    if let (1, Ok(slice)) = (shape.len(), ro.as_slice())
+        && !slice.is_empty()
+    {
+        if let Some(i) = slice.iter().position(|v| !v.is_finite()) {
+            return Err(hankel_error(format!(
+                "{name}[{i}] is {}: every sample must be a finite number",
+                slice[i]
+            )));
+        }
+        let mut mat = Mat::<f64>::zeros(slice.len(), 1);
+        mat.col_as_slice_mut(0).copy_from_slice(slice);
+        return Ok(Signal { mat, one_d: true });
+    }
     let (view2, one_d) = match shape.len() {
         1 => {
             let v1 = view.into_dimensionality::<Ix1>().map_err(|e| hankel_error(format!("{name}: {e}")))?;

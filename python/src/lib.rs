@@ -266,10 +266,16 @@ fn identify<'py>(
     let (m, l) = (data.list[0].n_inputs(), data.list[0].n_outputs());
     let inputs = names(inputs, m, "inputs")?;
     let outputs = names(outputs, l, "outputs")?;
-    if let Some(s) = horizon {
-        let p = 2.0 * s as f64 * (m + l) as f64;
-        check_memory(&format!("horizon {s} with {m} input(s) and {l} output(s)"), 24.0 * p * p)?;
-    }
+    // The horizon the library will use (its documented default when none is given) sizes the
+    // correlation matrix, p × p with p = 2 s (m + l), its R factor and a copy: about 24 p² bytes.
+    let s = horizon.unwrap_or(match order {
+        Order::Fixed(n) | Order::Auto { max: Some(n) } | Order::LargestGap { max: Some(n) } => {
+            (n + 2).max(10)
+        }
+        _ => 10,
+    });
+    let p = 2.0 * s as f64 * (m + l) as f64;
+    check_memory(&format!("horizon {s} with {m} input(s) and {l} output(s)"), 24.0 * p * p)?;
 
     let mut builder = Identification::builder().method(method_fixed);
     if auto_method {

@@ -162,6 +162,7 @@ def test_bad_settings(dryer):
         (dict(horizon=1), "horizon: expected at least 2"),
         (dict(order=600), "samples, but at least"),
         (dict(horizon=10**7), "memory"),
+        (dict(order=10**5), "memory"),  # the default horizon n + 2 sizes the correlation matrix
     ]:
         with pytest.raises(hankel.HankelError, match=match):
             hankel.identify(u, y, DT, **kwargs)
