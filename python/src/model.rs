@@ -287,8 +287,8 @@ impl PyModel {
     }
 
     /// freqresp(f_hz) -> complex ndarray (l, m, len(f_hz)): G(e^{j2πf·dt}) for a discrete model,
-    /// G(j2πf) for a continuous one, at the frequencies f_hz (Hz; finite, non-negative, and below
-    /// Nyquist for a discrete model).
+    /// G(j2πf) for a continuous one, at the frequencies f_hz (Hz, finite and non-negative; a
+    /// discrete model's response repeats beyond its Nyquist frequency 1/(2 dt)).
     fn freqresp<'py>(
         &self,
         py: Python<'py>,

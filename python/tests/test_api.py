@@ -187,6 +187,8 @@ def test_bad_arguments_of_model_methods(model, dryer):
         model.simulate(u, x0=np.zeros(3))
     with pytest.raises(hankel.HankelError, match=r"f_hz\[1\] is NaN"):
         model.freqresp([1.0, np.nan])
+    with pytest.raises(hankel.HankelError, match="non-negative"):
+        model.freqresp([-1.0])
     with pytest.raises(hankel.HankelError, match="already discrete"):
         model.to_discrete(0.1)
     with pytest.raises(hankel.HankelError, match="order: expected 1 <= order < 4"):
