@@ -232,22 +232,28 @@ def test_to_control(model):
 
 def test_the_gil_is_released_while_the_library_computes():
     done = threading.Event()
-    elapsed = {}
+    span = {}
 
     def work():
-        t = time.perf_counter()
+        span["start"] = time.perf_counter()
         hankel.simulate_flapper(duration=40, fs=10000)
-        elapsed["s"] = time.perf_counter() - t
+        span["end"] = time.perf_counter()
         done.set()
 
     worker = threading.Thread(target=work)
-    ticks = 0
+    stamps = []
     worker.start()
     while not done.is_set():
-        ticks += 1
-        time.sleep(0.001)
+        stamps.append(time.perf_counter())  # pure Python: runs only while this thread holds the GIL
+        for _ in range(200):
+            pass
     worker.join()
-    # Holding the GIL through the run would let the loop tick only at the interpreter's switch
-    # interval (5 ms) at best; released, it ticks about once a millisecond throughout.
-    assert elapsed["s"] > 0.05
-    assert ticks >= 0.25 * elapsed["s"] / 0.001
+    inside = [t for t in stamps if span["start"] <= t <= span["end"]]
+    edges = [span["start"], *inside, span["end"]]
+    longest_gap = max(b - a for a, b in zip(edges, edges[1:]))
+    elapsed = span["end"] - span["start"]
+    # Held through the run, the GIL would stop this loop for all of it (one gap = elapsed);
+    # released, the loop goes on beside it, stopped only by the scheduler's short pauses.
+    assert elapsed > 0.05
+    assert len(inside) > 10
+    assert longest_gap < 0.5 * elapsed, (longest_gap, elapsed)
