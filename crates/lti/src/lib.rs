@@ -3,7 +3,7 @@
 //! The crate every other part of hankel stands on: continuous- and discrete-time state-space
 //! models ([`StateSpace`]), their poles, DC gain and stability ([`poles`]), frequency responses
 //! ([`freq`]), time simulation ([`simulate`]), conversions between continuous and discrete time
-//! ([`convert`]), matrix functions ([`matfun`]), the real Schur form ([`schur`]), Lyapunov and
+//! ([`convert`]), the discrete Fourier transform of any length ([`fft`]), matrix functions ([`matfun`]), the real Schur form ([`schur`]), Lyapunov and
 //! Stein equations ([`lyapunov`]), the discrete Riccati equation and Kalman gain ([`riccati`]),
 //! model reduction ([`reduce`]), random stable systems with known poles and their excitation
 //! ([`random`]), the model file `hankel-model/1` ([`model_file`]) and fit metrics
@@ -15,6 +15,7 @@
 
 pub mod convert;
 pub mod error;
+pub mod fft;
 pub mod freq;
 pub mod input;
 pub mod lyapunov;

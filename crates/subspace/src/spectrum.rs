@@ -19,6 +19,8 @@
 //! model reduction and the Bode plot use it to tell what the data support.
 
 use crate::data::Experiment;
+use lti::faer::c64;
+use lti::fft::{Direction, Fft};
 
 /// The fraction of an input's power left outside its excited band (half at each end).
 pub const BAND_EXCLUDED_FRACTION: f64 = 1e-3;
@@ -44,41 +46,6 @@ impl ExcitedBand {
     }
 }
 
-/// In-place radix-2 decimation-in-time FFT of `re + j·im` (length a power of two).
-fn fft_in_place(re: &mut [f64], im: &mut [f64]) {
-    let n = re.len();
-    debug_assert!(n.is_power_of_two() && im.len() == n);
-    let mut j = 0;
-    for i in 1..n {
-        let mut bit = n >> 1;
-        while j & bit != 0 {
-            j ^= bit;
-            bit >>= 1;
-        }
-        j |= bit;
-        if i < j {
-            re.swap(i, j);
-            im.swap(i, j);
-        }
-    }
-    let mut len = 2;
-    while len <= n {
-        let angle = -2.0 * std::f64::consts::PI / len as f64;
-        for start in (0..n).step_by(len) {
-            for k in 0..len / 2 {
-                let (s, c) = (angle * k as f64).sin_cos();
-                let (a, b) = (start + k, start + k + len / 2);
-                let (tr, ti) = (re[b] * c - im[b] * s, re[b] * s + im[b] * c);
-                re[b] = re[a] - tr;
-                im[b] = im[a] - ti;
-                re[a] += tr;
-                im[a] += ti;
-            }
-        }
-        len <<= 1;
-    }
-}
-
 /// The Welch segment length for records of `shortest` samples: the largest power of two up to
 /// [`MAX_SEGMENT`] that fits at least four half-overlapping segments (at least 8 samples).
 pub fn segment_length(shortest: usize) -> usize {
@@ -98,19 +65,19 @@ pub fn welch_power(x: &[f64], segment: usize) -> Vec<f64> {
     let window: Vec<f64> =
         (0..segment).map(|k| (std::f64::consts::PI * k as f64 / segment as f64).sin().powi(2)).collect();
     let mut power = vec![0.0; half + 1];
-    let (mut re, mut im) = (vec![0.0; segment], vec![0.0; segment]);
+    let fft = Fft::new(segment, Direction::Forward);
+    let mut spectrum = vec![c64::new(0.0, 0.0); segment];
     let mut start = 0;
     loop {
         let end = (start + segment).min(x.len());
         let piece = &x[start..end];
         let mean = piece.iter().sum::<f64>() / piece.len().max(1) as f64;
-        for (k, (r, w)) in re.iter_mut().zip(&window).enumerate() {
-            *r = piece.get(k).map_or(0.0, |v| (v - mean) * w);
+        for (k, (s, w)) in spectrum.iter_mut().zip(&window).enumerate() {
+            *s = c64::new(piece.get(k).map_or(0.0, |v| (v - mean) * w), 0.0);
         }
-        im.iter_mut().for_each(|v| *v = 0.0);
-        fft_in_place(&mut re, &mut im);
+        fft.process(&mut spectrum);
         for (q, p) in power.iter_mut().enumerate() {
-            let line = re[q] * re[q] + im[q] * im[q];
+            let line = spectrum[q].norm_sqr();
             *p += if q == 0 || q == half { line } else { 2.0 * line };
         }
         if end == x.len() || start + half + segment > x.len() {
@@ -167,23 +134,6 @@ pub fn excited_band(experiments: &[Experiment], dt: f64) -> Option<ExcitedBand> 
 mod tests {
     use super::*;
     use faer::Mat;
-
-    #[test]
-    fn the_fft_matches_the_direct_sum() {
-        let n = 16;
-        let x: Vec<f64> = (0..n).map(|k| ((k * 7 + 3) % 5) as f64 - 1.7).collect();
-        let (mut re, mut im) = (x.clone(), vec![0.0; n]);
-        fft_in_place(&mut re, &mut im);
-        for q in 0..n {
-            let (mut dr, mut di) = (0.0, 0.0);
-            for (k, v) in x.iter().enumerate() {
-                let a = -2.0 * std::f64::consts::PI * (q * k) as f64 / n as f64;
-                dr += v * a.cos();
-                di += v * a.sin();
-            }
-            assert!((re[q] - dr).abs() < 1e-12 && (im[q] - di).abs() < 1e-12, "line {q}");
-        }
-    }
 
     #[test]
     fn a_sine_puts_its_power_on_its_line() {

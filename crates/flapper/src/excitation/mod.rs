@@ -28,6 +28,8 @@ use crate::Compiled;
 pub mod largest;
 use crate::error::{Error, Result};
 pub use largest::{AmplitudeLimit, largest_amplitude_in_range};
+use lti::faer::c64;
+use lti::fft::{Direction, dft};
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
 use rand_distr::{Distribution, StandardNormal};
@@ -308,9 +310,9 @@ fn multisine(band: MultisineBand, u: &mut [f64]) {
     let b_max = *lines.last().expect("validated: at least one line") as usize;
     // One period, evaluated at `size` equally spaced points by an inverse DFT.
     let period_on = |size: usize| -> Vec<f64> {
-        let mut spectrum = vec![Complex::ZERO; size];
+        let mut spectrum = vec![c64::new(0.0, 0.0); size];
         for (&b, &phi) in lines.iter().zip(&phases) {
-            spectrum[b as usize] = Complex::from_angle(phi);
+            spectrum[b as usize] = c64::from_polar(1.0, phi);
         }
         dft(&mut spectrum, Direction::Inverse);
         spectrum.into_iter().map(|c| c.re).collect()
@@ -357,126 +359,6 @@ fn multisine_harmonics(f_min: f64, f_max: f64, period: f64) -> Vec<u64> {
 fn schroeder_phases(count: usize) -> Vec<f64> {
     let kk = count as f64;
     (1..=count).map(|k| -PI * (k as f64) * (k as f64 - 1.0) / kk).collect()
-}
-
-/// A complex number, for the multisine's DFT.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Complex {
-    re: f64,
-    im: f64,
-}
-
-impl Complex {
-    const ZERO: Complex = Complex { re: 0.0, im: 0.0 };
-
-    fn from_angle(theta: f64) -> Complex {
-        let (im, re) = theta.sin_cos();
-        Complex { re, im }
-    }
-
-    fn mul(self, o: Complex) -> Complex {
-        Complex { re: self.re * o.re - self.im * o.im, im: self.re * o.im + self.im * o.re }
-    }
-
-    fn add(self, o: Complex) -> Complex {
-        Complex { re: self.re + o.re, im: self.im + o.im }
-    }
-
-    fn sub(self, o: Complex) -> Complex {
-        Complex { re: self.re - o.re, im: self.im - o.im }
-    }
-
-    fn conj(self) -> Complex {
-        Complex { re: self.re, im: -self.im }
-    }
-}
-
-/// The sign of the DFT's exponent: forward `X_b = Σ x_j e^{−2πi bj/n}`, inverse with `+`
-/// (unnormalised both ways).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Direction {
-    Forward,
-    Inverse,
-}
-
-impl Direction {
-    fn sign(self) -> f64 {
-        match self {
-            Direction::Forward => -1.0,
-            Direction::Inverse => 1.0,
-        }
-    }
-}
-
-/// The DFT of `x` in place, of any length: radix-2 for a power of two, otherwise Bluestein's
-/// chirp z-transform (`bj = (b² + j² − (b−j)²)/2` turns the DFT into a convolution with the chirp
-/// `e^{iπ sign k²/n}`, done by power-of-two FFTs), O(n log n) either way.
-fn dft(x: &mut [Complex], direction: Direction) {
-    let n = x.len();
-    if n <= 1 {
-        return;
-    }
-    if n.is_power_of_two() {
-        return fft_radix2(x, direction);
-    }
-    // The chirp w_k = e^{iπ sign k²/n}, with k² reduced mod 2n so the angle stays accurate.
-    let chirp: Vec<Complex> = (0..n as u128)
-        .map(|k| {
-            let k2 = (k * k) % (2 * n as u128);
-            Complex::from_angle(direction.sign() * PI * k2 as f64 / n as f64)
-        })
-        .collect();
-    let m = (2 * n - 1).next_power_of_two();
-    let mut a = vec![Complex::ZERO; m];
-    for ((a, &x), &w) in a.iter_mut().zip(x.iter()).zip(&chirp) {
-        *a = x.mul(w);
-    }
-    let mut b = vec![Complex::ZERO; m];
-    b[0] = chirp[0].conj();
-    for k in 1..n {
-        b[k] = chirp[k].conj();
-        b[m - k] = chirp[k].conj();
-    }
-    fft_radix2(&mut a, Direction::Forward);
-    fft_radix2(&mut b, Direction::Forward);
-    for (a, b) in a.iter_mut().zip(&b) {
-        *a = a.mul(*b);
-    }
-    fft_radix2(&mut a, Direction::Inverse);
-    let inv_m = 1.0 / m as f64;
-    for ((x, a), w) in x.iter_mut().zip(&a).zip(&chirp) {
-        let c = a.mul(*w);
-        *x = Complex { re: c.re * inv_m, im: c.im * inv_m };
-    }
-}
-
-/// The iterative radix-2 Cooley–Tukey FFT (unnormalised); `x.len()` a power of two.
-fn fft_radix2(x: &mut [Complex], direction: Direction) {
-    let n = x.len();
-    let bits = n.trailing_zeros();
-    for i in 0..n {
-        let j = i.reverse_bits() >> (usize::BITS - bits);
-        if j > i {
-            x.swap(i, j);
-        }
-    }
-    let mut len = 2;
-    while len <= n {
-        let half = len / 2;
-        // Twiddles from the angle directly (not by repeated multiplication), for accuracy.
-        let twiddles: Vec<Complex> = (0..half)
-            .map(|k| Complex::from_angle(direction.sign() * 2.0 * PI * k as f64 / len as f64))
-            .collect();
-        for block in x.chunks_exact_mut(len) {
-            let (lo, hi) = block.split_at_mut(half);
-            for ((a, b), w) in lo.iter_mut().zip(hi.iter_mut()).zip(&twiddles) {
-                let t = b.mul(*w);
-                *b = a.sub(t);
-                *a = a.add(t);
-            }
-        }
-        len *= 2;
-    }
 }
 
 /// Feedback taps (1-based bit positions) of maximum-length Fibonacci LFSRs
@@ -865,7 +747,7 @@ mod tests {
     fn the_dft_of_any_length_matches_its_definition() {
         for n in [1usize, 2, 3, 7, 16, 100, 127] {
             let x: Vec<f64> = (0..n).map(|j| ((j * j + 3) % 11) as f64 - 5.0).collect();
-            let mut c: Vec<Complex> = x.iter().map(|&re| Complex { re, im: 0.0 }).collect();
+            let mut c: Vec<c64> = x.iter().map(|&re| c64::new(re, 0.0)).collect();
             dft(&mut c, Direction::Forward);
             for (got, want) in c.iter().zip(naive_dft(&x)) {
                 assert!((got.re - want.0).abs() < 1e-9 && (got.im - want.1).abs() < 1e-9, "n = {n}");
