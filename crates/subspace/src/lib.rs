@@ -2,11 +2,13 @@
 //!
 //! From input/output data (one or several experiments, [`data`]) to a discrete-time model
 //! `x[k+1] = A x[k] + B u[k] + K e[k]`, `y[k] = C x[k] + D u[k] + e[k]` ([`identify`]), and the
-//! checks of a model against data ([`validate`]).
+//! checks of a model against data ([`validate`]); frequency response estimates from data and
+//! models identified from them ([`frequency`]).
 
 #![forbid(unsafe_code)]
 
 pub mod data;
+pub mod frequency;
 pub mod identify;
 pub mod refine;
 pub mod spectrum;
