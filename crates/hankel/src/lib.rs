@@ -41,7 +41,11 @@ pub enum Command {
     Bode(commands::bode::Args),
     /// Convert between continuous and discrete time (d2c / c2d by ZOH or Tustin).
     Convert(commands::convert::Args),
-    /// Identify a discrete-time state-space model from input/output data (MOESP, PI-MOESP, N4SID, CVA).
+    /// Estimate a frequency response (FRF) from input/output data: Welch's H1 or a periodic
+    /// (multisine) average, with coherence, noise variance and nonlinear distortion.
+    Frf(commands::frf::Args),
+    /// Identify a state-space model from input/output data (MOESP, PI-MOESP, N4SID, CVA), or from
+    /// an FRF file (--frf, frequency-domain subspace).
     Identify(commands::identify::Args),
     /// Reduce a model: balanced truncation or singular perturbation, Hankel singular values.
     Reduce(commands::reduce::Args),
@@ -55,7 +59,8 @@ pub enum Command {
     /// Design studies with P_T: l3-sweep (Figs 17, 18), transmission (Fig. 11), drag (Fig. 13),
     /// damping (Fig. 16), sensitivity.
     Design(commands::design::Args),
-    /// Validate a model on data: simulation and prediction fit, residual tests, SVG.
+    /// Validate a model on data: simulation and prediction fit, residual tests, SVG; or against a
+    /// measured FRF (--frf): fit per channel, Bode overlay.
     Validate(commands::validate::Args),
     /// The whole paper end to end: every figure as SVG, report.html, summary.json, models, logs.
     Reproduce(reproduce::Args),
@@ -67,6 +72,7 @@ pub fn run(cli: &Cli, argv: &[String]) -> CliResult<()> {
         Command::Show(a) => commands::show::run(a),
         Command::Bode(a) => commands::bode::run(a),
         Command::Convert(a) => commands::convert::run(a, argv),
+        Command::Frf(a) => commands::frf::run(a, argv),
         Command::Identify(a) => commands::identify::run(a, argv),
         Command::Reduce(a) => commands::reduce::run(a, argv),
         Command::Simulate(a) => commands::simulate::run(a, argv),

@@ -31,11 +31,12 @@ impl From<DetrendArg> for Detrend {
 /// Data files and how to read them.
 #[derive(Debug, ClapArgs)]
 pub struct DataArgs {
-    /// Input columns: header names or 1-based indices, comma-separated (`u` or `1,2`).
-    #[arg(long, value_name = "COLS")]
+    /// Input columns: header names or 1-based indices, comma-separated (`u` or `1,2`); required
+    /// with data files.
+    #[arg(long, value_name = "COLS", default_value = "", hide_default_value = true)]
     pub input: String,
-    /// Output columns: header names or 1-based indices, comma-separated.
-    #[arg(long, value_name = "COLS")]
+    /// Output columns: header names or 1-based indices, comma-separated; required with data files.
+    #[arg(long, value_name = "COLS", default_value = "", hide_default_value = true)]
     pub output: String,
     /// Sample rate in Hz (default: from a column named t or time, else from the sidecar FILE.json
     /// that `hankel simulate` writes; a headerless file needs it).
@@ -63,6 +64,13 @@ impl DataArgs {
     /// bad flag values are input errors naming the flag. Without `--fs` or `--time-column` the
     /// sample time is read from the files (a `t`/`time` column, or the sidecar `FILE.json`).
     pub fn load_options(&self, files: &[PathBuf]) -> CliResult<(LoadOptions, String)> {
+        for (flag, value) in [("--input", &self.input), ("--output", &self.output)] {
+            if value.is_empty() {
+                return Err(CliError::input(format!(
+                    "{flag} COLS is required with data files: the columns by header name or 1-based index"
+                )));
+            }
+        }
         let inputs = parse_column_list(&self.input).map_err(|e| CliError::input(format!("--input: {e}")))?;
         let outputs =
             parse_column_list(&self.output).map_err(|e| CliError::input(format!("--output: {e}")))?;

@@ -7,7 +7,9 @@ pub mod bode;
 pub mod convert;
 pub mod data_args;
 pub mod design;
+pub mod frf;
 pub mod identify;
+pub mod identify_frf;
 pub mod identify_stream;
 pub mod random_model;
 pub mod reduce;
@@ -16,6 +18,7 @@ pub mod simulate;
 pub mod simulate_model;
 pub mod theory;
 pub mod validate;
+pub mod validate_frf;
 
 use crate::error::{CliError, CliResult};
 use lti::Model;
