@@ -80,8 +80,18 @@ pub enum BdArg {
 #[derive(Debug, ClapArgs)]
 pub struct Args {
     /// Data files, one experiment each (CSV with header, or headerless text such as DaISy .dat).
-    #[arg(required = true, value_name = "DATA")]
+    #[arg(required_unless_present = "frf", value_name = "DATA")]
     pub data: Vec<PathBuf>,
+    /// Identify from an FRF file instead of time data (frequency-domain subspace, McKelvey et al.
+    /// 1996); with --fs HZ for a discrete model or --continuous.
+    #[arg(long, value_name = "FRF.csv", conflicts_with = "data")]
+    pub frf: Option<PathBuf>,
+    /// With --frf: identify a continuous-time model (through the bilinear map).
+    #[arg(long, requires = "frf")]
+    pub continuous: bool,
+    /// With --frf: weight each line by 1/sigma from the FRF's variance columns, or not.
+    #[arg(long, value_enum, default_value = "variance", requires = "frf")]
+    pub weight: super::identify_frf::WeightArg,
     #[command(flatten)]
     pub columns: DataArgs,
     /// Model order: a number; `auto`, by held-out validation (the first two thirds identify, the
@@ -187,6 +197,9 @@ fn parse_order(text: &str, max: Option<usize>) -> CliResult<Order> {
 
 /// Runs `hankel identify`.
 pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
+    if let Some(frf) = &args.frf {
+        return super::identify_frf::run(args, frf, argv);
+    }
     let inputs: Vec<&Path> = args.data.iter().map(PathBuf::as_path).collect();
     let mut outs: Vec<&Path> = vec![&args.out];
     if let Some(s) = &args.svd_svg {

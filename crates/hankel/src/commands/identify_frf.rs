@@ -1,0 +1,245 @@
+//! `hankel identify --frf FRF.csv --order N|auto [--horizon Q] [--fs HZ | --continuous]
+//! [--weight variance|none] --out MODEL.json`: a state-space model from an FRF file by
+//! frequency-domain subspace identification (`subspace::frequency::mckelvey`, McKelvey, Akçay &
+//! Ljung 1996).
+//!
+//! Prints the singular values, the chosen order and the model's fit to the FRF per channel;
+//! `--explain` also teaches the steps. The model's provenance records the FRF file and its
+//! SHA-256. Nothing is written on any error.
+
+use super::frf::frequency_err;
+use super::identify::Args;
+use super::{fmt_e, fmt_g, provenance, sha256_file};
+use crate::error::{CliError, CliResult};
+use crate::output::{check_output_paths, print_report, write_all_atomic};
+use crate::plot::singular_values::singular_values_svg;
+use clap::ValueEnum;
+use lti::Model;
+use serde_json::json;
+use std::fmt::Write as _;
+use std::path::Path;
+use std::time::Instant;
+use subspace::frequency::mckelvey::{Domain, FrfOptions, FrfOrder, frf_fit_percent, identify_frf};
+use subspace::frequency::read_frf;
+
+/// How the lines of an FRF are weighted.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum WeightArg {
+    /// By 1/σ from the FRF's OUT_IN_var columns (when it has them; else no weighting).
+    Variance,
+    /// Every line alike.
+    None,
+}
+
+/// The flags of `identify` that only time data use, with whether each was given.
+fn time_data_flags(args: &Args) -> [(&'static str, bool); 7] {
+    [
+        ("--input", !args.columns.input.is_empty()),
+        ("--output", !args.columns.output.is_empty()),
+        ("--time-column", args.columns.time_column.is_some()),
+        ("--range", args.columns.range.is_some()),
+        ("--stream", args.stream),
+        ("--stable", args.stable),
+        ("--refine", args.refine),
+    ]
+}
+
+/// Runs `hankel identify --frf FRF.csv`.
+pub fn run(args: &Args, frf_path: &Path, argv: &[String]) -> CliResult<()> {
+    if let Some((flag, _)) = time_data_flags(args).iter().find(|(_, given)| *given) {
+        let why = if *flag == "--refine" {
+            "the frequency-domain refinement is not implemented yet"
+        } else {
+            "it applies to time data"
+        };
+        return Err(CliError::input(format!("{flag} cannot be used with --frf: {why}")));
+    }
+    let mut outs: Vec<&Path> = vec![&args.out];
+    if let Some(s) = &args.svd_svg {
+        outs.push(s);
+    }
+    check_output_paths(&outs, &[frf_path])?;
+    let domain = match (args.columns.fs, args.continuous) {
+        (Some(fs), false) => {
+            if !(fs.is_finite() && fs > 0.0) {
+                return Err(CliError::input(format!(
+                    "--fs: expected a positive sample rate in Hz, got {fs}"
+                )));
+            }
+            Domain::Discrete { dt: 1.0 / fs }
+        }
+        (None, true) => Domain::Continuous,
+        (Some(_), true) => {
+            return Err(CliError::input("give either --fs HZ (a discrete model) or --continuous, not both"));
+        }
+        (None, false) => {
+            return Err(CliError::input(
+                "identify --frf needs --fs HZ (a discrete model of that sample rate) or --continuous",
+            ));
+        }
+    };
+    let order = match args.order.trim().to_ascii_lowercase().as_str() {
+        "auto" => FrfOrder::HeldOut { max: args.order_max },
+        "gap" => FrfOrder::LargestGap { max: args.order_max },
+        text => match text.parse::<usize>() {
+            Ok(n) if n > 0 && args.order_max.is_none() => FrfOrder::Fixed(n),
+            Ok(n) if n > 0 => return Err(CliError::input("--order-max applies only to --order auto or gap")),
+            _ => {
+                return Err(CliError::input(format!(
+                    "--order: expected a positive whole number, `auto` or `gap`, got `{}`",
+                    args.order
+                )));
+            }
+        },
+    };
+    let frf = read_frf(frf_path).map_err(frequency_err)?;
+    let sha256 = sha256_file(frf_path)?;
+    let weight_by_variance = args.weight == WeightArg::Variance && frf.has_variance();
+    let opts = FrfOptions { domain, order, horizon: args.horizon, weight_by_variance };
+    let t_id = Instant::now();
+    let id = identify_frf(&frf, &opts).map_err(frequency_err)?;
+    let identify_s = t_id.elapsed().as_secs_f64();
+    let fit = frf_fit_percent(&id.system, &frf).map_err(frequency_err)?;
+    let stable = id.system.is_stable().ok();
+
+    let mut model = Model::new(id.system.clone());
+    model.inputs = frf.input_names.clone();
+    model.outputs = frf.output_names.clone();
+    model.label = args.label.clone();
+    let domain_json = match domain {
+        Domain::Discrete { dt } => json!({"time": "discrete", "dt": dt}),
+        Domain::Continuous => json!({"time": "continuous", "bilinear_t": id.bilinear_t}),
+    };
+    let weight_name = if weight_by_variance { "variance" } else { "none" };
+    model.provenance = provenance(
+        argv,
+        json!({
+            "operation": "identify",
+            "method": "frequency-domain subspace (McKelvey, Akcay & Ljung 1996)",
+            "frf": {
+                "file": frf_path.display().to_string(),
+                "sha256": sha256,
+                "lines": frf.len(),
+                "freq_min_hz": frf.freqs_hz[0],
+                "freq_max_hz": frf.freqs_hz.last(),
+            },
+            "domain": domain_json,
+            "horizon": id.horizon,
+            "order": id.order,
+            "order_selection": args.order.trim().to_ascii_lowercase(),
+            "order_reason": id.order_reason,
+            "weight": weight_name,
+            "singular_values": id.singular_values,
+            "fit_percent": fit,
+        }),
+    );
+    let svg = match &args.svd_svg {
+        Some(_) => Some(
+            singular_values_svg(
+                &format!(
+                    "Singular values (frequency-domain subspace, q = {}), order {}",
+                    id.horizon, id.order
+                ),
+                &id.singular_values,
+                Some(id.order),
+                (900, 550),
+            )
+            .map_err(CliError::job)?,
+        ),
+        None => None,
+    };
+    let text = model.to_json_string();
+    let mut files: Vec<(&Path, &[u8])> = vec![(&args.out, text.as_bytes())];
+    if let (Some(p), Some(svg)) = (&args.svd_svg, &svg) {
+        files.push((p, svg.as_bytes()));
+    }
+    write_all_atomic(&files)?;
+
+    let mut report = String::new();
+    let _ = writeln!(
+        report,
+        "read {}: {} lines from {} to {} Hz, {} output(s) x {} input(s){}",
+        frf_path.display(),
+        frf.len(),
+        fmt_g(frf.freqs_hz[0]),
+        fmt_g(*frf.freqs_hz.last().expect("an FRF file has a line")),
+        frf.n_outputs(),
+        frf.n_inputs(),
+        if frf.has_variance() { ", with variance" } else { "" }
+    );
+    if args.weight == WeightArg::Variance && !frf.has_variance() {
+        let _ = writeln!(report, "note: the FRF has no OUT_IN_var columns; every line weighs the same");
+    }
+    if args.explain {
+        let _ = writeln!(
+            report,
+            "each line k gives z_k = {}; the block rows G_k, z_k G_k, ..., z_k^(q-1) G_k (q = {}) are stacked beside\n\
+             the input rows I, z_k I, ..., z_k^(q-1) I, real and imaginary parts side by side ({} x {} real matrix);\n\
+             an LQ factorisation removes the input rows, and the SVD of what is left spans the observability matrix:",
+            match domain {
+                Domain::Discrete { .. } => "exp(j 2 pi f_k dt)".to_string(),
+                Domain::Continuous => format!(
+                    "(1 + s T/2)/(1 - s T/2), s = j 2 pi f_k, T = {} s (the bilinear map)",
+                    fmt_g(id.bilinear_t.unwrap_or(f64::NAN))
+                ),
+            },
+            id.horizon,
+            id.horizon * (frf.n_inputs() + frf.n_outputs()),
+            2 * frf.len() * frf.n_inputs()
+        );
+    } else {
+        let _ =
+            writeln!(report, "frequency-domain subspace, horizon q = {}, weight {weight_name}", id.horizon);
+    }
+    report.push_str("singular values:\n");
+    for (i, chunk) in id.singular_values.chunks(6).enumerate() {
+        let cells: Vec<String> = chunk.iter().map(|s| fmt_e(*s, 4)).collect();
+        let _ = writeln!(report, "  {:>3}: {}", i * 6 + 1, cells.join("  "));
+    }
+    let _ = writeln!(report, "chosen {}", id.order_reason);
+    if args.explain {
+        let _ = writeln!(
+            report,
+            "C is the first block row of the leading {} singular vectors, A solves their shift equation in least squares,\n\
+             and B, D minimise the {}squared error to the FRF, a linear least-squares problem{}",
+            id.order,
+            if weight_by_variance { "variance-weighted " } else { "" },
+            if matches!(domain, Domain::Continuous) {
+                "; the discrete model maps back by s = (2/T)(z - 1)/(z + 1)"
+            } else {
+                ""
+            }
+        );
+    }
+    for (o, row) in fit.iter().enumerate() {
+        for (i, f) in row.iter().enumerate() {
+            let _ = writeln!(
+                report,
+                "fit to the FRF {} <- {}: {:.2} %",
+                frf.output_names[o], frf.input_names[i], f
+            );
+        }
+    }
+    if stable == Some(false) {
+        let _ = writeln!(report, "note: the identified model is unstable (try another order or horizon)");
+    }
+    let _ = writeln!(report, "wrote {} (identification {identify_s:.3} s)", args.out.display());
+    print_report(
+        &report,
+        args.json.then(|| {
+            json!({
+                "order": id.order,
+                "order_reason": id.order_reason,
+                "singular_values": id.singular_values,
+                "horizon": id.horizon,
+                "stable": stable,
+                "fit_percent": fit,
+                "weight": weight_name,
+                "domain": domain_json,
+                "out": args.out.display().to_string(),
+                "timing": {"identify_s": identify_s},
+            })
+        }),
+    );
+    Ok(())
+}
