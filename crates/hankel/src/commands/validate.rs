@@ -25,8 +25,11 @@ pub struct Args {
     #[arg(value_name = "MODEL.json")]
     pub model: PathBuf,
     /// Data files, one experiment each.
-    #[arg(required = true, value_name = "DATA")]
+    #[arg(required_unless_present = "frf", value_name = "DATA")]
     pub data: Vec<PathBuf>,
+    /// Validate against an FRF file instead of time data: fit per channel, Bode overlay (--svg).
+    #[arg(long, value_name = "FRF.csv", conflicts_with = "data")]
+    pub frf: Option<PathBuf>,
     #[command(flatten)]
     pub columns: DataArgs,
     /// Write measured against simulated outputs as SVG.
@@ -63,6 +66,9 @@ fn describe_test(t: &CorrelationTest) -> String {
 
 /// Runs `hankel validate`.
 pub fn run(args: &Args) -> CliResult<()> {
+    if let Some(frf) = &args.frf {
+        return super::validate_frf::run(args, frf);
+    }
     let mut inputs: Vec<&Path> = args.data.iter().map(PathBuf::as_path).collect();
     inputs.push(&args.model);
     let outs: Vec<&Path> = args.svg.iter().map(PathBuf::as_path).collect();
