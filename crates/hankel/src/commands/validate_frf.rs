@@ -53,8 +53,8 @@ pub fn run(args: &Args, frf_path: &Path) -> CliResult<()> {
         fmt_g(*frf.freqs_hz.last().expect("an FRF file has a line"))
     );
     let mut channels = Vec::new();
-    for o in 0..p {
-        for i in 0..m {
+    for (o, fit_row) in fit.iter().enumerate() {
+        for (i, &channel_fit) in fit_row.iter().enumerate() {
             // Where the FRF has a variance: the share of lines whose error is within 3 σ.
             let within = frf.has_variance().then(|| {
                 let inside = (0..frf.len())
@@ -66,14 +66,14 @@ pub fn run(args: &Args, frf_path: &Path) -> CliResult<()> {
                 100.0 * inside as f64 / frf.len() as f64
             });
             let _ =
-                write!(text, "  {} <- {}: fit {:.2} %", frf.output_names[o], frf.input_names[i], fit[o][i]);
+                write!(text, "  {} <- {}: fit {:.2} %", frf.output_names[o], frf.input_names[i], channel_fit);
             if let Some(w) = within {
                 let _ = write!(text, ", {w:.1} % of lines within 3 sigma of the FRF");
             }
             text.push('\n');
             channels.push(json!({
                 "output": frf.output_names[o], "input": frf.input_names[i],
-                "fit_percent": crate::output::finite_or_null(fit[o][i]),
+                "fit_percent": crate::output::finite_or_null(channel_fit),
                 "within_3_sigma_percent": within,
             }));
         }
@@ -82,14 +82,17 @@ pub fn run(args: &Args, frf_path: &Path) -> CliResult<()> {
         let stem = frf_path.file_stem().map_or("FRF".into(), |s| s.to_string_lossy().into_owned());
         let mut curves: Vec<BodeCurve> = frf_curves(&frf, &format!("{stem} (measured)"));
         let n_measured = curves.len();
-        for o in 0..p {
-            for i in 0..m {
+        for (o, fit_row) in fit.iter().enumerate() {
+            for (i, &channel_fit) in fit_row.iter().enumerate() {
                 let values = response.channel(o, i);
                 let keep: Vec<usize> = (0..frf.len()).filter(|&k| frf.freqs_hz[k] > 0.0).collect();
                 let name = if p * m == 1 {
-                    format!("{label}, fit {:.1} %", fit[o][i])
+                    format!("{label}, fit {:.1} %", channel_fit)
                 } else {
-                    format!("{label} {}/{}, fit {:.1} %", frf.output_names[o], frf.input_names[i], fit[o][i])
+                    format!(
+                        "{label} {}/{}, fit {:.1} %",
+                        frf.output_names[o], frf.input_names[i], channel_fit
+                    )
                 };
                 curves.push(BodeCurve {
                     label: name,

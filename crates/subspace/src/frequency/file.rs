@@ -77,9 +77,12 @@ struct PairColumns {
     coherence: Option<usize>,
 }
 
+/// The outputs, the inputs, and for each pair prefix its (output, input) index.
+type PairSplit = (Vec<String>, Vec<String>, Vec<(usize, usize)>);
+
 /// Splits the pair prefixes `OUT_IN` into outputs and inputs forming a full product; `None` when no
 /// split does.
-fn split_pairs(prefixes: &[String]) -> Option<(Vec<String>, Vec<String>, Vec<(usize, usize)>)> {
+fn split_pairs(prefixes: &[String]) -> Option<PairSplit> {
     // Every candidate output name and the inputs it pairs with.
     let mut inputs_of: BTreeMap<&str, BTreeSet<&str>> = BTreeMap::new();
     for prefix in prefixes {

@@ -344,9 +344,9 @@ mod tests {
         let frf = &est.frf;
         let mut worst: f64 = 0.0;
         for k in 0..frf.len() {
-            for i in 0..2 {
-                for j in 0..2 {
-                    let want = fir_response(&taps[i][j], frf.freqs_hz[k], dt);
+            for (i, row) in taps.iter().enumerate() {
+                for (j, h) in row.iter().enumerate() {
+                    let want = fir_response(h, frf.freqs_hz[k], dt);
                     worst = worst.max((frf.value(k, i, j) - want).norm());
                 }
                 assert!(frf.coherence(k, i, 0).unwrap() > 0.999);
