@@ -14,6 +14,17 @@
 //! handler sees each result either still a temporary (removed; the old file stays) or already in
 //! place, complete; a multi-file result committed with [`commit_all`] is renamed as one step.
 //!
+//! A temporary left by a process that was killed outright (`kill -9`, a power cut) cannot be
+//! removed by that process; the next run to the same destination removes it
+//! ([`remove_stale_temporaries`]): a `.NAME.PID.SEQ.tmp` whose process no longer exists
+//! (`/proc/PID` is gone), never one of a live process.
+//!
+//! A result of several files (a log and its sidecar) is one result even when several processes
+//! write the same destinations at once: [`commit_all`] renames them while holding an exclusive
+//! lock (`flock`) on each destination folder, so the renames of two runs never interleave, and a
+//! reader never sees the log of one run beside the sidecar of another (the sidecar also records
+//! the log's SHA-256, see `simulate`).
+//!
 //! [`check_output_path`] runs before any work: the folder must exist, the path must not be a
 //! folder, and it must not be one of the command's inputs (compared as canonical paths, so
 //! `./m.json`, `m.json` and a symlink to it are the same file).
@@ -127,13 +138,73 @@ pub fn write_all_atomic(files: &[(&Path, &[u8])]) -> CliResult<()> {
     commit_all(staged)
 }
 
-/// Commits staged results as one step: no interrupt can fall between their renames.
+/// Commits staged results as one step: no interrupt can fall between their renames, and no other
+/// process's [`commit_all`] into the same folders either (each destination folder is locked with
+/// `flock` while the files are renamed; the lock goes with the process, so a killed process
+/// leaves none behind).
 pub fn commit_all(staged: Vec<Staged>) -> CliResult<()> {
+    // Canonical, so that `.` and its absolute path are one folder: a second flock on another
+    // handle of the same folder would wait for this very process.
+    let mut folders: Vec<PathBuf> = staged
+        .iter()
+        .filter_map(|s| s.temp.as_ref().map(|(_, target)| parent_dir(target)))
+        .map(|d| fs::canonicalize(&d).unwrap_or(d))
+        .collect();
+    // Always in the same order, so that two processes cannot each hold the folder the other waits for.
+    folders.sort();
+    folders.dedup();
+    let _locks: Vec<File> = folders.iter().filter_map(|d| lock_folder(d)).collect();
     let mut live = interrupt::lock();
     for s in staged {
         s.commit_locked(&mut live)?;
     }
     Ok(())
+}
+
+/// An exclusive `flock` on a folder, held until the returned handle is dropped; `None` where the
+/// file system cannot lock (the commit then proceeds unlocked, as before).
+fn lock_folder(dir: &Path) -> Option<File> {
+    let handle = File::open(dir).ok()?;
+    handle.lock().ok()?;
+    Some(handle)
+}
+
+/// Whether process `pid` exists, by `/proc/PID`; `None` where there is no `/proc` to ask.
+fn process_alive(pid: u32) -> Option<bool> {
+    if !Path::new("/proc/self").exists() {
+        return None;
+    }
+    Some(Path::new("/proc").join(pid.to_string()).exists())
+}
+
+/// The process id in the name of one of `name`'s temporaries (`.NAME.PID.SEQ.tmp`).
+fn temporary_pid(file_name: &str, name: &str) -> Option<u32> {
+    let rest = file_name.strip_prefix('.')?.strip_prefix(name)?.strip_prefix('.')?.strip_suffix(".tmp")?;
+    let (pid, seq) = rest.split_once('.')?;
+    if pid.is_empty() || seq.is_empty() || !seq.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    pid.parse().ok().filter(|_| pid.bytes().all(|b| b.is_ascii_digit()))
+}
+
+/// Removes the temporaries of destination `name` in `dir` that a dead process left behind (see
+/// the module documentation) and returns how many. Temporaries of live processes, of this
+/// process and of other destinations are left alone; so is everything where `/proc` is missing.
+pub fn remove_stale_temporaries(dir: &Path, name: &str) -> usize {
+    let Ok(entries) = fs::read_dir(dir) else { return 0 };
+    let mut removed = 0;
+    for entry in entries.flatten() {
+        let file_name = entry.file_name();
+        let Some(pid) = file_name.to_str().and_then(|f| temporary_pid(f, name)) else { continue };
+        if pid == std::process::id() || process_alive(pid) != Some(false) {
+            continue;
+        }
+        // Only regular files: a folder or a link of that name is not ours.
+        if entry.file_type().is_ok_and(|t| t.is_file()) && fs::remove_file(entry.path()).is_ok() {
+            removed += 1;
+        }
+    }
+    removed
 }
 
 /// A result written to its temporary file and synced, waiting for [`Staged::commit`]. Dropped
@@ -273,6 +344,8 @@ where
         .into_owned();
     // A replaced file keeps its permissions (a log kept private with mode 600 stays so).
     let old_permissions = fs::metadata(&target).ok().filter(|m| m.is_file()).map(|m| m.permissions());
+    // What an earlier run to this destination left when it was killed outright.
+    remove_stale_temporaries(&dir, &name);
     let seq = TEMP_SEQUENCE.fetch_add(1, Ordering::Relaxed);
     let temp = dir.join(format!(".{name}.{}.{seq}.tmp", std::process::id()));
     // Created and registered under the registry's lock, so an interrupt sees it.
@@ -294,6 +367,49 @@ where
     let staged = Staged { temp: Some((temp, target)), shown };
     write_and_sync(file, fill).map_err(|e| CliError::job(format!("writing {} failed: {e}", staged.shown)))?;
     Ok(staged)
+}
+
+/// What a staged file holds: its length and SHA-256, for a sidecar to name the file it belongs to.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct FileDigest {
+    /// Length in bytes.
+    pub bytes: u64,
+    /// SHA-256 as lowercase hex.
+    pub sha256: String,
+}
+
+/// As [`stage_with`], and also returns the length and SHA-256 of the bytes `fill` wrote, so that
+/// a sidecar can name the exact file it belongs to without reading it again.
+pub fn stage_with_digest<F>(path: &Path, fill: F) -> CliResult<(Staged, FileDigest)>
+where
+    F: FnOnce(&mut dyn Write) -> io::Result<()>,
+{
+    use sha2::{Digest, Sha256};
+    struct Hashing<'a> {
+        inner: &'a mut dyn Write,
+        hasher: Sha256,
+        bytes: u64,
+    }
+    impl Write for Hashing<'_> {
+        fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+            let k = self.inner.write(buf)?;
+            self.hasher.update(&buf[..k]);
+            self.bytes += k as u64;
+            Ok(k)
+        }
+        fn flush(&mut self) -> io::Result<()> {
+            self.inner.flush()
+        }
+    }
+    let mut digest = None;
+    let staged = stage_with(path, |w| {
+        let mut h = Hashing { inner: w, hasher: Sha256::new(), bytes: 0 };
+        fill(&mut h)?;
+        let sha256 = h.hasher.finalize().iter().map(|b| format!("{b:02x}")).collect();
+        digest = Some(FileDigest { bytes: h.bytes, sha256 });
+        Ok(())
+    })?;
+    Ok((staged, digest.expect("a staged file was filled")))
 }
 
 fn write_and_sync<F>(file: File, fill: F) -> io::Result<()>
