@@ -11,14 +11,15 @@
 //!
 //! Writes `DATA.csv` (header `u1,…,um,y1,…,yl`, one row per sample, numbers in the shortest form
 //! that reads back to the same `f64`) and the sidecar `DATA.csv.json` (model file and its SHA-256,
-//! seed, input, noise, samples, columns, command line), both atomically and together. The same
+//! seed, input, noise, samples, columns, command line, and the record's own length and SHA-256
+//! `csv_bytes`, `csv_sha256`), both atomically and together. The same
 //! arguments give the same bytes.
 
 use super::random_model::numbered;
 use super::simulate::{Args, sidecar_path};
-use super::{fmt_g, lti_err, provenance, sha256_file};
+use super::{fmt_g, lti_err, provenance, sha256_file, shown};
 use crate::error::{CliError, CliResult};
-use crate::output::{check_output_paths, commit_all, stage_with};
+use crate::output::{check_output_paths, commit_all, stage_with, stage_with_digest};
 use clap::ValueEnum;
 use faer::Mat;
 use lti::random::{InputSignal, add_output_noise, column_std, input_signal};
@@ -47,6 +48,9 @@ impl InputArg {
 /// The noise stream's seed is the input's seed mixed with a constant (the first 64 bits of the
 /// fractional part of √2), so that the two streams are independent.
 const NOISE_SEED_MIX: u64 = 0x6a09_e667_f3bc_c908;
+
+/// The largest `--noise` (a million times the signal is noise alone, for any purpose).
+const MAX_NOISE: f64 = 1e6;
 
 /// The most samples one record may have (the input and output are held in memory, twice).
 const MAX_SAMPLES: usize = 50_000_000;
@@ -127,9 +131,12 @@ pub fn run(args: &Args, model_path: &Path, argv: &[String]) -> CliResult<()> {
         Some(n) => n,
     };
     let noise = args.noise.unwrap_or(0.0);
-    if !(noise.is_finite() && noise >= 0.0) {
+    if !(noise.is_finite() && (0.0..=MAX_NOISE).contains(&noise)) {
         return Err(CliError::input(format!(
-            "--noise: expected a relative noise level >= 0 (0.1 = 10 % of each output's standard deviation), got {noise}"
+            "--noise: expected a relative noise level from 0 to {} (0.1 = 10 % of each output's standard \
+             deviation), got {}",
+            shown(MAX_NOISE),
+            shown(noise)
         )));
     }
     let input = args.input.unwrap_or(InputArg::White);
@@ -217,10 +224,16 @@ pub fn run(args: &Args, model_path: &Path, argv: &[String]) -> CliResult<()> {
         "csv": args.out.file_name().map(|n| n.to_string_lossy().into_owned()),
         "provenance": provenance(argv, json!({"operation": "simulate-model"})),
     });
+    // The record and its sidecar are written together or not at all; the sidecar names the
+    // record by its length and SHA-256.
+    let (csv, digest) = stage_with_digest(&args.out, |w| write_record(w, &header, &u, &y))?;
+    let mut meta = meta;
+    if let Some(obj) = meta.as_object_mut() {
+        obj.insert("csv_bytes".into(), json!(digest.bytes));
+        obj.insert("csv_sha256".into(), json!(digest.sha256));
+    }
     let mut meta_text = serde_json::to_string_pretty(&meta).expect("a JSON value serialises");
     meta_text.push('\n');
-    // The record and its sidecar are written together or not at all.
-    let csv = stage_with(&args.out, |w| write_record(w, &header, &u, &y))?;
     let side = stage_with(&sidecar, |w| w.write_all(meta_text.as_bytes()))?;
     commit_all(vec![csv, side])?;
 

@@ -27,7 +27,7 @@ pub mod report;
 pub mod study;
 
 use crate::error::{CliError, CliResult};
-use crate::output::{Staged, print_json, stage_with};
+use crate::output::{Staged, commit_all, print_json, stage_with, stage_with_digest};
 use clap::Args as ClapArgs;
 use flapper::Preset;
 use fwmav::PhysicalParams;
@@ -689,15 +689,20 @@ fn write_outputs(dir: &Path, results: &Results, files: Vec<content::OutputFile>)
     }
     for run in [&results.headline.run, &results.bench.run] {
         let csv = dir.join(log_file(&run.preset));
-        staged.push(stage_with(&csv, |mut w| run.log.to_csv(&mut w))?);
-        let meta = format!("{}\n", run.log.metadata_json());
+        let (log, digest) = stage_with_digest(&csv, |mut w| run.log.to_csv(&mut w))?;
+        staged.push(log);
+        // The sidecar names its log by length and SHA-256, as `hankel simulate`'s does.
+        let mut metadata = run.log.metadata.clone();
+        if let Some(obj) = metadata.as_object_mut() {
+            obj.insert("csv_bytes".into(), serde_json::json!(digest.bytes));
+            obj.insert("csv_sha256".into(), serde_json::json!(digest.sha256));
+        }
+        let meta = format!("{}\n", flapper::log::sidecar_json(&metadata));
         staged.push(stage_with(&dir.join(format!("{}.json", log_file(&run.preset))), |w| {
             w.write_all(meta.as_bytes())
         })?);
     }
     let n = staged.len();
-    for s in staged {
-        s.commit()?;
-    }
+    commit_all(staged)?;
     Ok(n)
 }

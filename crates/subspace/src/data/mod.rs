@@ -484,6 +484,13 @@ pub enum DataError {
     /// A sidecar that cannot be used.
     #[error("{file}: {message}")]
     Sidecar { file: String, message: String },
+    /// The file's sidecar was written for another log (its `csv_bytes` / `csv_sha256` differ), so
+    /// its sample time was ignored; no other source gives one.
+    #[error(
+        "{file}: the sample time is unknown: the sidecar {sidecar} belongs to another log ({why}) and was \
+         ignored; give --fs HZ or --time-column NAME"
+    )]
+    SidecarMismatch { file: String, sidecar: String, why: String },
 }
 
 fn display_path(path: &Path) -> String {

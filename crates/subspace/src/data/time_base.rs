@@ -5,7 +5,9 @@
 //! 1. a column named `t` or `time` (any case) in the header: the file is sampled by it, checked
 //!    for uniform steps like any time column;
 //! 2. a sidecar `FILE.json` beside the file (as `hankel simulate` writes it) whose top level
-//!    states `fs_hz` (Hz) or `dt` (s).
+//!    states `fs_hz` (Hz) or `dt` (s). A sidecar that names its log (`csv_bytes`, `csv_sha256`, as
+//!    `hankel simulate` writes them) is used only beside that very log: one left beside another
+//!    file (a log replaced by hand, a copy of another run's) is ignored, and the error says so.
 //!
 //! A file with neither (a headerless `.dat` without a sidecar) needs the sample rate from the user.
 //! The source is returned in words, so that the caller can say where the sample time came from.
@@ -56,7 +58,10 @@ pub fn infer_time_base(path: &Path) -> Result<InferredTimeBase, DataError> {
         });
     }
     let side = sidecar_path(path);
-    if let Some((fs, key, value)) = sidecar_rate(&side)? {
+    if let Some((fs, key, value, log)) = sidecar_rate(&side)? {
+        if let Some(why) = log.mismatch(path)? {
+            return Err(DataError::SidecarMismatch { file, sidecar: display_path(&side), why });
+        }
         return Ok(InferredTimeBase {
             time: TimeBase::SampleRate(fs),
             source: format!("the sidecar {} ({key} = {value})", display_path(&side)),
@@ -97,8 +102,51 @@ fn time_column_name(path: &Path, file: &str) -> Result<Option<String>, DataError
     }
 }
 
-/// The sample rate a sidecar states: `(fs, key, the value as written)`.
-fn sidecar_rate(side: &Path) -> Result<Option<(f64, &'static str, String)>, DataError> {
+/// The log a sidecar says it belongs to: its length and SHA-256, when the sidecar states them.
+#[derive(Debug, Default)]
+struct LogIdentity {
+    bytes: Option<u64>,
+    sha256: Option<String>,
+}
+
+impl LogIdentity {
+    /// Why `path` is not the log the sidecar describes, or `None` when it is (or the sidecar does
+    /// not say). The length is compared first, so that most mismatches cost no reading.
+    fn mismatch(&self, path: &Path) -> Result<Option<String>, DataError> {
+        let file = display_path(path);
+        let io_err = |e: std::io::Error| DataError::Io { file: file.clone(), message: e.to_string() };
+        if let Some(bytes) = self.bytes {
+            let actual = std::fs::metadata(path).map_err(io_err)?.len();
+            if actual != bytes {
+                return Ok(Some(format!("it describes a log of {bytes} bytes; this file has {actual}")));
+            }
+        }
+        if let Some(expected) = &self.sha256 {
+            use sha2::{Digest, Sha256};
+            let mut hasher = Sha256::new();
+            let mut f = File::open(path).map_err(io_err)?;
+            let mut buf = vec![0u8; 1 << 16];
+            loop {
+                let k = f.read(&mut buf).map_err(io_err)?;
+                if k == 0 {
+                    break;
+                }
+                hasher.update(&buf[..k]);
+            }
+            let actual: String = hasher.finalize().iter().map(|b| format!("{b:02x}")).collect();
+            if !actual.eq_ignore_ascii_case(expected) {
+                return Ok(Some(format!(
+                    "its csv_sha256 is {}, this file's SHA-256 is {actual}",
+                    lti::input::quote(expected)
+                )));
+            }
+        }
+        Ok(None)
+    }
+}
+
+/// The sample rate a sidecar states: `(fs, key, the value as written, the log it names)`.
+fn sidecar_rate(side: &Path) -> Result<Option<(f64, &'static str, String, LogIdentity)>, DataError> {
     let Ok(meta) = std::fs::metadata(side) else { return Ok(None) };
     let file = display_path(side);
     if !meta.is_file() {
@@ -115,19 +163,32 @@ fn sidecar_rate(side: &Path) -> Result<Option<(f64, &'static str, String)>, Data
     let value: serde_json::Value = serde_json::from_str(&text)
         .map_err(|e| DataError::Sidecar { file: file.clone(), message: format!("not JSON: {e}") })?;
     let positive = |v: &serde_json::Value| v.as_f64().filter(|x| x.is_finite() && *x > 0.0);
+    let mut log = LogIdentity::default();
+    if let Some(v) = value.get("csv_bytes") {
+        log.bytes = Some(v.as_u64().ok_or_else(|| DataError::Sidecar {
+            file: file.clone(),
+            message: format!("key `csv_bytes`: expected the log's length in bytes, got {v}"),
+        })?);
+    }
+    if let Some(v) = value.get("csv_sha256") {
+        log.sha256 = Some(v.as_str().map(str::to_string).ok_or_else(|| DataError::Sidecar {
+            file: file.clone(),
+            message: format!("key `csv_sha256`: expected the log's SHA-256 as hex text, got {v}"),
+        })?);
+    }
     if let Some(v) = value.get("fs_hz") {
         let fs = positive(v).ok_or_else(|| DataError::Sidecar {
             file: file.clone(),
             message: format!("key `fs_hz`: expected a positive sample rate in Hz, got {v}"),
         })?;
-        return Ok(Some((fs, "fs_hz", v.to_string())));
+        return Ok(Some((fs, "fs_hz", v.to_string(), log)));
     }
     if let Some(v) = value.get("dt") {
         let dt = positive(v).ok_or_else(|| DataError::Sidecar {
             file: file.clone(),
             message: format!("key `dt`: expected a positive sample time in seconds, got {v}"),
         })?;
-        return Ok(Some((1.0 / dt, "dt", v.to_string())));
+        return Ok(Some((1.0 / dt, "dt", v.to_string(), log)));
     }
     Ok(None)
 }
@@ -166,6 +227,34 @@ mod tests {
         std::fs::write(sidecar_path(&p), r#"{"fs_hz": -3}"#).unwrap();
         let e = infer_time_base(&p).unwrap_err().to_string();
         assert!(e.contains("fs_hz") && e.contains("data.csv.json"), "{e}");
+    }
+
+    #[test]
+    fn a_sidecar_of_another_log_is_ignored() {
+        use sha2::{Digest, Sha256};
+        let dir = scratch("mismatch");
+        let p = dir.join("data.csv");
+        let body = "u1,y1\n1,2\n";
+        std::fs::write(&p, body).unwrap();
+        let sha: String = Sha256::digest(body.as_bytes()).iter().map(|b| format!("{b:02x}")).collect();
+        let side = |bytes: usize, sha: &str| {
+            format!(r#"{{"dt": 0.001, "csv_bytes": {bytes}, "csv_sha256": "{sha}"}}"#)
+        };
+        std::fs::write(sidecar_path(&p), side(body.len(), &sha)).unwrap();
+        assert_eq!(infer_time_base(&p).unwrap().time, TimeBase::SampleRate(1000.0));
+        // Same length, other bytes: the hash tells.
+        std::fs::write(&p, "u1,y1\n3,4\n").unwrap();
+        let e = infer_time_base(&p).unwrap_err();
+        assert!(matches!(e, DataError::SidecarMismatch { .. }), "{e}");
+        assert!(e.to_string().contains("belongs to another log") && e.to_string().contains("--fs"), "{e}");
+        // Another length: refused before reading.
+        std::fs::write(&p, "u1,y1\n1,2\n5,6\n").unwrap();
+        let e = infer_time_base(&p).unwrap_err().to_string();
+        assert!(e.contains("bytes"), "{e}");
+        // A bad identity is an error naming the key.
+        std::fs::write(sidecar_path(&p), r#"{"dt": 0.001, "csv_sha256": 7}"#).unwrap();
+        let e = infer_time_base(&p).unwrap_err().to_string();
+        assert!(e.contains("csv_sha256"), "{e}");
     }
 
     #[test]
