@@ -12,7 +12,7 @@ pub enum Error {
     #[error("cannot read preset file {path}: {reason}")]
     Io { path: String, reason: String },
     /// A preset is not valid JSON.
-    #[error("{source_name}: invalid JSON: {reason}")]
+    #[error("{source_name}: invalid JSON {reason}")]
     Json { source_name: String, reason: String },
     /// A parameter has a bad value, a wrong type, or is missing; `path` names it (e.g. `mount.mass_kg`).
     #[error("{source_name}: parameter '{path}': {reason}")]

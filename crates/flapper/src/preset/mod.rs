@@ -306,8 +306,11 @@ impl Preset {
 
     /// A preset from JSON text; `source_name` names it in errors.
     pub fn from_json_str_named(text: &str, source_name: &str, builtin_name: Option<&str>) -> Result<Preset> {
-        let mut document: Value = serde_json::from_str(text)
-            .map_err(|e| Error::Json { source_name: source_name.to_string(), reason: e.to_string() })?;
+        // Strict: a key given twice is refused (naming it), not silently the last one.
+        let mut document: Value = lti::input::parse_strict(text).map_err(|e| Error::Json {
+            source_name: source_name.to_string(),
+            reason: format!("at line {}, column {}: {}", e.line, e.column, e.message),
+        })?;
         // "physical": "hmf-2011" borrows a built-in preset's physical parameters.
         if let Some(Value::String(base)) = document.get("physical") {
             let base = base.clone();
@@ -321,7 +324,7 @@ impl Preset {
                     ),
                 })?;
             let base_doc: Value = serde_json::from_str(base_text)
-                .map_err(|e| Error::Json { source_name: base.clone(), reason: e.to_string() })?;
+                .map_err(|e| Error::Json { source_name: base.clone(), reason: format!(": {e}") })?;
             let physical = base_doc.get("physical").cloned().ok_or_else(|| Error::Parameter {
                 source_name: base.clone(),
                 path: "physical".into(),
@@ -372,10 +375,7 @@ impl Preset {
                 None => return Err(s.error("kind", "missing (expected \"laser\" or \"force\")")),
             };
             let unit = if kind == SensorKind::Laser { "m" } else { "N" };
-            let order = s.required_quantity("filter_order", "1", Bound::Within(1.0, 2.0))?;
-            if order.fract() != 0.0 {
-                return Err(s.error("filter_order", "must be 1 or 2"));
-            }
+            let order = s.required_quantity("filter_order", "1", Bound::Integer(1.0, 2.0))?;
             let sensor = Sensor {
                 kind,
                 gain: s.required_quantity("gain", &format!("V/{unit}"), Bound::Positive)?,
@@ -393,10 +393,7 @@ impl Preset {
         let adc = match top.object("adc")? {
             None => None,
             Some(a) => {
-                let bits = a.required_quantity("bits", "1", Bound::Within(1.0, 32.0))?;
-                if bits.fract() != 0.0 {
-                    return Err(a.error("bits", "must be an integer"));
-                }
+                let bits = a.required_quantity("bits", "1", Bound::Integer(1.0, 32.0))?;
                 let adc =
                     Adc { bits: bits as u32, range_v: a.required_quantity("range", "V", Bound::Positive)? };
                 a.finish(&["bits", "range"])?;
@@ -417,16 +414,17 @@ impl Preset {
         };
         let simulation = {
             let s = top.required_object("simulation")?;
-            let substeps = s.required_quantity("substeps", "1", Bound::Within(1.0, 1000.0))?;
-            let seed = s.quantity("seed", "1", Bound::Within(0.0, 9.007_199_254_740_992e15))?.unwrap_or(0.0);
+            let substeps = s.required_quantity("substeps", "1", Bound::Integer(1.0, 1000.0))?;
+            // Up to 2^53, the largest whole number every JSON reader keeps exactly.
+            let seed = s.quantity("seed", "1", Bound::Integer(0.0, 9.007_199_254_740_992e15))?.unwrap_or(0.0);
             let excitation = s
                 .choice("excitation", &["chirp", "multisine", "prbs", "noise", "sine"])?
                 .unwrap_or_else(|| "noise".into());
             let d = SimulationDefaults {
                 fs_hz: s.required_quantity("fs", "Hz", Bound::Positive)?,
                 duration_s: s.required_quantity("duration", "s", Bound::Positive)?,
-                substeps: substeps.round() as usize,
-                seed: seed.round() as u64,
+                substeps: substeps as usize,
+                seed: seed as u64,
                 excitation: excitation.parse()?,
             };
             s.finish(&["fs", "duration", "substeps", "seed", "excitation"])?;
@@ -597,6 +595,12 @@ fn read_excitations(e: &ObjectReader<'_>, fs_hz: f64) -> Result<Vec<ExcitationDe
                 None => default,
             })
         };
+        let whole = |key: &str, lo: f64, hi: f64, default: f64| -> Result<f64> {
+            Ok(match &o {
+                Some(o) => o.quantity(key, "1", Bound::Integer(lo, hi))?.unwrap_or(default),
+                None => default,
+            })
+        };
         let excitation = match kind {
             ExcitationKind::Sine => Excitation::Sine { frequency_hz: q("frequency", "Hz", 100.0)? },
             ExcitationKind::Chirp => Excitation::Chirp {
@@ -619,8 +623,8 @@ fn read_excitations(e: &ObjectReader<'_>, fs_hz: f64) -> Result<Vec<ExcitationDe
                 period_s: q("period", "s", 1.0)?,
             },
             ExcitationKind::Prbs => Excitation::Prbs {
-                register_bits: q("register_bits", "1", 15.0)?.round() as u32,
-                clock_divider: q("clock_divider", "1", 1.0)?.round().max(1.0) as u32,
+                register_bits: whole("register_bits", 2.0, 32.0, 15.0)? as u32,
+                clock_divider: whole("clock_divider", 1.0, 1e6, 1.0)? as u32,
             },
             ExcitationKind::Noise => Excitation::Noise {
                 f_min_hz: q("f_min", "Hz", 0.0)?,

@@ -15,6 +15,8 @@ pub(crate) enum Bound {
     NonNegative,
     /// Within `[lo, hi]`.
     Within(f64, f64),
+    /// A whole number within `[lo, hi]` (a seed, a count: `1.5` is refused, not rounded).
+    Integer(f64, f64),
     /// Any finite number.
     Finite,
 }
@@ -123,6 +125,7 @@ impl<'a> ObjectReader<'a> {
                 Bound::Positive => x > 0.0,
                 Bound::NonNegative => x >= 0.0,
                 Bound::Within(lo, hi) => (lo..=hi).contains(&x),
+                Bound::Integer(lo, hi) => (lo..=hi).contains(&x) && x.fract() == 0.0,
                 Bound::Finite => true,
             };
         if !ok {
@@ -130,6 +133,7 @@ impl<'a> ObjectReader<'a> {
                 Bound::Positive => "a finite number > 0".to_string(),
                 Bound::NonNegative => "a finite number >= 0".to_string(),
                 Bound::Within(lo, hi) => format!("a number in [{lo}, {hi}]"),
+                Bound::Integer(lo, hi) => format!("a whole number from {lo} to {hi}"),
                 Bound::Finite => "a finite number".to_string(),
             };
             return Err(self.error(key, format!("{x} is not allowed (expected {want}, unit {unit})")));

@@ -44,14 +44,60 @@ use std::collections::BTreeMap;
 pub const HMF_2011_JSON: &str = include_str!("../../../../data/hmf-2011.json");
 
 /// The physical range a parameter must lie in.
+///
+/// The bounds span flapping-wing robots from insect to bird scale with a wide margin: about four
+/// decades either side of Table I's value (more where a larger machine needs it). A value outside
+/// is no physical flapper, and at the extremes the arithmetic itself breaks down (`φ̇₀ = 1e308`
+/// makes `P_T` an integrator to rounding), so every reader refuses it: a parameter file
+/// (`simulate`, `theory`, `design`) and the flags that set a parameter (`theory --phidot`,
+/// `design drag --phidot`, `design l3-sweep --l3-um`, `design transmission --geometry-um`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Range {
-    /// Strictly positive.
-    Positive,
-    /// Zero or positive.
-    NonNegative,
+    /// Within `[min, max]`, `0 < min`.
+    Positive {
+        /// Smallest physical value.
+        min: f64,
+        /// Largest physical value.
+        max: f64,
+    },
+    /// Within `[0, max]`.
+    NonNegative {
+        /// Largest physical value.
+        max: f64,
+    },
     /// Strictly between 0 and π/2 (an angle of attack), inclusive of π/2.
     AngleOfAttack,
+}
+
+impl Range {
+    /// The range in words, with the unit: `[1e-9, 0.1] kg`.
+    pub fn describe(self, unit: &str) -> String {
+        match self {
+            Range::Positive { min, max } => format!("[{}, {}] {unit}", bound(min), bound(max)),
+            Range::NonNegative { max } => format!("[0, {}] {unit}", bound(max)),
+            Range::AngleOfAttack => "(0, π/2] rad".into(),
+        }
+    }
+
+    /// Whether `v` lies in the range (a non-finite value never does).
+    pub fn contains(self, v: f64) -> bool {
+        v.is_finite()
+            && match self {
+                Range::Positive { min, max } => (min..=max).contains(&v),
+                Range::NonNegative { max } => (0.0..=max).contains(&v),
+                Range::AngleOfAttack => v > 0.0 && v <= std::f64::consts::FRAC_PI_2,
+            }
+    }
+}
+
+/// A bound as people write it: `0.1`, `300`, `1e-9`, `1e6`.
+fn bound(x: f64) -> String {
+    if (1e-3..1e4).contains(&x.abs()) { format!("{x}") } else { format!("{x:e}") }
+}
+
+/// The physical range of the parameter `key` (see [`Range`]), `None` for an unknown key.
+pub fn physical_range(key: &str) -> Option<(Range, &'static str)> {
+    PARAMETERS.iter().find(|p| p.key == key).map(|p| (p.range, p.unit))
 }
 
 /// One row of the parameter table: JSON key, SI unit, symbol, meaning and admissible range.
@@ -81,44 +127,86 @@ const fn spec(
 
 /// Every key of the `"physical"` member, in file order.
 pub const PARAMETERS: &[ParameterSpec] = &[
-    spec("actuator_mass", "kg", "m_a", "actuator mass lumped at the tip", Range::Positive),
-    spec("actuator_stiffness", "N/m", "k_a", "actuator stiffness", Range::Positive),
-    spec("blocked_force", "N", "F_b", "actuator blocked force at the voltage V_max", Range::Positive),
+    spec(
+        "actuator_mass",
+        "kg",
+        "m_a",
+        "actuator mass lumped at the tip",
+        Range::Positive { min: 1e-9, max: 0.1 },
+    ),
+    spec(
+        "actuator_stiffness",
+        "N/m",
+        "k_a",
+        "actuator stiffness",
+        Range::Positive { min: 0.01, max: 1000000.0 },
+    ),
+    spec(
+        "blocked_force",
+        "N",
+        "F_b",
+        "actuator blocked force at the voltage V_max",
+        Range::Positive { min: 1e-5, max: 1000.0 },
+    ),
     spec(
         "blocked_force_voltage",
         "V",
         "V_max",
         "voltage at which the blocked force is produced",
-        Range::Positive,
+        Range::Positive { min: 0.01, max: 100000.0 },
     ),
     spec(
         "wing_inertia",
         "kg*m^2",
         "J_phi",
         "wing moment of inertia about the flapping axis, added mass included",
-        Range::Positive,
+        Range::Positive { min: 1e-15, max: 0.01 },
     ),
-    spec("fourbar_l1", "m", "L1", "fourbar coupler length", Range::Positive),
-    spec("fourbar_l2", "m", "L2", "fourbar offset link", Range::Positive),
-    spec("fourbar_l3", "m", "L3", "fourbar crank lever arm (T = 1/L3)", Range::Positive),
-    spec("fourbar_l4", "m", "L4", "fourbar offset link", Range::Positive),
-    spec("transmission_ratio", "rad/m", "T", "linear transmission ratio used by P_T", Range::Positive),
-    spec("flexure_stiffness", "N*m/rad", "k_t", "transmission flexure stiffness", Range::Positive),
-    spec("r_cp", "m", "r_cp", "radius from the wing root to the centre of pressure", Range::Positive),
+    spec("fourbar_l1", "m", "L1", "fourbar coupler length", Range::Positive { min: 1e-6, max: 1.0 }),
+    spec("fourbar_l2", "m", "L2", "fourbar offset link", Range::Positive { min: 1e-6, max: 1.0 }),
+    spec(
+        "fourbar_l3",
+        "m",
+        "L3",
+        "fourbar crank lever arm (T = 1/L3)",
+        Range::Positive { min: 1e-6, max: 1.0 },
+    ),
+    spec("fourbar_l4", "m", "L4", "fourbar offset link", Range::Positive { min: 1e-6, max: 1.0 }),
+    spec(
+        "transmission_ratio",
+        "rad/m",
+        "T",
+        "linear transmission ratio used by P_T",
+        Range::Positive { min: 1.0, max: 1000000.0 },
+    ),
+    spec(
+        "flexure_stiffness",
+        "N*m/rad",
+        "k_t",
+        "transmission flexure stiffness",
+        Range::Positive { min: 1e-10, max: 0.1 },
+    ),
+    spec(
+        "r_cp",
+        "m",
+        "r_cp",
+        "radius from the wing root to the centre of pressure",
+        Range::Positive { min: 1e-6, max: 1.0 },
+    ),
     spec(
         "aerodynamic_damping",
         "N*s/rad",
         "b",
         "linearised aerodynamic damping (drag per flapping velocity)",
-        Range::Positive,
+        Range::Positive { min: 1e-10, max: 0.1 },
     ),
-    spec("air_density", "kg/m^3", "rho", "air density", Range::Positive),
+    spec("air_density", "kg/m^3", "rho", "air density", Range::Positive { min: 0.0001, max: 10000.0 }),
     spec(
         "wing_coefficient",
         "m^4",
         "beta",
         "wing planform coefficient of the quasi-steady forces",
-        Range::Positive,
+        Range::Positive { min: 1e-13, max: 1.0 },
     ),
     spec(
         "operating_alpha",
@@ -132,22 +220,28 @@ pub const PARAMETERS: &[ParameterSpec] = &[
         "rad/s",
         "phidot_0",
         "flapping velocity of the linearisation point",
-        Range::Positive,
+        Range::Positive { min: 0.01, max: 1000000.0 },
     ),
     spec(
         "pitch_inertia",
         "kg*m^2",
         "J_psi",
         "wing moment of inertia about the pitch (spanwise) axis",
-        Range::Positive,
+        Range::Positive { min: 1e-16, max: 0.01 },
     ),
-    spec("hinge_stiffness", "N*m/rad", "k_psi", "wing hinge (pitch) torsional stiffness", Range::Positive),
+    spec(
+        "hinge_stiffness",
+        "N*m/rad",
+        "k_psi",
+        "wing hinge (pitch) torsional stiffness",
+        Range::Positive { min: 1e-11, max: 1.0 },
+    ),
     spec(
         "hinge_cp_offset",
         "m",
         "d_cp",
         "chordwise offset of the centre of pressure behind the pitch axis",
-        Range::NonNegative,
+        Range::NonNegative { max: 1.0 },
     ),
 ];
 
@@ -207,10 +301,9 @@ impl PhysicalParams {
 
     /// Parses a parameter file's text; `name` (e.g. the path) prefixes error messages.
     pub fn from_json_str_named(text: &str, name: &str) -> Result<Self> {
-        let value: Value = serde_json::from_str(text).map_err(|e| Error::ParamsFile {
-            source_name: name.to_string(),
-            message: format!("not valid JSON: {e}"),
-        })?;
+        // Strict: a key given twice is refused (naming it), not silently the last one.
+        let value: Value = lti::input::parse_strict(text)
+            .map_err(|e| Error::ParamsFile { source_name: name.to_string(), message: e.to_string() })?;
         Self::from_value_named(&value, name)
     }
 
@@ -346,7 +439,7 @@ impl PhysicalParams {
     pub fn validate(&self) -> Result<()> {
         for p in PARAMETERS {
             let v = self.get(p.key).unwrap_or(f64::NAN);
-            if let Some(reason) = range_violation(p.range, v) {
+            if let Some(reason) = range_violation(p, v) {
                 return Err(Error::InvalidParameter { key: p.key.to_string(), reason });
             }
         }
@@ -400,18 +493,30 @@ impl PhysicalParams {
     }
 }
 
-fn range_violation(range: Range, v: f64) -> Option<String> {
-    if !v.is_finite() {
-        return Some(format!("must be a finite number, got {v}"));
+/// Why `v` is no value of a parameter with this range and unit, or `None` when it is one.
+pub fn range_violation_of(range: Range, unit: &str, v: f64) -> Option<String> {
+    if range.contains(v) {
+        return None;
     }
-    match range {
-        Range::Positive if v <= 0.0 => Some(format!("must be positive, got {v}")),
-        Range::NonNegative if v < 0.0 => Some(format!("must not be negative, got {v}")),
-        Range::AngleOfAttack if !(v > 0.0 && v <= std::f64::consts::FRAC_PI_2) => {
-            Some(format!("must be an angle of attack in (0, π/2] rad, got {v} rad"))
+    let within = range.describe(unit);
+    Some(if !v.is_finite() {
+        format!("must be a finite number in the physical range {within}, got {v}")
+    } else {
+        match range {
+            Range::Positive { .. } if v <= 0.0 => {
+                format!("must be positive (physical range {within}), got {v}")
+            }
+            Range::NonNegative { .. } if v < 0.0 => {
+                format!("must not be negative (physical range {within}), got {v}")
+            }
+            Range::AngleOfAttack => format!("must be an angle of attack in (0, π/2] rad, got {v} rad"),
+            _ => format!("{v} {unit} is outside the physical range {within}"),
         }
-        _ => None,
-    }
+    })
+}
+
+fn range_violation(p: &ParameterSpec, v: f64) -> Option<String> {
+    range_violation_of(p.range, p.unit, v)
 }
 
 fn read_entry(p: &ParameterSpec, entry: &Value) -> std::result::Result<(f64, String), String> {
@@ -434,7 +539,7 @@ fn read_entry(p: &ParameterSpec, entry: &Value) -> std::result::Result<(f64, Str
             "\"source\" must start with \"Table I\", \"paper text\", \"derived:\" or \"assumed:\", got \"{source}\""
         ));
     }
-    if let Some(reason) = range_violation(p.range, v) {
+    if let Some(reason) = range_violation(p, v) {
         return Err(reason);
     }
     Ok((v, source.to_string()))
@@ -530,6 +635,31 @@ mod tests {
         assert!(PhysicalParams::from_json_str("{not json").is_err());
         assert!(PhysicalParams::from_json_str("[]").is_err());
         assert!(PhysicalParams::from_json_str("{}").unwrap_err().to_string().contains("physical"));
+    }
+
+    #[test]
+    fn values_outside_the_physical_range_and_duplicate_keys_are_refused() {
+        let e =
+            PhysicalParams::from_preset_value(&preset_with("operating_phidot", "value", Value::from(1e308)))
+                .unwrap_err()
+                .to_string();
+        assert!(e.contains("physical.operating_phidot") && e.contains("outside the physical range"), "{e}");
+        let e =
+            PhysicalParams::from_preset_value(&preset_with("actuator_mass", "value", Value::from(1e-300)))
+                .unwrap_err()
+                .to_string();
+        assert!(e.contains("physical.actuator_mass") && e.contains("[1e-9, 0.1] kg"), "{e}");
+        // Table I lies inside every range, and so do the ±10 % of the sensitivity study.
+        let p = PhysicalParams::hmf_2011();
+        for spec in PARAMETERS {
+            let v = p.get(spec.key).unwrap();
+            for f in [0.9, 1.0, 1.1] {
+                assert!(spec.range.contains(v * f) || spec.key == "operating_alpha", "{} {v}", spec.key);
+            }
+        }
+        let text = HMF_2011_JSON.replacen("\"actuator_mass\"", "\"actuator_mass\": 1, \"actuator_mass\"", 1);
+        let e = PhysicalParams::from_json_str_named(&text, "p.json").unwrap_err().to_string();
+        assert!(e.contains("p.json") && e.contains("physical.actuator_mass") && e.contains("twice"), "{e}");
     }
 
     #[test]
