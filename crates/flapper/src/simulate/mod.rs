@@ -29,6 +29,7 @@
 //!   run it. Its arithmetic is the reference's, operation for operation, so a test holds it to
 //!   the reference bit for bit in every configuration it treats differently.
 
+pub mod diagnose;
 mod engine;
 pub mod reference;
 

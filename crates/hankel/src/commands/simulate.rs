@@ -8,7 +8,10 @@
 //! refused.
 //!
 //! Writes `LOG.csv` (columns `t, u, y, ...`, see the sidecar) and the sidecar `LOG.csv.json` with
-//! the preset, the excitation, the seed and the column descriptions, plus the command line. The
+//! the preset, the excitation, the seed and the column descriptions, the command line, and the
+//! log's length and SHA-256 (`csv_bytes`, `csv_sha256`), which tie the sidecar to this log: runs
+//! to the same `--out` at once leave one run's pair, never a mix, and a reader of the sidecar
+//! ignores it beside another log. The
 //! same arguments give the same bytes. A progress bar on stderr accompanies long runs when stderr
 //! is a terminal.
 //!
@@ -18,9 +21,9 @@
 //! experiment that stays inside (three significant figures, found by a few trial runs). Every
 //! preset's default amplitudes stay inside with margin.
 
-use super::{fmt_g, fwmav_err, lti_err, provenance};
+use super::{fmt_g, fwmav_err, lti_err, provenance, shown};
 use crate::error::{CliError, CliResult};
-use crate::output::{check_output_paths, commit_all, stage_with};
+use crate::output::{check_output_paths, commit_all, stage_with, stage_with_digest};
 use clap::{Args as ClapArgs, ValueEnum};
 use flapper::{ExcitationKind, Preset, SimulationConfig};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -67,28 +70,33 @@ pub struct Args {
     /// The drive signal (default: the preset's).
     #[arg(long, value_enum)]
     pub excitation: Option<ExcitationArg>,
-    /// Amplitude at the D/A in volts: peak, or RMS for noise (default: the preset's).
+    /// Amplitude at the D/A in volts, 0 < V <= 1000: peak, or RMS for noise (default: the
+    /// preset's). One that drives the tip out of the fourbar's range is refused with the largest
+    /// that stays inside.
     #[arg(long, value_name = "V")]
     pub amplitude: Option<f64>,
-    /// Record length in seconds (default: the preset's).
+    /// Record length in seconds, 0 < S <= 3.2e7, at least 2 and at most 200000000 samples with
+    /// --fs (default: the preset's).
     #[arg(long, value_name = "S")]
     pub duration: Option<f64>,
-    /// Sampling frequency in Hz (default: the preset's).
+    /// Sampling frequency in Hz, 0 < HZ <= 1e9 (default: the preset's).
     #[arg(long, value_name = "HZ")]
     pub fs: Option<f64>,
-    /// Seed of the excitation and the sensor noise (default: the preset's; 0 with --model).
+    /// Seed of the excitation and the sensor noise, any whole number 0 to 2^64 − 1 (default: the
+    /// preset's; 0 with --model).
     #[arg(long, value_name = "N")]
     pub seed: Option<u64>,
     /// Simulate this discrete-time model file (hankel-model/1) instead of the flapper.
     #[arg(long, value_name = "MODEL.json")]
     pub model: Option<PathBuf>,
-    /// With --model: the record length in samples.
+    /// With --model: the record length in samples, 1 to 50000000 (and what the memory allows).
     #[arg(long, value_name = "N")]
     pub samples: Option<usize>,
     /// With --model: the input signal (default white).
     #[arg(long, value_enum, value_name = "SIGNAL")]
     pub input: Option<super::simulate_model::InputArg>,
-    /// With --model: output noise, relative to each output's standard deviation (default 0).
+    /// With --model: output noise, relative to each output's standard deviation, 0 to 1e6
+    /// (default 0).
     #[arg(long, value_name = "REL")]
     pub noise: Option<f64>,
     /// RK4 steps per sample, 1 to 1000 (default: the preset's).
@@ -150,6 +158,44 @@ fn out_of_range(
     )))
 }
 
+/// The parameter most likely at fault when a run from a parameter file blew up (see
+/// `flapper::simulate::diagnose`): `; the likeliest cause in FILE: ...`.
+fn divergence_cause(preset: &Preset, config: &SimulationConfig, file: &str) -> String {
+    use flapper::simulate::diagnose::{RK4_LIMIT, suspect};
+    let Some(s) = suspect(preset, config.fs_hz, config.substeps) else { return String::new() };
+    let r = &s.rate;
+    let named = format!("{} = {} {}", r.parameter, shown(r.value), r.unit);
+    if s.rate_times_step > RK4_LIMIT {
+        let remedy = if s.substeps_needed <= flapper::simulate::MAX_SUBSTEPS as f64 {
+            format!("change {} or give --substeps {} or more", r.parameter, shown(s.substeps_needed))
+        } else {
+            format!(
+                "change {} (resolving it would take {} substeps, more than the {} allowed)",
+                r.parameter,
+                fmt_g(s.substeps_needed),
+                flapper::simulate::MAX_SUBSTEPS
+            )
+        };
+        format!(
+            "; the likeliest cause in {file}: {named} gives {} a rate of {} per second, too fast for RK4 \
+             steps of {} s (rate × step = {}, stable below {:.2}): {remedy}",
+            r.what,
+            fmt_g(r.rate),
+            fmt_g(s.step_s),
+            fmt_g(s.rate_times_step),
+            RK4_LIMIT
+        )
+    } else {
+        format!(
+            "; no parameter in {file} is too fast for the step (the fastest, {named} for {}, has rate × step = \
+             {}, stable below {:.2}), so the drive is the likelier cause",
+            r.what,
+            fmt_g(s.rate_times_step),
+            RK4_LIMIT
+        )
+    }
+}
+
 /// The sidecar's path: `LOG.csv` → `LOG.csv.json`.
 pub fn sidecar_path(out: &Path) -> PathBuf {
     let mut s = out.as_os_str().to_os_string();
@@ -160,6 +206,13 @@ pub fn sidecar_path(out: &Path) -> PathBuf {
 /// The most samples one run may have (the drive, 1.6 GB, is held in memory; the CSV would be
 /// about 60 GB).
 const MAX_SAMPLES: usize = 200_000_000;
+/// The largest `--amplitude` (V at the D/A; a D/A gives some ±10 V, and every preset's
+/// amplifier multiplies it).
+const MAX_AMPLITUDE_V: f64 = 1e3;
+/// The largest `--duration` (s): a year of flapping.
+const MAX_DURATION_S: f64 = 3.2e7;
+/// The largest `--fs` (Hz).
+const MAX_FS_HZ: f64 = 1e9;
 /// Samples above which a progress bar is shown (on a terminal).
 const PROGRESS_THRESHOLD: usize = 20_000;
 
@@ -205,21 +258,25 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         Some(kind) => SimulationConfig::for_kind(&preset, kind.into()),
         None => SimulationConfig::from_preset(&preset),
     };
-    let positive = |flag: &str, v: f64| {
-        if v.is_finite() && v > 0.0 {
+    let positive = |flag: &str, v: f64, max: f64, unit: &str| {
+        if v.is_finite() && v > 0.0 && v <= max {
             Ok(v)
         } else {
-            Err(CliError::input(format!("{flag}: expected a positive number, got {v}")))
+            Err(CliError::input(format!(
+                "{flag}: expected a positive number, at most {} {unit}, got {}",
+                shown(max),
+                shown(v)
+            )))
         }
     };
     if let Some(a) = args.amplitude {
-        config.amplitude_v = positive("--amplitude", a)?;
+        config.amplitude_v = positive("--amplitude", a, MAX_AMPLITUDE_V, "V")?;
     }
     if let Some(d) = args.duration {
-        config.duration_s = positive("--duration", d)?;
+        config.duration_s = positive("--duration", d, MAX_DURATION_S, "s")?;
     }
     if let Some(f) = args.fs {
-        config.fs_hz = positive("--fs", f)?;
+        config.fs_hz = positive("--fs", f, MAX_FS_HZ, "Hz")?;
     }
     if let Some(s) = args.seed {
         config.seed = s;
@@ -234,6 +291,13 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         config.substeps = k;
     }
     let samples = config.samples();
+    if samples < 2 {
+        return Err(CliError::input(format!(
+            "--duration × --fs: {} s at {} Hz is {samples} sample(s); a log needs at least 2",
+            shown(config.duration_s),
+            shown(config.fs_hz)
+        )));
+    }
     if samples > MAX_SAMPLES {
         return Err(CliError::input(format!(
             "--duration × --fs: {samples} samples is more than the {MAX_SAMPLES} one run may have \
@@ -255,7 +319,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     // The rows go to the staged CSV as the run makes them; a failed run leaves no file.
     let mut failure = None;
     let mut finished = None;
-    let csv = stage_with(&args.out, |w| {
+    let staged = stage_with_digest(&args.out, |w| {
         let y_column = flapper::COLUMNS.iter().position(|&c| c == "y").expect("a y column");
         let csv = flapper::CsvRows::new(w, &flapper::COLUMNS)?;
         let mut sink = CsvWithOutputPower { csv, y_column, sum_of_squares: 0.0 };
@@ -273,18 +337,28 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     });
     bar.finish_and_clear();
     if let Some(e) = failure {
-        return Err(match e {
+        let mut err = match e {
             flapper::Error::OutOfRange { t_s, x_m, range_m } => {
                 out_of_range(&preset, &config, args.amplitude.is_some(), (t_s, x_m, range_m))?
             }
             e => flapper_err(e),
-        });
+        };
+        // A run that blew up with a parameter file in use: name the parameter most likely at fault.
+        let blew_up = err.message.starts_with("simulation diverged")
+            || err.message.ends_with("no amplitude of this excitation stays inside");
+        if let (true, Some(file)) = (blew_up, &args.params) {
+            err.message.push_str(&divergence_cause(&preset, &config, &file.display().to_string()));
+        }
+        return Err(err);
     }
-    let csv = csv?;
+    let (csv, digest) = staged?;
     let (mut metadata, sum_of_squares) = finished.expect("a finished run");
     if let Some(obj) = metadata.as_object_mut() {
         obj.insert("provenance".into(), provenance(argv, json!({"operation": "simulate"})));
         obj.insert("csv".into(), json!(args.out.file_name().map(|n| n.to_string_lossy().into_owned())));
+        // Ties the sidecar to this very log (readers ignore a sidecar whose log is another).
+        obj.insert("csv_bytes".into(), json!(digest.bytes));
+        obj.insert("csv_sha256".into(), json!(digest.sha256));
     }
     let mut meta = flapper::log::sidecar_json(&metadata);
     meta.push('\n');
