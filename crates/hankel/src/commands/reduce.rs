@@ -59,7 +59,7 @@ pub struct Args {
     /// The model file to reduce.
     #[arg(value_name = "MODEL.json")]
     pub model: PathBuf,
-    /// The order of the reduced model.
+    /// The order of the reduced model, 1 <= R < the order of the (stable part of the) model.
     #[arg(long, value_name = "R")]
     pub order: usize,
     /// Reduction method.
@@ -81,7 +81,8 @@ pub struct Args {
     pub keep_unstable: bool,
     /// The band the truncation balances over: `auto` (the band the identification data excited,
     /// when the model records one narrower than [0, Nyquist]; else all), `all`, or `LO:HI` in Hz
-    #[arg(long, value_name = "auto|all|LO:HI", default_value = "auto")]
+    /// with 0 <= LO < HI <= the Nyquist frequency
+    #[arg(long, value_name = "auto|all|LO:HI", default_value = "auto", allow_hyphen_values = true)]
     pub band: String,
     /// The reduced model file.
     #[arg(long, value_name = "OUT.json")]
@@ -102,7 +103,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     let file = args.model.display().to_string();
     if model.system.order() == 0 {
         return Err(CliError::input(format!(
-            "{file}: the model has no states (a static gain): there is nothing to reduce"
+            "{file}: the model has no states; nothing to reduce (it is a static gain)"
         )));
     }
     let (stable, dropped) = if args.keep_unstable {

@@ -17,6 +17,10 @@
 //!
 //! A model validated on its own noise-free output scores 100 % and leaves residuals that are zero
 //! to rounding; the residual tests then report `negligible_signal` and pass.
+//!
+//! A record too short for the model ([`min_samples`]: fewer samples than the initial state can
+//! fit exactly plus 100 for the residual tests) is refused with [`ValidateError::TooShort`]: on it
+//! the fit would be 100 % (or −∞ %) by construction and the tests would pass on nothing.
 
 pub mod correlation;
 mod initial_state;
@@ -50,6 +54,13 @@ pub enum ValidateError {
     /// No samples.
     #[error("{experiment}: no samples to validate on")]
     NoSamples { experiment: String },
+    /// Too few samples for the model: the initial state would fit them exactly and the residual
+    /// tests would have nothing to test (see [`min_samples`]).
+    #[error(
+        "{experiment}: {samples} sample(s) are too few to validate a model of {states} state(s) and \
+         {outputs} output(s): at least {needed} are needed ({why})"
+    )]
+    TooShort { experiment: String, samples: usize, needed: usize, states: usize, outputs: usize, why: String },
     /// A Kalman gain of the wrong size.
     #[error("the model's Kalman gain K is {rows}×{cols}, expected {n}×{p} (states × outputs)")]
     KalmanGainShape { rows: usize, cols: usize, n: usize, p: usize },
@@ -81,6 +92,41 @@ fn check_model_and_data(sys: &StateSpace, exp: &Experiment) -> Result<(), Valida
     }
     if exp.y.nrows() == 0 {
         return Err(ValidateError::NoSamples { experiment });
+    }
+    Ok(())
+}
+
+/// Samples per tested lag that the residual tests need: their band `±2.576/√N` and the count of
+/// lags outside it assume a record long against the lags (Ljung's rule of thumb, `N ≥ 4 L`).
+pub const SAMPLES_PER_LAG: usize = 4;
+
+/// The fewest samples on which a model of `states` states and `outputs` outputs can be
+/// validated: the `⌈n/p⌉` samples that the estimated initial state (`n` unknowns against `p`
+/// values a sample) can fit exactly, plus `4 × 25` for the residual tests (see
+/// [`SAMPLES_PER_LAG`]).
+/// On fewer, the fit is 100 % or −∞ % by construction and the tests pass vacuously.
+pub fn min_samples(states: usize, outputs: usize) -> usize {
+    states.div_ceil(outputs.max(1)) + SAMPLES_PER_LAG * MAX_LAG
+}
+
+fn check_length(sys: &StateSpace, exp: &Experiment) -> Result<(), ValidateError> {
+    let (n, p) = (sys.order(), sys.n_outputs());
+    let needed = min_samples(n, p);
+    let samples = exp.y.nrows();
+    if samples < needed {
+        let x0 = n.div_ceil(p.max(1));
+        return Err(ValidateError::TooShort {
+            experiment: exp.source.clone(),
+            samples,
+            needed,
+            states: n,
+            outputs: p,
+            why: format!(
+                "{x0} that the estimated initial state can fit exactly, and {} for the residual tests' \
+                 {MAX_LAG} lags",
+                SAMPLES_PER_LAG * MAX_LAG
+            ),
+        });
     }
     Ok(())
 }
@@ -210,6 +256,9 @@ pub fn validate(model: &lti::Model, exps: &[Experiment]) -> Result<ValidationRep
         check_model_and_data(sys, exp)?;
     }
     let pred_sys = model.kalman_gain.as_ref().map(|k| predictor(sys, k)).transpose()?;
+    for exp in exps {
+        check_length(sys, exp)?;
+    }
     let p = sys.n_outputs();
     let name = |i: usize| model.outputs.get(i).cloned().unwrap_or_else(|| format!("y{}", i + 1));
     let mut experiments = Vec::with_capacity(exps.len());

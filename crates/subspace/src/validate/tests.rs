@@ -289,5 +289,16 @@ fn mismatched_or_continuous_models_are_errors() {
         validate(&bad_k, std::slice::from_ref(&exp)),
         Err(ValidateError::KalmanGainShape { .. })
     ));
-    assert_eq!(validate(&lti::Model::new(sys), &[]), Err(ValidateError::NoExperiments));
+    assert_eq!(validate(&lti::Model::new(sys.clone()), &[]), Err(ValidateError::NoExperiments));
+    // Too short for the model: refused, not 100 % or -inf %.
+    let needed = min_samples(sys.order(), sys.n_outputs());
+    for n in [1, 2, needed - 1] {
+        let short = experiment(Mat::from_fn(n, 2, |k, j| ((k + j) as f64).sin()), Mat::zeros(n, 2));
+        let e = validate(&lti::Model::new(sys.clone()), &[short]).unwrap_err();
+        assert!(matches!(e, ValidateError::TooShort { .. }), "{e}");
+        assert!(e.to_string().contains(&format!("at least {needed}")), "{e}");
+    }
+    let enough =
+        experiment(Mat::from_fn(needed, 2, |k, j| ((k * 7 + j) as f64).sin()), Mat::zeros(needed, 2));
+    assert!(!matches!(validate(&lti::Model::new(sys), &[enough]), Err(ValidateError::TooShort { .. })));
 }
