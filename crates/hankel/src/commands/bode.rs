@@ -23,6 +23,9 @@ use std::path::{Path, PathBuf};
 
 /// The most frequencies one Bode run evaluates.
 pub const MAX_POINTS: usize = 1_000_000;
+/// The range of `--fmin` and `--fmax` (Hz).
+const MIN_FREQ_HZ: f64 = 1e-12;
+const MAX_FREQ_HZ: f64 = 1e12;
 
 /// Arguments of `hankel bode`.
 #[derive(Debug, ClapArgs)]
@@ -33,15 +36,15 @@ pub struct Args {
     /// Divide every channel by its DC gain (each curve starts at 0 dB, 0 deg).
     #[arg(long)]
     pub normalize_dc: bool,
-    /// Lowest frequency of the grid in Hz (default: a tenth of the slowest pole's frequency, at
-    /// most fmax/100).
+    /// Lowest frequency of the grid in Hz, 1e-12 to 1e12 (default: a tenth of the slowest pole's
+    /// frequency, at most fmax/100).
     #[arg(long, value_name = "HZ")]
     pub fmin: Option<f64>,
-    /// Highest frequency of the grid in Hz (default: the Nyquist frequency of the discrete models;
-    /// for continuous ones ten times the fastest pole's frequency).
+    /// Highest frequency of the grid in Hz, above --fmin and at most 1e12 (default: the Nyquist
+    /// frequency of the discrete models; for continuous ones ten times the fastest pole's frequency).
     #[arg(long, value_name = "HZ")]
     pub fmax: Option<f64>,
-    /// Number of log-spaced frequencies.
+    /// Number of log-spaced frequencies, 2 to 1000000.
     #[arg(long, value_name = "N", default_value_t = 500)]
     pub points: usize,
     /// Write the responses as CSV.
@@ -153,6 +156,11 @@ pub fn run(args: &Args) -> CliResult<()> {
     let inputs: Vec<&Path> = args.models.iter().map(PathBuf::as_path).collect();
     let outs: Vec<&Path> = [&args.csv, &args.svg].into_iter().flatten().map(PathBuf::as_path).collect();
     check_output_paths(&outs, &inputs)?;
+    for (flag, f) in [("--fmin", args.fmin), ("--fmax", args.fmax)] {
+        if let Some(f) = f {
+            super::check_flag_range(flag, "a positive frequency in Hz", f, MIN_FREQ_HZ, MAX_FREQ_HZ)?;
+        }
+    }
     if args.points > MAX_POINTS {
         return Err(CliError::input(format!(
             "--points: expected at most {MAX_POINTS} frequencies, got {}",

@@ -52,10 +52,11 @@ pub struct Args {
     /// Conversion method.
     #[arg(long, value_enum, default_value = "zoh")]
     pub method: Method,
-    /// Sample time in seconds (required with --to discrete).
+    /// Sample time in seconds, 1e-12 to 1e9 (required with --to discrete).
     #[arg(long, value_name = "S")]
     pub dt: Option<f64>,
-    /// Tustin prewarp frequency in Hz (discrete and continuous responses agree there; default: none).
+    /// Tustin prewarp frequency in Hz, above 0 and below the Nyquist frequency 1/(2 dt) (discrete
+    /// and continuous responses agree there; default: none).
     #[arg(long, value_name = "HZ")]
     pub prewarp: Option<f64>,
     /// The converted model file.
@@ -66,6 +67,11 @@ pub struct Args {
     pub json: bool,
 }
 
+/// The range of `--dt` (s): a picosecond to some thirty years; a subnormal sample time would make
+/// the sample rate infinite.
+const MIN_DT: f64 = 1e-12;
+const MAX_DT: f64 = 1e9;
+
 /// Runs `hankel convert`.
 pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     check_output_path(&args.out, &[&args.model])?;
@@ -75,7 +81,10 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     if let Some(f) = args.prewarp
         && !(f.is_finite() && f > 0.0)
     {
-        return Err(CliError::input(format!("--prewarp: expected a positive frequency in Hz, got {f}")));
+        return Err(CliError::input(format!(
+            "--prewarp: expected a positive frequency in Hz below the Nyquist frequency, got {}",
+            super::shown(f)
+        )));
     }
     let model = load_model(&args.model)?;
     let file = args.model.display().to_string();
@@ -94,6 +103,16 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
                     "--dt applies only to --to discrete (d2c uses the model's own dt)",
                 ));
             }
+            if let (Some(f), Some(dt)) = (args.prewarp, sys.dt())
+                && f >= 0.5 / dt
+            {
+                return Err(CliError::input(format!(
+                    "--prewarp: expected a frequency below the Nyquist frequency {} Hz of {file} (dt = {} s), got {}",
+                    super::shown(0.5 / dt),
+                    super::shown(dt),
+                    super::shown(f)
+                )));
+            }
             sys.d2c(method).map_err(|e| lti_err(&file, e))?
         }
         Domain::Discrete => {
@@ -106,9 +125,22 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             let dt = args
                 .dt
                 .ok_or_else(|| CliError::input("--to discrete needs --dt S (the sample time in seconds)"))?;
-            if !(dt.is_finite() && dt > 0.0) {
+            if !(dt.is_finite() && (MIN_DT..=MAX_DT).contains(&dt)) {
                 return Err(CliError::input(format!(
-                    "--dt: expected a positive number of seconds, got {dt}"
+                    "--dt: expected a positive number of seconds from {} to {}, got {}",
+                    super::shown(MIN_DT),
+                    super::shown(MAX_DT),
+                    super::shown(dt)
+                )));
+            }
+            if let Some(f) = args.prewarp
+                && f >= 0.5 / dt
+            {
+                return Err(CliError::input(format!(
+                    "--prewarp: expected a frequency below the Nyquist frequency {} Hz of --dt {}, got {}",
+                    super::shown(0.5 / dt),
+                    super::shown(dt),
+                    super::shown(f)
                 )));
             }
             sys.c2d(dt, method).map_err(|e| lti_err(&file, e))?

@@ -37,15 +37,16 @@ pub struct DataArgs {
     /// Output columns: header names or 1-based indices, comma-separated.
     #[arg(long, value_name = "COLS")]
     pub output: String,
-    /// Sample rate in Hz (default: from a column named t or time, else from the sidecar FILE.json
-    /// that `hankel simulate` writes; a headerless file needs it).
+    /// Sample rate in Hz, 1e-9 to 1e12 (default: from a column named t or time, else from the
+    /// sidecar FILE.json that `hankel simulate` writes; a headerless file needs it).
     #[arg(long, value_name = "HZ", conflicts_with = "time_column")]
     pub fs: Option<f64>,
     /// The column of time stamps in seconds, checked for uniform sampling (default: a column named
     /// t or time, when there is one).
     #[arg(long, value_name = "NAME")]
     pub time_column: Option<String>,
-    /// Keep samples A to B (1-based, inclusive) of every file (default: all).
+    /// Keep samples A to B of every file: whole numbers, 1 <= A <= B <= the record's length
+    /// (1-based, inclusive; default: all).
     #[arg(long, value_name = "A:B")]
     pub range: Option<String>,
     /// Detrending of every channel, per experiment.
@@ -68,9 +69,11 @@ impl DataArgs {
             parse_column_list(&self.output).map_err(|e| CliError::input(format!("--output: {e}")))?;
         let (time, source) = match (&self.fs, &self.time_column) {
             (Some(fs), None) => {
-                if !(fs.is_finite() && *fs > 0.0) {
+                // Bounded so that the sample time 1/fs is a normal, finite number.
+                if !(fs.is_finite() && *fs > 0.0 && (1e-9..=1e12).contains(fs)) {
                     return Err(CliError::input(format!(
-                        "--fs: expected a positive sample rate in Hz, got {fs}"
+                        "--fs: expected a positive sample rate in Hz from 1e-9 to 1e12, got {}",
+                        super::shown(*fs)
                     )));
                 }
                 (TimeBase::SampleRate(*fs), "--fs".to_string())

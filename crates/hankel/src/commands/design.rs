@@ -9,7 +9,7 @@
 //! - `sensitivity`: the resonance's change for ±10 % in each parameter.
 
 use super::bode::csv_header;
-use super::{fmt_e, fmt_g, fwmav_err, load_params, lti_err};
+use super::{check_physical_flag, fmt_e, fmt_g, fwmav_err, load_params, lti_err};
 use crate::error::{CliError, CliResult};
 use crate::output::{check_output_paths, finite_or_null, print_json, write_atomic, write_csv};
 use crate::plot::bode::{BodeCurve, bode_svg};
@@ -53,10 +53,10 @@ pub struct L3SweepArgs {
     /// Physical parameter file; default: Table I (hmf-2011).
     #[arg(long, value_name = "FILE")]
     pub params: Option<PathBuf>,
-    /// Range of L3 in micrometres.
+    /// Range of L3 in micrometres, 0 < FROM < TO, both in L3's physical range 1 to 1e6 µm.
     #[arg(long, value_name = "FROM:TO", default_value = "100:1500", allow_hyphen_values = true)]
     pub l3_um: String,
-    /// Number of points of the sweep.
+    /// Number of points of the sweep, 2 to 1000000.
     #[arg(long, value_name = "N", default_value_t = 281)]
     pub points: usize,
     /// Write the sweep as CSV.
@@ -73,10 +73,11 @@ pub struct L3SweepArgs {
 /// Arguments of `hankel design transmission`.
 #[derive(Debug, ClapArgs)]
 pub struct TransmissionArgs {
-    /// Fourbar link lengths L1,L2,L3,L4 in micrometres (default: the paper's 300,500,300,630).
+    /// Fourbar link lengths L1,L2,L3,L4 in micrometres, each 1 to 1e6 (default: the paper's
+    /// 300,500,300,630).
     #[arg(long, value_name = "L1,L2,L3,L4")]
     pub geometry_um: Option<String>,
-    /// Actuator positions in micrometres.
+    /// Actuator positions in micrometres, FROM <= TO, STEP > 0, at most 1000000 points.
     #[arg(long, value_name = "FROM:TO:STEP", default_value = "-250:250:5", allow_hyphen_values = true)]
     pub x_um: String,
     /// Also optimise the geometry for linearity (Nelder–Mead, target ratio 1/(300 µm)).
@@ -99,10 +100,10 @@ pub struct DragArgs {
     /// Physical parameter file; default: Table I (hmf-2011).
     #[arg(long, value_name = "FILE")]
     pub params: Option<PathBuf>,
-    /// Linearisation velocity in rad/s (default: the stroke's peak velocity).
+    /// Linearisation velocity in rad/s, 0.01 to 1e6 (default: the stroke's peak velocity).
     #[arg(long, value_name = "RAD_PER_S")]
     pub phidot: Option<f64>,
-    /// Samples over the period.
+    /// Samples over the period, 2 to 1000000.
     #[arg(long, value_name = "N", default_value_t = 400)]
     pub points: usize,
     /// Write the samples as CSV.
@@ -216,6 +217,9 @@ fn run_l3_sweep(args: &L3SweepArgs) -> CliResult<()> {
     let range = parse_numbers(&args.l3_um, ':', 2, "--l3-um", "FROM:TO in micrometres")?;
     if !(range[0] > 0.0 && range[1] > range[0]) {
         return Err(CliError::input(format!("--l3-um: expected 0 < FROM < TO, got {}", args.l3_um)));
+    }
+    for v in &range {
+        check_physical_flag("--l3-um", "length", "fourbar_l3", *v, "µm", 1e6)?;
     }
     let params = load_params(args.params.as_deref())?;
     let source = params_source(&args.params);
@@ -355,11 +359,25 @@ fn run_transmission(args: &TransmissionArgs) -> CliResult<()> {
         None => Fourbar::nominal(),
         Some(g) => {
             let l = parse_numbers(g, ',', 4, "--geometry-um", "L1,L2,L3,L4 in micrometres")?;
+            for (v, key) in l.iter().zip(["fourbar_l1", "fourbar_l2", "fourbar_l3", "fourbar_l4"]) {
+                check_physical_flag("--geometry-um", "length", key, *v, "µm", 1e6)?;
+            }
             Fourbar::new(l[0] * 1e-6, l[1] * 1e-6, l[2] * 1e-6, l[3] * 1e-6)
                 .map_err(|e| fwmav_err("--geometry-um", e))?
         }
     };
     let xr = parse_numbers(&args.x_um, ':', 3, "--x-um", "FROM:TO:STEP in micrometres")?;
+    if !(xr[1] >= xr[0] && xr[2] > 0.0) {
+        return Err(CliError::input(format!("--x-um: expected FROM <= TO and STEP > 0, got {}", args.x_um)));
+    }
+    let points = (xr[1] - xr[0]) / xr[2] + 1.0;
+    if points > MAX_POINTS as f64 {
+        return Err(CliError::input(format!(
+            "--x-um: {} gives {} points, expected at most {MAX_POINTS}; use a larger STEP",
+            args.x_um,
+            fmt_g(points.floor())
+        )));
+    }
     let curve = transmission_curve(&fourbar, xr[0] * 1e-6, xr[1] * 1e-6, xr[2] * 1e-6)
         .map_err(|e| fwmav_err("--x-um", e))?;
     let problem = TransmissionProblem::default();
@@ -507,10 +525,8 @@ fn run_drag(args: &DragArgs) -> CliResult<()> {
     let inputs: Vec<&Path> = args.params.iter().map(PathBuf::as_path).collect();
     let outs: Vec<&Path> = [&args.csv, &args.svg].into_iter().flatten().map(PathBuf::as_path).collect();
     check_output_paths(&outs, &inputs)?;
-    if let Some(w) = args.phidot
-        && !(w.is_finite() && w > 0.0)
-    {
-        return Err(CliError::input(format!("--phidot: expected a positive velocity in rad/s, got {w}")));
+    if let Some(w) = args.phidot {
+        check_physical_flag("--phidot", "flapping velocity", "operating_phidot", w, "rad/s", 1.0)?;
     }
     check_points(args.points)?;
     let params = load_params(args.params.as_deref())?;

@@ -89,11 +89,13 @@ pub struct Args {
     /// `gap`, the largest logarithmic gap of the singular values among stable orders (SLICOT's rule)
     #[arg(long, value_name = "N|auto|gap", default_value = "auto")]
     pub order: String,
-    /// Largest order `auto` or `gap` may choose (default: l(f-1), the most the horizon allows).
+    /// Largest order `auto` or `gap` may choose, at least 1 (default: l(f-1), the most the horizon
+    /// allows).
     #[arg(long, value_name = "N")]
     pub order_max: Option<usize>,
-    /// Past and future horizon s in samples, the block rows of the Hankel matrices (default:
-    /// max(10, n + 2) for --order n, max(10, N + 2) with --order-max N, else 10).
+    /// Past and future horizon s in samples, the block rows of the Hankel matrices: at least 2,
+    /// at most what the record's length and the memory allow, both checked before any work
+    /// (default: max(10, n + 2) for --order n, max(10, N + 2) with --order-max N, else 10).
     #[arg(long, value_name = "S")]
     pub horizon: Option<usize>,
     /// Weighting of the projection. `auto` (the default) identifies with MOESP and with PI-MOESP on
@@ -168,6 +170,9 @@ pub fn identify_err(e: IdentifyError) -> CliError {
 
 fn parse_order(text: &str, max: Option<usize>) -> CliResult<Order> {
     let t = text.trim();
+    if max == Some(0) {
+        return Err(CliError::input("--order-max: expected a whole number of at least 1, got 0"));
+    }
     if t.eq_ignore_ascii_case("auto") {
         return Ok(Order::Auto { max });
     }
@@ -194,8 +199,8 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     }
     check_output_paths(&outs, &inputs)?;
     let order = parse_order(&args.order, args.order_max)?;
-    if args.horizon == Some(0) {
-        return Err(CliError::input("--horizon: expected at least 2 block rows, got 0"));
+    if let Some(s @ (0 | 1)) = args.horizon {
+        return Err(CliError::input(format!("--horizon: expected at least 2 block rows, got {s}")));
     }
     if let Some(s) = args.horizon {
         crate::limits::check_identify_horizon(s, &args.columns.input, &args.columns.output)?;

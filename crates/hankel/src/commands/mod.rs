@@ -132,6 +132,38 @@ pub fn load_params(path: Option<&Path>) -> CliResult<fwmav::PhysicalParams> {
     }
 }
 
+/// Checks a flag that sets a physical parameter against the parameter's physical range
+/// (`fwmav::params::Range`, the same range a parameter file is checked against) and returns it
+/// in SI. `value` is in the flag's `unit`, `per_si` of which make one SI unit (1e6 for µm). The
+/// error names the flag, the value and the range in the flag's unit.
+pub fn check_physical_flag(
+    flag: &str,
+    what: &str,
+    key: &str,
+    value: f64,
+    unit: &str,
+    per_si: f64,
+) -> CliResult<f64> {
+    let (range, _) = fwmav::params::physical_range(key).expect("a known parameter key");
+    let si = value / per_si;
+    if range.contains(si) {
+        return Ok(si);
+    }
+    let within = match range {
+        fwmav::params::Range::Positive { min, max } => {
+            format!("[{}, {}]", shown(min * per_si), shown(max * per_si))
+        }
+        fwmav::params::Range::NonNegative { max } => format!("[0, {}]", shown(max * per_si)),
+        fwmav::params::Range::AngleOfAttack => {
+            format!("(0, {}]", shown(std::f64::consts::FRAC_PI_2 * per_si))
+        }
+    };
+    Err(CliError::input(format!(
+        "{flag}: expected a positive {what} within the physical range {within} {unit} (of {key}), got {}",
+        shown(value)
+    )))
+}
+
 /// Classifies a `fwmav` error: files, parameters and arguments are input errors, a failed
 /// optimiser or numerical method is the job's.
 pub fn fwmav_err(context: impl std::fmt::Display, e: fwmav::Error) -> CliError {
@@ -148,6 +180,30 @@ pub fn describe_time(dt: Option<f64>) -> String {
         None => "continuous time".into(),
         Some(dt) => format!("discrete time, dt = {} s (fs = {} Hz)", fmt_g(dt), fmt_g(1.0 / dt)),
     }
+}
+
+/// A number as the user wrote it, short: `1e308`, `-5`, `0.001`, `NaN` (for echoing a flag's value;
+/// `{}` would print 1e308 as 309 digits).
+pub fn shown(x: f64) -> String {
+    if x.is_finite() && x != 0.0 && !(1e-4..1e6).contains(&x.abs()) {
+        return format!("{x:e}");
+    }
+    let s = format!("{x:?}");
+    s.strip_suffix(".0").map(str::to_string).unwrap_or(s)
+}
+
+/// Checks that a flag's number lies in `[lo, hi]` (finite), naming the flag, the value and the
+/// range in the error; `what` says what the number is ("a sample time in seconds").
+pub fn check_flag_range(flag: &str, what: &str, value: f64, lo: f64, hi: f64) -> CliResult<f64> {
+    if value.is_finite() && (lo..=hi).contains(&value) {
+        return Ok(value);
+    }
+    Err(CliError::input(format!(
+        "{flag}: expected {what} from {} to {}, got {}",
+        shown(lo),
+        shown(hi),
+        shown(value)
+    )))
 }
 
 /// A number with up to 6 significant digits, without trailing zeros.

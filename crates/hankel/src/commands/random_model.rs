@@ -37,7 +37,7 @@ pub struct Args {
     /// Band of the pole radii, MIN:MAX with 0 < MIN <= MAX < 1 (one number: every pole on that circle).
     #[arg(long, value_name = "MIN:MAX", default_value = "0.5:0.95")]
     pub radius: String,
-    /// Sample time in seconds: positive and finite.
+    /// Sample time in seconds, 1e-12 to 1e9.
     #[arg(long, value_name = "S", default_value_t = lti::random::DEFAULT_DT)]
     pub dt: f64,
     /// Make D zero (no direct feedthrough from input to output).
@@ -89,6 +89,8 @@ pub fn numbered(prefix: &str, count: usize) -> Vec<String> {
 /// Runs `hankel random-model`.
 pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     let (r_min, r_max) = parse_radius(&args.radius)?;
+    // A subnormal sample time would make the sample rate infinite.
+    super::check_flag_range("--dt", "a sample time in seconds", args.dt, 1e-12, 1e9)?;
     let settings = RandomStable::new(args.states, args.inputs, args.outputs)
         .seed(args.seed)
         .radius(r_min, r_max)

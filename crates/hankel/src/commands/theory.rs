@@ -6,7 +6,7 @@
 //! beside the recomputed ones; and the paper's errata. `--out` writes `P_T` from voltage to
 //! actuator tip displacement, `X/V = (F_b/V_max)/(m_eq s² + b_eq s + k_eq)` in m/V.
 
-use super::{fmt_e, fmt_g, fwmav_err, load_params, provenance};
+use super::{check_physical_flag, fmt_e, fmt_g, fwmav_err, load_params, provenance};
 use crate::error::{CliError, CliResult};
 use crate::output::{check_output_path, finite_or_null, write_atomic};
 use clap::Args as ClapArgs;
@@ -21,10 +21,12 @@ pub struct Args {
     /// Physical parameter file (JSON with a "physical" member); default: Table I (hmf-2011).
     #[arg(long, value_name = "FILE")]
     pub params: Option<PathBuf>,
-    /// Angle of attack of the operating point, degrees (default: the parameter set's, 45°).
+    /// Angle of attack of the operating point, degrees, 0 < DEG < 90 (default: the parameter
+    /// set's, 45°).
     #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
     pub alpha: Option<f64>,
-    /// Flapping velocity of the operating point, rad/s (default: the parameter set's, 392).
+    /// Flapping velocity of the operating point, rad/s, in the physical range 0.01 to 1e6
+    /// (default: the parameter set's, 392).
     #[arg(long, value_name = "RAD_PER_S")]
     pub phidot: Option<f64>,
     /// Write P_T (voltage to actuator tip displacement, m/V) as a model file.
@@ -53,12 +55,8 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         op.alpha_rad = a.to_radians();
     }
     if let Some(w) = args.phidot {
-        if !(w.is_finite() && w > 0.0) {
-            return Err(CliError::input(format!(
-                "--phidot: expected a positive flapping velocity in rad/s, got {w}"
-            )));
-        }
-        op.phidot_rad_s = w;
+        op.phidot_rad_s =
+            check_physical_flag("--phidot", "flapping velocity", "operating_phidot", w, "rad/s", 1.0)?;
     }
     let pt = TheoreticalModel::new(&params, op).map_err(|e| fwmav_err(&source, e))?;
     let derived = derived_values(&params);
