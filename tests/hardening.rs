@@ -157,7 +157,7 @@ const CASES: &[Case] = &[
     case(
         "identify good.csv {D} --fs -5 --out out.json",
         2,
-        "--fs: expected a positive sample rate in Hz, got -5",
+        "--fs: expected a positive sample rate in Hz from 1e-9 to 1e12, got -5",
     ),
     case("identify good.csv {D} --fs nan --out out.json", 2, "--fs"),
     case("identify noheader.dat --input 2 --output 3 --out out.json", 2, "give --fs HZ or --time-column"),
@@ -274,9 +274,9 @@ const CASES: &[Case] = &[
     case(
         "simulate --preset linear --duration -1 --out out.csv",
         2,
-        "--duration: expected a positive number, got -1",
+        "--duration: expected a positive number, at most 3.2e7 s, got -1",
     ),
-    case("simulate --preset linear --duration 1e12 --out out.csv", 2, "samples is more than"),
+    case("simulate --preset linear --duration 1e7 --fs 1e5 --out out.csv", 2, "samples is more than"),
     case("simulate --preset linear --fs 0 --out out.csv", 2, "--fs: expected a positive number"),
     case("simulate --preset linear --amplitude nan --out out.csv", 2, "--amplitude"),
     case("simulate --preset linear --out no/such/log.csv", 2, "does not exist"),
@@ -891,4 +891,379 @@ fn a_replaced_output_keeps_its_mode() {
     assert_eq!(r.status.code(), Some(0), "{}", stderr(&r));
     assert_ne!(std::fs::read_to_string(&out).unwrap(), "old");
     assert_eq!(std::fs::metadata(&out).unwrap().permissions().mode() & 0o777, 0o600);
+}
+
+/// The SHA-256 of a file, as lowercase hex.
+fn sha256_hex(path: &Path) -> String {
+    use sha2::{Digest, Sha256};
+    Sha256::digest(std::fs::read(path).unwrap()).iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Class: files. A log and its sidecar are one result: four `simulate --model --seed i` to the
+/// same `--out` at once leave the CSV and the sidecar of one run (the sidecar names its log by
+/// length and SHA-256, and the renames of the pair are done under a lock of the folder), and the
+/// CSV is that run's, byte for byte. Repeated, since a race shows only sometimes.
+#[test]
+fn simultaneous_runs_to_one_output_leave_a_matching_log_and_sidecar() {
+    let s = fixtures();
+    let samples = "20000";
+    let mut reference: BTreeMap<u64, Vec<u8>> = BTreeMap::new();
+    for trial in 0..12 {
+        let children: Vec<std::process::Child> = (0..4u64)
+            .map(|i| {
+                Command::new(hankel_bin())
+                    .args(["simulate", "--model", "m.json", "--samples", samples, "--seed"])
+                    .arg((trial * 4 + i).to_string())
+                    .args(["--out", "same.csv"])
+                    .current_dir(s.path())
+                    .stdout(Stdio::null())
+                    .stderr(Stdio::piped())
+                    .spawn()
+                    .unwrap()
+            })
+            .collect();
+        // Bounded: a lock that waits for itself once hung these runs.
+        let start = Instant::now();
+        for mut c in children {
+            while c.try_wait().unwrap().is_none() {
+                if start.elapsed() > Duration::from_secs(120) {
+                    let _ = c.kill();
+                    panic!("trial {trial}: a simulate did not finish within 120 s");
+                }
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            let out = c.wait_with_output().unwrap();
+            assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+        }
+        let side: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(s.file("same.csv.json")).unwrap()).unwrap();
+        let seed = side["seed"].as_u64().unwrap();
+        assert_eq!(side["csv_sha256"].as_str().unwrap(), sha256_hex(&s.file("same.csv")), "trial {trial}");
+        let expected = reference.entry(seed).or_insert_with(|| {
+            let name = format!("ref{seed}.csv");
+            let args = ["simulate", "--model", "m.json", "--samples", samples, "--seed", &seed.to_string()];
+            let out = run(s.path(), &[&args[..], &["--out", &name]].concat());
+            assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+            std::fs::read(s.file(&name)).unwrap()
+        });
+        assert!(
+            *expected == std::fs::read(s.file("same.csv")).unwrap(),
+            "trial {trial}: same.csv is not the log of seed {seed}, whose sidecar survived"
+        );
+        assert_eq!(temporaries(s.path()), Vec::<String>::new());
+    }
+    // A reader ignores a sidecar beside another log: the sample time is then unknown, and the
+    // message says why.
+    let out = run(
+        s.path(),
+        &["simulate", "--model", "m.json", "--samples", samples, "--seed", "999", "--out", "foreign.csv"],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let args = ["identify", "same.csv", "--input", "u1", "--output", "y1", "--order", "2", "--out", "x.json"];
+    let out = run(s.path(), &args);
+    assert_eq!(out.status.code(), Some(0), "the matching pair identifies: {}", stderr(&out));
+    std::fs::copy(s.file("foreign.csv"), s.file("same.csv")).unwrap();
+    let out = run(s.path(), &args);
+    assert_refused(
+        &out,
+        "identify beside a foreign sidecar",
+        &["same.csv.json belongs to another log", "--fs"],
+    );
+}
+
+/// Class: stale temporaries. `kill -9` during a long `simulate` leaves its temporary
+/// `.log.csv.PID.N.tmp`; the next run to the same output removes it, but never a temporary of a
+/// live process nor one of another output.
+#[test]
+#[cfg(unix)]
+fn the_next_run_removes_the_temporaries_of_killed_runs_only() {
+    let s = Scratch::new("stale-temporaries");
+    let mut child = Command::new(hankel_bin())
+        .args(["simulate", "--preset", "linear", "--duration", "200", "--out", "log.csv"])
+        .current_dir(s.path())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while temporaries(s.path()).is_empty() {
+        assert!(child.try_wait().unwrap().is_none(), "simulate ended before its temporary was seen");
+        assert!(start.elapsed() < Duration::from_secs(300), "no temporary appeared");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let dead = child.id();
+    child.kill().unwrap(); // SIGKILL: no handler runs.
+    child.wait().unwrap();
+    let left = temporaries(s.path());
+    assert_eq!(left.len(), 1, "{left:?}");
+    assert!(left[0].starts_with(&format!(".log.csv.{dead}.")), "{left:?}");
+    // A live process's temporary of the same output, and a dead one's of another output.
+    let mut live = Command::new("sleep").arg("60").spawn().unwrap();
+    let live_temp = format!(".log.csv.{}.0.tmp", live.id());
+    s.write(&live_temp, "being written");
+    let other = format!(".other.csv.{dead}.0.tmp");
+    s.write(&other, "someone else's");
+    let out = run(s.path(), &["simulate", "--preset", "linear", "--duration", "0.05", "--out", "log.csv"]);
+    let _ = live.kill();
+    let _ = live.wait();
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let mut left = temporaries(s.path());
+    left.sort();
+    let mut expected = vec![live_temp, other];
+    expected.sort();
+    assert_eq!(left, expected);
+}
+
+/// The hmf-2011 preset as JSON, to be changed by a case.
+fn preset_json() -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(repo_root().join("data/hmf-2011.json")).unwrap()).unwrap()
+}
+
+/// Class: parameter and preset files. A non-integer where a whole number is expected, a key given
+/// twice and a physical parameter outside its physical range are refused naming the key, by
+/// every command that reads the file (simulate, theory, design), and so is a flag that sets a
+/// physical parameter (theory --phidot 1e308 once wrote an integrator). A run that diverges
+/// names the parameter most likely at fault.
+#[test]
+fn parameter_files_and_physical_flags_are_checked_alike_everywhere() {
+    let s = fixtures();
+    let write = |name: &str, v: &serde_json::Value| s.write(name, &serde_json::to_string_pretty(v).unwrap());
+    let mut p = preset_json();
+    p["simulation"]["seed"] = serde_json::json!(1.5);
+    write("seed.json", &p);
+    let mut p = preset_json();
+    p["excitation"]["prbs"] = serde_json::json!({"register_bits": 10.5});
+    write("bits.json", &p);
+    let mut p = preset_json();
+    p["physical"]["operating_phidot"]["value"] = serde_json::json!(1e308);
+    write("phidot.json", &p);
+    let mut p = preset_json();
+    p["physical"]["actuator_mass"]["value"] = serde_json::json!(1e-300);
+    write("mass.json", &p);
+    let text = std::fs::read_to_string(repo_root().join("data/hmf-2011.json")).unwrap();
+    s.write("dup.json", &text.replacen("\"air_density\"", "\"air_density\": 3, \"air_density\"", 1));
+    let mut p = preset_json();
+    p["mount"]["stiffness"]["value"] = serde_json::json!(1e14);
+    write("stiff.json", &p);
+    let cases: &[(&str, &[&str])] = &[
+        (
+            "simulate --params seed.json --out out.csv",
+            &["seed.json", "simulation.seed", "1.5", "whole number"],
+        ),
+        ("simulate --params bits.json --out out.csv", &["excitation.prbs.register_bits", "whole number"]),
+        ("simulate --params dup.json --out out.csv", &["dup.json", "physical.air_density", "twice"]),
+        ("theory --params dup.json --out out.json", &["dup.json", "physical.air_density", "twice"]),
+        ("design l3-sweep --params dup.json --csv out.csv", &["physical.air_density", "twice"]),
+        (
+            "simulate --params phidot.json --out out.csv",
+            &["phidot.json", "physical.operating_phidot", "outside the physical range"],
+        ),
+        ("theory --params phidot.json --out out.json", &["physical.operating_phidot", "physical range"]),
+        ("design drag --params phidot.json --csv out.csv", &["physical.operating_phidot", "physical range"]),
+        ("theory --params mass.json --out out.json", &["physical.actuator_mass", "[1e-9, 0.1] kg"]),
+        ("theory --phidot 1e308 --out out.json", &["--phidot", "1e308", "physical range [0.01, 1e6] rad/s"]),
+        ("design drag --phidot 1e308 --csv out.csv", &["--phidot", "physical range"]),
+        ("design l3-sweep --l3-um 1:1e9 --csv out.csv", &["--l3-um", "physical range [1, 1e6] µm"]),
+        (
+            "design transmission --geometry-um 300,500,300,1e12 --csv out.csv",
+            &["--geometry-um", "fourbar_l4"],
+        ),
+    ];
+    for (args, needles) in cases {
+        let out = run(s.path(), &args.split_whitespace().collect::<Vec<_>>());
+        assert_refused(&out, args, needles);
+    }
+    // Diverged: the stiff mount is named, with what would resolve it.
+    let out =
+        run(s.path(), &["simulate", "--params", "stiff.json", "--duration", "0.05", "--out", "out.csv"]);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("diverged") && err.contains("stiff.json: mount.stiffness = 1e14 N/m"), "{err}");
+    for f in ["out.json", "out.csv"] {
+        assert_eq!(std::fs::read_to_string(s.file(f)).unwrap(), "OLD RESULT\n", "{f}");
+    }
+    // The unchanged preset works, so each case fails by its change.
+    write("ok.json", &preset_json());
+    for args in
+        ["theory --params ok.json --out ok_pt.json", "simulate --params ok.json --duration 0.05 --out ok.csv"]
+    {
+        let out = run(s.path(), &args.split_whitespace().collect::<Vec<_>>());
+        assert_eq!(out.status.code(), Some(0), "{args}: {}", stderr(&out));
+    }
+}
+
+/// Class: records too short for the model, and models with nothing to reduce. `validate` of 1 or
+/// 2 samples (or fewer than the initial state and the residual tests need) is an error naming
+/// what is needed, not "fit 100 %" or "fit -inf %"; `reduce` of a model without states says so.
+#[test]
+fn too_short_records_and_stateless_models_are_refused_plainly() {
+    let s = fixtures();
+    let good = std::fs::read_to_string(s.file("good.csv")).unwrap();
+    for n in [1usize, 2, 50, 101] {
+        let text: String = good.lines().take(n + 1).map(|l| format!("{l}\n")).collect();
+        s.write("short.csv", &text);
+        let out = run(
+            s.path(),
+            &["validate", "m.json", "short.csv", "--input", "u", "--output", "y", "--fs", "1000"],
+        );
+        assert_refused(
+            &out,
+            &format!("validate on {n} samples"),
+            &[&format!("{n} sample(s) are too few"), "model of 2 state(s) and 1 output(s)", "at least 102"],
+        );
+    }
+    let text: String = good.lines().take(103).map(|l| format!("{l}\n")).collect();
+    s.write("enough.csv", &text);
+    let out =
+        run(s.path(), &["validate", "m.json", "enough.csv", "--input", "u", "--output", "y", "--fs", "1000"]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    s.write("static.json", "{\"dt\": 0.001, \"a\": [], \"b\": [], \"c\": [], \"d\": [[2]]}");
+    let out = run(s.path(), &["reduce", "static.json", "--order", "1", "--out", "out.json"]);
+    assert_refused(
+        &out,
+        "reduce of a static gain",
+        &["static.json: the model has no states; nothing to reduce"],
+    );
+    assert!(!stderr(&out).contains("unstable"), "{}", stderr(&out));
+}
+
+/// Class: every numeric flag has a documented, checked range. Each row: a command with one flag
+/// out of its range, the phrase of the range its `--help` states, and what the error must name
+/// (the flag, the value, the range). Exit 2, one line, no file written.
+#[test]
+fn every_numeric_flag_states_its_range_and_refuses_values_outside() {
+    let s = fixtures();
+    let rows: &[(&str, &str, &str, &[&str])] = &[
+        ("bode", "bode m.json --fmin 1e-20 --csv out.csv", "1e-12 to 1e12", &["--fmin", "1e-20", "1e-12"]),
+        ("bode", "bode m.json --fmax 1e300 --csv out.csv", "at most 1e12", &["--fmax", "1e300"]),
+        ("bode", "bode m.json --points 1 --csv out.csv", "2 to 1000000", &["--points", "at least 2"]),
+        (
+            "convert",
+            "convert continuous.json --to discrete --dt 1e-320 --out out.json",
+            "1e-12 to 1e9",
+            &["--dt", "1e-320"],
+        ),
+        (
+            "convert",
+            "convert m.json --to continuous --method tustin --prewarp 1e308 --out out.json",
+            "below the Nyquist",
+            &["--prewarp", "1e308", "500"],
+        ),
+        (
+            "identify",
+            "identify good.csv --input u --output y --fs 1e-300 --out out.json",
+            "1e-9 to 1e12",
+            &["--fs", "1e-300"],
+        ),
+        (
+            "identify",
+            "identify good.csv --input u --output y --fs 1000 --horizon 1 --out out.json",
+            "at least 2",
+            &["--horizon", "got 1"],
+        ),
+        (
+            "identify",
+            "identify good.csv --input u --output y --fs 1000 --order-max 0 --out out.json",
+            "at least 1",
+            &["--order-max", "got 0"],
+        ),
+        (
+            "identify",
+            "identify good.csv --input u --output y --fs 1000 --range 0:5 --out out.json",
+            "1 <= A <= B",
+            &["--range"],
+        ),
+        (
+            "random-model",
+            "random-model --states 2 --dt 1e-320 --out out.json",
+            "1e-12 to 1e9",
+            &["--dt", "1e-320"],
+        ),
+        ("random-model", "random-model --states 0 --out out.json", "at least 1", &["--states", "0"]),
+        (
+            "random-model",
+            "random-model --states 2 --radius 1:2 --out out.json",
+            "0 < MIN <= MAX < 1",
+            &["--radius"],
+        ),
+        ("reduce", "reduce m.json --order 0 --out out.json", "1 <= R <", &["--order", "got 0"]),
+        (
+            "reduce",
+            "reduce m.json --order 1 --band -5:10 --out out.json",
+            "0 <= LO < HI",
+            &["--band", "-5:10"],
+        ),
+        (
+            "simulate",
+            "simulate --preset linear --amplitude 1e308 --out out.csv",
+            "0 < V <= 1000",
+            &["--amplitude", "1e308", "1000"],
+        ),
+        (
+            "simulate",
+            "simulate --preset linear --duration 1e300 --out out.csv",
+            "0 < S <= 3.2e7",
+            &["--duration", "1e300"],
+        ),
+        (
+            "simulate",
+            "simulate --preset linear --fs 1e300 --out out.csv",
+            "0 < HZ <= 1e9",
+            &["--fs", "1e300"],
+        ),
+        (
+            "simulate",
+            "simulate --preset linear --duration 1e-9 --out out.csv",
+            "at least 2",
+            &["--duration", "1e-9", "at least 2"],
+        ),
+        (
+            "simulate",
+            "simulate --preset linear --substeps 0 --out out.csv",
+            "1 to 1000",
+            &["--substeps", "got 0"],
+        ),
+        (
+            "simulate",
+            "simulate --model m.json --samples 10 --noise 1e300 --out out.csv",
+            "0 to 1e6",
+            &["--noise", "1e300"],
+        ),
+        (
+            "simulate",
+            "simulate --model m.json --samples 0 --out out.csv",
+            "1 to 50000000",
+            &["--samples", "0"],
+        ),
+        ("theory", "theory --alpha 90 --out out.json", "0 < DEG < 90", &["--alpha", "90"]),
+        ("theory", "theory --phidot 0 --out out.json", "0.01 to 1e6", &["--phidot", "0.01"]),
+        ("design l3-sweep", "design l3-sweep --points 1 --csv out.csv", "2 to 1000000", &["points"]),
+        ("design drag", "design drag --points 1 --csv out.csv", "2 to 1000000", &["--points"]),
+        ("design drag", "design drag --phidot 1e9 --csv out.csv", "0.01 to 1e6", &["--phidot", "1e9"]),
+        (
+            "design transmission",
+            "design transmission --x-um 0:1:1e-9 --csv out.csv",
+            "at most 1000000 points",
+            &["--x-um"],
+        ),
+    ];
+    let mut failures = Vec::new();
+    for (command, args, help_phrase, needles) in rows {
+        let mut help_args: Vec<&str> = command.split_whitespace().collect();
+        help_args.push("--help");
+        let help = stdout(&run(s.path(), &help_args)).split_whitespace().collect::<Vec<_>>().join(" ");
+        if !help.contains(help_phrase) {
+            failures.push(format!("hankel {command} --help does not state `{help_phrase}`"));
+        }
+        let out = run(s.path(), &args.split_whitespace().collect::<Vec<_>>());
+        let err = stderr(&out);
+        let one_line = err.lines().count() == 1 && err.starts_with("error: ");
+        if out.status.code() != Some(2) || !one_line || !needles.iter().all(|n| err.contains(n)) {
+            failures.push(format!("hankel {args}: status {:?}, {err}", out.status.code()));
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+    for f in ["out.json", "out.csv"] {
+        assert_eq!(std::fs::read_to_string(s.file(f)).unwrap(), "OLD RESULT\n", "{f}");
+    }
 }
