@@ -101,12 +101,14 @@ pub struct Args {
     /// `gap`, the largest logarithmic gap of the singular values among stable orders (SLICOT's rule)
     #[arg(long, value_name = "N|auto|gap", default_value = "auto")]
     pub order: String,
-    /// Largest order `auto` or `gap` may choose (default: l(f-1), the most the horizon allows).
+    /// Largest order `auto` or `gap` may choose, at least 1 (default: l(f-1), the most the horizon
+    /// allows).
     #[arg(long, value_name = "N")]
     pub order_max: Option<usize>,
-    /// Past and future horizon s in samples, the block rows of the Hankel matrices (default, with
-    /// l outputs: max(10, ceil(n/l) + 2) for --order n or --order-max n, else 10; less when the
-    /// shortest record cannot support it). Range 1 to what memory allows.
+    /// Past and future horizon s in samples, the block rows of the Hankel matrices: at least 2,
+    /// at most what the record's length and the memory allow, both checked before any work
+    /// (default, with l outputs: max(10, ceil(n/l) + 2) for --order n or --order-max n, else 10;
+    /// less when the shortest record cannot support it).
     #[arg(long, value_name = "S")]
     pub horizon: Option<usize>,
     /// Weighting of the projection. `auto` (the default) identifies with MOESP and with PI-MOESP on
@@ -185,6 +187,9 @@ pub const STREAM_THRESHOLD_BYTES: u64 = 64 << 20;
 
 fn parse_order(text: &str, max: Option<usize>) -> CliResult<Order> {
     let t = text.trim();
+    if max == Some(0) {
+        return Err(CliError::input("--order-max: expected a whole number of at least 1, got 0"));
+    }
     if t.eq_ignore_ascii_case("auto") {
         return Ok(Order::Auto { max });
     }
@@ -214,8 +219,8 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     }
     check_output_paths(&outs, &inputs)?;
     let order = parse_order(&args.order, args.order_max)?;
-    if args.horizon == Some(0) {
-        return Err(CliError::input("--horizon: expected at least 2 block rows, got 0"));
+    if let Some(s @ (0 | 1)) = args.horizon {
+        return Err(CliError::input(format!("--horizon: expected at least 2 block rows, got {s}")));
     }
     if let Some(s) = args.horizon {
         crate::limits::check_identify_horizon(s, &args.columns.input, &args.columns.output)?;
