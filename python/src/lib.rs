@@ -266,17 +266,6 @@ fn identify<'py>(
     let (m, l) = (data.list[0].n_inputs(), data.list[0].n_outputs());
     let inputs = names(inputs, m, "inputs")?;
     let outputs = names(outputs, l, "outputs")?;
-    // The horizon the library will use (its documented default when none is given) sizes the
-    // correlation matrix, p × p with p = 2 s (m + l), its R factor and a copy: about 24 p² bytes.
-    let s = horizon.unwrap_or(match order {
-        Order::Fixed(n) | Order::Auto { max: Some(n) } | Order::LargestGap { max: Some(n) } => {
-            (n + 2).max(10)
-        }
-        _ => 10,
-    });
-    let p = 2.0 * s as f64 * (m + l) as f64;
-    check_memory(&format!("horizon {s} with {m} input(s) and {l} output(s)"), 24.0 * p * p)?;
-
     let mut builder = Identification::builder().method(method_fixed);
     if auto_method {
         builder = builder.auto_method();
@@ -286,19 +275,25 @@ fn identify<'py>(
         builder = builder.horizon(s);
     }
     let settings = builder.build().or_hankel("")?;
+    // The horizon the library will use sizes the correlation matrix, p × p with p = 2 s (m + l),
+    // its R factor and a copy: about 24 p² bytes.
+    let shortest = data.list.iter().map(|e| e.n_samples()).min();
+    let (s, _) = settings.horizons_for(m, l, shortest);
+    let p = 2.0 * s as f64 * (m + l) as f64;
+    check_memory(&format!("horizon {s} with {m} input(s) and {l} output(s)"), 24.0 * p * p)?;
 
-    for e in &mut data.list {
-        subspace::data::detrend(e, how);
-    }
-    let after = if how == Detrend::None { "" } else { " after detrending" };
-    for j in 0..l {
-        if data.list.iter().all(|e| e.y.col_as_slice(j).iter().all(|v| *v == 0.0)) {
-            return Err(hankel_error(format!(
-                "output {} is zero in every sample{after}: there is no response to identify a model from",
-                j + 1
-            )));
-        }
-    }
+    let trends: Vec<subspace::data::Trend> =
+        data.list.iter_mut().map(|e| subspace::data::detrend(e, how)).collect();
+    let output_names: Vec<String> = match &outputs {
+        Some(n) => n.clone(),
+        None => (1..=l).map(|j| format!("output {j}")).collect(),
+    };
+    let peaks: Vec<f64> = (0..l)
+        .map(|j| {
+            data.list.iter().flat_map(|e| e.y.col_as_slice(j).iter()).fold(0.0f64, |a, x| a.max(x.abs()))
+        })
+        .collect();
+    subspace::identify::check_outputs_not_zero(&output_names, &peaks, how).or_hankel("")?;
     let exps = &data.list;
     let started = std::time::Instant::now();
     let (id, refined, band) = py
@@ -319,6 +314,7 @@ fn identify<'py>(
     let compute_seconds = started.elapsed().as_secs_f64();
 
     let mut model = id.model();
+    model.offsets = subspace::data::Trend::pooled_offsets(&trends, dt);
     if let Some(r) = &refined {
         model.system = r.system.clone();
         model.x0 = r.x0.first().cloned();
@@ -336,7 +332,7 @@ fn identify<'py>(
         RFactorPath::Cholesky => "cholesky",
         RFactorPath::Qr => "qr",
     };
-    let mut warnings = id.warnings.clone();
+    let mut warnings: Vec<String> = id.warnings.iter().map(ToString::to_string).collect();
     if let Some(r) = &refined
         && r.on_stability_boundary()
     {

@@ -95,8 +95,8 @@ use lti::{Model, NoiseCovariance, Offsets, StateSpace};
 pub use order::OrderCandidate;
 use std::fmt;
 pub use stream::{ReadPath, StreamError, Streamed, X0_MAX_SAMPLES};
-use thiserror::Error;
 use system::BdProblem;
+use thiserror::Error;
 use weights::Blocks;
 
 /// What can go wrong in identification. Each message says what the data or settings cannot support.
