@@ -73,13 +73,23 @@ pub fn run(cli: &Cli, argv: &[String]) -> CliResult<()> {
         Command::Bode(a) => commands::bode::run(a),
         Command::Convert(a) => commands::convert::run(a, argv),
         Command::Frf(a) => commands::frf::run(a, argv),
-        Command::Identify(a) => commands::identify::run(a, argv),
+        // Each command's variants read their arguments from the command's own Args, one way.
+        Command::Identify(a) => match &a.frf {
+            Some(frf) => commands::identify_frf::run(a, frf, argv),
+            None => commands::identify::run(a, argv),
+        },
         Command::Reduce(a) => commands::reduce::run(a, argv),
-        Command::Simulate(a) => commands::simulate::run(a, argv),
+        Command::Simulate(a) => match &a.model {
+            Some(model) => commands::simulate_model::run(a, model, argv),
+            None => commands::simulate::run(a, argv),
+        },
         Command::RandomModel(a) => commands::random_model::run(a, argv),
         Command::Theory(a) => commands::theory::run(a, argv),
         Command::Design(a) => commands::design::run(a),
-        Command::Validate(a) => commands::validate::run(a),
+        Command::Validate(a) => match &a.frf {
+            Some(frf) => commands::validate_frf::run(a, frf),
+            None => commands::validate::run(a),
+        },
         Command::Reproduce(a) => reproduce::run(a, argv),
     }
 }

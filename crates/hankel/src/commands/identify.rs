@@ -22,6 +22,15 @@ use subspace::identify::{
 };
 use subspace::refine::{RefineOptions, refine_output_error};
 
+/// How the lines of an FRF are weighted.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum WeightArg {
+    /// By 1/σ from the FRF's OUT_IN_var columns (when it has them; else no weighting).
+    Variance,
+    /// Every line alike.
+    None,
+}
+
 /// The weighting of the subspace method.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum MethodArg {
@@ -93,7 +102,7 @@ pub struct Args {
     pub continuous: bool,
     /// With --frf: weight each line by 1/sigma from the FRF's variance columns, or not.
     #[arg(long, value_enum, default_value = "variance", requires = "frf")]
-    pub weight: super::identify_frf::WeightArg,
+    pub weight: WeightArg,
     #[command(flatten)]
     pub columns: DataArgs,
     /// Model order: a number; `auto`, by held-out validation (the first two thirds identify, the
@@ -207,11 +216,8 @@ fn parse_order(text: &str, max: Option<usize>) -> CliResult<Order> {
     }
 }
 
-/// Runs `hankel identify`.
+/// Runs `hankel identify` from time data (`--frf` runs `identify_frf::run`).
 pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
-    if let Some(frf) = &args.frf {
-        return super::identify_frf::run(args, frf, argv);
-    }
     let inputs: Vec<&Path> = args.data.iter().map(PathBuf::as_path).collect();
     let mut outs: Vec<&Path> = vec![&args.out];
     if let Some(s) = &args.svd_svg {

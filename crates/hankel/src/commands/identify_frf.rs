@@ -8,12 +8,11 @@
 //! SHA-256. Nothing is written on any error.
 
 use super::frf::frequency_err;
-use super::identify::Args;
+use super::identify::{Args, WeightArg};
 use super::{fmt_e, fmt_g, provenance, sha256_file};
 use crate::error::{CliError, CliResult};
 use crate::output::{check_output_paths, print_report, write_all_atomic};
 use crate::plot::singular_values::singular_values_svg;
-use clap::ValueEnum;
 use lti::Model;
 use serde_json::json;
 use std::fmt::Write as _;
@@ -21,15 +20,6 @@ use std::path::Path;
 use std::time::Instant;
 use subspace::frequency::mckelvey::{Domain, FrfOptions, FrfOrder, frf_fit_percent, identify_frf};
 use subspace::frequency::read_frf;
-
-/// How the lines of an FRF are weighted.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum WeightArg {
-    /// By 1/σ from the FRF's OUT_IN_var columns (when it has them; else no weighting).
-    Variance,
-    /// Every line alike.
-    None,
-}
 
 /// The flags of `identify` that only time data use, with whether each was given.
 fn time_data_flags(args: &Args) -> [(&'static str, bool); 7] {

@@ -94,7 +94,7 @@ pub struct Args {
     pub samples: Option<usize>,
     /// With --model: the input signal (default white).
     #[arg(long, value_enum, value_name = "SIGNAL")]
-    pub input: Option<super::simulate_model::InputArg>,
+    pub input: Option<InputArg>,
     /// With --model: output noise, relative to each output's standard deviation, 0 to 1e6
     /// (default 0).
     #[arg(long, value_name = "REL")]
@@ -230,12 +230,38 @@ impl<W: std::io::Write> flapper::RowSink for CsvWithOutputPower<W> {
     }
 }
 
-/// Runs `hankel simulate`.
-pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
-    if let Some(model) = &args.model {
-        return super::simulate_model::run(args, model, argv);
+/// The input signal of `simulate --model`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum InputArg {
+    /// Standard-normal white noise.
+    White,
+    /// Random binary signal, ±1 with independent fair signs.
+    Prbs,
+}
+
+impl InputArg {
+    /// The name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            InputArg::White => "white",
+            InputArg::Prbs => "prbs",
+        }
     }
-    let model_only = super::simulate_model::model_only_flags(args);
+}
+
+/// The `--model`-only options given without `--model` (an error for the flapper run).
+pub fn model_only_flags(args: &Args) -> Vec<&'static str> {
+    let present = [
+        (args.samples.is_some(), "--samples"),
+        (args.input.is_some(), "--input"),
+        (args.noise.is_some(), "--noise"),
+    ];
+    present.into_iter().filter(|(yes, _)| *yes).map(|(_, f)| f).collect()
+}
+
+/// Runs `hankel simulate` of the flapper (`--model` runs `simulate_model::run`).
+pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
+    let model_only = model_only_flags(args);
     if !model_only.is_empty() {
         return Err(CliError::input(format!(
             "{} appl{} only with --model MODEL.json (simulating a model file), not to the flapper",

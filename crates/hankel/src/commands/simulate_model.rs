@@ -16,34 +16,15 @@
 //! arguments give the same bytes.
 
 use super::random_model::numbered;
-use super::simulate::{Args, sidecar_path};
+use super::simulate::{Args, InputArg, sidecar_path};
 use super::{fmt_g, lti_err, provenance, sha256_file, shown};
 use crate::error::{CliError, CliResult};
 use crate::output::{check_output_paths, commit_all, stage_with, stage_with_digest};
-use clap::ValueEnum;
 use faer::Mat;
 use lti::random::{InputSignal, add_output_noise, column_std, input_signal};
 use serde_json::json;
 use std::io::{self, Write};
 use std::path::Path;
-
-/// The input signal of `simulate --model`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum InputArg {
-    /// Standard-normal white noise.
-    White,
-    /// Random binary signal, ±1 with independent fair signs.
-    Prbs,
-}
-
-impl InputArg {
-    fn name(self) -> &'static str {
-        match self {
-            InputArg::White => "white",
-            InputArg::Prbs => "prbs",
-        }
-    }
-}
 
 /// The noise stream's seed is the input's seed mixed with a constant (the first 64 bits of the
 /// fractional part of √2), so that the two streams are independent.
@@ -73,16 +54,6 @@ fn flapper_flags(args: &Args) -> Vec<&'static str> {
         }
     }
     v
-}
-
-/// The `--model`-only options given without `--model` (an error for the flapper run).
-pub fn model_only_flags(args: &Args) -> Vec<&'static str> {
-    let present = [
-        (args.samples.is_some(), "--samples"),
-        (args.input.is_some(), "--input"),
-        (args.noise.is_some(), "--noise"),
-    ];
-    present.into_iter().filter(|(yes, _)| *yes).map(|(_, f)| f).collect()
 }
 
 /// Writes `u` and `y` side by side as CSV rows (shortest round-trip numbers), in large chunks.

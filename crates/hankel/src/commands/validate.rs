@@ -83,11 +83,8 @@ fn describe_test(t: &CorrelationTest) -> String {
     )
 }
 
-/// Runs `hankel validate`.
+/// Runs `hankel validate` on time data (`--frf` runs `validate_frf::run`).
 pub fn run(args: &Args) -> CliResult<()> {
-    if let Some(frf) = &args.frf {
-        return super::validate_frf::run(args, frf);
-    }
     let mut inputs: Vec<&Path> = args.data.iter().map(PathBuf::as_path).collect();
     inputs.push(&args.model);
     let outs: Vec<&Path> = args.svg.iter().map(PathBuf::as_path).collect();
