@@ -7,7 +7,7 @@
 //! Stein equations ([`lyapunov`]), the discrete Riccati equation and Kalman gain ([`riccati`]),
 //! model reduction ([`reduce`]), random stable systems with known poles and their excitation
 //! ([`random`]), the model file `hankel-model/1` ([`model_file`]), the operating point detrending removed
-//! ([`offsets`]) and fit metrics
+//! ([`offsets`]), the uncertainty a model carries and its propagation ([`uncertainty`]) and fit metrics
 //! ([`metrics`]).
 //!
 //! Matrices are [`faer::Mat<f64>`]; all quantities are in SI units.
@@ -31,6 +31,7 @@ pub mod riccati;
 pub mod schur;
 pub mod simulate;
 pub mod statespace;
+pub mod uncertainty;
 
 pub use error::{Error, Result};
 pub use faer;
@@ -38,3 +39,4 @@ pub use model_file::{Model, NoiseCovariance};
 pub use offsets::Offsets;
 pub use poles::Pole;
 pub use statespace::{StateSpace, mat};
+pub use uncertainty::ParameterCovariance;

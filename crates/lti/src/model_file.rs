@@ -15,13 +15,17 @@
 //! time. `k` (Kalman gain, n×p), `noise_covariance` (`{"q": n×n, "r": p×p, "s": n×p}`), `x0`
 //! (initial state), `offsets` (the operating point detrending removed: `{"u0": m, "y0": p,
 //! "u_slope": m, "y_slope": p}`, slopes in units per second and only after a linear detrend; see
-//! [`crate::offsets`]), `label`, names and provenance are optional, so a hand-written file with only
+//! [`crate::offsets`]), `covariance` (the parameters' covariance: `{"parametrisation": "full",
+//! "method": "...", "samples": N, "residual_variance": [p numbers], "factor": P×r rows}` with
+//! `Cov(vec(A); vec(B); vec(C); vec(D)) = factor·factorᵀ`, matrices row-major, `P = n² + nm + pn +
+//! pm`; see [`crate::uncertainty`]), `label`, names and provenance are optional, so a hand-written file with only
 //! `a, b, c, d` (and `dt`) loads. `format` may be omitted in a hand-written file but, when present,
 //! must be `hankel-model/1`. Every error names the key and what is wrong with it.
 
 use crate::error::{Error, Result};
 use crate::offsets::Offsets;
 use crate::statespace::{StateSpace, mat_to_rows};
+use crate::uncertainty::{PARAMETRISATION, ParameterCovariance, parameter_count};
 use faer::Mat;
 use serde_json::{Map, Value, json};
 
@@ -39,6 +43,7 @@ const KNOWN_KEYS: &[&str] = &[
     "noise_covariance",
     "x0",
     "offsets",
+    "covariance",
     "inputs",
     "outputs",
     "label",
@@ -70,6 +75,8 @@ pub struct Model {
     pub x0: Option<Vec<f64>>,
     /// The operating point (what detrending removed), when the data were detrended.
     pub offsets: Option<Offsets>,
+    /// The covariance of the parameters, when estimated ([`crate::uncertainty`]).
+    pub covariance: Option<ParameterCovariance>,
     /// Input names (`u1, u2, ...` when the file has none).
     pub inputs: Vec<String>,
     /// Output names (`y1, y2, ...` when the file has none).
@@ -91,6 +98,7 @@ impl Model {
             noise_covariance: None,
             x0: None,
             offsets: None,
+            covariance: None,
             inputs,
             outputs,
             label: None,
@@ -238,6 +246,16 @@ impl Model {
                 )));
             }
         };
+        let covariance = match obj.get("covariance") {
+            None | Some(Value::Null) => None,
+            Some(Value::Object(o)) => Some(covariance(o, n, m, p)?),
+            Some(v) => {
+                return Err(Error::ModelFile(format!(
+                    "key `covariance`: expected an object with parametrisation, method and factor, got {}",
+                    excerpt(v)
+                )));
+            }
+        };
         let inputs = names(obj, "inputs", m, "u")?;
         let outputs = names(obj, "outputs", p, "y")?;
         let label = match obj.get("label") {
@@ -248,7 +266,18 @@ impl Model {
             }
         };
         let provenance = obj.get("provenance").cloned().unwrap_or(Value::Null);
-        Ok(Self { system, kalman_gain, noise_covariance, x0, offsets, inputs, outputs, label, provenance })
+        Ok(Self {
+            system,
+            kalman_gain,
+            noise_covariance,
+            x0,
+            offsets,
+            covariance,
+            inputs,
+            outputs,
+            label,
+            provenance,
+        })
     }
 
     /// The band of frequencies (Hz) that the model's identification data excited, as `identify`
@@ -306,6 +335,18 @@ impl Model {
             }
             obj.insert("offsets".into(), Value::Object(o));
         }
+        if let Some(cov) = &self.covariance {
+            obj.insert(
+                "covariance".into(),
+                json!({
+                    "parametrisation": PARAMETRISATION,
+                    "method": cov.method,
+                    "samples": cov.samples,
+                    "residual_variance": cov.residual_variance,
+                    "factor": mat_to_rows(&cov.factor),
+                }),
+            );
+        }
         obj.insert("inputs".into(), json!(self.inputs));
         obj.insert("outputs".into(), json!(self.outputs));
         if !self.provenance.is_null() {
@@ -315,6 +356,68 @@ impl Model {
         text.push('\n');
         text
     }
+}
+
+/// The `covariance` object of an `n`-state model with `m` inputs and `p` outputs.
+fn covariance(o: &Map<String, Value>, n: usize, m: usize, p: usize) -> Result<ParameterCovariance> {
+    const KEYS: &[&str] = &["parametrisation", "method", "samples", "residual_variance", "factor"];
+    if let Some(k) = o.keys().find(|k| !KEYS.contains(&k.as_str())) {
+        return Err(Error::ModelFile(format!(
+            "key `covariance.{}`: unknown (known keys: {})",
+            crate::input::quote(k),
+            KEYS.join(", ")
+        )));
+    }
+    match o.get("parametrisation") {
+        Some(Value::String(s)) if s == PARAMETRISATION => {}
+        other => {
+            return Err(Error::ModelFile(format!(
+                "key `covariance.parametrisation`: expected \"{PARAMETRISATION}\" (vec(A), vec(B), vec(C), vec(D), \
+                 row-major), got {}",
+                other.map_or("nothing".into(), excerpt)
+            )));
+        }
+    }
+    let method = match o.get("method") {
+        None | Some(Value::Null) => String::new(),
+        Some(Value::String(s)) => s.clone(),
+        Some(v) => {
+            return Err(Error::ModelFile(format!(
+                "key `covariance.method`: expected a string, got {}",
+                excerpt(v)
+            )));
+        }
+    };
+    let samples = match o.get("samples") {
+        None | Some(Value::Null) => 0,
+        Some(v) => v.as_u64().and_then(|s| usize::try_from(s).ok()).ok_or_else(|| {
+            Error::ModelFile(format!("key `covariance.samples`: expected a whole number, got {}", excerpt(v)))
+        })?,
+    };
+    let residual_variance = match o.get("residual_variance") {
+        None | Some(Value::Null) => Vec::new(),
+        Some(v) => {
+            let r = number_array(v, "covariance.residual_variance")?;
+            if !r.is_empty() && r.len() != p {
+                return Err(Error::ModelFile(format!(
+                    "key `covariance.residual_variance`: expected {p} entries (one per output), got {}",
+                    r.len()
+                )));
+            }
+            r
+        }
+    };
+    let rows = matrix_value(o.get("factor"), "covariance.factor")?;
+    let params = parameter_count(n, m, p);
+    let rank = rows.first().map_or(0, Vec::len);
+    if rank > params {
+        return Err(Error::ModelFile(format!(
+            "key `covariance.factor`: {rank} columns, more than the {params} parameters (rows)"
+        )));
+    }
+    let factor =
+        to_mat("covariance.factor", &rows, params, rank, "one row per parameter, n² + nm + pn + pm")?;
+    Ok(ParameterCovariance { factor, method, samples, residual_variance })
 }
 
 fn default_names(prefix: &str, count: usize) -> Vec<String> {

@@ -3,7 +3,8 @@
 //! From input/output data (one or several experiments, [`data`]) to a discrete-time model
 //! `x[k+1] = A x[k] + B u[k] + K e[k]`, `y[k] = C x[k] + D u[k] + e[k]` ([`identify`]), and the
 //! checks of a model against data ([`validate`]); frequency response estimates from data and
-//! models identified from them ([`frequency`]).
+//! models identified from them ([`frequency`]); the covariance of an identified model's parameters
+//! ([`uncertainty`]).
 
 #![forbid(unsafe_code)]
 
@@ -12,4 +13,5 @@ pub mod frequency;
 pub mod identify;
 pub mod refine;
 pub mod spectrum;
+pub mod uncertainty;
 pub mod validate;

@@ -90,7 +90,7 @@
 //! A Jacobian costs `N n³(n + m)` multiply-adds for the sensitivities and `2 N p P²` for the QR
 //! (`P` parameters, `N p` residuals); for `n ≤ 10`, `N ≤ 10⁴` that is milliseconds per iteration.
 
-mod sensitivity;
+pub(crate) mod sensitivity;
 
 #[cfg(test)]
 mod tests;
@@ -513,7 +513,7 @@ fn linear_least_squares(aug: &Mat<f64>, cols: &[usize]) -> Option<Vec<f64>> {
 
 /// The least-squares `x0` of each experiment for the weighted criterion: that of the model and
 /// data with each output divided by `σ_r`.
-fn weighted_initial_states(
+pub(crate) fn weighted_initial_states(
     sys: &StateSpace,
     exps: &[Experiment],
     scale: &[f64],
@@ -539,7 +539,7 @@ fn boundary_note(refused_unstable: bool) -> &'static str {
 }
 
 /// `σ_r` per output over all experiments (1 when scaling is off or the output is constant).
-fn output_scale(exps: &[Experiment], p: usize, on: bool) -> Vec<f64> {
+pub(crate) fn output_scale(exps: &[Experiment], p: usize, on: bool) -> Vec<f64> {
     if !on {
         return vec![1.0; p];
     }
@@ -558,7 +558,7 @@ fn output_scale(exps: &[Experiment], p: usize, on: bool) -> Vec<f64> {
         .collect()
 }
 
-fn check_shapes(sys: &StateSpace, exp: &Experiment) -> Result<(), RefineError> {
+pub(crate) fn check_shapes(sys: &StateSpace, exp: &Experiment) -> Result<(), RefineError> {
     let src = &exp.source;
     if exp.u.nrows() != exp.y.nrows() {
         return Err(RefineError::Data(format!(
@@ -587,7 +587,7 @@ fn check_shapes(sys: &StateSpace, exp: &Experiment) -> Result<(), RefineError> {
     Ok(())
 }
 
-fn check_finite(exps: &[Experiment]) -> Result<(), RefineError> {
+pub(crate) fn check_finite(exps: &[Experiment]) -> Result<(), RefineError> {
     for exp in exps {
         for (name, x) in [("input", &exp.u), ("output", &exp.y)] {
             for j in 0..x.ncols() {

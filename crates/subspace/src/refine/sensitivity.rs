@@ -19,7 +19,7 @@ use faer::Mat;
 
 /// Where each parameter sits in `θ`.
 #[derive(Clone, Copy, Debug)]
-pub(super) struct Layout {
+pub(crate) struct Layout {
     pub n: usize,
     pub m: usize,
     pub p: usize,
@@ -29,7 +29,7 @@ pub(super) struct Layout {
 
 /// The model's matrices, row-major, for the inner loops.
 #[derive(Clone, Debug)]
-pub(super) struct Matrices {
+pub(crate) struct Matrices {
     pub a: Vec<f64>,
     pub b: Vec<f64>,
     pub c: Vec<f64>,
@@ -104,7 +104,7 @@ impl Layout {
 }
 
 /// Row-major copy of a matrix.
-pub(super) fn row_major(x: &Mat<f64>) -> Vec<f64> {
+pub(crate) fn row_major(x: &Mat<f64>) -> Vec<f64> {
     let mut v = Vec::with_capacity(x.nrows() * x.ncols());
     for i in 0..x.nrows() {
         for j in 0..x.ncols() {
@@ -115,13 +115,13 @@ pub(super) fn row_major(x: &Mat<f64>) -> Vec<f64> {
 }
 
 /// `A` of row-major `a` as a matrix.
-pub(super) fn matrix(a: &[f64], rows: usize, cols: usize) -> Mat<f64> {
+pub(crate) fn matrix(a: &[f64], rows: usize, cols: usize) -> Mat<f64> {
     Mat::from_fn(rows, cols, |i, j| a[i * cols + j])
 }
 
 /// Simulates one experiment: the states `x[0..N]` (`N × n` row-major) and outputs (`N × p`
 /// row-major).
-pub(super) fn simulate(lay: &Layout, mats: &Matrices, exp: &Experiment, x0: &[f64]) -> (Vec<f64>, Vec<f64>) {
+pub(crate) fn simulate(lay: &Layout, mats: &Matrices, exp: &Experiment, x0: &[f64]) -> (Vec<f64>, Vec<f64>) {
     let (n, m, p) = (lay.n, lay.m, lay.p);
     let samples = exp.n_samples();
     let mut states = vec![0.0; samples * n];
@@ -154,7 +154,7 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 
 /// The scaled residuals `(y − ŷ)/σ` of all experiments, stacked sample by sample, and their sum
 /// of squares. Non-finite when the simulation overflows.
-pub(super) fn residuals(
+pub(crate) fn residuals(
     lay: &Layout,
     mats: &Matrices,
     theta: &[f64],
@@ -177,7 +177,7 @@ pub(super) fn residuals(
 
 /// The matrix `[J | r]`: `J = ∂ŷ/∂θ` scaled like the residuals (one row per sample and output),
 /// and the scaled residual `r` in the last column.
-pub(super) fn jacobian_and_residual(
+pub(crate) fn jacobian_and_residual(
     lay: &Layout,
     mats: &Matrices,
     theta: &[f64],

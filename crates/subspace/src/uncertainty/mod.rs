@@ -1,0 +1,293 @@
+//! How sure an identified model is: the covariance of its parameters from the data alone.
+//!
+//! # The asymptotic covariance of an output-error estimate
+//!
+//! Let `θ̂` minimise the output-error criterion of [`crate::refine`],
+//! `V(θ) = Σ_k Σ_r ((y_r[k] − ŷ_r[k](θ))/σ_r)²`, and let the data be `y = ŷ(θ₀) + v` with `v`
+//! white, of variance `λ_r` in output `r`. With `J = ∂ŷ/∂θ` scaled like the residuals (row
+//! `(k, r)` divided by `σ_r`), the estimate's error is, to first order (Ljung, *System
+//! Identification*, 2nd ed., §9.3),
+//!
+//! ```text
+//! θ̂ − θ₀ ≈ (JᵀJ)⁻¹ Jᵀ v/σ,      Cov(θ̂) ≈ (JᵀJ)⁻¹ (Σ_r (λ_r/σ_r²) J_rᵀ J_r) (JᵀJ)⁻¹,
+//! ```
+//!
+//! `J_r` the rows of output `r`. With one output, or equal noise-to-scale ratios, this is the
+//! familiar `λ (JᵀJ)⁻¹`. `λ_r/σ_r²` is estimated from the residuals at `θ̂`,
+//! `Σ_k r_r[k]² / (N − d/p)`, `d` the number of identifiable parameters.
+//!
+//! # The gauge directions
+//!
+//! `θ = (vec A, vec B, vec C, vec D, x0₁, …, x0_E)` is the full parametrisation of the model in
+//! its own coordinates, in which refinement works. A similarity transformation
+//! `(T⁻¹AT, T⁻¹B, CT, D, T⁻¹x0)` changes no output, so `J` has exactly `n²` zero singular values
+//! and `JᵀJ` is singular. The covariance is computed with the pseudo-inverse, that is, with these
+//! `n²` directions projected out:
+//!
+//! ```text
+//! [R₁; …; R_p] = U S Vᵀ  (Rᵣ from the QR of Jᵣ, so JᵀJ = Σ RᵣᵀRᵣ = V S² Vᵀ),
+//! keep the d = P − n² largest singular values: W = V_d S_d⁻²,
+//! Cov(θ̂) = W (Σ_r λ̃_r (R_r V_d)ᵀ (R_r V_d)) Wᵀ = (W Tᵀ)(W Tᵀ)ᵀ,
+//! ```
+//!
+//! `T` the triangular factor of the stacked `√λ̃_r R_r V_d`. The columns of `J` are scaled to unit
+//! norm first (the pseudo-inverse is then taken in the scaled coordinates; for every quantity that
+//! does not depend on the coordinates — poles, responses, fits — the variance is the same for any
+//! generalised inverse, see [`lti::uncertainty`]). The rows of the initial states are then dropped
+//! (their uncertainty stays in the marginal covariance of the model's parameters), and the factor
+//! `W Tᵀ` is compressed by an SVD to its rank. The result is an [`lti::ParameterCovariance`], which
+//! the model file stores.
+//!
+//! # Which estimate it describes
+//!
+//! At an output-error optimum ([`crate::refine::refine_output_error`]) this is the estimate's
+//! asymptotic covariance: the estimate is the maximum-likelihood one for white Gaussian output
+//! noise, and the covariance reaches the Cramér–Rao bound. At a subspace estimate (MOESP, N4SID,
+//! CVA without refinement) the same expression, evaluated at that model with its residuals, is the
+//! covariance the output-error estimate would have — an approximation: subspace estimates are
+//! consistent but not efficient, so their actual spread is usually somewhat larger. The method
+//! string stored with the covariance says which was done.
+//!
+//! Coloured output noise (an output-error model of a system with process noise) makes the
+//! white-noise expression optimistic; the residual test of [`crate::validate`] tells when the
+//! residuals are not white.
+//!
+//! # Cost
+//!
+//! One Jacobian (the forward sensitivities, `N n³ (n + m)` multiply-adds, as one iteration of
+//! refinement), the QR of its `N p × P` rows (`2 N p P²`), and an SVD of `p P × P`.
+//! [`covariance_cost`] estimates it before anything is allocated.
+
+#[cfg(test)]
+mod tests;
+
+use crate::data::Experiment;
+use crate::refine::sensitivity::{Layout, Matrices, jacobian_and_residual, row_major};
+use crate::refine::{check_finite, check_shapes, output_scale, weighted_initial_states};
+use faer::Mat;
+use lti::{ParameterCovariance, StateSpace};
+use thiserror::Error;
+
+/// Why no covariance could be computed.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum UncertaintyError {
+    /// The covariance is computed for discrete-time models.
+    #[error("the model is continuous-time; the covariance is estimated for a discrete-time model")]
+    Continuous,
+    /// No dynamics.
+    #[error("the model has no states")]
+    NoStates,
+    /// No data.
+    #[error("no experiments to estimate the covariance from")]
+    NoExperiments,
+    /// Too few samples for the parameters.
+    #[error(
+        "{samples} samples per output cannot determine {parameters} parameters; the covariance needs more \
+         samples than parameters"
+    )]
+    TooFewSamples {
+        /// Samples per output, all experiments together.
+        samples: usize,
+        /// Identifiable parameters (`d`).
+        parameters: usize,
+    },
+    /// Data that do not fit the model.
+    #[error("the data do not fit the model: {0}")]
+    Data(String),
+    /// A numerical method failed.
+    #[error("numerical failure: {0}")]
+    Numerical(String),
+}
+
+impl From<crate::refine::RefineError> for UncertaintyError {
+    fn from(e: crate::refine::RefineError) -> Self {
+        use crate::refine::RefineError as R;
+        match e {
+            R::Continuous => UncertaintyError::Continuous,
+            R::NoStates => UncertaintyError::NoStates,
+            R::NoExperiments => UncertaintyError::NoExperiments,
+            R::Data(s) => UncertaintyError::Data(s),
+            R::InvalidOption(s) | R::Numerical(s) => UncertaintyError::Numerical(s),
+        }
+    }
+}
+
+/// What the covariance is computed for.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CovarianceOptions {
+    /// Whether `D` was estimated (otherwise it is exact, and has no variance).
+    pub feedthrough: bool,
+    /// Whether outputs were weighed by `1/σ_r` (as [`crate::refine::RefineOptions::scale_outputs`]).
+    pub scale_outputs: bool,
+    /// The sentence stored as [`ParameterCovariance::method`].
+    pub method: String,
+}
+
+impl Default for CovarianceOptions {
+    fn default() -> Self {
+        CovarianceOptions {
+            feedthrough: true,
+            scale_outputs: true,
+            method: "asymptotic output-error covariance (Jacobian and white residual variance per output, \
+                     similarity directions projected out)"
+                .into(),
+        }
+    }
+}
+
+/// Multiply-adds of [`output_error_covariance`] for an `n`-state, `m`-input, `p`-output model on
+/// `samples` samples (all experiments) with `experiments` initial states.
+pub fn covariance_cost(n: usize, m: usize, p: usize, samples: usize, experiments: usize) -> f64 {
+    let params = (lti::uncertainty::parameter_count(n, m, p) + n * experiments) as f64;
+    let (n, m, p, samples) = (n as f64, m as f64, p as f64, samples as f64);
+    samples * n * n * n * (n + m) + 2.0 * samples * p * params * params + 4.0 * p * params.powi(3)
+}
+
+/// The covariance of `sys`'s parameters, estimated on `experiments` (see the module
+/// documentation). `x0`: the initial state of each experiment (the least-squares ones when
+/// `None`).
+pub fn output_error_covariance(
+    sys: &StateSpace,
+    experiments: &[Experiment],
+    x0: Option<&[Vec<f64>]>,
+    options: &CovarianceOptions,
+) -> Result<ParameterCovariance, UncertaintyError> {
+    if !sys.is_discrete() {
+        return Err(UncertaintyError::Continuous);
+    }
+    if experiments.is_empty() {
+        return Err(UncertaintyError::NoExperiments);
+    }
+    let (n, m, p) = (sys.order(), sys.n_inputs(), sys.n_outputs());
+    if n == 0 {
+        return Err(UncertaintyError::NoStates);
+    }
+    check_finite(experiments)?;
+    for e in experiments {
+        check_shapes(sys, e)?;
+    }
+    let scale = output_scale(experiments, p, options.scale_outputs);
+    let x0 = match x0 {
+        Some(x) if x.len() == experiments.len() && x.iter().all(|v| v.len() == n) => x.to_vec(),
+        Some(_) => {
+            return Err(UncertaintyError::Data(format!(
+                "expected one initial state of {n} entries per experiment ({})",
+                experiments.len()
+            )));
+        }
+        None => weighted_initial_states(sys, experiments, &scale)?,
+    };
+    let lay = Layout { n, m, p, feedthrough: options.feedthrough, experiments: experiments.len() };
+    let mats = Matrices {
+        a: row_major(sys.a()),
+        b: row_major(sys.b()),
+        c: row_major(sys.c()),
+        d: row_major(sys.d()),
+    };
+    let theta = lay.pack(&mats, &x0);
+    let params = lay.len();
+    let gauge = n * n;
+    let identifiable = params - gauge;
+    let samples: usize = experiments.iter().map(Experiment::n_samples).sum();
+    if samples * p <= identifiable || samples as f64 <= identifiable as f64 / p as f64 + 1.0 {
+        return Err(UncertaintyError::TooFewSamples { samples, parameters: identifiable });
+    }
+
+    let mut aug = jacobian_and_residual(&lay, &mats, &theta, experiments, &scale);
+    // The residual variance per output (in the scaled units), with the parameters' share of the
+    // degrees of freedom taken off.
+    let dof = samples as f64 - identifiable as f64 / p as f64;
+    let lambda: Vec<f64> =
+        (0..p).map(|r| (0..samples).map(|k| aug[(k * p + r, params)].powi(2)).sum::<f64>() / dof).collect();
+    if lambda.iter().any(|l| !l.is_finite()) {
+        return Err(UncertaintyError::Numerical("the model's simulation overflows on these data".into()));
+    }
+    // Unit columns: the pseudo-inverse is taken in these coordinates (module documentation).
+    let mut col_norm = vec![1.0; params];
+    for (q, cn) in col_norm.iter_mut().enumerate() {
+        let norm = aug.col(q).norm_l2();
+        if norm > 0.0 && norm.is_finite() {
+            *cn = norm;
+            aug.col_mut(q).iter_mut().for_each(|v| *v /= norm);
+        }
+    }
+    // R_r of each output's rows.
+    let r_factors: Vec<Mat<f64>> = if p == 1 {
+        let j = aug.as_ref().submatrix(0, 0, samples, params).to_owned();
+        vec![upper_square(j.qr().thin_R().to_owned(), params)]
+    } else {
+        (0..p)
+            .map(|r| {
+                let j = Mat::from_fn(samples, params, |k, q| aug[(k * p + r, q)]);
+                upper_square(j.qr().thin_R().to_owned(), params)
+            })
+            .collect()
+    };
+    drop(aug);
+    let stacked = Mat::from_fn(p * params, params, |i, q| r_factors[i / params][(i % params, q)]);
+    let svd = stacked.thin_svd().map_err(|e| {
+        UncertaintyError::Numerical(format!("the SVD of the Jacobian's R factors failed: {e:?}"))
+    })?;
+    let s: Vec<f64> = svd.S().column_vector().iter().copied().collect();
+    let v = svd.V();
+    let s_max = s.first().copied().unwrap_or(0.0);
+    if s_max == 0.0 || s[identifiable - 1] <= 1e-13 * s_max {
+        return Err(UncertaintyError::Numerical(format!(
+            "the data do not determine the model: the Jacobian has more than the {gauge} zero singular values a \
+             change of coordinates explains (the smallest kept is {:.1e} of the largest)",
+            s[identifiable - 1] / s_max
+        )));
+    }
+    // W = V_d S_d⁻² and the stacked √λ_r R_r V_d.
+    let w = Mat::from_fn(params, identifiable, |i, q| v[(i, q)] / (s[q] * s[q]));
+    let v_d = v.submatrix(0, 0, params, identifiable);
+    let mut weighted = Mat::<f64>::zeros(p * params, identifiable);
+    for (r, rf) in r_factors.iter().enumerate() {
+        let block = rf * v_d;
+        let root = lambda[r].sqrt();
+        for i in 0..params {
+            for q in 0..identifiable {
+                weighted[(r * params + i, q)] = root * block[(i, q)];
+            }
+        }
+    }
+    let t = upper_square(weighted.qr().thin_R().to_owned(), identifiable);
+    let mut factor = &w * t.transpose();
+    // Back to unscaled parameters.
+    for (i, cn) in col_norm.iter().enumerate() {
+        factor.row_mut(i).iter_mut().for_each(|x| *x /= cn);
+    }
+    // The model's own parameters; D's rows are zero when D was not estimated.
+    let system_rows = lti::uncertainty::parameter_count(n, m, p);
+    let estimated = lay.system_len();
+    let sys_factor =
+        Mat::from_fn(system_rows, identifiable, |i, q| if i < estimated { factor[(i, q)] } else { 0.0 });
+    let compact = compress(&sys_factor)?;
+    Ok(ParameterCovariance {
+        factor: compact,
+        method: options.method.clone(),
+        samples,
+        residual_variance: lambda.iter().zip(&scale).map(|(l, s)| l * s * s).collect(),
+    })
+}
+
+/// The square upper-triangular `k × k` part of a thin R (padded with zero rows when the QR had
+/// fewer rows than columns).
+fn upper_square(r: Mat<f64>, k: usize) -> Mat<f64> {
+    Mat::from_fn(k, k, |i, j| if i < r.nrows() && j >= i { r[(i, j)] } else { 0.0 })
+}
+
+/// `F` with as few columns as its rank: `U Σ` of its thin SVD, singular values below `10⁻¹²` of
+/// the largest dropped. `F Fᵀ` is unchanged to rounding.
+fn compress(f: &Mat<f64>) -> Result<Mat<f64>, UncertaintyError> {
+    if f.ncols() == 0 || f.nrows() == 0 {
+        return Ok(f.clone());
+    }
+    let svd = f.thin_svd().map_err(|e| {
+        UncertaintyError::Numerical(format!("the SVD of the covariance factor failed: {e:?}"))
+    })?;
+    let s: Vec<f64> = svd.S().column_vector().iter().copied().collect();
+    let keep = s.iter().take_while(|&&x| x > 1e-12 * s[0]).count();
+    let u = svd.U();
+    Ok(Mat::from_fn(f.nrows(), keep, |i, q| u[(i, q)] * s[q]))
+}

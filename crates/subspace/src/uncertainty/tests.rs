@@ -1,0 +1,173 @@
+use super::*;
+use crate::identify::{Identification, Method, Order};
+use crate::refine::{RefineOptions, refine_output_error};
+use lti::random::{InputSignal, RandomStable, add_output_noise, input_signal};
+use lti::uncertainty::{frequency_response_uncertainty, pole_uncertainty};
+
+/// One noisy record of `truth` (white input, output noise `noise` of each output's std).
+fn record(truth: &StateSpace, samples: usize, noise: f64, seed: u64) -> Experiment {
+    let u = input_signal(InputSignal::White, samples, truth.n_inputs(), seed);
+    let mut y = truth.simulate(&u, None).unwrap();
+    add_output_noise(&mut y, noise, seed ^ 0x5eed).unwrap();
+    Experiment::new(u, y, format!("record {seed}"))
+}
+
+/// MOESP then output-error refinement, and the covariance at the optimum.
+fn identify_refined(exp: &Experiment, order: usize, dt: f64) -> (StateSpace, ParameterCovariance) {
+    let id = Identification::builder()
+        .method(Method::Moesp)
+        .horizon(10)
+        .order(Order::Fixed(order))
+        .build()
+        .unwrap()
+        .run(std::slice::from_ref(exp), dt)
+        .unwrap();
+    let refined =
+        refine_output_error(&id.system, std::slice::from_ref(exp), &RefineOptions::default()).unwrap();
+    let cov = output_error_covariance(
+        &refined.system,
+        std::slice::from_ref(exp),
+        Some(&refined.x0),
+        &CovarianceOptions::default(),
+    )
+    .unwrap();
+    (refined.system, cov)
+}
+
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len() as f64
+}
+
+fn sample_std(v: &[f64]) -> f64 {
+    let m = mean(v);
+    (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
+}
+
+/// Over seeded runs, the predicted standard deviation of a pole's natural frequency and damping
+/// and of |G| in dB matches the spread of the estimates, and the 95 % intervals cover the truth.
+fn calibration(truth: &StateSpace, runs: usize, samples: usize) {
+    let true_poles = truth.poles().unwrap();
+    // the oscillating pole with positive imaginary part of largest |z|
+    let target = true_poles
+        .iter()
+        .filter(|p| p.value.im > 0.0)
+        .max_by(|a, b| a.value.norm().total_cmp(&b.value.norm()))
+        .copied()
+        .expect("an oscillating pole");
+    let f_true = target.natural_frequency_hz.unwrap();
+    let zeta_true = target.damping_ratio.unwrap();
+    // below, at and above the resonance (Nyquist is 500 Hz at the default 1 ms)
+    let probe = [0.2 * f_true, f_true, (2.0 * f_true).min(450.0)];
+    let g_true: Vec<f64> = truth.freq_response(&probe).unwrap().magnitude_db(0, 0).into_iter().collect();
+    let (mut f, mut f_sd, mut z, mut z_sd) = (vec![], vec![], vec![], vec![]);
+    let mut g = vec![vec![]; probe.len()];
+    let mut g_sd = vec![vec![]; probe.len()];
+    let mut covered = 0usize;
+    let mut intervals = 0usize;
+    for run in 0..runs {
+        let exp = record(truth, samples, 0.1, 1000 + run as u64);
+        let (sys, cov) = identify_refined(&exp, truth.order(), truth.dt().unwrap());
+        let poles = pole_uncertainty(&sys, &cov).unwrap();
+        let p = poles
+            .iter()
+            .filter(|p| p.pole.value.im > 0.0)
+            .min_by(|a, b| {
+                (a.pole.value - target.value).norm().total_cmp(&(b.pole.value - target.value).norm())
+            })
+            .unwrap();
+        let (fe, fs) = (p.pole.natural_frequency_hz.unwrap(), p.natural_frequency_hz_std.unwrap());
+        let (ze, zs) = (p.pole.damping_ratio.unwrap(), p.damping_ratio_std.unwrap());
+        covered +=
+            usize::from((fe - f_true).abs() <= 1.96 * fs) + usize::from((ze - zeta_true).abs() <= 1.96 * zs);
+        intervals += 2;
+        f.push(fe);
+        f_sd.push(fs);
+        z.push(ze);
+        z_sd.push(zs);
+        let resp = sys.freq_response(&probe).unwrap().magnitude_db(0, 0);
+        let unc = frequency_response_uncertainty(&sys, &cov, &probe).unwrap();
+        for k in 0..probe.len() {
+            let sd = unc.magnitude_db_std(0, 0, sys.n_inputs())[k];
+            covered += usize::from((resp[k] - g_true[k]).abs() <= 1.96 * sd);
+            intervals += 1;
+            g[k].push(resp[k]);
+            g_sd[k].push(sd);
+        }
+    }
+    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+    let mut checks = vec![("f_n", sample_std(&f), rms(&f_sd)), ("zeta", sample_std(&z), rms(&z_sd))];
+    for k in 0..probe.len() {
+        checks.push(("|G| dB", sample_std(&g[k]), rms(&g_sd[k])));
+    }
+    eprintln!("coverage {covered}/{intervals}; (what, spread, predicted): {checks:?}");
+    for (what, empirical, predicted) in checks {
+        let ratio = predicted / empirical;
+        assert!(
+            (0.6..=1.6).contains(&ratio),
+            "{what}: predicted std {predicted:.3e} against the spread {empirical:.3e} (ratio {ratio:.2})"
+        );
+    }
+    let coverage = covered as f64 / intervals as f64;
+    assert!(
+        (0.85..=1.0).contains(&coverage),
+        "95 % intervals covered the truth in {:.1} % of cases",
+        100.0 * coverage
+    );
+}
+
+#[test]
+fn predicted_spread_matches_the_monte_carlo_spread_siso() {
+    let truth = RandomStable::new(2, 1, 1).seed(7).radius(0.6, 0.95).build().unwrap().system;
+    calibration(&truth, 40, 2000);
+}
+
+#[test]
+fn the_covariance_halves_with_four_times_the_data_and_doubles_with_the_noise() {
+    let truth = RandomStable::new(3, 1, 1).seed(3).radius(0.5, 0.9).build().unwrap().system;
+    let std_at = |samples: usize, noise: f64| {
+        let exp = record(&truth, samples, noise, 11);
+        // the covariance at the true model isolates the expression from the estimate's scatter
+        let cov =
+            output_error_covariance(&truth, std::slice::from_ref(&exp), None, &CovarianceOptions::default())
+                .unwrap();
+        pole_uncertainty(&truth, &cov).unwrap().iter().map(|p| p.re_std).collect::<Vec<_>>()
+    };
+    let base = std_at(4000, 0.1);
+    let more = std_at(16000, 0.1);
+    let noisier = std_at(4000, 0.2);
+    for i in 0..base.len() {
+        assert!((more[i] / base[i] - 0.5).abs() < 0.1, "{} vs {}", more[i], base[i]);
+        assert!((noisier[i] / base[i] - 2.0).abs() < 0.2, "{} vs {}", noisier[i], base[i]);
+    }
+}
+
+#[test]
+fn the_factor_has_the_identifiable_rank_and_no_gauge_component() {
+    let truth = RandomStable::new(3, 2, 2).seed(5).radius(0.5, 0.9).build().unwrap().system;
+    let exp = record(&truth, 3000, 0.1, 4);
+    let cov =
+        output_error_covariance(&truth, std::slice::from_ref(&exp), None, &CovarianceOptions::default())
+            .unwrap();
+    let (n, m, p) = (3, 2, 2);
+    assert_eq!(cov.factor.nrows(), n * n + n * m + p * n + p * m);
+    // n(m + p) + pm identifiable numbers of the model, plus the initial state's n
+    assert!(cov.rank() <= n * (m + p) + p * m + n, "rank {}", cov.rank());
+    assert_eq!(cov.residual_variance.len(), p);
+    assert!(cov.samples == 3000);
+}
+
+#[test]
+fn too_few_samples_is_an_error() {
+    let truth = RandomStable::new(4, 1, 1).seed(1).build().unwrap().system;
+    let exp = record(&truth, 10, 0.1, 1);
+    let err =
+        output_error_covariance(&truth, std::slice::from_ref(&exp), None, &CovarianceOptions::default())
+            .unwrap_err();
+    assert!(matches!(err, UncertaintyError::TooFewSamples { .. }), "{err}");
+}
+
+#[test]
+fn predicted_spread_matches_the_monte_carlo_spread_mimo() {
+    let truth = RandomStable::new(4, 2, 2).seed(21).radius(0.6, 0.95).build().unwrap().system;
+    calibration(&truth, 40, 2000);
+}
