@@ -40,7 +40,7 @@ fn show_reports_order_poles_and_dc_gain() {
     assert_eq!(v["continuous"], true);
     let dc = v["dc_gain"][0][0].as_f64().unwrap();
     assert!((dc - 1.0 / 698296.0).abs() < 1e-15, "{dc}");
-    let f = v["poles"][0]["natural_frequency_hz"].as_f64().unwrap();
+    let f = v["poles"][0]["f_n_hz"].as_f64().unwrap();
     assert!((f - 698296f64.sqrt() / (2.0 * std::f64::consts::PI)).abs() < 1e-9);
     std::fs::remove_dir_all(dir).unwrap();
 }

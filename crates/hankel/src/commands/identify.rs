@@ -31,6 +31,17 @@ pub enum WeightArg {
     None,
 }
 
+/// Whether the parameters' covariance is estimated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum CovarianceArg {
+    /// When the data are in memory and it is cheap (at most about a second's work and 512 MB).
+    Auto,
+    /// Always (the data must be in memory; refused when the machine lacks the memory).
+    Always,
+    /// Never.
+    Never,
+}
+
 /// The weighting of the subspace method.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum MethodArg {
@@ -154,6 +165,11 @@ pub struct Args {
     /// the Kalman gain of the subspace model no longer fits and is dropped.
     #[arg(long)]
     pub refine: bool,
+    /// Estimate the covariance of the model's parameters from the data (stored in the model
+    /// file; `show` and `bode --confidence` use it): the asymptotic output-error covariance from
+    /// the Jacobian at the model, with the residual variance per output
+    #[arg(long, value_enum, default_value_t = CovarianceArg::Auto, value_name = "WHEN")]
+    pub covariance: CovarianceArg,
     /// Read the data in passes without holding them in memory (automatic for records over
     /// 64 MB; not with `--bd simulation-error` or `--refine`, which need the data).
     #[arg(long)]
@@ -177,6 +193,59 @@ struct DataSummary {
     files: Vec<subspace::data::FileRecord>,
     input_names: Vec<String>,
     output_names: Vec<String>,
+}
+
+/// The covariance of the model identify writes (refined or subspace) when `--covariance` asks
+/// for it: `Ok(Ok((covariance, seconds)))`, or `Ok(Err(why not))` (`None`: not asked for).
+fn estimate_covariance(
+    args: &Args,
+    id: &subspace::identify::Identified,
+    refined: Option<&subspace::refine::Refined>,
+    experiments: &[subspace::data::Experiment],
+) -> CliResult<Result<(lti::ParameterCovariance, f64), Option<String>>> {
+    use subspace::uncertainty::{
+        CovarianceOptions, auto_skip_reason, covariance_memory, output_error_covariance,
+    };
+    if args.covariance == CovarianceArg::Never {
+        return Ok(Err(None));
+    }
+    let sys = refined.map_or(&id.system, |r| &r.system);
+    let (n, m, p) = (sys.order(), sys.n_inputs(), sys.n_outputs());
+    if n == 0 {
+        return Ok(Err(Some("the model has no states".into())));
+    }
+    let samples: usize = experiments.iter().map(|e| e.n_samples()).sum();
+    match args.covariance {
+        CovarianceArg::Auto => {
+            if let Some(why) = auto_skip_reason(n, m, p, samples, experiments.len()) {
+                return Ok(Err(Some(format!("{why}; --covariance always computes it anyway"))));
+            }
+        }
+        _ => crate::limits::check_memory(
+            "--covariance always",
+            "the Jacobian of every sample and output",
+            covariance_memory(n, m, p, samples, experiments.len()),
+        )?,
+    }
+    let method = match refined {
+        Some(_) => {
+            "asymptotic covariance of the output-error estimate: Jacobian at the optimum, white residual \
+                    variance per output, similarity directions projected out"
+        }
+        None => {
+            "output-error covariance evaluated at the subspace estimate (Jacobian and white residual variance \
+                 per output, similarity directions projected out): the spread the refined estimate would have, a \
+                 lower estimate for the subspace one"
+        }
+    };
+    let options =
+        CovarianceOptions { feedthrough: !args.no_feedthrough, scale_outputs: true, method: method.into() };
+    let t = Instant::now();
+    let x0 = refined.map(|r| r.x0.as_slice());
+    match output_error_covariance(sys, experiments, x0, &options) {
+        Ok(c) => Ok(Ok((c, t.elapsed().as_secs_f64()))),
+        Err(e) => Ok(Err(Some(e.to_string()))),
+    }
 }
 
 /// Classifies an identification error: data that cannot support the job on valid settings
@@ -269,6 +338,9 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         streamed = Some((s, time_source));
     }
     let mut refined = None;
+    // The covariance, or why there is none.
+    let mut covariance: Option<(lti::ParameterCovariance, f64)> = None;
+    let mut covariance_note: Option<String> = None;
     // What detrending removed, from whichever path read the data.
     let offsets: Option<lti::Offsets>;
     let (id, set, how_read) = match streamed {
@@ -313,6 +385,10 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
                         .map_err(|e| CliError::job(format!("output-error refinement: {e}")))?,
                 );
             }
+            match estimate_covariance(args, &id, refined.as_ref(), &data.experiments)? {
+                Ok(found) => covariance = Some(found),
+                Err(why) => covariance_note = why,
+            }
             let set = DataSummary {
                 band: subspace::spectrum::excited_band(&data.experiments, data.dt),
                 experiments: data.experiments.len(),
@@ -326,6 +402,9 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             (id, set, "loaded")
         }
     };
+    if streaming && args.covariance != CovarianceArg::Never {
+        covariance_note = Some("the data were streamed; the covariance needs them in memory".into());
+    }
     let identify_s = t_id.elapsed().as_secs_f64() - load_s;
     let samples = set.samples;
     // Messages wait until the job has succeeded: a failure prints exactly one line.
@@ -354,6 +433,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         model.kalman_gain = None;
         model.noise_covariance = None;
     }
+    model.covariance = covariance.as_ref().map(|(c, _)| c.clone());
     model.inputs = set.input_names.clone();
     model.outputs = set.output_names.clone();
     model.label = args.label.clone();
@@ -392,6 +472,10 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             "singular_values": id.singular_values,
             "x0_per_experiment": id.x0,
             "warnings": id.warnings,
+            "covariance": match &covariance {
+                Some((c, seconds)) => json!({"estimated": true, "method": c.method, "seconds": seconds}),
+                None => json!({"estimated": false, "reason": covariance_note}),
+            },
             "refine": refined.as_ref().map(|r| json!({
                 "criterion": "output error (simulation), outputs scaled by their standard deviation",
                 "initial_cost": r.initial_cost,
@@ -471,6 +555,16 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             ));
         }
     }
+    match (&covariance, &covariance_note) {
+        (Some((c, seconds)), _) => {
+            report.push_str(&format!("covariance: {} ({seconds:.3} s)\n", c.method));
+            if let Ok(poles) = lti::uncertainty::pole_uncertainty(&model.system, c) {
+                report.push_str(&super::show::describe_lightly_damped(&poles));
+            }
+        }
+        (None, Some(why)) => report.push_str(&format!("note: no covariance: {why}\n")),
+        (None, None) => {}
+    }
     let stable = model.system.is_stable().ok();
     if stable == Some(false) {
         report.push_str(if args.allow_unstable {
@@ -495,6 +589,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
                 "samples": samples,
                 "out": args.out.display().to_string(),
                 "warnings": id.warnings,
+                "covariance": covariance.is_some(),
                 "refined": refined.as_ref().map(|r| json!({"initial_cost": r.initial_cost, "final_cost": r.final_cost, "iterations": r.iterations})),
                 "timing": {"load_s": load_s, "identify_s": identify_s},
             })

@@ -1,5 +1,6 @@
 //! `hankel show MODEL.json`: what a model is — order, inputs and outputs, time domain, poles
-//! with natural frequency (Hz) and damping ratio, DC gain, stability.
+//! with natural frequency (Hz) and damping ratio (with their standard deviations when the model
+//! carries a covariance), DC gain, stability.
 
 use super::{describe_time, fmt_e, fmt_g, load_model, model_label};
 use crate::error::{CliError, CliResult};
@@ -29,17 +30,34 @@ pub fn run(args: &Args) -> CliResult<()> {
     let stable = sys.is_stable().map_err(|e| CliError::job(format!("{file}: {e}")))?;
     let abscissa = sys.spectral_abscissa().map_err(|e| CliError::job(format!("{file}: {e}")))?;
     let dc = sys.dc_gain();
+    // The poles' standard deviations, when the model carries a covariance.
+    let uncertainty = match &model.covariance {
+        Some(c) => Some(
+            lti::uncertainty::pole_uncertainty(sys, c)
+                .map_err(|e| CliError::job(format!("{file}: key `covariance`: {e}")))?,
+        ),
+        None => None,
+    };
+    let std_of = |i: usize| uncertainty.as_ref().map(|u| u[i]);
 
     if args.json {
         let poles_json: Vec<Value> = poles
             .iter()
-            .map(|p| {
-                json!({
+            .enumerate()
+            .map(|(i, p)| {
+                let mut pole = json!({
                     "re": p.value.re,
                     "im": p.value.im,
-                    "natural_frequency_hz": p.natural_frequency_hz.map(finite_or_null),
-                    "damping_ratio": p.damping_ratio.map(finite_or_null),
-                })
+                    "f_n_hz": p.natural_frequency_hz.map(finite_or_null),
+                    "zeta": p.damping_ratio.map(finite_or_null),
+                });
+                if let Some(u) = std_of(i) {
+                    pole["re_std"] = json!(finite_or_null(u.re_std));
+                    pole["im_std"] = json!(finite_or_null(u.im_std));
+                    pole["f_n_hz_std"] = json!(u.natural_frequency_hz_std.map(finite_or_null));
+                    pole["zeta_std"] = json!(u.damping_ratio_std.map(finite_or_null));
+                }
+                pole
             })
             .collect();
         print_json(&json!({
@@ -57,6 +75,9 @@ pub fn run(args: &Args) -> CliResult<()> {
             "poles": poles_json,
             "dc_gain": dc.as_ref().ok().map(mat_to_rows),
             "has_kalman_gain": model.kalman_gain.is_some(),
+            "covariance": model.covariance.as_ref().map(|c| json!({
+                "method": c.method, "samples": c.samples, "rank": c.rank(),
+            })),
             "offsets": model.offsets.as_ref().map(|o| json!({
                 "u0": o.u0, "y0": o.y0, "u_slope": o.u_slope, "y_slope": o.y_slope,
             })),
@@ -116,25 +137,59 @@ pub fn run(args: &Args) -> CliResult<()> {
                 ""
             }
         ));
-        out.push_str(&format!(
-            "    {:>3}  {:>14}  {:>14}  {:>12}  {:>10}\n",
-            "#", "real", "imag", "f_n [Hz]", "zeta"
-        ));
+        if uncertainty.is_some() {
+            out.push_str(&format!(
+                "    {:>3}  {:>14}  {:>14}  {:>12}  {:>10}  {:>10}  {:>8}\n",
+                "#", "real", "imag", "f_n [Hz]", "± std", "zeta", "± std"
+            ));
+        } else {
+            out.push_str(&format!(
+                "    {:>3}  {:>14}  {:>14}  {:>12}  {:>10}\n",
+                "#", "real", "imag", "f_n [Hz]", "zeta"
+            ));
+        }
         for (i, p) in poles.iter().enumerate() {
             let f = p.natural_frequency_hz.map_or("-".into(), fmt_g);
             let z = p.damping_ratio.map_or("-".into(), |z| format!("{z:.4}"));
-            out.push_str(&format!(
-                "    {:>3}  {:>14}  {:>14}  {:>12}  {:>10}\n",
-                i + 1,
-                fmt_e(p.value.re, 6),
-                fmt_e(p.value.im, 6),
-                f,
-                z
-            ));
+            let (re, im) = (fmt_e(p.value.re, 6), fmt_e(p.value.im, 6));
+            match std_of(i) {
+                Some(u) => {
+                    let fs = u.natural_frequency_hz_std.map_or("-".into(), |s| format!("{:.3}", s));
+                    let zs = u.damping_ratio_std.map_or("-".into(), |s| format!("{s:.4}"));
+                    out.push_str(&format!(
+                        "    {:>3}  {re:>14}  {im:>14}  {f:>12}  {fs:>10}  {z:>10}  {zs:>8}\n",
+                        i + 1
+                    ));
+                }
+                None => out.push_str(&format!("    {:>3}  {re:>14}  {im:>14}  {f:>12}  {z:>10}\n", i + 1)),
+            }
         }
+    }
+    if let Some(c) = &model.covariance {
+        out.push_str(&format!(
+            "  covariance: {} ({} samples; ± is one standard deviation, first order)\n",
+            c.method, c.samples
+        ));
     }
     crate::output::print_text(&out);
     Ok(())
+}
+
+/// The oscillating poles (positive imaginary part) with their natural frequency and damping ratio
+/// and one standard deviation each, one line per pole, for identify's report.
+pub fn describe_lightly_damped(poles: &[lti::uncertainty::PoleUncertainty]) -> String {
+    let mut out = String::new();
+    for u in poles.iter().filter(|u| u.pole.value.im > 0.0) {
+        if let (Some(f), Some(fs), Some(z), Some(zs)) = (
+            u.pole.natural_frequency_hz,
+            u.natural_frequency_hz_std,
+            u.pole.damping_ratio,
+            u.damping_ratio_std,
+        ) {
+            out.push_str(&format!("  mode f_n = {} ± {} Hz, zeta = {z:.4} ± {zs:.4}\n", fmt_g(f), fmt_g(fs)));
+        }
+    }
+    out
 }
 
 fn plural(n: usize) -> &'static str {

@@ -143,6 +143,40 @@ pub fn covariance_cost(n: usize, m: usize, p: usize, samples: usize, experiments
     samples * n * n * n * (n + m) + 2.0 * samples * p * params * params + 4.0 * p * params.powi(3)
 }
 
+/// The most multiply-adds an automatic covariance spends ([`auto_skip_reason`]): about a second
+/// on one core.
+pub const AUTO_COST_LIMIT: f64 = 2e9;
+/// The most memory (bytes) an automatic covariance takes for its Jacobian.
+pub const AUTO_MEMORY_LIMIT: f64 = 512e6;
+
+/// Bytes of the Jacobian [`output_error_covariance`] holds (twice, for several outputs).
+pub fn covariance_memory(n: usize, m: usize, p: usize, samples: usize, experiments: usize) -> f64 {
+    let params = (lti::uncertainty::parameter_count(n, m, p) + n * experiments + 1) as f64;
+    let copies = if p > 1 { 2.0 } else { 1.0 };
+    8.0 * samples as f64 * p as f64 * params * copies
+}
+
+/// Why an automatic covariance is not computed for this job (`None`: it is affordable): its
+/// cost above [`AUTO_COST_LIMIT`] or its memory above [`AUTO_MEMORY_LIMIT`].
+pub fn auto_skip_reason(n: usize, m: usize, p: usize, samples: usize, experiments: usize) -> Option<String> {
+    let cost = covariance_cost(n, m, p, samples, experiments);
+    let bytes = covariance_memory(n, m, p, samples, experiments);
+    if cost > AUTO_COST_LIMIT {
+        Some(format!(
+            "it would cost {cost:.1e} multiply-adds (N n³(n + m) for the sensitivities at order {n}), more than the \
+             {AUTO_COST_LIMIT:.0e} spent automatically"
+        ))
+    } else if bytes > AUTO_MEMORY_LIMIT {
+        Some(format!(
+            "its Jacobian would take {:.0} MB, more than the {:.0} MB spent automatically",
+            bytes / 1e6,
+            AUTO_MEMORY_LIMIT / 1e6
+        ))
+    } else {
+        None
+    }
+}
+
 /// The covariance of `sys`'s parameters, estimated on `experiments` (see the module
 /// documentation). `x0`: the initial state of each experiment (the least-squares ones when
 /// `None`).
