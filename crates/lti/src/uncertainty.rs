@@ -326,11 +326,34 @@ pub fn frequency_response_uncertainty(
     cov: &ParameterCovariance,
     freqs_hz: &[f64],
 ) -> Result<ResponseUncertainty> {
+    response_uncertainty(sys, cov, freqs_hz, false)
+}
+
+/// The same for the response divided by the DC gain, channel by channel (the DC gain is
+/// uncertain too, so this is not [`frequency_response_uncertainty`] shifted).
+pub fn normalized_response_uncertainty(
+    sys: &StateSpace,
+    cov: &ParameterCovariance,
+    freqs_hz: &[f64],
+) -> Result<ResponseUncertainty> {
+    response_uncertainty(sys, cov, freqs_hz, true)
+}
+
+fn response_uncertainty(
+    sys: &StateSpace,
+    cov: &ParameterCovariance,
+    freqs_hz: &[f64],
+    normalize_dc: bool,
+) -> Result<ResponseUncertainty> {
     let (m, p) = (sys.n_inputs(), sys.n_outputs());
-    let nominal = sys.freq_response(freqs_hz)?;
+    let response = |s: &StateSpace| -> Result<crate::freq::FrequencyResponse> {
+        let fr = s.freq_response(freqs_hz)?;
+        if normalize_dc { fr.normalized_by(&s.dc_gain()?) } else { Ok(fr) }
+    };
+    let nominal = response(sys)?;
     let channels = m * p;
     let g = cov.propagate(sys, |s| {
-        let fr = s.freq_response(freqs_hz)?;
+        let fr = response(s)?;
         let mut out = Vec::with_capacity(2 * channels * freqs_hz.len());
         for k in 0..freqs_hz.len() {
             for o in 0..p {
@@ -354,6 +377,30 @@ pub fn frequency_response_uncertainty(
         phase_deg_std.push((0..channels).map(|c| std[base + 2 * c + 1]).collect());
     }
     Ok(ResponseUncertainty { freqs_hz: freqs_hz.to_vec(), mag_db_std, phase_deg_std })
+}
+
+/// The standard deviation (Hz) of the frequency of the resonant peak of channel `out ← inp` found
+/// at `peak_hz` ([`crate::freq::resonant_peaks`]): each perturbed model's peak is sought within
+/// ±5 % of it. `None` when a perturbed model has no peak there.
+pub fn peak_frequency_std(
+    sys: &StateSpace,
+    cov: &ParameterCovariance,
+    out: usize,
+    inp: usize,
+    peak_hz: f64,
+) -> Result<Option<f64>> {
+    let grid = crate::freq::log_space(peak_hz * 0.95, peak_hz * 1.05, 41);
+    let mut lost = false;
+    let g = cov.propagate(sys, |s| {
+        let peaks = crate::freq::resonant_peaks(s, out, inp, &grid)?;
+        let nearest = peaks
+            .iter()
+            .map(|p| p.freq_hz)
+            .min_by(|a, b| (a - peak_hz).abs().total_cmp(&(b - peak_hz).abs()));
+        lost |= nearest.is_none();
+        Ok(vec![nearest.unwrap_or(peak_hz)])
+    })?;
+    Ok((!lost).then(|| row_std(&g)[0]))
 }
 
 /// `sys` with each state's sign chosen to agree with `reference` (same sizes): state `i` is
@@ -432,6 +479,25 @@ mod tests {
         let expected = 20.0 / (w2 * std::f64::consts::LN_10) * sd;
         let got = unc.magnitude_db_std(0, 0, 1)[0];
         assert!((got / expected - 1.0).abs() < 1e-5, "{got} vs {expected}");
+    }
+
+    #[test]
+    fn the_peak_frequency_std_is_the_analytic_derivative() {
+        // The peak of ω²/(s² + 2ζω s + ω²) is at ω√(1 − 2ζ²); with only k = ω² uncertain and
+        // c = 2ζω fixed, f_peak = √(k − c²/2)/2π, so d f_peak/dk = 1/(2π · 2 √(k − c²/2)).
+        let (f_n, zeta, sd) = (127.0, 0.2, 1e3);
+        let sys = second_order(f_n, zeta);
+        let w = 2.0 * PI * f_n;
+        let (k, c) = (w * w, 2.0 * zeta * w);
+        // the numerator ω² is the C entry and stays: with k perturbed alone the peak moves by
+        // the denominator only, f_peak = √(k − c²/2)/2π
+        let f_peak = (k - c * c / 2.0).sqrt() / (2.0 * PI);
+        let peaks =
+            crate::freq::resonant_peaks(&sys, 0, 0, &crate::freq::log_space(50.0, 300.0, 400)).unwrap();
+        assert!((peaks[0].freq_hz / f_peak - 1.0).abs() < 1e-6);
+        let got = peak_frequency_std(&sys, &only_stiffness(sd), 0, 0, peaks[0].freq_hz).unwrap().unwrap();
+        let expected = sd / (2.0 * PI * 2.0 * (k - c * c / 2.0).sqrt());
+        assert!((got / expected - 1.0).abs() < 1e-4, "{got} vs {expected}");
     }
 
     #[test]

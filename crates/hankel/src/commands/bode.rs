@@ -7,6 +7,12 @@
 //! suffixed with the output and input names (`P_I_y1_u2_mag_db`). Characters other than letters,
 //! digits, `_`, `-` and `.` become `_`; a label used twice gets `_2`, `_3`, ...
 //!
+//! With `--confidence K` each model that carries a covariance (`identify` stores one) gets a band
+//! of `K` standard deviations about its magnitude and phase (first-order propagation, see
+//! `lti::uncertainty`): shaded in the SVG, as columns `LABEL_mag_db_lo`, `LABEL_mag_db_hi`,
+//! `LABEL_phase_deg_lo`, `LABEL_phase_deg_hi` after the channel's own in the CSV, and each resonant
+//! peak's frequency with its standard deviation in the summary.
+//!
 //! The default grid: `--points 500` log-spaced up to the lowest Nyquist frequency among the
 //! discrete models (continuous models only: ten times the fastest pole), from a tenth of the
 //! slowest pole (at most `fmax/100`).
@@ -14,7 +20,7 @@
 use super::{fmt_g, load_model, lti_err, model_label};
 use crate::error::{CliError, CliResult};
 use crate::output::{check_output_paths, commit_all, finite_or_null, stage_with};
-use crate::plot::bode::{BodeCurve, bode_svg};
+use crate::plot::bode::{BodeCurve, ConfidenceBand, bode_svg_with_bands};
 use clap::Args as ClapArgs;
 use lti::freq::{log_space, resonant_peaks};
 use serde_json::json;
@@ -47,6 +53,10 @@ pub struct Args {
     /// Number of log-spaced frequencies, 2 to 1000000.
     #[arg(long, value_name = "N", default_value_t = 500)]
     pub points: usize,
+    /// Shade a band of K standard deviations about each model that carries a covariance, and add
+    /// its edges to the CSV (`--confidence` alone: 3, as MATLAB's showConfidence; K from 0.1 to 10)
+    #[arg(long, value_name = "K", num_args = 0..=1, default_missing_value = "3")]
+    pub confidence: Option<f64>,
     /// Write the responses as CSV.
     #[arg(long, value_name = "OUT.csv")]
     pub csv: Option<PathBuf>,
@@ -94,13 +104,25 @@ pub fn channel_prefix(label: &str, outputs: &[String], inputs: &[String], out: u
 
 /// The CSV header for models given as `(label, output names, input names)`.
 pub fn csv_header(models: &[(String, Vec<String>, Vec<String>)]) -> Vec<String> {
+    let with: Vec<_> = models.iter().map(|(l, o, i)| (l.clone(), o.clone(), i.clone(), false)).collect();
+    csv_header_with_bands(&with)
+}
+
+/// The CSV header for models given as `(label, output names, input names, with a band)`: a
+/// model with a confidence band has `_lo` and `_hi` columns after each of its own.
+pub fn csv_header_with_bands(models: &[(String, Vec<String>, Vec<String>, bool)]) -> Vec<String> {
     let mut h = vec!["freq_hz".to_string()];
-    for (label, outputs, inputs) in models {
+    for (label, outputs, inputs, band) in models {
         for out in 0..outputs.len() {
             for inp in 0..inputs.len() {
                 let p = channel_prefix(label, outputs, inputs, out, inp);
                 h.push(format!("{p}_mag_db"));
                 h.push(format!("{p}_phase_deg"));
+                if *band {
+                    for col in ["mag_db_lo", "mag_db_hi", "phase_deg_lo", "phase_deg_hi"] {
+                        h.push(format!("{p}_{col}"));
+                    }
+                }
             }
         }
     }
@@ -173,6 +195,9 @@ pub fn run(args: &Args) -> CliResult<()> {
             args.points
         )));
     }
+    if let Some(k) = args.confidence {
+        super::check_flag_range("--confidence", "a number of standard deviations", k, 0.1, 10.0)?;
+    }
     let mut models = Vec::new();
     for p in &args.models {
         let model = load_model(p)?;
@@ -197,6 +222,8 @@ pub fn run(args: &Args) -> CliResult<()> {
 
     let mut summary = Vec::new();
     let mut curves = Vec::new();
+    let mut bands: Vec<Option<ConfidenceBand>> = Vec::new();
+    let mut has_band = Vec::new();
     // The frequency-response evaluation alone, for benchmarks (no file reading or plotting).
     let mut response_s = 0.0;
     let mut report = String::new();
@@ -226,6 +253,28 @@ pub fn run(args: &Args) -> CliResult<()> {
         } else {
             None
         };
+        // The response's standard deviations, when asked for and the model carries a covariance.
+        let uncertainty = match (args.confidence, &m.model.covariance) {
+            (Some(_), Some(cov)) => Some((
+                cov,
+                if args.normalize_dc {
+                    lti::uncertainty::normalized_response_uncertainty(sys, cov, &freqs)
+                } else {
+                    lti::uncertainty::frequency_response_uncertainty(sys, cov, &freqs)
+                }
+                .map_err(|e| lti_err(&file, e))?,
+            )),
+            (Some(_), None) => {
+                notes.push(format!(
+                    "note: {} carries no covariance, so it has no confidence band (identify stores one: --covariance)",
+                    m.label
+                ));
+                None
+            }
+            _ => None,
+        };
+        has_band.push(uncertainty.is_some());
+        let k_std = args.confidence.unwrap_or(3.0);
         let mut channels = Vec::new();
         for out in 0..sys.n_outputs() {
             for inp in 0..sys.n_inputs() {
@@ -253,10 +302,20 @@ pub fn run(args: &Args) -> CliResult<()> {
                 // its peaks there are said to be unsupported rather than called resonances.
                 let band = super::excited_band(&m.model);
                 let supported = |f: f64| band.is_none_or(|(low, high)| f >= low && f <= high);
-                for pk in &peaks {
+                let peak_std: Vec<Option<f64>> = match &uncertainty {
+                    Some((cov, _)) => peaks
+                        .iter()
+                        .map(|pk| lti::uncertainty::peak_frequency_std(sys, cov, out, inp, pk.freq_hz))
+                        .collect::<Result<_, _>>()
+                        .map_err(|e| lti_err(&file, e))?,
+                    None => vec![None; peaks.len()],
+                };
+                for (pk, sd) in peaks.iter().zip(&peak_std) {
                     if supported(pk.freq_hz) {
+                        let pm =
+                            sd.map_or(String::new(), |sd| format!(" ± {sd:.2e} Hz (one standard deviation)"));
                         report.push_str(&format!(
-                            "{name}: resonant peak at {} Hz, {:.2} dB\n",
+                            "{name}: resonant peak at {} Hz{pm}, {:.2} dB\n",
                             fmt_g(pk.freq_hz),
                             pk.magnitude_db - shift_db
                         ));
@@ -274,18 +333,36 @@ pub fn run(args: &Args) -> CliResult<()> {
                     "column_prefix": prefix,
                     "output": m.model.outputs[out],
                     "input": m.model.inputs[inp],
-                    "peaks": peaks.iter().map(|p| json!({
+                    "peaks": peaks.iter().zip(&peak_std).map(|(p, sd)| json!({
                         "freq_hz": p.freq_hz,
+                        "freq_hz_std": sd,
                         "magnitude_db": finite_or_null(p.magnitude_db - shift_db),
                         "in_excited_band": band.map(|_| supported(p.freq_hz)),
                     })).collect::<Vec<_>>(),
                     "excited_band_hz": band.map(|(low, high)| json!([low, high])),
                 }));
+                let mag_db = resp.magnitude_db(out, inp);
+                let phase_deg = resp.phase_deg(out, inp);
+                bands.push(uncertainty.as_ref().map(|(_, u)| {
+                    let (ms, ps) = (
+                        u.magnitude_db_std(out, inp, sys.n_inputs()),
+                        u.phase_deg_std(out, inp, sys.n_inputs()),
+                    );
+                    let edge = |x: &[f64], sd: &[f64], sign: f64| -> Vec<f64> {
+                        x.iter().zip(sd).map(|(v, s)| v + sign * k_std * s).collect()
+                    };
+                    ConfidenceBand {
+                        mag_db_lo: edge(&mag_db, &ms, -1.0),
+                        mag_db_hi: edge(&mag_db, &ms, 1.0),
+                        phase_deg_lo: edge(&phase_deg, &ps, -1.0),
+                        phase_deg_hi: edge(&phase_deg, &ps, 1.0),
+                    }
+                }));
                 curves.push(BodeCurve {
                     label: name,
                     freq_hz: freqs.clone(),
-                    mag_db: resp.magnitude_db(out, inp),
-                    phase_deg: resp.phase_deg(out, inp),
+                    mag_db,
+                    phase_deg,
                     peaks_hz: peaks.iter().map(|p| p.freq_hz).collect(),
                 });
             }
@@ -295,24 +372,34 @@ pub fn run(args: &Args) -> CliResult<()> {
             "label": m.label,
             "dt": sys.dt(),
             "order": sys.order(),
+            "confidence_band": uncertainty.is_some(),
             "channels": channels,
         }));
     }
 
     let svg = match &args.svg {
         Some(_) => {
-            let title = if args.normalize_dc { "Bode plot (normalised to the DC gain)" } else { "Bode plot" };
-            Some(bode_svg(title, &curves, (1000, 800)).map_err(CliError::job)?)
+            let mut title =
+                if args.normalize_dc { "Bode plot (normalised to the DC gain)" } else { "Bode plot" }
+                    .to_string();
+            if bands.iter().any(Option::is_some) {
+                title.push_str(&format!(
+                    ", shaded ±{} standard deviations",
+                    fmt_g(args.confidence.unwrap_or(3.0))
+                ));
+            }
+            Some(bode_svg_with_bands(&title, &curves, &bands, (1000, 800)).map_err(CliError::job)?)
         }
         None => None,
     };
     let mut staged = Vec::new();
     if let Some(path) = &args.csv {
-        let header = csv_header(
+        let header = csv_header_with_bands(
             &models
                 .iter()
                 .zip(&labels)
-                .map(|(m, l)| (l.clone(), m.model.outputs.clone(), m.model.inputs.clone()))
+                .zip(&has_band)
+                .map(|((m, l), b)| (l.clone(), m.model.outputs.clone(), m.model.inputs.clone(), *b))
                 .collect::<Vec<_>>(),
         );
         // `curves` holds the channels in the header's order, phases already unwrapped.
@@ -322,9 +409,14 @@ pub fn run(args: &Args) -> CliResult<()> {
             for (k, f) in freqs.iter().enumerate() {
                 let mut row = Vec::with_capacity(header.len());
                 row.push(format!("{f:e}"));
-                for c in &curves {
+                for (c, b) in curves.iter().zip(&bands) {
                     row.push(format!("{:e}", c.mag_db[k]));
                     row.push(format!("{:e}", c.phase_deg[k]));
+                    if let Some(b) = b {
+                        for x in [b.mag_db_lo[k], b.mag_db_hi[k], b.phase_deg_lo[k], b.phase_deg_hi[k]] {
+                            row.push(format!("{x:e}"));
+                        }
+                    }
                 }
                 csv.write_record(&row)?;
             }
@@ -345,6 +437,7 @@ pub fn run(args: &Args) -> CliResult<()> {
                 "fmax_hz": fmax,
                 "points": args.points,
                 "normalize_dc": args.normalize_dc,
+                "confidence_k": args.confidence,
                 "models": summary,
                 "csv": args.csv.as_ref().map(|p| p.display().to_string()),
                 "svg": args.svg.as_ref().map(|p| p.display().to_string()),

@@ -24,6 +24,20 @@ pub struct BodeCurve {
     pub peaks_hz: Vec<f64>,
 }
 
+/// A confidence band about a curve: the magnitude and phase between `lo` and `hi` at each of
+/// the curve's frequencies, shaded in the curve's colour.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ConfidenceBand {
+    /// Lower edge of the magnitude band, dB.
+    pub mag_db_lo: Vec<f64>,
+    /// Upper edge of the magnitude band, dB.
+    pub mag_db_hi: Vec<f64>,
+    /// Lower edge of the phase band, degrees (unwrapped like the curve).
+    pub phase_deg_lo: Vec<f64>,
+    /// Upper edge of the phase band, degrees.
+    pub phase_deg_hi: Vec<f64>,
+}
+
 /// How one curve of a Bode plot is drawn.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BodeStyle {
@@ -72,15 +86,38 @@ pub fn bode_svg_styled(
     styles: &[BodeStyle],
     size: (u32, u32),
 ) -> Result<String, String> {
-    if styles.len() != curves.len() {
-        return Err(format!("{} curves but {} styles", curves.len(), styles.len()));
+    draw_bode(title, curves, styles, &vec![None; curves.len()], size)
+}
+
+/// Draws the curves in the default styles with a shaded confidence band about each curve that
+/// has one (`bands[i]` belongs to `curves[i]`).
+pub fn bode_svg_with_bands(
+    title: &str,
+    curves: &[BodeCurve],
+    bands: &[Option<ConfidenceBand>],
+    size: (u32, u32),
+) -> Result<String, String> {
+    let styles: Vec<BodeStyle> = (0..curves.len()).map(BodeStyle::nth).collect();
+    draw_bode(title, curves, &styles, bands, size)
+}
+
+fn draw_bode(
+    title: &str,
+    curves: &[BodeCurve],
+    styles: &[BodeStyle],
+    bands: &[Option<ConfidenceBand>],
+    size: (u32, u32),
+) -> Result<String, String> {
+    if styles.len() != curves.len() || bands.len() != curves.len() {
+        return Err(format!("{} curves but {} styles and {} bands", curves.len(), styles.len(), bands.len()));
     }
     let freqs = curves.iter().flat_map(|c| c.freq_hz.iter()).filter(|f| f.is_finite() && **f > 0.0);
     let (fmin, fmax) = freqs.fold((f64::INFINITY, 0.0f64), |(lo, hi), &f| (lo.min(f), hi.max(f)));
     if !(fmin.is_finite() && fmax > fmin) {
         return Err("a Bode plot needs at least two distinct positive frequencies".into());
     }
-    let (mlo, mhi) = finite_range(curves.iter().flat_map(|c| c.mag_db.iter()), 0.05)
+    let band_mags = bands.iter().flatten().flat_map(|b| b.mag_db_lo.iter().chain(&b.mag_db_hi));
+    let (mlo, mhi) = finite_range(curves.iter().flat_map(|c| c.mag_db.iter()).chain(band_mags), 0.05)
         .ok_or("the magnitude has no finite value to draw")?;
     // The phase as drawn: each curve up to its band's end.
     let phases: Vec<Vec<f64>> = curves
@@ -94,7 +131,20 @@ pub fn bode_svg_styled(
                 .collect()
         })
         .collect();
-    let (plo, phi) = finite_range(phases.iter().flatten(), 0.05).unwrap_or((-180.0, 0.0));
+    let band_phases = bands
+        .iter()
+        .zip(curves)
+        .zip(styles)
+        .filter_map(|((b, c), s)| b.as_ref().map(|b| (b, c, s)))
+        .flat_map(|(b, c, s)| {
+            c.freq_hz
+                .iter()
+                .zip(b.phase_deg_lo.iter().zip(&b.phase_deg_hi))
+                .filter(move |(f, _)| !s.phase_up_to_hz.is_some_and(|top| **f > top))
+                .flat_map(|(_, (lo, hi))| [*lo, *hi])
+        })
+        .collect::<Vec<f64>>();
+    let (plo, phi) = finite_range(phases.iter().flatten().chain(&band_phases), 0.05).unwrap_or((-180.0, 0.0));
     let mut entries: Vec<LegendEntry> = curves
         .iter()
         .zip(styles)
@@ -189,6 +239,17 @@ pub fn bode_svg_styled(
                 }
             }
             let plot_area = root.clone();
+            for (i, (c, b)) in curves.iter().zip(bands).enumerate() {
+                if let Some(b) = b {
+                    for px in
+                        band_polygons(&c.freq_hz, &b.mag_db_lo, &b.mag_db_hi, None, |p| mag.backend_coord(p))
+                    {
+                        plot_area
+                            .draw(&Polygon::new(px, styles[i].line.color.mix(0.18).filled()))
+                            .map_err(plot_err)?;
+                    }
+                }
+            }
             for (i, segs) in mag_pixels.iter().enumerate() {
                 for s in segs {
                     styles[i].line.draw_pixels(&plot_area, s)?;
@@ -230,6 +291,18 @@ pub fn bode_svg_styled(
                 .draw()
                 .map_err(plot_err)?;
             draw_frequency_labels(&root, &ticks, plot_rect(phase.plotting_area().get_pixel_range()).y1)?;
+            for (i, (c, b)) in curves.iter().zip(bands).enumerate() {
+                if let Some(b) = b {
+                    let top = styles[i].phase_up_to_hz;
+                    for px in band_polygons(&c.freq_hz, &b.phase_deg_lo, &b.phase_deg_hi, top, |p| {
+                        phase.backend_coord(p)
+                    }) {
+                        plot_area
+                            .draw(&Polygon::new(px, styles[i].line.color.mix(0.18).filled()))
+                            .map_err(plot_err)?;
+                    }
+                }
+            }
             for (i, c) in curves.iter().enumerate() {
                 for seg in finite_segments(&c.freq_hz, &phases[i]) {
                     let px: Vec<(i32, i32)> = seg.iter().map(|p| phase.backend_coord(p)).collect();
@@ -246,6 +319,39 @@ pub fn bode_svg_styled(
         }
     }
     Ok(svg)
+}
+
+/// The band between `lo` and `hi` as pixel polygons, one per run of finite values (up to `top`
+/// Hz when given): the upper edge left to right, then the lower edge back.
+fn band_polygons(
+    freq: &[f64],
+    lo: &[f64],
+    hi: &[f64],
+    top: Option<f64>,
+    to_px: impl Fn(&(f64, f64)) -> (i32, i32),
+) -> Vec<Vec<(i32, i32)>> {
+    let mut out = Vec::new();
+    let mut run: Vec<usize> = Vec::new();
+    let ok = |k: usize| {
+        lo[k].is_finite() && hi[k].is_finite() && freq[k] > 0.0 && !top.is_some_and(|t| freq[k] > t)
+    };
+    let mut flush = |run: &mut Vec<usize>| {
+        if run.len() >= 2 {
+            let mut px: Vec<(i32, i32)> = run.iter().map(|&k| to_px(&(freq[k], hi[k]))).collect();
+            px.extend(run.iter().rev().map(|&k| to_px(&(freq[k], lo[k]))));
+            out.push(px);
+        }
+        run.clear();
+    };
+    for k in 0..freq.len().min(lo.len()).min(hi.len()) {
+        if ok(k) {
+            run.push(k);
+        } else {
+            flush(&mut run);
+        }
+    }
+    flush(&mut run);
+    out
 }
 
 /// The labelled frequencies of an axis from `fmin` to `fmax`: 1, 2 and 5 of each decade
