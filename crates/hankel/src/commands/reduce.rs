@@ -186,7 +186,12 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     let stable_kept = args.order - outcome.unstable_states_kept;
     let label = model_label(&model, &args.model);
 
+    let (covariance, covariance_note) = match &model.covariance {
+        None => (None, None),
+        Some(cov) => carry_covariance(cov, &model.system, args, &outcome),
+    };
     let mut out = Model::new(outcome.system.clone());
+    out.covariance = covariance;
     out.inputs = model.inputs.clone();
     out.outputs = model.outputs.clone();
     out.label = args.label.clone().or_else(|| model.label.clone());
@@ -278,6 +283,14 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             if i < stable_kept { "  kept" } else { "" }
         ));
     }
+    match (&out.covariance, &covariance_note) {
+        (Some(_), _) => text.push_str(
+            "  covariance carried to the reduced model by first-order propagation (the reduction of each \
+             perturbed model, its states' signs aligned)\n",
+        ),
+        (None, Some(why)) => text.push_str(&format!("note: the covariance is not carried over: {why}\n")),
+        (None, None) => {}
+    }
     match outcome.error_bound {
         Some(bound) => {
             text.push_str(&format!("  error bound ‖G − G_r‖∞ ≤ 2 Σ discarded σ = {}\n", fmt_e(bound, 6)))
@@ -316,6 +329,59 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     );
     eprintln!("wrote {}", args.out.display());
     Ok(())
+}
+
+/// The reduced model's covariance, by first-order propagation of the original's through the same
+/// reduction ([`lti::uncertainty::ParameterCovariance::mapped`]); or why it is not carried.
+///
+/// A balanced realisation (also over a band, and its singular perturbation) is unique up to the
+/// sign of each state when the Hankel singular values are distinct, so the reduction of a perturbed
+/// model, signs aligned to the nominal one, changes smoothly with the parameters. A balancing-free
+/// reduction has no such unique coordinates, and an unstable part kept whole is carried by another
+/// route; for those the covariance is dropped and the note says so.
+fn carry_covariance(
+    cov: &lti::ParameterCovariance,
+    full: &StateSpace,
+    args: &Args,
+    outcome: &Outcome,
+) -> (Option<lti::ParameterCovariance>, Option<String>) {
+    if args.method == Method::BalancingFree {
+        return (None, Some("a balancing-free reduction has no unique coordinates to carry it in".into()));
+    }
+    if outcome.unstable_states_kept > 0 {
+        return (None, Some("the model keeps an unstable part (--keep-unstable)".into()));
+    }
+    let sv = &outcome.singular_values;
+    let order = args.order;
+    let close =
+        (0..order.min(sv.len().saturating_sub(1))).find(|&i| (sv[i] - sv[i + 1]).abs() <= 1e-6 * sv[i]);
+    if let Some(i) = close {
+        return (
+            None,
+            Some(format!(
+                "Hankel singular values {} and {} are equal to 1e-6, so the balanced coordinates are not unique",
+                i + 1,
+                i + 2
+            )),
+        );
+    }
+    let reduce = |s: &StateSpace| -> lti::Result<StateSpace> {
+        let part = if args.keep_unstable { s.clone() } else { stable_part(s)?.0 };
+        let reduced = match &outcome.band {
+            Some((low, high, _)) => frequency_limited_truncation(&part, order, *low, *high)?.system,
+            None => match args.method {
+                Method::SingularPerturbation => singular_perturbation(&part, order)?.system,
+                _ => balanced_truncation(&part, order, TruncationMethod::SquareRoot)?.system,
+            },
+        };
+        lti::uncertainty::align_state_signs(&reduced, &outcome.system)
+    };
+    let method =
+        format!("{}, carried through the reduction to order {order} by first-order propagation", cov.method);
+    match cov.mapped(full, &method, reduce) {
+        Ok(c) => (Some(c), None),
+        Err(e) => (None, Some(format!("propagating it through the reduction failed: {e}"))),
+    }
 }
 
 /// A reduction by either route: ordinary balancing (with Glover's bound) or over a band.
