@@ -144,6 +144,17 @@ pub fn run(args: &Args) -> CliResult<()> {
     model.inputs = set.input_names.clone();
     model.outputs = set.output_names.clone();
     let report = validate(&model, &set.experiments).map_err(|e| validate_err(&file, e))?;
+    // The fit's spread from the model's own uncertainty, when it carries a covariance.
+    let fit_std = match &model.covariance {
+        Some(_) => match subspace::uncertainty::fit_interval(&model, &set.experiments) {
+            Ok(s) => Some(s),
+            Err(e) => {
+                notes.push(format!("note: no interval for the fit: {e}"));
+                None
+            }
+        },
+        None => None,
+    };
 
     let svg = match &args.svg {
         Some(_) => {
@@ -191,14 +202,19 @@ pub fn run(args: &Args) -> CliResult<()> {
         text.push('\n');
     }
     text.push_str(&format!("model {label} ({file}) on {} experiment(s)\n", report.experiments.len()));
-    for ev in &report.experiments {
+    for (e, ev) in report.experiments.iter().enumerate() {
         text.push_str(&format!("{} ({} samples):\n", ev.source, ev.samples));
         let kind = match ev.residuals {
             ResidualKind::Prediction => "one-step prediction residual",
             ResidualKind::Simulation => "simulation residual (no Kalman gain)",
         };
-        for o in &ev.outputs {
+        for (j, o) in ev.outputs.iter().enumerate() {
             text.push_str(&format!("  {}: simulation fit {:.2} %", o.name, o.simulation_fit_percent));
+            if let Some((low, high)) = fit_std.as_ref().map(|s| s[e][j]) {
+                text.push_str(&format!(
+                    " ({low:.2} .. {high:.2} % for 95 % of the models its covariance admits)"
+                ));
+            }
             if let Some(p) = o.prediction_fit_percent {
                 text.push_str(&format!(", one-step prediction fit {p:.2} %"));
             }
@@ -227,6 +243,14 @@ pub fn run(args: &Args) -> CliResult<()> {
                 obj.insert(
                     "worst_simulation_fit_percent".into(),
                     json!(report.worst_simulation_fit_percent()),
+                );
+                obj.insert(
+                    "simulation_fit_percent_interval_95".into(),
+                    json!(fit_std.as_ref().map(|s| {
+                        s.iter()
+                            .map(|e| e.iter().map(|(l, h)| [*l, *h]).collect::<Vec<_>>())
+                            .collect::<Vec<_>>()
+                    })),
                 );
                 obj.insert("svg".into(), json!(args.svg.as_ref().map(|p| p.display().to_string())));
                 obj.insert("notes".into(), json!(notes));

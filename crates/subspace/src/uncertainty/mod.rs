@@ -305,6 +305,62 @@ pub fn output_error_covariance(
     })
 }
 
+/// Models drawn from the covariance for [`fit_interval`].
+pub const FIT_DRAWS: usize = 100;
+
+/// The interval of the simulation fit % of `model` on each experiment and output
+/// (`[experiment][output]` as `(low, high)`) that holds 95 % of the models drawn from its covariance
+/// (`θ̂ + F z`, `z` standard normal, [`FIT_DRAWS`] draws from a fixed seed, each validated with its
+/// own least-squares initial state). The fit is near its maximum at the estimate, so its change is
+/// of second order in the parameters' error and a first-order propagation would report almost
+/// none; drawing the models shows the spread the model's uncertainty gives on these data.
+pub fn fit_interval(
+    model: &lti::Model,
+    experiments: &[Experiment],
+) -> Result<Vec<Vec<(f64, f64)>>, UncertaintyError> {
+    let cov = model
+        .covariance
+        .as_ref()
+        .ok_or_else(|| UncertaintyError::Data("the model carries no covariance".into()))?;
+    cov.check_fits(&model.system).map_err(|e| UncertaintyError::Data(e.to_string()))?;
+    let theta = lti::uncertainty::parameters(&model.system);
+    let z = lti::random::input_signal(lti::random::InputSignal::White, FIT_DRAWS, cov.rank().max(1), 0x0f17);
+    let p = model.system.n_outputs();
+    let mut fits: Vec<Vec<f64>> = vec![Vec::with_capacity(FIT_DRAWS); experiments.len() * p];
+    for d in 0..FIT_DRAWS {
+        let drawn: Vec<f64> = (0..theta.len())
+            .map(|i| theta[i] + (0..cov.rank()).map(|k| cov.factor[(i, k)] * z[(d, k)]).sum::<f64>())
+            .collect();
+        let mut perturbed = model.clone();
+        perturbed.system = lti::uncertainty::from_parameters(&model.system, &drawn)
+            .map_err(|e| UncertaintyError::Numerical(e.to_string()))?;
+        perturbed.covariance = None;
+        let report = crate::validate::validate(&perturbed, experiments)
+            .map_err(|e| UncertaintyError::Numerical(e.to_string()))?;
+        for (e, ev) in report.experiments.iter().enumerate() {
+            for (j, o) in ev.outputs.iter().enumerate() {
+                fits[e * p + j].push(o.simulation_fit_percent);
+            }
+        }
+    }
+    let quantile = |v: &mut Vec<f64>, q: f64| {
+        v.sort_by(f64::total_cmp);
+        let at = q * (v.len() - 1) as f64;
+        let (lo, hi) = (at.floor() as usize, at.ceil() as usize);
+        v[lo] + (at - lo as f64) * (v[hi] - v[lo])
+    };
+    Ok((0..experiments.len())
+        .map(|e| {
+            (0..p)
+                .map(|j| {
+                    let v = &mut fits[e * p + j];
+                    (quantile(v, 0.025), quantile(v, 0.975))
+                })
+                .collect()
+        })
+        .collect())
+}
+
 /// The square upper-triangular `k × k` part of a thin R (padded with zero rows when the QR had
 /// fewer rows than columns).
 fn upper_square(r: Mat<f64>, k: usize) -> Mat<f64> {
