@@ -112,6 +112,43 @@ fn amplitude_json(a: &AmplitudePoint) -> Value {
     }
 }
 
+/// What one experiment says of P_I's resonance, beside the seed spread.
+fn confidence_note(r: &Results) -> String {
+    let (h, p_t) = (&r.headline, r.design.p_t_peak.freq_hz);
+    let p_i = h.peak.freq_hz;
+    let peaks: Vec<f64> = r.seeds.iter().map(|sp| sp.peak_hz).collect();
+    let (ps, _) = seed_spreads(&peaks, p_t);
+    match h.peak_std_hz {
+        Some(sd) => format!(
+            "From this one experiment alone, P_I's resonance is {p_i:.2} ± {sd:.2} Hz (one standard deviation; the 95 % interval {:.2} .. {:.2} Hz): the output-error covariance of the order-{} reduction on the record, propagated to its peak (hankel identify stores such a covariance with every model; bode --confidence draws it). The {} seeds spread by {:.2} Hz, {}. P_T's {p_t:.1} Hz lies {} that interval: P_T − P_I = {:+.2} Hz, 95 % interval {:+.2} .. {:+.2} Hz, so the difference is {} the noise of one experiment explains.",
+            p_i - 1.96 * sd,
+            p_i + 1.96 * sd,
+            r.settings.reduced_order,
+            ps.n,
+            ps.std,
+            if ps.std > 2.0 * sd {
+                format!(
+                    "{:.0} times the one-experiment figure: the covariance accounts for white residuals (here the sensor noise), while each seed also draws a new excitation of a nonlinear plant, whose best linear approximation moves with it",
+                    ps.std / sd
+                )
+            } else if ps.std < 0.5 * sd {
+                "less than half the one-experiment figure".to_string()
+            } else {
+                "close to the one-experiment figure".to_string()
+            },
+            if (p_t - p_i).abs() <= 1.96 * sd { "inside" } else { "outside" },
+            p_t - p_i,
+            p_t - p_i - 1.96 * sd,
+            p_t - p_i + 1.96 * sd,
+            if (p_t - p_i).abs() <= 1.96 * sd { "within what" } else { "more than" },
+        ),
+        None => {
+            "P_I's resonance has no standard deviation from this experiment: a perturbed model lost the peak."
+                .into()
+        }
+    }
+}
+
 /// `summary.json`.
 pub fn summary(r: &Results) -> Value {
     let s = &r.settings;
@@ -127,6 +164,11 @@ pub fn summary(r: &Results) -> Value {
         "p_t_peak_hz": p_t_hz,
         "p_i_peak_hz": p_i_hz,
         "error_percent": error_percent(p_t_hz, p_i_hz),
+        "p_i_peak_hz_std": h.peak_std_hz,
+        "p_i_peak_interval_95_hz": h.peak_std_hz.map(|sd| [p_i_hz - 1.96 * sd, p_i_hz + 1.96 * sd]),
+        "p_t_inside_p_i_interval_95": h.peak_std_hz.map(|sd| (p_t_hz - p_i_hz).abs() <= 1.96 * sd),
+        "p_t_minus_p_i_hz": p_t_hz - p_i_hz,
+        "p_t_minus_p_i_interval_95_hz": h.peak_std_hz.map(|sd| [p_t_hz - p_i_hz - 1.96 * sd, p_t_hz - p_i_hz + 1.96 * sd]),
         "p_i_reduced_continuous_peak_hz": h.reduced_continuous_peak.map(|p| p.freq_hz),
         "p_i_reduced_peak_hz": h.reduced_peak.map(|p| p.freq_hz),
         "p_i_reduced_modes": modes_json(&h.reduction.system),
@@ -957,6 +999,7 @@ pub fn blocks(r: &Results) -> Vec<Block> {
             "P_T's resonance is the frequency of its magnitude peak, ω_n√(1−2ζ²)/2π = {:.1} Hz (ζ = {:.3}; f_n = {:.1} Hz, f_d = {:.1} Hz), which is the paper's 133 Hz. P_I's is {:.1} Hz, so P_T is off by {:+.1} %. Over {} noise seeds P_I's resonance is {:.2} ± {:.2} Hz (min {:.2}, max {:.2}), and P_T's error {:+.2} ± {:.2} %: the error is read against that spread.",
             p_t, d.p_t.zeta, d.p_t.f_n_hz, d.p_t.f_d_hz, p_i, error_percent(p_t, p_i), ps.n, ps.mean, ps.std, ps.min, ps.max, es.mean, es.std
         )),
+        Block::Paragraph(confidence_note(r)),
         Block::Table(settings_table(s, r)),
         Block::Heading("How it was made".into()),
         Block::Paragraph(

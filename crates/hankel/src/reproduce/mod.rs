@@ -153,6 +153,9 @@ pub struct Headline {
     pub reduced_peak: Option<Resonance>,
     /// Resonance of the reduced continuous model.
     pub reduced_continuous_peak: Option<Resonance>,
+    /// The standard deviation (Hz) of the resonance from this one experiment: the output-error
+    /// covariance of the reduced model on the record, propagated to its peak.
+    pub peak_std_hz: Option<f64>,
     /// The pole behind `P_I`'s resonance.
     pub pole: Option<ModalPole>,
     /// `P_I`'s unstable poles (upper half plane and real), dropped before the reduction.
@@ -357,8 +360,24 @@ fn headline(p: &Progress, s: &Settings, preset: &Preset) -> CliResult<Headline> 
         CliError::job(format!("P_I (order {}) has no resonant peak in 40-400 Hz", identified.order))
     })?;
     let nyquist = 0.49 * s.fs_hz;
+    let reduced_peak = study::first_resonance(&reduction.system, RESONANCE_BAND_HZ)?;
+    // The order-48 Jacobian costs N n³(n + m) (10¹¹ here); the reduction carries the resonance
+    // (its peak is P_I's within 0.1 Hz) at a thousandth of the cost.
+    let peak_std_hz = match &reduced_peak {
+        Some(r) => p.stage(
+            |sd: &Option<f64>| {
+                format!(
+                    "the resonance's standard deviation from this experiment: {}",
+                    sd.map_or("not found".into(), |v| format!("{v:.3} Hz"))
+                )
+            },
+            || study::resonance_std(&run, &reduction.system, r.freq_hz),
+        )?,
+        None => None,
+    };
     Ok(Headline {
-        reduced_peak: study::first_resonance(&reduction.system, RESONANCE_BAND_HZ)?,
+        reduced_peak,
+        peak_std_hz,
         reduced_continuous_peak: study::first_resonance(&reduced_continuous, RESONANCE_BAND_HZ)?,
         pole: study::resonance_pole(&identified.system, peak.freq_hz)?,
         unstable,

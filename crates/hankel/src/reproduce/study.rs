@@ -103,6 +103,20 @@ pub fn identify_log(run: &Run, method: Method, order: usize, horizon: usize) -> 
     })
 }
 
+/// The standard deviation (Hz) of the resonance of `sys` at `peak_hz`, from the output-error
+/// covariance of `sys` evaluated on the run's record (`subspace::uncertainty`, D fixed), propagated
+/// to the peak's frequency. `None` when a perturbed model loses the peak.
+pub fn resonance_std(run: &Run, sys: &StateSpace, peak_hz: f64) -> CliResult<Option<f64>> {
+    let exp = experiment_of(run)?;
+    let options = subspace::uncertainty::CovarianceOptions { feedthrough: false, ..Default::default() };
+    let cov = subspace::uncertainty::output_error_covariance(sys, std::slice::from_ref(&exp), None, &options)
+        .map_err(|e| {
+            CliError::job(format!("the covariance of the order-{} model on {}: {e}", sys.order(), exp.source))
+        })?;
+    lti::uncertainty::peak_frequency_std(sys, &cov, 0, 0, peak_hz)
+        .map_err(|e| CliError::job(format!("the resonance's standard deviation: {e}")))
+}
+
 /// A peak of a model's magnitude response.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Resonance {
