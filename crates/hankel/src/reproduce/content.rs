@@ -128,7 +128,7 @@ fn confidence_note(r: &Results) -> String {
             ps.std,
             if ps.std > 2.0 * sd {
                 format!(
-                    "{:.0} times the one-experiment figure: the covariance accounts for white residuals (here the sensor noise), while each seed also draws a new excitation of a nonlinear plant, whose best linear approximation moves with it",
+                    "{:.0} times the one-experiment figure: the covariance accounts for white residuals on this record only, while each seed also draws a new excitation of the nonlinear plant, so the seed spread is the figure to judge P_T − P_I by",
                     ps.std / sd
                 )
             } else if ps.std < 0.5 * sd {
