@@ -29,7 +29,9 @@ fn main() {
         ("SISO, order 4", RandomStable::new(4, 1, 1).seed(7).radius(0.6, 0.95).build().unwrap().system),
         ("2×2, order 6", RandomStable::new(6, 2, 2).seed(21).radius(0.6, 0.95).build().unwrap().system),
     ];
-    println!("| system | N | quantity | truth | spread of estimates | predicted std (RMS) | ratio | 95 % coverage |");
+    println!(
+        "| system | N | quantity | truth | spread of estimates | predicted std (RMS) | ratio | 95 % coverage |"
+    );
     println!("|---|---:|---|---:|---:|---:|---:|---:|");
     for (name, truth) in &systems {
         for samples in [2000usize, 20_000] {
@@ -39,9 +41,9 @@ fn main() {
                 let predicted: Vec<f64> = estimates.iter().map(|e| e[q].1).collect();
                 let spread = sample_std(&values);
                 let rms = (predicted.iter().map(|x| x * x).sum::<f64>() / predicted.len() as f64).sqrt();
-                let covered =
-                    estimates.iter().filter(|e| (e[q].0 - truths[q]).abs() <= 1.96 * e[q].1).count() as f64
-                        / estimates.len() as f64;
+                let covered = estimates.iter().filter(|e| (e[q].0 - truths[q]).abs() <= 1.96 * e[q].1).count()
+                    as f64
+                    / estimates.len() as f64;
                 println!(
                     "| {name} | {samples} | {what} | {:.5} | {spread:.3e} | {rms:.3e} | {:.2} | {:.1} % |",
                     truths[q],
@@ -86,7 +88,13 @@ fn study(truth: &StateSpace, runs: usize, samples: usize) -> (Vec<String>, Vec<f
     (names, truths, estimates, failed)
 }
 
-fn one_run(truth: &StateSpace, samples: usize, seed: u64, poles: &[lti::Pole], probe: &[f64]) -> Option<Estimate> {
+fn one_run(
+    truth: &StateSpace,
+    samples: usize,
+    seed: u64,
+    poles: &[lti::Pole],
+    probe: &[f64],
+) -> Option<Estimate> {
     let u = input_signal(InputSignal::White, samples, truth.n_inputs(), seed);
     let mut y = truth.simulate(&u, None).ok()?;
     add_output_noise(&mut y, 0.1, seed ^ 0x5eed).ok()?;
@@ -100,7 +108,9 @@ fn one_run(truth: &StateSpace, samples: usize, seed: u64, poles: &[lti::Pole], p
         .run(&exp, truth.dt()?)
         .ok()?;
     let refined = refine_output_error(&id.system, &exp, &RefineOptions::default()).ok()?;
-    let cov = output_error_covariance(&refined.system, &exp, Some(&refined.x0), &CovarianceOptions::default()).ok()?;
+    let cov =
+        output_error_covariance(&refined.system, &exp, Some(&refined.x0), &CovarianceOptions::default())
+            .ok()?;
     let sys = &refined.system;
     let estimated = pole_uncertainty(sys, &cov).ok()?;
     let mut out = Vec::new();
