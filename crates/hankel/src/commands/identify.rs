@@ -217,7 +217,7 @@ fn estimate_covariance(
     let samples: usize = experiments.iter().map(|e| e.n_samples()).sum();
     match args.covariance {
         CovarianceArg::Auto => {
-            if let Some(why) = auto_skip_reason(n, m, p, samples, experiments.len()) {
+            if let Some(why) = auto_skip_reason(n, m, p, samples, experiments.len(), refined.is_some()) {
                 return Ok(Err(Some(format!("{why}; --covariance always computes it anyway"))));
             }
         }

@@ -157,11 +157,20 @@ pub fn covariance_memory(n: usize, m: usize, p: usize, samples: usize, experimen
 }
 
 /// Why an automatic covariance is not computed for this job (`None`: it is affordable): its
-/// cost above [`AUTO_COST_LIMIT`] or its memory above [`AUTO_MEMORY_LIMIT`].
-pub fn auto_skip_reason(n: usize, m: usize, p: usize, samples: usize, experiments: usize) -> Option<String> {
+/// memory above [`AUTO_MEMORY_LIMIT`], or its cost above [`AUTO_COST_LIMIT`] — unless the model
+/// was `refined`, whose refinement already evaluated at least one Jacobian of the same cost (the
+/// covariance then costs at most one more iteration).
+pub fn auto_skip_reason(
+    n: usize,
+    m: usize,
+    p: usize,
+    samples: usize,
+    experiments: usize,
+    refined: bool,
+) -> Option<String> {
     let cost = covariance_cost(n, m, p, samples, experiments);
     let bytes = covariance_memory(n, m, p, samples, experiments);
-    if cost > AUTO_COST_LIMIT {
+    if cost > AUTO_COST_LIMIT && !refined {
         Some(format!(
             "it would cost {cost:.1e} multiply-adds (N n³(n + m) for the sensitivities at order {n}), more than the \
              {AUTO_COST_LIMIT:.0e} spent automatically"
