@@ -154,7 +154,7 @@ pub fn run(args: &Args) -> CliResult<()> {
             let (re, im) = (fmt_e(p.value.re, 6), fmt_e(p.value.im, 6));
             match std_of(i) {
                 Some(u) => {
-                    let fs = u.natural_frequency_hz_std.map_or("-".into(), |s| format!("{:.3}", s));
+                    let fs = u.natural_frequency_hz_std.map_or("-".into(), three_significant);
                     let zs = u.damping_ratio_std.map_or("-".into(), |s| format!("{s:.4}"));
                     out.push_str(&format!(
                         "    {:>3}  {re:>14}  {im:>14}  {f:>12}  {fs:>10}  {z:>10}  {zs:>8}\n",
@@ -186,10 +186,23 @@ pub fn describe_lightly_damped(poles: &[lti::uncertainty::PoleUncertainty]) -> S
             u.pole.damping_ratio,
             u.damping_ratio_std,
         ) {
-            out.push_str(&format!("  mode f_n = {} ± {} Hz, zeta = {z:.4} ± {zs:.4}\n", fmt_g(f), fmt_g(fs)));
+            out.push_str(&format!(
+                "  mode f_n = {} ± {} Hz, zeta = {z:.4} ± {zs:.4}\n",
+                fmt_g(f),
+                three_significant(fs)
+            ));
         }
     }
     out
+}
+
+/// A standard deviation to three significant digits (`0.158`, `21.3`, `1.2e-5` as `0.0000120`).
+pub fn three_significant(x: f64) -> String {
+    if !(x.is_finite() && x > 0.0) {
+        return format!("{x}");
+    }
+    let decimals = (2.0 - x.log10().floor()).clamp(0.0, 12.0) as usize;
+    format!("{x:.decimals$}")
 }
 
 fn plural(n: usize) -> &'static str {
