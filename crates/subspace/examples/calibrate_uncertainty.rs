@@ -74,7 +74,7 @@ fn study(truth: &StateSpace, runs: usize, samples: usize) -> (Vec<String>, Vec<f
     }
     let g_true = truth.freq_response(&probe).unwrap().magnitude_db(0, 0);
     for (f, g) in probe.iter().zip(&g_true) {
-        names.push(format!("|G₁₁| at {f:.1} Hz (dB)"));
+        names.push(format!("gain of G₁₁ at {f:.1} Hz (dB)"));
         truths.push(*g);
     }
     let mut estimates = Vec::new();
