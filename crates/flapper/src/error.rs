@@ -3,6 +3,8 @@
 use thiserror::Error;
 
 /// Everything that can go wrong when loading a preset or running a simulation.
+// The variants' fields are what their `#[error]` messages name; a doc line each would repeat them.
+#[allow(missing_docs)]
 #[derive(Debug, Error)]
 pub enum Error {
     /// A preset name that is neither built in nor a readable file.

@@ -29,6 +29,7 @@
 
 // `unsafe` only where a measured gain needs it, each site allowed where it stands: calling the
 // loops compiled with fused multiply-add (see `simulate`'s engine and `excitation`).
+#![warn(missing_docs)]
 #![deny(unsafe_code)]
 
 pub mod error;

@@ -8,6 +8,7 @@
 //!
 //! All quantities are SI (m, kg, s, N, rad, V).
 
+#![warn(missing_docs)]
 #![forbid(unsafe_code)]
 
 pub mod actuator;

@@ -12,6 +12,7 @@
 //!
 //! Matrices are [`faer::Mat<f64>`]; all quantities are in SI units.
 
+#![warn(missing_docs)]
 #![forbid(unsafe_code)]
 
 pub mod convert;

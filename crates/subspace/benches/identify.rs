@@ -170,15 +170,13 @@ fn mimo2x2_1e5_s10_order8_full_run(bencher: divan::Bencher) {
     bencher.bench(|| divan::black_box(settings.run(e, 1.0).unwrap()));
 }
 
-/// The SVD step alone: the MOESP weighted projection of an R factor (s = 50, SISO: a 50 × 100
-/// block of L) and its singular value decomposition — the step that reveals the order.
+/// The order's evidence alone: the R factor of accumulated correlations (s = 50, SISO: a 200 ×
+/// 200 Cholesky factor), its MOESP weighted projection (a 50 × 100 block of L) and the singular
+/// value decomposition — the step that reveals the order.
 #[divan::bench(sample_count = 20)]
-fn siso_s50_svd_step(bencher: divan::Bencher) {
-    use subspace::identify::weights::{Blocks, weighted_projection};
-    use subspace::identify::{Method, RFactor};
+fn siso_s50_r_factor_and_svd(bencher: divan::Bencher) {
     let mut acc = CorrelationAccumulator::new(1, 1, 50, 50).unwrap();
     acc.push_experiment(&WIDE).unwrap();
-    let rf = RFactor::from_accumulator(&acc).map_err(|(e, _)| e).unwrap();
-    let blocks = Blocks::new(1, 1, 50, 50);
-    bencher.bench(|| divan::black_box(weighted_projection(&rf, blocks, Method::Moesp).unwrap()));
+    let settings = Identification::builder().horizon(50).build().unwrap();
+    bencher.bench(|| divan::black_box(settings.singular_values(&acc).unwrap()));
 }

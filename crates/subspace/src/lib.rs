@@ -5,6 +5,7 @@
 //! checks of a model against data ([`validate`]); frequency response estimates from data and
 //! models identified from them ([`frequency`]).
 
+#![warn(missing_docs)]
 #![forbid(unsafe_code)]
 
 pub mod data;

@@ -157,11 +157,13 @@ pub struct LiftSignals {
 pub struct WingLoad {
     /// Angle of attack (rad).
     pub alpha: f64,
-    /// Lift (N) and its rate (N/s).
+    /// Lift (N).
     pub lift: f64,
+    /// The lift's rate (N/s).
     pub lift_rate: f64,
-    /// Height of the wing's centre of mass above the hinge, `−c sin α` (m), and its rate (m/s).
+    /// Height of the wing's centre of mass above the hinge, `−c sin α` (m).
     pub z_w: f64,
+    /// The height's rate (m/s).
     pub zd_w: f64,
 }
 

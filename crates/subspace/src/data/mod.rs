@@ -374,6 +374,8 @@ pub fn load_experiments<P: AsRef<Path>>(paths: &[P], opts: &LoadOptions) -> Resu
 }
 
 /// Everything that can be wrong with a data file or the options to read it.
+// The variants' fields are what their `#[error]` messages name; a doc line each would repeat them.
+#[allow(missing_docs)]
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum DataError {
     /// The file cannot be opened or read.

@@ -66,7 +66,10 @@ use std::f64::consts::PI;
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Domain {
     /// A discrete model with this sample time (s): `z = e^{j2πf dt}`.
-    Discrete { dt: f64 },
+    Discrete {
+        /// The sample time (s).
+        dt: f64,
+    },
     /// A continuous model, through the bilinear map.
     Continuous,
 }
@@ -77,12 +80,18 @@ pub enum FrfOrder {
     /// This order.
     Fixed(usize),
     /// The largest logarithmic gap of the singular values, orders `1..=max` (default `qp − 1`).
-    LargestGap { max: Option<usize> },
+    LargestGap {
+        /// The largest order considered.
+        max: Option<usize>,
+    },
     /// Held-out lines: every order `1..=max` and horizon of [`AUTO_HORIZONS`] (or the one given)
     /// is identified on the even lines and scored by its weighted fit on the odd lines; the
     /// smallest stable order within [`HELD_OUT_TOLERANCE_POINTS`] of the best wins, and the model
     /// is then identified from all lines.
-    HeldOut { max: Option<usize> },
+    HeldOut {
+        /// The largest order considered.
+        max: Option<usize>,
+    },
 }
 
 /// The settings of [`identify_frf`].

@@ -140,7 +140,7 @@ impl CorrelationAccumulator {
     }
 
     /// Adds one sample (`u_row`: `m` inputs, `y_row`: `l` outputs) to the current experiment.
-    /// `W (m+l)²` multiply-adds per sample, done [`BLOCK`] samples at a time as one matrix product.
+    /// `W (m+l)²` multiply-adds per sample, done a block of samples at a time as one matrix product.
     #[inline]
     pub fn push_sample(&mut self, u_row: &[f64], y_row: &[f64]) {
         debug_assert_eq!(u_row.len(), self.m);
@@ -291,7 +291,8 @@ impl CorrelationAccumulator {
         &self.experiments
     }
 
-    /// The Gram matrix in the row order `[U_f; U_p; Y_p; Y_f]` (see [`data_row_order`]).
+    /// The Gram matrix in the row order `[U_f; U_p; Y_p; Y_f]` (each block in time order, channels inside a
+    /// time step).
     pub fn gram(&self) -> Mat<f64> {
         let order = data_row_order(self.m, self.l, self.past, self.future);
         let wp = self.window() * (self.m + self.l);

@@ -18,7 +18,7 @@
 //! # Step 1: compress the data (the R factor)
 //!
 //! All that is needed of the `2(m+l)s × J` data matrix `H = [U_f; U_p; Y_p; Y_f]` (`s = p = f`) is
-//! its triangular factor `H = L Qᵀ` (`L = Rᵀ`, `2(m+l)s` square): see [`hankel`]. It is obtained in
+//! its triangular factor `H = L Qᵀ` (`L = Rᵀ`, `2(m+l)s` square): see [`CorrelationAccumulator`]. It is obtained in
 //! one pass over the data from the Gram matrix `HHᵀ = LLᵀ` (Cholesky), or by a QR factorisation
 //! of `Hᵀ` when that is ill-conditioned. `L` is block lower triangular:
 //!
@@ -31,8 +31,8 @@
 //! `H_f U_f` is removed by projecting onto the orthogonal complement of the row space of `U_f`
 //! (`Π_{U_f⊥}`); the noise is removed by keeping only what the past `W_p` explains (the past is
 //! uncorrelated with future noise). What remains is `Γ_f` times a state sequence: the oblique
-//! projection `O = Y_f /_{U_f} W_p = Γ_f X̂_f`. The methods differ in the weights of `W1 O W2`
-//! (see [`weights`]): MOESP decomposes `L32` (SLICOT's choice, whose singular values this module
+//! projection `O = Y_f /_{U_f} W_p = Γ_f X̂_f`. The methods differ in the weights of `W1 O W2`:
+//! MOESP decomposes `L32` (SLICOT's choice, whose singular values this module
 //! reproduces), N4SID `O` itself, CVA the canonical correlations `(Y_f Π⊥ Y_fᵀ)^{−1/2} L32`.
 //! PI-MOESP keeps only the past *inputs* as instruments (the `U_p` columns of `L32`): coloured
 //! output noise, which the past outputs carry, then adds no states.
@@ -78,19 +78,20 @@
 //! # Ok(()) }
 //! ```
 
-pub mod hankel;
+pub(crate) mod hankel;
 mod linalg;
 pub mod order;
 mod stream;
-pub mod system;
-pub mod weights;
+pub(crate) mod system;
+pub(crate) mod weights;
 
 #[cfg(test)]
 mod tests;
 
 use crate::data::{Detrend, Experiment, Trend, detrend};
 use faer::Mat;
-pub use hankel::{CorrelationAccumulator, ExperimentSummary, RFactor, RFactorPath};
+use hankel::RFactor;
+pub use hankel::{CorrelationAccumulator, ExperimentSummary, RFactorPath};
 use lti::{Model, NoiseCovariance, Offsets, StateSpace};
 pub use order::OrderCandidate;
 use std::fmt;
@@ -100,6 +101,8 @@ use thiserror::Error;
 use weights::Blocks;
 
 /// What can go wrong in identification. Each message says what the data or settings cannot support.
+// The variants' fields are what their `#[error]` messages name; a doc line each would repeat them.
+#[allow(missing_docs)]
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum IdentifyError {
     /// An experiment shorter than the horizon allows.
@@ -261,7 +264,7 @@ pub fn check_outputs_not_zero(names: &[String], peaks: &[f64], how: Detrend) -> 
     }
 }
 
-/// The weighting of the projection (see [`weights`]).
+/// The weighting of the projection (step 2 of the [module docs](crate::identify)).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Method {
     /// MOESP with past inputs and outputs as instruments (SLICOT METH='M').
@@ -293,10 +296,16 @@ pub enum Order {
     Fixed(usize),
     /// By held-out validation when the data are at hand (see [`order`]), else the largest
     /// logarithmic gap among orders whose model is stable; at most `max` (default `l(f−1)`).
-    Auto { max: Option<usize> },
+    Auto {
+        /// The largest order considered.
+        max: Option<usize>,
+    },
     /// The largest logarithmic gap of the singular values (SLICOT's rule for `TOL < 0`), among
     /// orders whose model is stable; at most `max` (default `l(f−1)`).
-    LargestGap { max: Option<usize> },
+    LargestGap {
+        /// The largest order considered.
+        max: Option<usize>,
+    },
 }
 
 /// How `B` and `D` are estimated once `A` and `C` are known.
@@ -310,7 +319,7 @@ pub enum BdMethod {
     SimulationError,
     /// B, D by SLICOT IB01BD METH='C' / IB01PD's N4SID least squares: the states in an orthonormal
     /// basis of `Γ`, the `N_i` blocks built from the estimated `Γ` itself, and `Q, Ry, S` from the
-    /// residual of the unconstrained regression (see [`system::b_d_n4sid`]). No pass over the data;
+    /// residual of the unconstrained regression. No pass over the data;
     /// `x0` is fitted afterwards.
     N4sid,
 }
@@ -497,31 +506,54 @@ impl Identified {
 /// The teaching trace of one identification; `Display` prints it step by step.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Explanation {
+    /// The weighting that ran.
     pub method: Method,
     /// Why that weighting, when it was chosen from the data.
     pub method_reason: Option<String>,
+    /// Number of inputs `m`.
     pub inputs: usize,
+    /// Number of outputs `l`.
     pub outputs: usize,
+    /// Past horizon `p`: block rows of `U_p` and `Y_p`.
     pub past: usize,
+    /// Future horizon `f`: block rows of `U_f` and `Y_f` (and of `Γ_f`).
     pub future: usize,
+    /// Each experiment's name, samples `N` and Hankel columns `J = N − p − f + 1`.
     pub experiments: Vec<ExperimentSummary>,
+    /// Hankel columns of all experiments together.
     pub columns: usize,
+    /// Which factorisation produced the `R` factor (step 2).
     pub path: RFactorPath,
+    /// Smallest over largest diagonal entry of the Cholesky factor (below 1e-7 the QR path ran).
     pub cholesky_diagonal_ratio: f64,
+    /// Condition number of the input block `[U_f; U_p]` of `L`: persistence of excitation.
     pub input_condition: f64,
+    /// The weighted matrix that was decomposed, in words (step 3).
     pub weighting: String,
+    /// Rows × columns of that matrix.
     pub svd_matrix: (usize, usize),
+    /// All its singular values, largest first.
     pub singular_values: Vec<f64>,
+    /// The order `n` used.
     pub order: usize,
+    /// Why that order (step 4).
     pub order_reason: String,
     /// The candidates of an automatic order chosen by held-out validation (empty otherwise).
     pub order_candidates: Vec<OrderCandidate>,
+    /// Condition number of `Γ_↑` in the shift equation `Γ_↑ A = Γ_↓` (step 5).
     pub ac_condition: f64,
+    /// Whether an unstable `A` was replaced by a stable one.
     pub stable_enforced: bool,
+    /// How `B, D` were estimated (step 6): simulation error when reflected poles called for it.
     pub bd_method: BdMethod,
+    /// Condition number of the `B, D` least-squares problem.
     pub bd_condition: f64,
+    /// Condition number of each experiment's `x0` least squares (empty when none was fitted
+    /// separately).
     pub x0_conditions: Vec<f64>,
+    /// The noise covariances and Kalman gain, in words (step 8).
     pub kalman: String,
+    /// Things the user should know, as in [`Identified::warnings`].
     pub warnings: Vec<Warning>,
 }
 
@@ -986,6 +1018,18 @@ impl Identification {
                 verdict: format!("rejected: its model could not be computed ({e})"),
             },
         }
+    }
+
+    /// The singular values of the weighted projection (step 3) of a finished accumulator, the
+    /// order's evidence, without identifying a model: for reading the order off (a scree plot)
+    /// before choosing it. The weighting is the one set ([`IdentificationBuilder::auto_method`]
+    /// chooses only when identifying, so MOESP here). Needs a usable Cholesky factor, as
+    /// [`Self::run_accumulated`].
+    pub fn singular_values(&self, acc: &CorrelationAccumulator) -> Result<Vec<f64>, IdentifyError> {
+        let (m, l, past, future) = acc.dims();
+        let rf = RFactor::from_accumulator(acc).map_err(|(e, _)| e)?;
+        let projection = weights::weighted_projection(&rf, Blocks::new(m, l, past, future), self.method)?;
+        Ok(projection.singular_values)
     }
 
     /// Identifies from a finished accumulator (a streamed record). Needs a usable Cholesky factor

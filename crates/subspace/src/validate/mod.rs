@@ -42,6 +42,8 @@ pub use correlation::{CorrelationTest, MAX_LAG, Z_99};
 pub use initial_state::estimate_initial_state;
 
 /// Why a model cannot be validated against the data.
+// The variants' fields are what their `#[error]` messages name; a doc line each would repeat them.
+#[allow(missing_docs)]
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum ValidateError {
     /// Validation simulates in discrete time.
