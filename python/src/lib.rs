@@ -20,7 +20,7 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use serde_json::json;
 use std::path::PathBuf;
 use subspace::data::{Detrend, Experiment};
-use subspace::identify::{BdMethod, Identification, IdentifyError, Method, Order, RFactorPath};
+use subspace::identify::{BdMethod, Identification, IdentifyError, Method, Order};
 use subspace::refine::{RefineOptions, refine_output_error};
 
 /// Memory a job may ask for: `MemAvailable` of /proc/meminfo (no limit where it cannot be read).
@@ -166,20 +166,11 @@ fn parse_method(text: &str) -> PyResult<(Method, bool)> {
     }
 }
 
-fn method_name(method: Method) -> &'static str {
-    match method {
-        Method::Moesp => "moesp",
-        Method::PiMoesp => "pi-moesp",
-        Method::N4sid => "n4sid",
-        Method::Cva => "cva",
-    }
-}
-
-fn parse_bd(text: &str) -> PyResult<(BdMethod, &'static str)> {
+fn parse_bd(text: &str) -> PyResult<BdMethod> {
     match text.trim().to_ascii_lowercase().as_str() {
-        "states" => Ok((BdMethod::States, "states")),
-        "simulation-error" | "simulation_error" => Ok((BdMethod::SimulationError, "simulation-error")),
-        "n4sid" => Ok((BdMethod::N4sid, "n4sid")),
+        "states" => Ok(BdMethod::States),
+        "simulation-error" | "simulation_error" => Ok(BdMethod::SimulationError),
+        "n4sid" => Ok(BdMethod::N4sid),
         _ => Err(hankel_error(format!(
             "bd: expected \"states\", \"simulation-error\" or \"n4sid\", got \"{text}\""
         ))),
@@ -255,7 +246,7 @@ fn identify<'py>(
     let (order, order_selection) = parse_order(order.unwrap_or(&auto), order_max)?;
     let (method_fixed, auto_method) = parse_method(method)?;
     let how: Detrend = detrend.parse().or_hankel("detrend")?;
-    let (bd_method, bd_name) = parse_bd(bd)?;
+    let bd_method = parse_bd(bd)?;
     if horizon.is_some_and(|s| s < 2) {
         return Err(hankel_error(format!(
             "horizon: expected at least 2 block rows, got {}",
@@ -288,12 +279,7 @@ fn identify<'py>(
         Some(n) => n.clone(),
         None => (1..=l).map(|j| format!("output {j}")).collect(),
     };
-    let peaks: Vec<f64> = (0..l)
-        .map(|j| {
-            data.list.iter().flat_map(|e| e.y.col_as_slice(j).iter()).fold(0.0f64, |a, x| a.max(x.abs()))
-        })
-        .collect();
-    subspace::identify::check_outputs_not_zero(&output_names, &peaks, how).or_hankel("")?;
+    subspace::identify::check_experiment_outputs_not_zero(&output_names, &data.list, how).or_hankel("")?;
     let exps = &data.list;
     let started = std::time::Instant::now();
     let (id, refined, band) = py
@@ -328,10 +314,6 @@ fn identify<'py>(
         model.outputs = n;
     }
     model.label = label;
-    let path = match id.path {
-        RFactorPath::Cholesky => "cholesky",
-        RFactorPath::Qr => "qr",
-    };
     let mut warnings: Vec<String> = id.warnings.iter().map(ToString::to_string).collect();
     if let Some(r) = &refined
         && r.on_stability_boundary()
@@ -342,43 +324,25 @@ fn identify<'py>(
             r.spectral_radius
         ));
     }
-    model.provenance = provenance(json!({
-        "command": "hankel.identify (Python)",
-        "operation": "identify",
-        "method": method_name(id.method),
-        "method_selection": if auto_method { "auto" } else { method_name(method_fixed) },
-        "method_reason": id.method_reason,
-        "horizon": {"past": id.explanation.past, "future": id.explanation.future},
-        "order": id.order,
-        "order_selection": order_selection,
-        "order_reason": id.order_reason,
-        "detrend": how.as_str(),
-        "feedthrough": feedthrough,
-        "stable": stable,
-        "read": "memory",
-        "bd_method": bd_name,
-        "r_factor_path": path,
-        "dt": dt,
-        "excited_band_hz": band.map(|b| json!({
-            "low": b.low_hz,
-            "high": b.high_hz,
-            "nyquist": b.nyquist_hz,
-            "meaning": "the band holding all but 0.1 % of the inputs' power (Welch): the model is supported by the data there",
-        })),
-        "data": data.list.iter().map(|e| json!({"source": e.source, "rows": e.n_samples()})).collect::<Vec<_>>(),
-        "singular_values": id.singular_values,
-        "x0_per_experiment": refined.as_ref().map_or(&id.x0, |r| &r.x0),
-        "warnings": warnings,
-        "refine": refined.as_ref().map(|r| json!({
-            "criterion": "output error (simulation), outputs scaled by their standard deviation",
-            "initial_cost": r.initial_cost,
-            "final_cost": r.final_cost,
-            "iterations": r.iterations,
-            "stop_reason": r.stop_reason,
-            "stabilised_start_poles": r.stabilised_start,
-            "spectral_radius": r.spectral_radius,
-        })),
-    }));
+    let method_selection = if auto_method { "auto" } else { method_fixed.as_str() };
+    let mut identified = id.provenance(&subspace::provenance::Request {
+        method_selection,
+        order_selection: &order_selection,
+        detrend: how,
+        feedthrough,
+        stable,
+        read: "memory",
+        bd_method,
+        dt,
+        band,
+    });
+    identified["command"] = json!("hankel.identify (Python)");
+    identified["data"] =
+        data.list.iter().map(|e| json!({"source": e.source, "rows": e.n_samples()})).collect();
+    identified["x0_per_experiment"] = json!(refined.as_ref().map_or(&id.x0, |r| &r.x0));
+    identified["warnings"] = json!(warnings);
+    identified["refine"] = json!(refined.as_ref().map(|r| r.provenance()));
+    model.provenance = provenance(identified);
     let mut out = PyModel::new(model);
     out.explanation = Some(id.explanation.to_string());
     out.compute_seconds = Some(compute_seconds);
@@ -762,52 +726,11 @@ fn theory<'py>(
         op.phidot_rad_s = w;
     }
     let pt = fwmav::TheoreticalModel::new(&physical, op).or_hankel(&source)?;
-    let sys = pt.state_space_voltage().or_hankel(&source)?;
-    let derived = fwmav::theory::derived_values(&physical);
-    let errata = fwmav::theory::errata_for(&physical);
-    let finite = |x: f64| if x.is_finite() { json!(x) } else { json!(null) };
-    let mut model = Model::new(sys);
-    model.inputs = vec!["voltage".into()];
-    model.outputs = vec!["tip_displacement".into()];
-    model.label = Some("P_T".into());
-    model.provenance = provenance(json!({
-        "command": "hankel.theory (Python)",
-        "operation": "theory",
-        "parameters": source,
-        "alpha_deg": op.alpha_rad.to_degrees(),
-        "phidot_rad_per_s": op.phidot_rad_s,
-        "transmission_ratio_rad_per_m": pt.transmission_ratio,
-        "m_eq_kg": pt.m_eq,
-        "b_eq_n_s_per_m": pt.b_eq,
-        "k_eq_n_per_m": pt.k_eq,
-        "units": "input V, output m",
-    }));
-    let info = json!({
-        "parameters": source,
-        "alpha_deg": op.alpha_rad.to_degrees(),
-        "phidot_rad_per_s": op.phidot_rad_s,
-        "transmission_ratio_rad_per_m": finite(pt.transmission_ratio),
-        "damping_b_n_s_per_rad": finite(pt.damping_b),
-        "m_eq_kg": pt.m_eq,
-        "b_eq_n_s_per_m": pt.b_eq,
-        "k_eq_n_per_m": pt.k_eq,
-        "omega_n_rad_per_s": pt.omega_n,
-        "zeta": pt.zeta,
-        "f_n_hz": pt.f_n_hz,
-        "f_d_hz": finite(pt.f_d_hz),
-        "f_peak_hz": pt.f_peak_hz,
-        "dc_compliance_m_per_n": pt.dc_compliance,
-        "force_per_volt_n_per_v": pt.force_per_volt,
-        "poles": pt.poles().iter().map(|(re, im)| json!({"re": re, "im": im})).collect::<Vec<_>>(),
-        "table_i": derived.iter().map(|d| json!({
-            "name": d.name, "symbol": d.symbol, "unit": d.unit,
-            "table_value": d.table_value, "recomputed": d.recomputed,
-            "relative_difference": d.relative_difference,
-        })).collect::<Vec<_>>(),
-        "errata": errata.iter().map(|e| json!({
-            "location": e.location, "printed": e.printed, "recomputed": e.recomputed, "note": e.note,
-        })).collect::<Vec<_>>(),
-    });
+    let mut model = pt.voltage_model(op, &source).or_hankel(&source)?;
+    let mut made = std::mem::take(&mut model.provenance);
+    made["command"] = json!("hankel.theory (Python)");
+    model.provenance = provenance(made);
+    let info = pt.summary_json(&physical, op, &source);
     Ok((PyModel::new(model), json_to_py(py, &info)?))
 }
 

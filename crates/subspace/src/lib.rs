@@ -11,6 +11,7 @@
 pub mod data;
 pub mod frequency;
 pub mod identify;
+pub mod provenance;
 pub mod refine;
 pub mod spectrum;
 pub mod validate;

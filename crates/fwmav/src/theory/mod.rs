@@ -47,6 +47,8 @@ pub const TABLE_I_M_EQ: f64 = 390e-6;
 pub const TABLE_I_B_EQ: f64 = 0.2613;
 /// Table I's printed equivalent stiffness `k_eq` (N/m).
 pub const TABLE_I_K_EQ: f64 = 344.8;
+mod report;
+
 /// The resonance of `P_T` stated in §IV and Fig. 15 (Hz).
 pub const PAPER_PT_RESONANCE_HZ: f64 = 133.0;
 /// The resonance of the identified model `P_I` stated in §II and §IV (Hz).

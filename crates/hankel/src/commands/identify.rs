@@ -17,8 +17,8 @@ use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use subspace::identify::{
-    BdMethod, Identification, IdentifyError, Method, Order, RFactorPath, ReadPath, StreamError,
-    check_outputs_not_zero,
+    BdMethod, Identification, IdentifyError, Method, Order, ReadPath, StreamError,
+    check_experiment_outputs_not_zero,
 };
 use subspace::refine::{RefineOptions, refine_output_error};
 
@@ -66,16 +66,6 @@ impl MethodArg {
     }
 }
 
-/// The command-line name of the weighting that ran.
-fn method_name(method: Method) -> &'static str {
-    match method {
-        Method::Moesp => "moesp",
-        Method::PiMoesp => "pi-moesp",
-        Method::N4sid => "n4sid",
-        Method::Cva => "cva",
-    }
-}
-
 /// How B and D are estimated once A and C are known.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum BdArg {
@@ -85,6 +75,16 @@ pub enum BdArg {
     SimulationError,
     /// B, D by SLICOT IB01BD METH='C' / IB01PD's N4SID least squares (no second pass over the data).
     N4sid,
+}
+
+impl BdArg {
+    fn bd_method(self) -> BdMethod {
+        match self {
+            BdArg::States => BdMethod::States,
+            BdArg::SimulationError => BdMethod::SimulationError,
+            BdArg::N4sid => BdMethod::N4sid,
+        }
+    }
 }
 
 /// Arguments of `hankel identify`.
@@ -242,11 +242,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         builder = builder.auto_method();
     }
     let mut builder =
-        builder.order(order).feedthrough(!args.no_feedthrough).stable(stable).bd_method(match args.bd {
-            BdArg::States => BdMethod::States,
-            BdArg::SimulationError => BdMethod::SimulationError,
-            BdArg::N4sid => BdMethod::N4sid,
-        });
+        builder.order(order).feedthrough(!args.no_feedthrough).stable(stable).bd_method(args.bd.bd_method());
     if let Some(s) = args.horizon {
         builder = builder.horizon(s);
     }
@@ -295,16 +291,12 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             let (data, time_source, found) = args.columns.load(&args.data)?;
             offsets = found;
             load_s = t_load.elapsed().as_secs_f64();
-            let peaks: Vec<f64> = (0..data.output_names.len())
-                .map(|j| {
-                    data.experiments
-                        .iter()
-                        .flat_map(|e| e.y.col_as_slice(j).iter())
-                        .fold(0.0f64, |a, x| a.max(x.abs()))
-                })
-                .collect();
-            check_outputs_not_zero(&data.output_names, &peaks, args.columns.detrend.into())
-                .map_err(identify_err)?;
+            check_experiment_outputs_not_zero(
+                &data.output_names,
+                &data.experiments,
+                args.columns.detrend.into(),
+            )
+            .map_err(identify_err)?;
             let id = settings.run(&data.experiments, data.dt).map_err(identify_err)?;
             if args.refine {
                 let options = RefineOptions { feedthrough: !args.no_feedthrough, ..RefineOptions::default() };
@@ -339,10 +331,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         if how_read == "loaded" { format!(" ({load_s:.3} s)") } else { String::new() }
     );
 
-    let path = match id.path {
-        RFactorPath::Cholesky => "cholesky",
-        RFactorPath::Qr => "qr",
-    };
+    let path = id.path.as_str();
     let horizons = (id.explanation.past, id.explanation.future);
     let mut model = id.model();
     model.offsets = offsets.or_else(|| id.offsets.clone());
@@ -357,52 +346,25 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     model.inputs = set.input_names.clone();
     model.outputs = set.output_names.clone();
     model.label = args.label.clone();
-    let files: Vec<serde_json::Value> =
+    let order_selection = args.order.trim().to_ascii_lowercase();
+    let mut identified = id.provenance(&subspace::provenance::Request {
+        method_selection: args.method.name(),
+        order_selection: &order_selection,
+        detrend: args.columns.detrend.into(),
+        feedthrough: !args.no_feedthrough,
+        stable,
+        read: how_read,
+        bd_method: args.bd.bd_method(),
+        dt: set.dt,
+        band: set.band,
+    });
+    identified["range"] = json!(args.columns.range);
+    identified["data"] =
         set.files.iter().map(|f| json!({"file": f.path, "sha256": f.sha256, "rows": f.rows})).collect();
-    model.provenance = provenance(
-        argv,
-        json!({
-            "operation": "identify",
-            "method": method_name(id.method),
-            "method_selection": args.method.name(),
-            "method_reason": id.method_reason,
-            "horizon": {"past": horizons.0, "future": horizons.1},
-            "order": id.order,
-            "order_selection": args.order.trim().to_ascii_lowercase(),
-            "order_reason": id.order_reason,
-            "detrend": subspace::data::Detrend::from(args.columns.detrend).as_str(),
-            "range": args.columns.range,
-            "feedthrough": !args.no_feedthrough,
-            "stable": stable,
-            "read": how_read,
-            "bd_method": match args.bd {
-                BdArg::States => "states",
-                BdArg::SimulationError => "simulation-error",
-                BdArg::N4sid => "n4sid",
-            },
-            "r_factor_path": path,
-            "dt": set.dt,
-            "excited_band_hz": set.band.map(|b| json!({
-                "low": b.low_hz,
-                "high": b.high_hz,
-                "nyquist": b.nyquist_hz,
-                "meaning": "the band holding all but 0.1 % of the inputs' power (Welch): the model is supported by the data there",
-            })),
-            "data": files,
-            "singular_values": id.singular_values,
-            "x0_per_experiment": id.x0,
-            "warnings": id.warnings,
-            "refine": refined.as_ref().map(|r| json!({
-                "criterion": "output error (simulation), outputs scaled by their standard deviation",
-                "initial_cost": r.initial_cost,
-                "final_cost": r.final_cost,
-                "iterations": r.iterations,
-                "stop_reason": r.stop_reason,
-                "stabilised_start_poles": r.stabilised_start,
-                "spectral_radius": r.spectral_radius,
-            })),
-        }),
-    );
+    identified["x0_per_experiment"] = json!(id.x0);
+    identified["warnings"] = json!(id.warnings);
+    identified["refine"] = json!(refined.as_ref().map(|r| r.provenance()));
+    model.provenance = provenance(argv, identified);
 
     let svg = match &args.svd_svg {
         Some(_) => Some(
@@ -485,7 +447,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             json!({
                 "order": id.order,
                 "singular_values": id.singular_values,
-                "method": method_name(id.method),
+                "method": id.method.as_str(),
                 "method_reason": id.method_reason,
                 "path": path,
                 "horizon": {"past": horizons.0, "future": horizons.1},

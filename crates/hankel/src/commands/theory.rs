@@ -8,10 +8,9 @@
 
 use super::{check_physical_flag, fmt_e, fmt_g, fwmav_err, load_params, provenance};
 use crate::error::{CliError, CliResult};
-use crate::output::{check_output_path, finite_or_null, write_atomic};
+use crate::output::{check_output_path, write_atomic};
 use clap::Args as ClapArgs;
 use fwmav::theory::{OperatingPoint, TheoreticalModel, derived_values, errata_for};
-use lti::Model;
 use serde_json::json;
 use std::path::{Path, PathBuf};
 
@@ -64,25 +63,8 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     let poles = pt.poles();
 
     if let Some(out) = &args.out {
-        let sys = pt.state_space_voltage().map_err(|e| fwmav_err(&source, e))?;
-        let mut model = Model::new(sys);
-        model.inputs = vec!["voltage".into()];
-        model.outputs = vec!["tip_displacement".into()];
-        model.label = Some("P_T".into());
-        model.provenance = provenance(
-            argv,
-            json!({
-                "operation": "theory",
-                "parameters": source,
-                "alpha_deg": op.alpha_rad.to_degrees(),
-                "phidot_rad_per_s": op.phidot_rad_s,
-                "transmission_ratio_rad_per_m": pt.transmission_ratio,
-                "m_eq_kg": pt.m_eq,
-                "b_eq_n_s_per_m": pt.b_eq,
-                "k_eq_n_per_m": pt.k_eq,
-                "units": "input V, output m",
-            }),
-        );
+        let mut model = pt.voltage_model(op, &source).map_err(|e| fwmav_err(&source, e))?;
+        model.provenance = provenance(argv, std::mem::take(&mut model.provenance));
         write_atomic(out, model.to_json_string().as_bytes())?;
     }
 
@@ -152,33 +134,11 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     crate::output::print_report(
         &text,
         args.json.then(|| {
-            json!({
-                "parameters": source,
-                "alpha_deg": args.alpha.unwrap_or(op.alpha_rad.to_degrees()),
-                "phidot_rad_per_s": op.phidot_rad_s,
-                "transmission_ratio_rad_per_m": finite_or_null(pt.transmission_ratio),
-                "damping_b_n_s_per_rad": finite_or_null(pt.damping_b),
-                "m_eq_kg": pt.m_eq,
-                "b_eq_n_s_per_m": pt.b_eq,
-                "k_eq_n_per_m": pt.k_eq,
-                "omega_n_rad_per_s": pt.omega_n,
-                "zeta": pt.zeta,
-                "f_n_hz": pt.f_n_hz,
-                "f_d_hz": finite_or_null(pt.f_d_hz),
-                "f_peak_hz": pt.f_peak_hz,
-                "dc_compliance_m_per_n": pt.dc_compliance,
-                "force_per_volt_n_per_v": pt.force_per_volt,
-                "poles": poles.iter().map(|(re, im)| json!({"re": re, "im": im})).collect::<Vec<_>>(),
-                "table_i": derived.iter().map(|d| json!({
-                    "name": d.name, "symbol": d.symbol, "unit": d.unit,
-                    "table_value": d.table_value, "recomputed": d.recomputed,
-                    "relative_difference": d.relative_difference,
-                })).collect::<Vec<_>>(),
-                "errata": errata.iter().map(|e| json!({
-                    "location": e.location, "printed": e.printed, "recomputed": e.recomputed, "note": e.note,
-                })).collect::<Vec<_>>(),
-                "out": args.out.as_ref().map(|p| p.display().to_string()),
-            })
+            let mut summary = pt.summary_json(&params, op, &source);
+            // The angle as given, not its round trip through radians.
+            summary["alpha_deg"] = json!(args.alpha.unwrap_or(op.alpha_rad.to_degrees()));
+            summary["out"] = json!(args.out.as_ref().map(|p| p.display().to_string()));
+            summary
         }),
     );
     if let Some(out) = &args.out {

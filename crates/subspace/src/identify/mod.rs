@@ -264,6 +264,19 @@ pub fn check_outputs_not_zero(names: &[String], peaks: &[f64], how: Detrend) -> 
     }
 }
 
+/// [`check_outputs_not_zero`] of experiments in memory (already detrended by `how`).
+pub fn check_experiment_outputs_not_zero(
+    names: &[String],
+    experiments: &[Experiment],
+    how: Detrend,
+) -> Result<(), IdentifyError> {
+    let outputs = experiments.first().map_or(0, Experiment::n_outputs);
+    let peaks: Vec<f64> = (0..outputs)
+        .map(|j| experiments.iter().flat_map(|e| e.y.col_as_slice(j)).fold(0.0f64, |a, x| a.max(x.abs())))
+        .collect();
+    check_outputs_not_zero(names, &peaks, how)
+}
+
 /// The weighting of the projection (step 2 of the [module docs](crate::identify)).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Method {
