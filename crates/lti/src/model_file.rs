@@ -230,7 +230,7 @@ impl Model {
         };
         let offsets = match obj.get("offsets") {
             None | Some(Value::Null) => None,
-            Some(Value::Object(o)) => Some(offsets(o, m, p)?),
+            Some(Value::Object(o)) => Some(Offsets::from_json(o, m, p)?),
             Some(v) => {
                 return Err(Error::ModelFile(format!(
                     "key `offsets`: expected an object with u0, y0 (and u_slope, y_slope), got {}",
@@ -295,16 +295,7 @@ impl Model {
             obj.insert("x0".into(), json!(x0));
         }
         if let Some(off) = &self.offsets {
-            let mut o = Map::new();
-            o.insert("u0".into(), json!(off.u0));
-            o.insert("y0".into(), json!(off.y0));
-            if let Some(s) = &off.u_slope {
-                o.insert("u_slope".into(), json!(s));
-            }
-            if let Some(s) = &off.y_slope {
-                o.insert("y_slope".into(), json!(s));
-            }
-            obj.insert("offsets".into(), Value::Object(o));
+            obj.insert("offsets".into(), off.to_json());
         }
         obj.insert("inputs".into(), json!(self.inputs));
         obj.insert("outputs".into(), json!(self.outputs));
@@ -409,7 +400,7 @@ fn to_mat(key: &str, rows: &[Vec<f64>], nrows: usize, ncols: usize, why: &str) -
     Ok(Mat::from_fn(nrows, ncols, |i, j| rows[i][j]))
 }
 
-fn number_array(v: &Value, key: &str) -> Result<Vec<f64>> {
+pub(crate) fn number_array(v: &Value, key: &str) -> Result<Vec<f64>> {
     let Value::Array(items) = v else {
         return Err(Error::ModelFile(format!(
             "key `{key}`: expected an array of numbers, got {}",
@@ -427,46 +418,6 @@ fn number_array(v: &Value, key: &str) -> Result<Vec<f64>> {
             check_magnitude(x, at)
         })
         .collect()
-}
-
-/// The `offsets` object: `u0` (m entries) and `y0` (p entries), with `u_slope` and `y_slope` both
-/// or neither.
-fn offsets(o: &Map<String, Value>, m: usize, p: usize) -> Result<Offsets> {
-    const KEYS: &[&str] = &["u0", "y0", "u_slope", "y_slope"];
-    if let Some(k) = o.keys().find(|k| !KEYS.contains(&k.as_str())) {
-        return Err(Error::ModelFile(format!(
-            "key `offsets.{}`: unknown (known: {})",
-            crate::input::quote(k),
-            KEYS.join(", ")
-        )));
-    }
-    let vector = |key: &str, len: usize, per: &str| -> Result<Option<Vec<f64>>> {
-        let full = format!("offsets.{key}");
-        match o.get(key) {
-            None | Some(Value::Null) => Ok(None),
-            Some(v) => {
-                let x = number_array(v, &full)?;
-                if x.len() != len {
-                    return Err(Error::ModelFile(format!(
-                        "key `{full}`: expected {len} entries (one per {per}), got {}",
-                        x.len()
-                    )));
-                }
-                Ok(Some(x))
-            }
-        }
-    };
-    let missing = |key: &str| Error::ModelFile(format!("key `offsets`: missing `{key}`"));
-    let u0 = vector("u0", m, "input")?.ok_or_else(|| missing("u0"))?;
-    let y0 = vector("y0", p, "output")?.ok_or_else(|| missing("y0"))?;
-    let u_slope = vector("u_slope", m, "input")?;
-    let y_slope = vector("y_slope", p, "output")?;
-    if u_slope.is_some() != y_slope.is_some() {
-        return Err(Error::ModelFile(
-            "key `offsets`: give both `u_slope` and `y_slope` (a linear trend) or neither".into(),
-        ));
-    }
-    Ok(Offsets { u0, y0, u_slope, y_slope })
 }
 
 fn names(obj: &Map<String, Value>, key: &str, count: usize, prefix: &str) -> Result<Vec<String>> {

@@ -13,7 +13,10 @@
 //! output trend back for display ([`Offsets::add_to_outputs`]). The frequency response is that of
 //! `G` alone: offsets do not enter it.
 
+use crate::error::{Error, Result};
+use crate::model_file::number_array;
 use faer::Mat;
+use serde_json::{Map, Value, json};
 
 /// The trend detrending removed from every channel (see the module documentation).
 #[derive(Clone, Debug, PartialEq)]
@@ -80,6 +83,64 @@ impl Offsets {
                 *v += self.output_at(i, k as f64 * dt);
             }
         }
+    }
+}
+
+impl Offsets {
+    /// As a model file stores it (its `offsets` key): `{"u0": [...], "y0": [...]}`, with `u_slope`
+    /// and `y_slope` only when a line was removed.
+    pub fn to_json(&self) -> Value {
+        let mut o = Map::new();
+        o.insert("u0".into(), json!(self.u0));
+        o.insert("y0".into(), json!(self.y0));
+        if let Some(s) = &self.u_slope {
+            o.insert("u_slope".into(), json!(s));
+        }
+        if let Some(s) = &self.y_slope {
+            o.insert("y_slope".into(), json!(s));
+        }
+        Value::Object(o)
+    }
+
+    /// Reads the object [`Self::to_json`] writes, for a model of `m` inputs and `p` outputs: `u0`
+    /// (m entries) and `y0` (p entries), with `u_slope` and `y_slope` both or neither. Errors name
+    /// the key (`offsets.u0`, …) and what was expected.
+    pub fn from_json(o: &Map<String, Value>, m: usize, p: usize) -> Result<Self> {
+        const KEYS: &[&str] = &["u0", "y0", "u_slope", "y_slope"];
+        if let Some(k) = o.keys().find(|k| !KEYS.contains(&k.as_str())) {
+            return Err(Error::ModelFile(format!(
+                "key `offsets.{}`: unknown (known: {})",
+                crate::input::quote(k),
+                KEYS.join(", ")
+            )));
+        }
+        let vector = |key: &str, len: usize, per: &str| -> Result<Option<Vec<f64>>> {
+            let full = format!("offsets.{key}");
+            match o.get(key) {
+                None | Some(Value::Null) => Ok(None),
+                Some(v) => {
+                    let x = number_array(v, &full)?;
+                    if x.len() != len {
+                        return Err(Error::ModelFile(format!(
+                            "key `{full}`: expected {len} entries (one per {per}), got {}",
+                            x.len()
+                        )));
+                    }
+                    Ok(Some(x))
+                }
+            }
+        };
+        let missing = |key: &str| Error::ModelFile(format!("key `offsets`: missing `{key}`"));
+        let u0 = vector("u0", m, "input")?.ok_or_else(|| missing("u0"))?;
+        let y0 = vector("y0", p, "output")?.ok_or_else(|| missing("y0"))?;
+        let u_slope = vector("u_slope", m, "input")?;
+        let y_slope = vector("y_slope", p, "output")?;
+        if u_slope.is_some() != y_slope.is_some() {
+            return Err(Error::ModelFile(
+                "key `offsets`: give both `u_slope` and `y_slope` (a linear trend) or neither".into(),
+            ));
+        }
+        Ok(Offsets { u0, y0, u_slope, y_slope })
     }
 }
 

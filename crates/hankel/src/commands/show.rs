@@ -57,9 +57,7 @@ pub fn run(args: &Args) -> CliResult<()> {
             "poles": poles_json,
             "dc_gain": dc.as_ref().ok().map(mat_to_rows),
             "has_kalman_gain": model.kalman_gain.is_some(),
-            "offsets": model.offsets.as_ref().map(|o| json!({
-                "u0": o.u0, "y0": o.y0, "u_slope": o.u_slope, "y_slope": o.y_slope,
-            })),
+            "offsets": model.offsets.as_ref().map(lti::Offsets::to_json),
         }));
         return Ok(());
     }

@@ -197,10 +197,12 @@ pub fn run(args: &Args, model_path: &Path, argv: &[String]) -> CliResult<()> {
         "dt": dt,
         "fs_hz": 1.0 / dt,
         "x0": "zero",
-        "operating_point": model.offsets.as_ref().map(|off| json!({
-            "u0": off.u0, "y0": off.y0, "u_slope": off.u_slope, "y_slope": off.y_slope,
-            "meaning": "the model's offsets (what detrending removed before identification), added to the input and output",
-        })),
+        "operating_point": model.offsets.as_ref().map(|off| {
+            let mut point = off.to_json();
+            point["meaning"] =
+                "the model's offsets (what detrending removed before identification), added to the input and output".into();
+            point
+        }),
         "columns": columns,
         "csv": args.out.file_name().map(|n| n.to_string_lossy().into_owned()),
         "provenance": provenance(argv, json!({"operation": "simulate-model"})),
