@@ -81,6 +81,7 @@
 pub(crate) mod hankel;
 mod linalg;
 pub mod order;
+mod steps;
 mod stream;
 pub(crate) mod system;
 pub(crate) mod weights;
@@ -95,6 +96,7 @@ pub use hankel::{CorrelationAccumulator, ExperimentSummary, RFactorPath};
 use lti::{Model, NoiseCovariance, Offsets, StateSpace};
 pub use order::OrderCandidate;
 use std::fmt;
+use steps::Dims;
 pub use stream::{ReadPath, StreamError, Streamed, X0_MAX_SAMPLES};
 use system::BdProblem;
 use thiserror::Error;
@@ -835,6 +837,7 @@ impl Identification {
                 });
             }
         }
+        let dims = Dims { m, l, past, future };
         if let Order::Auto { max } = self.order {
             match self.validated_order(experiments, dt, max, past, future) {
                 Ok(choice) => {
@@ -843,33 +846,31 @@ impl Identification {
                         horizons: Some((past, future)),
                         ..self.clone()
                     };
-                    let mut id = fixed.identify_all(experiments, m, l, past, future, dt)?;
+                    let mut id = fixed.identify_all(experiments, dims, dt)?;
                     id.order_reason = choice.reason.clone();
                     id.explanation.order_reason = choice.reason;
                     id.explanation.order_candidates = choice.candidates;
                     return Ok(id);
                 }
                 Err(why) => {
-                    let mut id = self.identify_all(experiments, m, l, past, future, dt)?;
+                    let mut id = self.identify_all(experiments, dims, dt)?;
                     id.explanation.order_reason = format!("{} ({why})", id.explanation.order_reason);
                     id.order_reason = id.explanation.order_reason.clone();
                     return Ok(id);
                 }
             }
         }
-        self.identify_all(experiments, m, l, past, future, dt)
+        self.identify_all(experiments, dims, dt)
     }
 
     /// One R factor of all the experiments, then [`Self::finish`].
     fn identify_all(
         &self,
         experiments: &[Experiment],
-        m: usize,
-        l: usize,
-        past: usize,
-        future: usize,
+        dims: Dims,
         dt: f64,
     ) -> Result<Identified, IdentifyError> {
+        let Dims { m, l, past, future } = dims;
         let mut acc = CorrelationAccumulator::new(m, l, past, future)?;
         for e in experiments {
             acc.push_experiment(e)?;
@@ -878,7 +879,7 @@ impl Identification {
             Ok(rf) => rf,
             Err((_, ratio)) => RFactor::from_qr(experiments, m, l, past, future, ratio)?,
         };
-        self.finish(&rf, acc.experiments().to_vec(), m, l, past, future, dt, Some(experiments))
+        self.finish(&rf, acc.experiments().to_vec(), dims, dt, Some(experiments))
     }
 
     /// The automatic order by held-out validation (see [`order`]): identified on the first two
@@ -1072,255 +1073,7 @@ impl Identification {
             });
         }
         let rf = RFactor::from_accumulator(acc).map_err(|(e, _)| e)?;
-        self.finish(&rf, acc.experiments().to_vec(), m, l, past, future, dt, None)
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    fn finish(
-        &self,
-        rf: &RFactor,
-        summaries: Vec<ExperimentSummary>,
-        m: usize,
-        l: usize,
-        past: usize,
-        future: usize,
-        dt: f64,
-        data: Option<&[Experiment]>,
-    ) -> Result<Identified, IdentifyError> {
-        let blocks = Blocks::new(m, l, past, future);
-        let total_samples: usize = summaries.iter().map(|e| e.samples).sum();
-        let mut warnings = Vec::new();
-
-        // Persistence of excitation: the input rows [U_f; U_p] of L.
-        let nu = blocks.mf + blocks.mp;
-        let input_sv = linalg::singular_values(rf.lower.as_ref().submatrix(0, 0, nu, nu), "the input block")?;
-        let smax = input_sv.first().copied().unwrap_or(0.0);
-        let rank = input_sv.iter().filter(|&&s| s > 1e-10 * smax).count();
-        let input_condition = match input_sv.last() {
-            Some(&s) if s > 0.0 => smax / s,
-            _ => f64::INFINITY,
-        };
-        if rank < nu {
-            // A window of 2s' samples is supported when the input is persistently exciting of
-            // order 2s', i.e. when 2s'·m ≤ rank; a shorter horizon helps only if such an s' ≥ 1 exists.
-            let supported_horizon = (rank / m.max(1)) / 2;
-            let advice = if supported_horizon >= 1 {
-                format!(
-                    "Use a richer input or a shorter horizon (at most {supported_horizon} block rows here)."
-                )
-            } else {
-                "No horizon helps: the input carries (almost) no excitation (e.g. it is constant); use a richer input."
-                    .to_string()
-            };
-            return Err(IdentifyError::NotPersistentlyExciting(format!(
-                "the input block [U_f; U_p] of the R factor ({nu}×{nu}, {m} input(s) over a window of {} samples) \
-                 has numerical rank {rank} (condition {input_condition:.2e}); the input must be persistently exciting \
-                 of order {} (e.g. not constant, not a single sinusoid). {advice}",
-                past + future,
-                past + future,
-            )));
-        }
-
-        let proj = weights::weighted_projection(rf, blocks, self.method)?;
-        let sv = proj.singular_values.clone();
-        let max_shift = l * (future - 1);
-        let n_limit = max_shift.min(sv.len());
-        let (n, order_reason) = match self.order {
-            Order::Fixed(n) => {
-                if n == 0 {
-                    return Err(IdentifyError::InvalidOrder("order 0 has no dynamics to identify".into()));
-                }
-                if n > n_limit {
-                    return Err(IdentifyError::InvalidOrder(format!(
-                        "order {n} is more than the future horizon f = {future} allows with {l} output(s): \
-                         the shift invariance needs n ≤ l(f−1) = {max_shift} (and n ≤ {} singular values); \
-                         use a horizon of at least {}",
-                        sv.len(),
-                        n.div_ceil(l) + 1
-                    )));
-                }
-                (n, "fixed by the user".to_string())
-            }
-            Order::Auto { max } | Order::LargestGap { max } => {
-                let cap = max.unwrap_or(n_limit).min(n_limit);
-                if let Some(mx) = max
-                    && mx > n_limit
-                {
-                    warnings.push(Warning::MaxOrderReduced { asked: mx, allowed: n_limit, future });
-                }
-                let (gap_order, gap_reason) = order::largest_log_gap(&sv, cap).ok_or_else(|| {
-                    IdentifyError::InvalidOrder(format!(
-                        "no order can be chosen: {} singular value(s) and at most {cap} state(s) allowed",
-                        sv.len()
-                    ))
-                })?;
-                // The largest gap whose model is stable: an unstable model of the largest gap is
-                // noise states, not the system (the gaps are tried from the largest down).
-                let is_stable = |n: usize| -> bool {
-                    system::a_c_from_observability(proj.observability(n).as_ref(), l, false)
-                        .and_then(|ac| system::eigenvalues(&ac.a))
-                        .is_ok_and(|poles| poles.iter().all(|z| z.norm() < 1.0))
-                };
-                let mut unstable = Vec::new();
-                let mut chosen = None;
-                for (n, _) in order::orders_by_gap(&sv, cap) {
-                    if is_stable(n) {
-                        chosen = Some(n);
-                        break;
-                    }
-                    unstable.push(n.to_string());
-                }
-                match chosen {
-                    Some(n) if n == gap_order => (gap_order, gap_reason),
-                    Some(n) => {
-                        let (_, reason) = order::log_gap_at(&sv, n);
-                        (
-                            n,
-                            format!(
-                                "{reason}; the larger drops at order(s) {} give unstable models",
-                                unstable.join(", ")
-                            ),
-                        )
-                    }
-                    None => {
-                        warnings.push(Warning::EveryOrderUnstable { max: cap });
-                        (gap_order, gap_reason)
-                    }
-                }
-            }
-        };
-        if sv[n - 1] <= 1e-12 * sv[0] {
-            warnings.push(Warning::OrderAtRoundingLevel { order: n, sigma_n: sv[n - 1], sigma_1: sv[0] });
-        }
-
-        let gamma = proj.observability(n);
-        let mut ac = system::a_c_from_observability(gamma.as_ref(), l, false)?;
-        let mut stable_enforced = false;
-        // With the data at hand, an unstable A is mended by reflecting only its unstable poles and
-        // re-estimating B, D and x0 for it by simulation-error least squares; from a stream (or
-        // when the reflection is ill-conditioned) by Maciejowski's stable shift equation.
-        let mut reflected = false;
-        let poles = system::eigenvalues(&ac.a)?;
-        let mend = self.stable && poles.iter().any(|z| z.norm() >= 1.0);
-        let reflection = match (mend, data) {
-            (true, Some(_)) => system::reflect_unstable_poles(&ac.a)?,
-            _ => None,
-        };
-        if let Some(a_reflected) = reflection {
-            let moved = moved_poles(&poles, &system::eigenvalues(&a_reflected)?);
-            warnings.push(Warning::UnstablePolesReflected { moved });
-            ac.a = a_reflected;
-            stable_enforced = true;
-            reflected = true;
-        } else if mend {
-            let st = system::a_c_from_observability(gamma.as_ref(), l, true)?;
-            let moved = moved_poles(&poles, &system::eigenvalues(&st.a)?);
-            warnings.push(Warning::UnstablePolesShifted { moved });
-            ac = st;
-            stable_enforced = true;
-        }
-        let (a, c) = (ac.a.clone(), ac.c.clone());
-
-        // B, D and the residual covariances from the R factor: the structured least squares on
-        // the given basis (States, also the covariances for SimulationError) or IB01PD's N4SID
-        // branch (N4sid), which also gives its own covariances.
-        let states = self.b_d(&BdProblem {
-            rf,
-            blocks,
-            gamma: gamma.as_ref(),
-            a: &a,
-            c: &c,
-            m,
-            feedthrough: self.feedthrough,
-            samples: total_samples,
-        })?;
-        let bd_method = if reflected { BdMethod::SimulationError } else { self.bd_method };
-        let (b, d, x0, x0_conditions, bd_condition) = match (bd_method, data) {
-            (BdMethod::SimulationError, Some(exps)) => {
-                let fit = system::simulation_least_squares(exps, &a, &c, m, self.feedthrough)?;
-                (fit.b, fit.d, fit.x0, Vec::new(), fit.condition)
-            }
-            (_, Some(exps)) if self.initial_state => {
-                let (x0, conds) = system::initial_states(exps, &a, &states.b, &c, &states.d)?;
-                (states.b.clone(), states.d.clone(), x0, conds, states.condition)
-            }
-            (_, _) => (states.b.clone(), states.d.clone(), Vec::new(), Vec::new(), states.condition),
-        };
-
-        // Noise covariances from the residuals of the state equations.
-        let cov = system::nearest_semidefinite(&states.covariance)?;
-        let q = linalg::block(cov.as_ref(), 0, 0, n, n);
-        let s = linalg::block(cov.as_ref(), 0, n, n, l);
-        let r = linalg::block(cov.as_ref(), n, n, l, l);
-        let (kalman_gain, kalman) = match lti::riccati::kalman_gain(&a, &c, &q, &r, &s) {
-            Ok(kf) => {
-                let text = format!(
-                    "covariances Q ({n}×{n}), R ({l}×{l}), S ({n}×{l}) = ρρᵀ/N from the residuals ρ of the state equations; \
-                     the Kalman gain K ({n}×{l}) from the discrete Riccati equation, innovation covariance trace {:.4e}.",
-                    (0..l).map(|i| kf.innovation_covariance[(i, i)]).sum::<f64>()
-                );
-                (Some(kf.gain), text)
-            }
-            Err(e) => {
-                warnings.push(Warning::NoKalmanGain { reason: e.to_string() });
-                (
-                    None,
-                    format!(
-                        "covariances Q, R, S = ρρᵀ/N from the residuals of the state equations; the Riccati equation \
-                         for the Kalman gain failed: {e}"
-                    ),
-                )
-            }
-        };
-        let noise_covariance = Some(NoiseCovariance { q, r, s });
-
-        let system =
-            StateSpace::discrete(a, b, c, d, dt).map_err(|e| IdentifyError::Numerical(e.to_string()))?;
-        let columns = rf.columns;
-        let explanation = Explanation {
-            method: self.method,
-            method_reason: None,
-            inputs: m,
-            outputs: l,
-            past,
-            future,
-            experiments: summaries,
-            columns,
-            path: rf.path,
-            cholesky_diagonal_ratio: rf.cholesky_diagonal_ratio,
-            input_condition,
-            weighting: proj.description.clone(),
-            svd_matrix: proj.matrix_size,
-            singular_values: sv.clone(),
-            order: n,
-            order_reason: order_reason.clone(),
-            order_candidates: Vec::new(),
-            ac_condition: ac.condition,
-            stable_enforced,
-            bd_method: match (bd_method, data) {
-                (BdMethod::SimulationError, None) => BdMethod::States,
-                (bd, _) => bd,
-            },
-            bd_condition,
-            x0_conditions,
-            kalman,
-            warnings: warnings.clone(),
-        };
-        Ok(Identified {
-            system,
-            kalman_gain,
-            noise_covariance,
-            x0,
-            singular_values: sv,
-            order: n,
-            order_reason,
-            path: rf.path,
-            warnings,
-            method: self.method,
-            method_reason: None,
-            explanation,
-            offsets: None,
-        })
+        self.finish(&rf, acc.experiments().to_vec(), Dims { m, l, past, future }, dt, None)
     }
 }
 
@@ -1332,21 +1085,6 @@ fn check_dt(dt: f64) -> Result<(), IdentifyError> {
             "the sample time must be a positive number of seconds, got {dt}"
         )))
     }
-}
-
-/// The poles that moved from `before` to `after` (each matched to its nearest), as
-/// "z (|z| = r) → w (|z| = r')" joined by "; ".
-fn moved_poles(before: &[faer::c64], after: &[faer::c64]) -> String {
-    system::match_poles(before, after)
-        .into_iter()
-        .filter(|(z, w)| (z - w).norm() > 1e-9 * z.norm().max(1.0))
-        .map(|(z, w)| format!("{} (|z| = {:.4}) → {} (|z| = {:.4})", fmt_c(z), z.norm(), fmt_c(w), w.norm()))
-        .collect::<Vec<_>>()
-        .join("; ")
-}
-
-fn fmt_c(z: faer::c64) -> String {
-    if z.im.abs() < 1e-12 { format!("{:.4}", z.re) } else { format!("{:.4}{:+.4}j", z.re, z.im) }
 }
 
 /// The result of [`Identification::validated_order`].
