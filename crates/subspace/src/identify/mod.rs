@@ -18,13 +18,20 @@
 //! # Step 1: compress the data (the R factor)
 //!
 //! All that is needed of the `2(m+l)s × J` data matrix `H = [U_f; U_p; Y_p; Y_f]` (`s = p = f`) is
-//! its triangular factor `H = L Qᵀ` (`L = Rᵀ`, `2(m+l)s` square): see [`CorrelationAccumulator`]. It is obtained in
-//! one pass over the data from the Gram matrix `HHᵀ = LLᵀ` (Cholesky), or by a QR factorisation
-//! of `Hᵀ` when that is ill-conditioned. `L` is block lower triangular:
+//! its triangular factor `H = L Qᵀ` (`L = Rᵀ`, `2(m+l)s` square, `Q` orthonormal): every product
+//! of the data matrices the later steps need is a product of blocks of `L`, because `QᵀQ = I`. It
+//! is obtained from the Gram matrix `HHᵀ = LLᵀ` (Cholesky), or by a QR factorisation of `Hᵀ` when
+//! that is ill-conditioned (`cond(HHᵀ) > 1e14`). `L` is block lower triangular:
 //!
 //! ```text
 //!   U_f = L11 Q1ᵀ,   W_p = L21 Q1ᵀ + L22 Q2ᵀ,   Y_f = L31 Q1ᵀ + L32 Q2ᵀ + L33 Q3ᵀ.
 //! ```
+//!
+//! The Gram matrix needs no Hankel matrix ([`CorrelationAccumulator`]): with `w_t = [u_t; y_t]` and
+//! the window `W = p + f`, its `(m+l) × (m+l)` blocks `G(t1, t2) = Σ_k w_{k+t1} w_{k+t2}ᵀ` depend
+//! only on the lag `t2 − t1` but for the record's ends, so `W` lagged sums updated once a sample
+//! (`W (m+l)²` multiply-adds) and the first and last `W − 1` samples give it exactly, in one pass
+//! over data that may be streamed. Each experiment adds its own columns.
 //!
 //! # Step 2: project out the future inputs, weight, and take the SVD
 //!
@@ -36,6 +43,18 @@
 //! reproduces), N4SID `O` itself, CVA the canonical correlations `(Y_f Π⊥ Y_fᵀ)^{−1/2} L32`.
 //! PI-MOESP keeps only the past *inputs* as instruments (the `U_p` columns of `L32`): coloured
 //! output noise, which the past outputs carry, then adds no states.
+//!
+//! Why `L32`: `Q1ᵀ` spans the future inputs' rows, so projecting them out (`Π_{U_f⊥}`) deletes
+//! every `Q1ᵀ` term; of what remains of `Y_f`, `L32 Q2ᵀ` is the part the past explains and
+//! `L33 Q3ᵀ` the rest. `O = L32 L22⁺ W_p`, and since `Q` is orthonormal a matrix times `Qᵀ` has the
+//! singular values of the matrix. So each method decomposes a small block of `L`:
+//!
+//! | method | `W1` | `W2` | matrix decomposed |
+//! |---|---|---|---|
+//! | MOESP (SLICOT METH='M') | `I` | `Π_{U_f⊥}` | `L32` (`l f × (m+l) p`) |
+//! | PI-MOESP | `I` | `Π_{U_f⊥}`, instruments `U_p` only | the first `m p` columns of `L32` |
+//! | N4SID | `I` | `I` | `[L32 L22⁺ L21, L32 L22⁺ L22]` |
+//! | CVA | `(Y_f Π_{U_f⊥} Y_fᵀ)^{−1/2}` | `Π_{U_f⊥}` | `W1 L32`, with `W1⁻² = L32 L32ᵀ + L33 L33ᵀ` |
 //!
 //! # Step 3: the order
 //!
@@ -61,6 +80,14 @@
 //! Alternatively ([`BdMethod::SimulationError`], SLICOT IB01CD) `B, D` and every experiment's
 //! `x0` minimise the simulation error `Σ_k ‖y_k − C A^k x0 − Σ_{j<k} C A^{k−1−j} B u_j − D u_k‖²`.
 //! Otherwise each `x0` is fitted afterwards by least squares on `y_k − ŷ_k(0) = C A^k x0`.
+//!
+//! # Reading the code
+//!
+//! Step 1 is `hankel.rs` (the accumulator, then the `R` factor by Cholesky or QR), step 2
+//! `weights.rs`, step 3 [`order`], steps 4 and 5 `system.rs`, each with its derivation in its
+//! module documentation. `steps.rs` runs steps 2–5 on one `R` factor, a function a step, and
+//! [`Identification::run`] around them detrends, chooses the horizons, and (when asked) the
+//! weighting and the order by held-out data.
 //!
 //! # Use
 //!
@@ -518,7 +545,8 @@ impl Identified {
     }
 }
 
-/// The teaching trace of one identification; `Display` prints it step by step.
+/// The teaching trace of one identification; `Display` prints it step by step (the step numbers
+/// of the fields' docs are the printed ones).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Explanation {
     /// The weighting that ran.

@@ -1,4 +1,4 @@
-//! Steps 2–8 of the [module documentation](super) on an `R` factor, one function a step:
+//! Steps 2–5 of the [module documentation](super) on an `R` factor, one function a step:
 //! persistence of excitation, the order, `A` and `C` (made stable when asked), `B`, `D` and `x0`,
 //! and the noise model. [`Identification::finish`] runs them in that order and records each
 //! step's numbers in the [`Explanation`].
@@ -51,7 +51,7 @@ struct NoiseModel {
 }
 
 impl Identification {
-    /// Steps 2–8 on the `R` factor `rf` of the experiments `summaries` describes. `data`: the
+    /// Steps 2–5 on the `R` factor `rf` of the experiments `summaries` describes. `data`: the
     /// experiments themselves when they are in memory (simulation-error `B, D`, reflected poles
     /// and `x0` need them); `None` for a stream.
     pub(super) fn finish(
@@ -145,7 +145,7 @@ impl Identification {
         })
     }
 
-    /// Step 4: the order, fixed or by the largest gap among orders whose model is stable, and why.
+    /// Step 3: the order, fixed or by the largest gap among orders whose model is stable, and why.
     fn choose_order(
         &self,
         proj: &WeightedProjection,
@@ -222,7 +222,7 @@ impl Identification {
         }
     }
 
-    /// Step 5: `A` and `C` from the shift invariance of `Γ_f`, made stable when asked. With the
+    /// Step 4: `A` and `C` from the shift invariance of `Γ_f`, made stable when asked. With the
     /// data at hand (`in_memory`) an unstable `A` is mended by reflecting only its unstable poles
     /// (and `B, D, x0` are then re-estimated for it by simulation error); from a stream, or when
     /// the reflection is ill-conditioned, by Maciejowski's stable shift equation.
@@ -252,7 +252,7 @@ impl Identification {
         Ok((ac, Stabilised::No))
     }
 
-    /// Steps 6–7: `B`, `D` and `x0` by `bd_method`: from the state sequences (`states`, with each
+    /// Step 5: `B`, `D` and `x0` by `bd_method`: from the state sequences (`states`, with each
     /// `x0` fitted afterwards when the data are at hand), or by simulation error jointly with `x0`.
     fn input_model(
         &self,
@@ -295,7 +295,7 @@ impl Identification {
     }
 }
 
-/// Step 2's check: the input rows `[U_f; U_p]` of `L` must have full rank (the input persistently
+/// Before step 2: the input rows `[U_f; U_p]` of `L` must have full rank (the input persistently
 /// exciting over the window); their condition number, or why no horizon would do.
 fn persistence_of_excitation(rf: &RFactor, dims: Dims) -> Result<f64, IdentifyError> {
     let Dims { m, past, future, .. } = dims;
@@ -328,7 +328,7 @@ fn persistence_of_excitation(rf: &RFactor, dims: Dims) -> Result<f64, IdentifyEr
     )))
 }
 
-/// Step 8: the noise covariances `Q, R, S = ρρᵀ/N` (the nearest semidefinite matrix to the
+/// Step 5's noise model: the covariances `Q, R, S = ρρᵀ/N` (the nearest semidefinite matrix to the
 /// residual covariance `residual`) and the Kalman gain of the discrete Riccati equation.
 fn noise_model(
     a: &Mat<f64>,
