@@ -313,10 +313,6 @@ pub struct Erratum {
     pub note: String,
 }
 
-fn erratum(location: &str, printed: &str, recomputed: String, note: String) -> Erratum {
-    Erratum { location: location.into(), printed: printed.into(), recomputed, note }
-}
-
 /// Every misprint and inconsistency found in the paper, recomputed from the preset
 /// [`PhysicalParams::hmf_2011`] (the numbers in the entries are computed, not typed in).
 pub fn errata() -> Vec<Erratum> {
@@ -325,33 +321,134 @@ pub fn errata() -> Vec<Erratum> {
 
 /// [`errata`] for a given parameter set (normally Table I's).
 pub fn errata_for(p: &PhysicalParams) -> Vec<Erratum> {
-    let fb = p.fourbar;
-    let um = 1e-6;
-    let t = p.transmission_ratio;
-    let lever = fb.linear_ratio();
-    let op = OperatingPoint::of(p);
-    let mut out = Vec::new();
+    let found = Findings::of(p);
+    ERRATA
+        .iter()
+        .filter_map(|row| {
+            let (recomputed, note) = (row.finds)(&found)?;
+            Some(Erratum { location: row.location.into(), printed: row.printed.into(), recomputed, note })
+        })
+        .collect()
+}
 
-    // eq. 3
-    out.push(erratum(
-        "eq. 3",
-        "L_u = L1 + L2 − L4, then again L_y = L1 + L2 − L4",
-        format!("one definition, L_y = L1 + L2 − L4 = {:.0} µm", fb.l_y() / um),
+/// One erratum: where, what is printed, and what recomputing it from a parameter set finds (the
+/// recomputed value and the note), `None` where that parameter set cannot give it.
+struct ErratumRow {
+    location: &'static str,
+    printed: &'static str,
+    finds: fn(&Findings<'_>) -> Option<(String, String)>,
+}
+
+/// The paper's errata in the order of [`errata`].
+const ERRATA: &[ErratumRow] = &[
+    ErratumRow {
+        location: "eq. 3",
+        printed: "L_u = L1 + L2 − L4, then again L_y = L1 + L2 − L4",
+        finds: eq_3,
+    },
+    ErratumRow {
+        location: "eq. 4", printed: "C1 = L3² + (L2 − L4)² − L1² + L3² (L3² twice)", finds: eq_4
+    },
+    ErratumRow { location: "eq. 2", printed: "tan⁻¹(L3/(L_y − x))", finds: eq_2 },
+    ErratumRow {
+        location: "Table I, T; eq. 6",
+        printed: "T = 2,857 rad/m with T = 1/L3 and L3 = 300 µm",
+        finds: transmission_ratio,
+    },
+    ErratumRow { location: "Table I, b", printed: "2.91 µN·s/m", finds: unit_of_b },
+    ErratumRow { location: "Table I, b_eq", printed: "b_eq = 0.2613 N·s/m", finds: b_eq },
+    ErratumRow { location: "eq. 13", printed: "m_eq ẍ + b_eq ẋ + k_eq = F", finds: eq_13 },
+    ErratumRow { location: "eq. 15", printed: "b_eq = T² r_cp b printed twice", finds: eq_15 },
+    ErratumRow { location: "§IV, Fig. 15", printed: "P_T resonance 133 Hz", finds: resonance_133 },
+    ErratumRow {
+        location: "eq. 20",
+        printed: "ω_d = √((m_a + T²J_φ)/(k_a + T²k_t)) · √(1 − b_eq²/(4 m_eq k_eq))",
+        finds: eq_20,
+    },
+    ErratumRow {
+        location: "eq. 19, Fig. 17",
+        printed: "ω_d = ω_n√(1 − ζ²) called the \"damped resonant frequency\"",
+        finds: eq_19,
+    },
+    ErratumRow {
+        location: "Fig. 16 caption",
+        printed: "α = 30° underdamped, α = 60° overdamped",
+        finds: fig_16,
+    },
+    ErratumRow {
+        location: "§III-C-1, eq. 7–9",
+        printed: "φ̇_max = 418 rad/s, ψ̇_max = 314 rad/s; K_φ = 3.96 µJ, K_ψ = 0.084 µJ, ratio ≈ 47",
+        finds: eq_7,
+    },
+    ErratumRow {
+        location: "Fig. 11 caption",
+        printed: "over ±250 µm the kinematics deviate from the lever \"as wing angles approach ±60°\"",
+        finds: fig_11,
+    },
+    ErratumRow {
+        location: "§II",
+        printed: "P_I peaks \"around 127 Hz and 750 Hz\" ... \"the 120 Hz peak\"",
+        finds: section_2,
+    },
+    ErratumRow {
+        location: "eq. 10–12",
+        printed: "F_D = ½ρβC_D φ̇², linearised as F_D = ρβC_D(α₀)φ̇₀ Δφ̇ and used as F_D = b φ̇",
+        finds: eq_10,
+    },
+];
+
+const UM: f64 = 1e-6;
+
+/// What the errata's recomputations draw on, computed once from a parameter set.
+struct Findings<'a> {
+    p: &'a PhysicalParams,
+    fb: Fourbar,
+    /// The parameter set's `T` (rad/m).
+    t: f64,
+    /// The fourbar's small-angle lever `1/L3` (rad/m).
+    lever: f64,
+    op: OperatingPoint,
+    /// Table I's derived values recomputed.
+    derived: Vec<DerivedValue>,
+    /// `P_T` of the parameter set, and of Table I's printed `m_eq, b_eq, k_eq` (when they exist).
+    models: Option<(TheoreticalModel, TheoreticalModel)>,
+}
+
+impl<'a> Findings<'a> {
+    fn of(p: &'a PhysicalParams) -> Self {
+        let op = OperatingPoint::of(p);
+        let model = TheoreticalModel::new(p, op).ok();
+        let table = TheoreticalModel::from_equivalents(TABLE_I_M_EQ, TABLE_I_B_EQ, TABLE_I_K_EQ).ok();
+        Self {
+            p,
+            fb: p.fourbar,
+            t: p.transmission_ratio,
+            lever: p.fourbar.linear_ratio(),
+            op,
+            derived: derived_values(p),
+            models: model.zip(table),
+        }
+    }
+}
+
+fn eq_3(f: &Findings<'_>) -> Option<(String, String)> {
+    Some((
+        format!("one definition, L_y = L1 + L2 − L4 = {:.0} µm", f.fb.l_y() / UM),
         "eq. 3 is printed twice, the first time with the symbol L_u, which appears nowhere else".into(),
-    ));
+    ))
+}
 
-    // eq. 4: check both readings
+/// Both readings of C1: as printed (L3² twice) and with a single L3².
+fn eq_4(f: &Findings<'_>) -> Option<(String, String)> {
+    let fb = f.fb;
     let e = fb.l2 - fb.l4;
-    let single = Fourbar { ..fb };
     let c1_single = fb.l3 * fb.l3 + e * e - fb.l1 * fb.l1;
     let phi0_single = {
-        let y = single.l_y();
+        let y = fb.l_y();
         let d = fb.l3.hypot(y);
         ((y * y + c1_single) / (fb.c2() * d)).acos() + fb.l3.atan2(y) + (e / fb.l3).atan() - FRAC_PI_2
     };
-    out.push(erratum(
-        "eq. 4",
-        "C1 = L3² + (L2 − L4)² − L1² + L3² (L3² twice)",
+    Some((
         format!(
             "correct as printed: φ(0) = {:.1e}° with it, φ(0) = {:.1}° with a single L3²",
             fb.phi(0.0).to_degrees(),
@@ -360,33 +457,34 @@ pub fn errata_for(p: &PhysicalParams) -> Vec<Erratum> {
         "not a misprint: eq. 2's numerator has (L_y − x)² instead of the squared distance L3² + (L_y − x)², \
          and the second L3² makes up the difference (law of cosines in the triangle pivot–crank end–actuator tip)"
             .into(),
-    ));
+    ))
+}
 
-    // eq. 2 atan vs atan2
-    let x = 250.0 * um;
+/// atan against atan2.
+fn eq_2(f: &Findings<'_>) -> Option<(String, String)> {
+    let fb = f.fb;
+    let x = 250.0 * UM;
     let y = fb.l_y() - x;
     let phi_atan = fb.phi(x) - fb.l3.atan2(y) + (fb.l3 / y).atan();
-    out.push(erratum(
-        "eq. 2",
-        "tan⁻¹(L3/(L_y − x))",
+    Some((
         format!(
             "atan2(L3, L_y − x): φ(250 µm) = {:.2}°; the one-argument tan⁻¹ gives {:.2}° (a jump of 180° at x = L_y = {:.0} µm)",
             fb.phi(x).to_degrees(),
             phi_atan.to_degrees(),
-            fb.l_y() / um
+            fb.l_y() / UM
         ),
         "L_y − x changes sign inside the ±250 µm stroke".into(),
-    ));
+    ))
+}
 
-    // T
-    out.push(erratum(
-        "Table I, T; eq. 6",
-        "T = 2,857 rad/m with T = 1/L3 and L3 = 300 µm",
+fn transmission_ratio(f: &Findings<'_>) -> Option<(String, String)> {
+    let (p, t, lever) = (f.p, f.t, f.lever);
+    Some((
         format!(
             "1/L3 = {:.1} rad/m ({:+.1} % from Table I); 2857 rad/m is 1/L3 for L3 = {:.0} µm",
             lever,
             100.0 * (lever - t) / t,
-            1.0 / t / um
+            1.0 / t / UM
         ),
         format!(
             "P_T here uses Table I's T = 2857 rad/m, which reproduces Table I's m_eq and k_eq; with 1/L3 they would be \
@@ -394,25 +492,23 @@ pub fn errata_for(p: &PhysicalParams) -> Vec<Erratum> {
             (p.actuator_mass + lever * lever * p.wing_inertia) * 1e6,
             p.actuator_stiffness + lever * lever * p.flexure_stiffness
         ),
-    ));
+    ))
+}
 
-    // b unit
-    out.push(erratum(
-        "Table I, b",
-        "2.91 µN·s/m",
+fn unit_of_b(_: &Findings<'_>) -> Option<(String, String)> {
+    Some((
         "2.91 µN·s/rad (= 2.91e-6 N·s per rad/s)".into(),
         "b multiplies φ̇ (rad/s) to give the drag force (N) in eq. 11–12; only then does eq. 15, \
          b_eq = T² r_cp b, come out in N·s/m"
             .into(),
-    ));
+    ))
+}
 
-    // b_eq
-    let dv = derived_values(p);
+fn b_eq(f: &Findings<'_>) -> Option<(String, String)> {
+    let dv = &f.derived;
     let beq = &dv[1];
-    let r_cp_fit = TABLE_I_B_EQ / (t * t * p.aerodynamic_damping);
-    out.push(erratum(
-        "Table I, b_eq",
-        "b_eq = 0.2613 N·s/m",
+    let r_cp_fit = TABLE_I_B_EQ / (f.t * f.t * f.p.aerodynamic_damping);
+    Some((
         format!(
             "T² r_cp b = {:.4} N·s/m ({:+.1} %); r_cp = {:.2} mm would give 0.2613",
             beq.recomputed,
@@ -425,107 +521,95 @@ pub fn errata_for(p: &PhysicalParams) -> Vec<Erratum> {
             100.0 * dv[0].relative_difference,
             100.0 * dv[2].relative_difference
         ),
-    ));
+    ))
+}
 
-    // eq. 13
-    out.push(erratum(
-        "eq. 13",
-        "m_eq ẍ + b_eq ẋ + k_eq = F",
-        "m_eq ẍ + b_eq ẋ + k_eq x = F".into(),
-        "the spring force is k_eq x".into(),
-    ));
+fn eq_13(_: &Findings<'_>) -> Option<(String, String)> {
+    Some(("m_eq ẍ + b_eq ẋ + k_eq x = F".into(), "the spring force is k_eq x".into()))
+}
 
-    // eq. 15 printed twice
-    out.push(erratum(
-        "eq. 15",
-        "b_eq = T² r_cp b printed twice",
-        "once".into(),
-        "typesetting duplicate (also of the equation number)".into(),
-    ));
+fn eq_15(_: &Findings<'_>) -> Option<(String, String)> {
+    Some(("once".into(), "typesetting duplicate (also of the equation number)".into()))
+}
 
-    // 133 Hz
-    let model = TheoreticalModel::new(p, op).ok();
-    let table = TheoreticalModel::from_equivalents(TABLE_I_M_EQ, TABLE_I_B_EQ, TABLE_I_K_EQ).ok();
-    if let (Some(m), Some(tb)) = (model, table) {
-        out.push(erratum(
-            "§IV, Fig. 15",
-            "P_T resonance 133 Hz",
-            format!(
-                "|P_T| peaks at {:.1} Hz with eq. 15's b_eq (ζ = {:.3}); f_n = ω_n/2π = {:.1} Hz, f_d = ω_d/2π = {:.1} Hz. \
-                 With Table I's printed m_eq, b_eq, k_eq: peak {:.1} Hz (ζ = {:.3}), f_n {:.1} Hz, f_d {:.1} Hz",
-                m.f_peak_hz.unwrap_or(f64::NAN),
-                m.zeta,
-                m.f_n_hz,
-                m.f_d_hz,
-                tb.f_peak_hz.unwrap_or(f64::NAN),
-                tb.zeta,
-                tb.f_n_hz,
-                tb.f_d_hz
-            ),
-            "the stated 133 Hz is the frequency of the magnitude peak ω_n√(1−2ζ²) computed with b_eq = T² r_cp b, \
-             not ω_n (eq. 18) nor ω_d (eq. 19); Table I's b_eq would give a lower peak"
-                .into(),
-        ));
+fn resonance_133(f: &Findings<'_>) -> Option<(String, String)> {
+    let (m, tb) = f.models.as_ref()?;
+    Some((
+        format!(
+            "|P_T| peaks at {:.1} Hz with eq. 15's b_eq (ζ = {:.3}); f_n = ω_n/2π = {:.1} Hz, f_d = ω_d/2π = {:.1} Hz. \
+             With Table I's printed m_eq, b_eq, k_eq: peak {:.1} Hz (ζ = {:.3}), f_n {:.1} Hz, f_d {:.1} Hz",
+            m.f_peak_hz.unwrap_or(f64::NAN),
+            m.zeta,
+            m.f_n_hz,
+            m.f_d_hz,
+            tb.f_peak_hz.unwrap_or(f64::NAN),
+            tb.zeta,
+            tb.f_n_hz,
+            tb.f_d_hz
+        ),
+        "the stated 133 Hz is the frequency of the magnitude peak ω_n√(1−2ζ²) computed with b_eq = T² r_cp b, \
+         not ω_n (eq. 18) nor ω_d (eq. 19); Table I's b_eq would give a lower peak"
+            .into(),
+    ))
+}
 
-        // eq. 20
-        let printed20 = ((p.actuator_mass + t * t * p.wing_inertia)
-            / (p.actuator_stiffness + t * t * p.flexure_stiffness))
-            .sqrt()
-            * (1.0 - m.zeta * m.zeta).sqrt();
-        out.push(erratum(
-            "eq. 20",
-            "ω_d = √((m_a + T²J_φ)/(k_a + T²k_t)) · √(1 − b_eq²/(4 m_eq k_eq))",
-            format!(
-                "ω_d = √((k_a + T²k_t)/(m_a + T²J_φ)) · √(1 − b_eq²/(4 m_eq k_eq)) = {:.1} rad/s ({:.1} Hz); \
-                 the printed ratio gives {:.3e} s/rad",
-                m.omega_d, m.f_d_hz, printed20
-            ),
-            "the square root's ratio is upside down (ω_n = √(k_eq/m_eq), eq. 18)".into(),
-        ));
-        out.push(erratum(
-            "eq. 19, Fig. 17",
-            "ω_d = ω_n√(1 − ζ²) called the \"damped resonant frequency\"",
-            format!(
-                "ω_d/2π = {:.1} Hz is the damped natural frequency (imaginary part of the poles); \
-                 the magnitude response peaks at ω_n√(1 − 2ζ²)/2π = {:.1} Hz",
-                m.f_d_hz,
-                m.f_peak_hz.unwrap_or(f64::NAN)
-            ),
-            "Fig. 17 plots ω_d, which is not the frequency of maximum response that §IV compares".into(),
-        ));
-    }
+fn eq_20(f: &Findings<'_>) -> Option<(String, String)> {
+    let (m, _) = f.models.as_ref()?;
+    let (p, t) = (f.p, f.t);
+    let printed20 = ((p.actuator_mass + t * t * p.wing_inertia)
+        / (p.actuator_stiffness + t * t * p.flexure_stiffness))
+        .sqrt()
+        * (1.0 - m.zeta * m.zeta).sqrt();
+    Some((
+        format!(
+            "ω_d = √((k_a + T²k_t)/(m_a + T²J_φ)) · √(1 − b_eq²/(4 m_eq k_eq)) = {:.1} rad/s ({:.1} Hz); \
+             the printed ratio gives {:.3e} s/rad",
+            m.omega_d, m.f_d_hz, printed20
+        ),
+        "the square root's ratio is upside down (ω_n = √(k_eq/m_eq), eq. 18)".into(),
+    ))
+}
 
-    // Fig. 16
+fn eq_19(f: &Findings<'_>) -> Option<(String, String)> {
+    let (m, _) = f.models.as_ref()?;
+    Some((
+        format!(
+            "ω_d/2π = {:.1} Hz is the damped natural frequency (imaginary part of the poles); \
+             the magnitude response peaks at ω_n√(1 − 2ζ²)/2π = {:.1} Hz",
+            m.f_d_hz,
+            m.f_peak_hz.unwrap_or(f64::NAN)
+        ),
+        "Fig. 17 plots ω_d, which is not the frequency of maximum response that §IV compares".into(),
+    ))
+}
+
+fn fig_16(f: &Findings<'_>) -> Option<(String, String)> {
+    let phidot = f.op.phidot_rad_s;
     let z = |deg: f64| {
-        TheoreticalModel::new(
-            p,
-            OperatingPoint { alpha_rad: deg.to_radians(), phidot_rad_s: op.phidot_rad_s },
-        )
-        .map(|m| m.zeta)
-        .unwrap_or(f64::NAN)
+        TheoreticalModel::new(f.p, OperatingPoint { alpha_rad: deg.to_radians(), phidot_rad_s: phidot })
+            .map(|m| m.zeta)
+            .unwrap_or(f64::NAN)
     };
-    out.push(erratum(
-        "Fig. 16 caption",
-        "α = 30° underdamped, α = 60° overdamped",
+    Some((
         format!(
             "ζ(30°) = {:.3}, ζ(45°) = {:.3}, ζ(60°) = {:.3} at φ̇₀ = {:.0} rad/s",
             z(30.0),
             z(45.0),
             z(60.0),
-            op.phidot_rad_s
+            phidot
         ),
         "with β fixed by Table I's b, all three are underdamped (ζ < 1) and all keep a resonant peak \
          (ζ < 1/√2); \"overdamped\" can only mean more damped than the identified model"
             .into(),
-    ));
+    ))
+}
 
-    // eq. 7 rates
+/// The rates and kinetic energies of eq. 7–9.
+fn eq_7(f: &Findings<'_>) -> Option<(String, String)> {
     let (phidot_tri, psidot_tri) = typical_rates(120f64.to_radians(), 100.0, 45f64.to_radians());
     let phidot_sine = 60f64.to_radians() * 2.0 * PI * 100.0;
-    let ke = kinetic_energies(p.wing_inertia, 418.0, p.pitch_inertia, 314.0);
-    out.push(erratum(
-        "§III-C-1, eq. 7–9",
-        "φ̇_max = 418 rad/s, ψ̇_max = 314 rad/s; K_φ = 3.96 µJ, K_ψ = 0.084 µJ, ratio ≈ 47",
+    let ke = kinetic_energies(f.p.wing_inertia, 418.0, f.p.pitch_inertia, 314.0);
+    Some((
         format!(
             "K_φ = {:.2} µJ, K_ψ = {:.3} µJ, ratio {:.1} (confirmed); 418 and 314 rad/s are the constant-rate values \
              2Φf = {:.1} rad/s and (π/4)/(T/4) = {:.1} rad/s; a sinusoidal 120° stroke peaks at {:.0} rad/s",
@@ -539,47 +623,43 @@ pub fn errata_for(p: &PhysicalParams) -> Vec<Erratum> {
         "not a misprint: the \"maximum\" velocities are mean (triangle-wave) rates; the conclusion (the flapping \
          mode holds nearly all the kinetic energy) does not depend on it"
             .into(),
-    ));
+    ))
+}
 
-    // Fig. 11 caption
-    let (lo, hi) = (fb.phi(-250.0 * um), fb.phi(250.0 * um));
-    out.push(erratum(
-        "Fig. 11 caption",
-        "over ±250 µm the kinematics deviate from the lever \"as wing angles approach ±60°\"",
+fn fig_11(f: &Findings<'_>) -> Option<(String, String)> {
+    let (fb, lever) = (f.fb, f.lever);
+    let (lo, hi) = (fb.phi(-250.0 * UM), fb.phi(250.0 * UM));
+    Some((
         format!(
             "eq. 2 gives φ(−250 µm) = {:.1}°, φ(+250 µm) = {:.1}°; the lever x/L3 gives ±{:.1}°",
             lo.to_degrees(),
             hi.to_degrees(),
-            (250.0 * um * lever).to_degrees()
+            (250.0 * UM * lever).to_degrees()
         ),
         format!(
             "with the stated geometry and eq. 2 the stroke over ±250 µm is about ±46°, not ±60° (doubtful: the figure \
              may use other axes or a longer stroke); the largest slope error is at the end, dφ/dx(250 µm) = {:.0} rad/m \
              ({:+.0} % from 1/L3)",
-            fb.dphi_dx(250.0 * um),
-            100.0 * (fb.dphi_dx(250.0 * um) / lever - 1.0)
+            fb.dphi_dx(250.0 * UM),
+            100.0 * (fb.dphi_dx(250.0 * UM) / lever - 1.0)
         ),
-    ));
+    ))
+}
 
-    // §II 120 Hz
-    out.push(erratum(
-        "§II",
-        "P_I peaks \"around 127 Hz and 750 Hz\" ... \"the 120 Hz peak\"",
+fn section_2(_: &Findings<'_>) -> Option<(String, String)> {
+    Some((
         format!("{PAPER_PI_RESONANCE_HZ} Hz"),
         "the same peak is called 127 Hz and 120 Hz in consecutive sentences; §IV uses 127 Hz".into(),
-    ));
+    ))
+}
 
-    // eq. 10-12 sign and tangent
-    out.push(erratum(
-        "eq. 10–12",
-        "F_D = ½ρβC_D φ̇², linearised as F_D = ρβC_D(α₀)φ̇₀ Δφ̇ and used as F_D = b φ̇",
+fn eq_10(_: &Findings<'_>) -> Option<(String, String)> {
+    Some((
         "F_D = ½ρβC_D φ̇|φ̇| opposing the motion; b φ̇₀ = 2 F_D(φ̇₀)".into(),
         "eq. 10 has no sign (Fig. 13 plots magnitudes); the linear damper b φ̇ is the tangent's slope through the \
          origin, which is twice the quadratic drag at φ̇₀, hence the overestimate the paper notes"
             .into(),
-    ));
-
-    out
+    ))
 }
 
 #[cfg(test)]
