@@ -24,6 +24,7 @@ pub mod lyapunov;
 pub mod matfun;
 pub mod metrics;
 pub mod model_file;
+mod model_numbers;
 pub mod offsets;
 pub mod poles;
 pub mod random;

@@ -20,6 +20,8 @@
 //! must be `hankel-model/1`. Every error names the key and what is wrong with it.
 
 use crate::error::{Error, Result};
+pub use crate::model_numbers::MAX_ENTRY_MAGNITUDE;
+use crate::model_numbers::{check_magnitude, excerpt, number_array};
 use crate::offsets::Offsets;
 use crate::statespace::{StateSpace, mat_to_rows};
 use faer::Mat;
@@ -351,27 +353,6 @@ fn matrix_value(v: Option<&Value>, key: &str) -> Result<Vec<Vec<f64>>> {
         .collect()
 }
 
-/// The largest magnitude a model entry may have: the poles, responses and Gramians computed from a
-/// model square and sum its entries, and `1e308` in `A` would overflow them into nonsense (a pole
-/// at `z = 1` that does not exist). No physical model in SI units comes near it.
-pub const MAX_ENTRY_MAGNITUDE: f64 = 1e100;
-
-fn check_magnitude(x: f64, at: impl Fn() -> String) -> Result<f64> {
-    if x.abs() > MAX_ENTRY_MAGNITUDE {
-        return Err(Error::ModelFile(format!(
-            "{} is {x:e}, beyond the ±{MAX_ENTRY_MAGNITUDE:e} a model entry may have (the poles and \
-             responses computed from it would overflow)",
-            at()
-        )));
-    }
-    Ok(x)
-}
-
-/// A JSON value as an error quotes it (at most [`crate::input::QUOTE_MAX_CHARS`] characters).
-fn excerpt(v: &Value) -> String {
-    crate::input::quote(&v.to_string())
-}
-
 fn to_mat(key: &str, rows: &[Vec<f64>], nrows: usize, ncols: usize, why: &str) -> Result<Mat<f64>> {
     // An empty dimension may be written `[]` or as rows of empty arrays.
     if nrows == 0 || ncols == 0 {
@@ -398,26 +379,6 @@ fn to_mat(key: &str, rows: &[Vec<f64>], nrows: usize, ncols: usize, why: &str) -
         )));
     }
     Ok(Mat::from_fn(nrows, ncols, |i, j| rows[i][j]))
-}
-
-pub(crate) fn number_array(v: &Value, key: &str) -> Result<Vec<f64>> {
-    let Value::Array(items) = v else {
-        return Err(Error::ModelFile(format!(
-            "key `{key}`: expected an array of numbers, got {}",
-            excerpt(v)
-        )));
-    };
-    items
-        .iter()
-        .enumerate()
-        .map(|(i, e)| {
-            let at = || format!("key `{key}`: entry {}", i + 1);
-            let x = e.as_f64().filter(|x| x.is_finite()).ok_or_else(|| {
-                Error::ModelFile(format!("{} is not a finite number: {}", at(), excerpt(e)))
-            })?;
-            check_magnitude(x, at)
-        })
-        .collect()
 }
 
 fn names(obj: &Map<String, Value>, key: &str, count: usize, prefix: &str) -> Result<Vec<String>> {

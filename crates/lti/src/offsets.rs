@@ -14,7 +14,7 @@
 //! `G` alone: offsets do not enter it.
 
 use crate::error::{Error, Result};
-use crate::model_file::number_array;
+use crate::model_numbers::number_array;
 use faer::Mat;
 use serde_json::{Map, Value, json};
 
