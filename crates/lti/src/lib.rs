@@ -12,6 +12,7 @@
 //!
 //! Matrices are [`faer::Mat<f64>`]; all quantities are in SI units.
 
+#![warn(missing_docs)]
 #![forbid(unsafe_code)]
 
 pub mod convert;
@@ -23,6 +24,7 @@ pub mod lyapunov;
 pub mod matfun;
 pub mod metrics;
 pub mod model_file;
+mod model_numbers;
 pub mod offsets;
 pub mod poles;
 pub mod random;

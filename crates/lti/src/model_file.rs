@@ -23,6 +23,8 @@
 //! must be `hankel-model/1`. Every error names the key and what is wrong with it.
 
 use crate::error::{Error, Result};
+pub use crate::model_numbers::MAX_ENTRY_MAGNITUDE;
+use crate::model_numbers::{check_magnitude, excerpt, number_array};
 use crate::offsets::Offsets;
 use crate::statespace::{StateSpace, mat_to_rows};
 use crate::uncertainty::{PARAMETRISATION, ParameterCovariance, parameter_count};
@@ -238,7 +240,7 @@ impl Model {
         };
         let offsets = match obj.get("offsets") {
             None | Some(Value::Null) => None,
-            Some(Value::Object(o)) => Some(offsets(o, m, p)?),
+            Some(Value::Object(o)) => Some(Offsets::from_json(o, m, p)?),
             Some(v) => {
                 return Err(Error::ModelFile(format!(
                     "key `offsets`: expected an object with u0, y0 (and u_slope, y_slope), got {}",
@@ -324,16 +326,7 @@ impl Model {
             obj.insert("x0".into(), json!(x0));
         }
         if let Some(off) = &self.offsets {
-            let mut o = Map::new();
-            o.insert("u0".into(), json!(off.u0));
-            o.insert("y0".into(), json!(off.y0));
-            if let Some(s) = &off.u_slope {
-                o.insert("u_slope".into(), json!(s));
-            }
-            if let Some(s) = &off.y_slope {
-                o.insert("y_slope".into(), json!(s));
-            }
-            obj.insert("offsets".into(), Value::Object(o));
+            obj.insert("offsets".into(), off.to_json());
         }
         if let Some(cov) = &self.covariance {
             obj.insert(
@@ -463,27 +456,6 @@ fn matrix_value(v: Option<&Value>, key: &str) -> Result<Vec<Vec<f64>>> {
         .collect()
 }
 
-/// The largest magnitude a model entry may have: the poles, responses and Gramians computed from a
-/// model square and sum its entries, and `1e308` in `A` would overflow them into nonsense (a pole
-/// at `z = 1` that does not exist). No physical model in SI units comes near it.
-pub const MAX_ENTRY_MAGNITUDE: f64 = 1e100;
-
-fn check_magnitude(x: f64, at: impl Fn() -> String) -> Result<f64> {
-    if x.abs() > MAX_ENTRY_MAGNITUDE {
-        return Err(Error::ModelFile(format!(
-            "{} is {x:e}, beyond the ±{MAX_ENTRY_MAGNITUDE:e} a model entry may have (the poles and \
-             responses computed from it would overflow)",
-            at()
-        )));
-    }
-    Ok(x)
-}
-
-/// A JSON value as an error quotes it (at most [`crate::input::QUOTE_MAX_CHARS`] characters).
-fn excerpt(v: &Value) -> String {
-    crate::input::quote(&v.to_string())
-}
-
 fn to_mat(key: &str, rows: &[Vec<f64>], nrows: usize, ncols: usize, why: &str) -> Result<Mat<f64>> {
     // An empty dimension may be written `[]` or as rows of empty arrays.
     if nrows == 0 || ncols == 0 {
@@ -510,66 +482,6 @@ fn to_mat(key: &str, rows: &[Vec<f64>], nrows: usize, ncols: usize, why: &str) -
         )));
     }
     Ok(Mat::from_fn(nrows, ncols, |i, j| rows[i][j]))
-}
-
-fn number_array(v: &Value, key: &str) -> Result<Vec<f64>> {
-    let Value::Array(items) = v else {
-        return Err(Error::ModelFile(format!(
-            "key `{key}`: expected an array of numbers, got {}",
-            excerpt(v)
-        )));
-    };
-    items
-        .iter()
-        .enumerate()
-        .map(|(i, e)| {
-            let at = || format!("key `{key}`: entry {}", i + 1);
-            let x = e.as_f64().filter(|x| x.is_finite()).ok_or_else(|| {
-                Error::ModelFile(format!("{} is not a finite number: {}", at(), excerpt(e)))
-            })?;
-            check_magnitude(x, at)
-        })
-        .collect()
-}
-
-/// The `offsets` object: `u0` (m entries) and `y0` (p entries), with `u_slope` and `y_slope` both
-/// or neither.
-fn offsets(o: &Map<String, Value>, m: usize, p: usize) -> Result<Offsets> {
-    const KEYS: &[&str] = &["u0", "y0", "u_slope", "y_slope"];
-    if let Some(k) = o.keys().find(|k| !KEYS.contains(&k.as_str())) {
-        return Err(Error::ModelFile(format!(
-            "key `offsets.{}`: unknown (known: {})",
-            crate::input::quote(k),
-            KEYS.join(", ")
-        )));
-    }
-    let vector = |key: &str, len: usize, per: &str| -> Result<Option<Vec<f64>>> {
-        let full = format!("offsets.{key}");
-        match o.get(key) {
-            None | Some(Value::Null) => Ok(None),
-            Some(v) => {
-                let x = number_array(v, &full)?;
-                if x.len() != len {
-                    return Err(Error::ModelFile(format!(
-                        "key `{full}`: expected {len} entries (one per {per}), got {}",
-                        x.len()
-                    )));
-                }
-                Ok(Some(x))
-            }
-        }
-    };
-    let missing = |key: &str| Error::ModelFile(format!("key `offsets`: missing `{key}`"));
-    let u0 = vector("u0", m, "input")?.ok_or_else(|| missing("u0"))?;
-    let y0 = vector("y0", p, "output")?.ok_or_else(|| missing("y0"))?;
-    let u_slope = vector("u_slope", m, "input")?;
-    let y_slope = vector("y_slope", p, "output")?;
-    if u_slope.is_some() != y_slope.is_some() {
-        return Err(Error::ModelFile(
-            "key `offsets`: give both `u_slope` and `y_slope` (a linear trend) or neither".into(),
-        ));
-    }
-    Ok(Offsets { u0, y0, u_slope, y_slope })
 }
 
 fn names(obj: &Map<String, Value>, key: &str, count: usize, prefix: &str) -> Result<Vec<String>> {

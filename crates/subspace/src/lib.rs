@@ -6,11 +6,13 @@
 //! models identified from them ([`frequency`]); the covariance of an identified model's parameters
 //! ([`uncertainty`]).
 
+#![warn(missing_docs)]
 #![forbid(unsafe_code)]
 
 pub mod data;
 pub mod frequency;
 pub mod identify;
+pub mod provenance;
 pub mod refine;
 pub mod spectrum;
 pub mod uncertainty;

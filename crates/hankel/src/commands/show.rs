@@ -78,9 +78,7 @@ pub fn run(args: &Args) -> CliResult<()> {
             "covariance": model.covariance.as_ref().map(|c| json!({
                 "method": c.method, "samples": c.samples, "rank": c.rank(),
             })),
-            "offsets": model.offsets.as_ref().map(|o| json!({
-                "u0": o.u0, "y0": o.y0, "u_slope": o.u_slope, "y_slope": o.y_slope,
-            })),
+            "offsets": model.offsets.as_ref().map(lti::Offsets::to_json),
         }));
         return Ok(());
     }

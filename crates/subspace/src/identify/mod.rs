@@ -18,24 +18,43 @@
 //! # Step 1: compress the data (the R factor)
 //!
 //! All that is needed of the `2(m+l)s × J` data matrix `H = [U_f; U_p; Y_p; Y_f]` (`s = p = f`) is
-//! its triangular factor `H = L Qᵀ` (`L = Rᵀ`, `2(m+l)s` square): see [`hankel`]. It is obtained in
-//! one pass over the data from the Gram matrix `HHᵀ = LLᵀ` (Cholesky), or by a QR factorisation
-//! of `Hᵀ` when that is ill-conditioned. `L` is block lower triangular:
+//! its triangular factor `H = L Qᵀ` (`L = Rᵀ`, `2(m+l)s` square, `Q` orthonormal): every product
+//! of the data matrices the later steps need is a product of blocks of `L`, because `QᵀQ = I`. It
+//! is obtained from the Gram matrix `HHᵀ = LLᵀ` (Cholesky), or by a QR factorisation of `Hᵀ` when
+//! that is ill-conditioned (`cond(HHᵀ) > 1e14`). `L` is block lower triangular:
 //!
 //! ```text
 //!   U_f = L11 Q1ᵀ,   W_p = L21 Q1ᵀ + L22 Q2ᵀ,   Y_f = L31 Q1ᵀ + L32 Q2ᵀ + L33 Q3ᵀ.
 //! ```
+//!
+//! The Gram matrix needs no Hankel matrix ([`CorrelationAccumulator`]): with `w_t = [u_t; y_t]` and
+//! the window `W = p + f`, its `(m+l) × (m+l)` blocks `G(t1, t2) = Σ_k w_{k+t1} w_{k+t2}ᵀ` depend
+//! only on the lag `t2 − t1` but for the record's ends, so `W` lagged sums updated once a sample
+//! (`W (m+l)²` multiply-adds) and the first and last `W − 1` samples give it exactly, in one pass
+//! over data that may be streamed. Each experiment adds its own columns.
 //!
 //! # Step 2: project out the future inputs, weight, and take the SVD
 //!
 //! `H_f U_f` is removed by projecting onto the orthogonal complement of the row space of `U_f`
 //! (`Π_{U_f⊥}`); the noise is removed by keeping only what the past `W_p` explains (the past is
 //! uncorrelated with future noise). What remains is `Γ_f` times a state sequence: the oblique
-//! projection `O = Y_f /_{U_f} W_p = Γ_f X̂_f`. The methods differ in the weights of `W1 O W2`
-//! (see [`weights`]): MOESP decomposes `L32` (SLICOT's choice, whose singular values this module
+//! projection `O = Y_f /_{U_f} W_p = Γ_f X̂_f`. The methods differ in the weights of `W1 O W2`:
+//! MOESP decomposes `L32` (SLICOT's choice, whose singular values this module
 //! reproduces), N4SID `O` itself, CVA the canonical correlations `(Y_f Π⊥ Y_fᵀ)^{−1/2} L32`.
 //! PI-MOESP keeps only the past *inputs* as instruments (the `U_p` columns of `L32`): coloured
 //! output noise, which the past outputs carry, then adds no states.
+//!
+//! Why `L32`: `Q1ᵀ` spans the future inputs' rows, so projecting them out (`Π_{U_f⊥}`) deletes
+//! every `Q1ᵀ` term; of what remains of `Y_f`, `L32 Q2ᵀ` is the part the past explains and
+//! `L33 Q3ᵀ` the rest. `O = L32 L22⁺ W_p`, and since `Q` is orthonormal a matrix times `Qᵀ` has the
+//! singular values of the matrix. So each method decomposes a small block of `L`:
+//!
+//! | method | `W1` | `W2` | matrix decomposed |
+//! |---|---|---|---|
+//! | MOESP (SLICOT METH='M') | `I` | `Π_{U_f⊥}` | `L32` (`l f × (m+l) p`) |
+//! | PI-MOESP | `I` | `Π_{U_f⊥}`, instruments `U_p` only | the first `m p` columns of `L32` |
+//! | N4SID | `I` | `I` | `[L32 L22⁺ L21, L32 L22⁺ L22]` |
+//! | CVA | `(Y_f Π_{U_f⊥} Y_fᵀ)^{−1/2}` | `Π_{U_f⊥}` | `W1 L32`, with `W1⁻² = L32 L32ᵀ + L33 L33ᵀ` |
 //!
 //! # Step 3: the order
 //!
@@ -62,6 +81,14 @@
 //! `x0` minimise the simulation error `Σ_k ‖y_k − C A^k x0 − Σ_{j<k} C A^{k−1−j} B u_j − D u_k‖²`.
 //! Otherwise each `x0` is fitted afterwards by least squares on `y_k − ŷ_k(0) = C A^k x0`.
 //!
+//! # Reading the code
+//!
+//! Step 1 is `hankel.rs` (the accumulator, then the `R` factor by Cholesky or QR), step 2
+//! `weights.rs`, step 3 [`order`], steps 4 and 5 `system.rs`, each with its derivation in its
+//! module documentation. `steps.rs` runs steps 2–5 on one `R` factor, a function a step, and
+//! [`Identification::run`] around them detrends, chooses the horizons, and (when asked) the
+//! weighting and the order by held-out data.
+//!
 //! # Use
 //!
 //! ```no_run
@@ -78,28 +105,33 @@
 //! # Ok(()) }
 //! ```
 
-pub mod hankel;
+pub(crate) mod hankel;
 mod linalg;
 pub mod order;
+mod steps;
 mod stream;
-pub mod system;
-pub mod weights;
+pub(crate) mod system;
+pub(crate) mod weights;
 
 #[cfg(test)]
 mod tests;
 
 use crate::data::{Detrend, Experiment, Trend, detrend};
 use faer::Mat;
-pub use hankel::{CorrelationAccumulator, ExperimentSummary, RFactor, RFactorPath};
+use hankel::RFactor;
+pub use hankel::{CorrelationAccumulator, ExperimentSummary, RFactorPath};
 use lti::{Model, NoiseCovariance, Offsets, StateSpace};
 pub use order::OrderCandidate;
 use std::fmt;
+use steps::Dims;
 pub use stream::{ReadPath, StreamError, Streamed, X0_MAX_SAMPLES};
 use system::BdProblem;
 use thiserror::Error;
 use weights::Blocks;
 
 /// What can go wrong in identification. Each message says what the data or settings cannot support.
+// The variants' fields are what their `#[error]` messages name; a doc line each would repeat them.
+#[allow(missing_docs)]
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum IdentifyError {
     /// An experiment shorter than the horizon allows.
@@ -261,7 +293,20 @@ pub fn check_outputs_not_zero(names: &[String], peaks: &[f64], how: Detrend) -> 
     }
 }
 
-/// The weighting of the projection (see [`weights`]).
+/// [`check_outputs_not_zero`] of experiments in memory (already detrended by `how`).
+pub fn check_experiment_outputs_not_zero(
+    names: &[String],
+    experiments: &[Experiment],
+    how: Detrend,
+) -> Result<(), IdentifyError> {
+    let outputs = experiments.first().map_or(0, Experiment::n_outputs);
+    let peaks: Vec<f64> = (0..outputs)
+        .map(|j| experiments.iter().flat_map(|e| e.y.col_as_slice(j)).fold(0.0f64, |a, x| a.max(x.abs())))
+        .collect();
+    check_outputs_not_zero(names, &peaks, how)
+}
+
+/// The weighting of the projection (step 2 of the [module docs](crate::identify)).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Method {
     /// MOESP with past inputs and outputs as instruments (SLICOT METH='M').
@@ -293,10 +338,16 @@ pub enum Order {
     Fixed(usize),
     /// By held-out validation when the data are at hand (see [`order`]), else the largest
     /// logarithmic gap among orders whose model is stable; at most `max` (default `l(f−1)`).
-    Auto { max: Option<usize> },
+    Auto {
+        /// The largest order considered.
+        max: Option<usize>,
+    },
     /// The largest logarithmic gap of the singular values (SLICOT's rule for `TOL < 0`), among
     /// orders whose model is stable; at most `max` (default `l(f−1)`).
-    LargestGap { max: Option<usize> },
+    LargestGap {
+        /// The largest order considered.
+        max: Option<usize>,
+    },
 }
 
 /// How `B` and `D` are estimated once `A` and `C` are known.
@@ -310,7 +361,7 @@ pub enum BdMethod {
     SimulationError,
     /// B, D by SLICOT IB01BD METH='C' / IB01PD's N4SID least squares: the states in an orthonormal
     /// basis of `Γ`, the `N_i` blocks built from the estimated `Γ` itself, and `Q, Ry, S` from the
-    /// residual of the unconstrained regression (see [`system::b_d_n4sid`]). No pass over the data;
+    /// residual of the unconstrained regression. No pass over the data;
     /// `x0` is fitted afterwards.
     N4sid,
 }
@@ -494,34 +545,58 @@ impl Identified {
     }
 }
 
-/// The teaching trace of one identification; `Display` prints it step by step.
+/// The teaching trace of one identification; `Display` prints it step by step (the step numbers
+/// of the fields' docs are the printed ones).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Explanation {
+    /// The weighting that ran.
     pub method: Method,
     /// Why that weighting, when it was chosen from the data.
     pub method_reason: Option<String>,
+    /// Number of inputs `m`.
     pub inputs: usize,
+    /// Number of outputs `l`.
     pub outputs: usize,
+    /// Past horizon `p`: block rows of `U_p` and `Y_p`.
     pub past: usize,
+    /// Future horizon `f`: block rows of `U_f` and `Y_f` (and of `Γ_f`).
     pub future: usize,
+    /// Each experiment's name, samples `N` and Hankel columns `J = N − p − f + 1`.
     pub experiments: Vec<ExperimentSummary>,
+    /// Hankel columns of all experiments together.
     pub columns: usize,
+    /// Which factorisation produced the `R` factor (step 2).
     pub path: RFactorPath,
+    /// Smallest over largest diagonal entry of the Cholesky factor (below 1e-7 the QR path ran).
     pub cholesky_diagonal_ratio: f64,
+    /// Condition number of the input block `[U_f; U_p]` of `L`: persistence of excitation.
     pub input_condition: f64,
+    /// The weighted matrix that was decomposed, in words (step 3).
     pub weighting: String,
+    /// Rows × columns of that matrix.
     pub svd_matrix: (usize, usize),
+    /// All its singular values, largest first.
     pub singular_values: Vec<f64>,
+    /// The order `n` used.
     pub order: usize,
+    /// Why that order (step 4).
     pub order_reason: String,
     /// The candidates of an automatic order chosen by held-out validation (empty otherwise).
     pub order_candidates: Vec<OrderCandidate>,
+    /// Condition number of `Γ_↑` in the shift equation `Γ_↑ A = Γ_↓` (step 5).
     pub ac_condition: f64,
+    /// Whether an unstable `A` was replaced by a stable one.
     pub stable_enforced: bool,
+    /// How `B, D` were estimated (step 6): simulation error when reflected poles called for it.
     pub bd_method: BdMethod,
+    /// Condition number of the `B, D` least-squares problem.
     pub bd_condition: f64,
+    /// Condition number of each experiment's `x0` least squares (empty when none was fitted
+    /// separately).
     pub x0_conditions: Vec<f64>,
+    /// The noise covariances and Kalman gain, in words (step 8).
     pub kalman: String,
+    /// Things the user should know, as in [`Identified::warnings`].
     pub warnings: Vec<Warning>,
 }
 
@@ -790,6 +865,7 @@ impl Identification {
                 });
             }
         }
+        let dims = Dims { m, l, past, future };
         if let Order::Auto { max } = self.order {
             match self.validated_order(experiments, dt, max, past, future) {
                 Ok(choice) => {
@@ -798,33 +874,31 @@ impl Identification {
                         horizons: Some((past, future)),
                         ..self.clone()
                     };
-                    let mut id = fixed.identify_all(experiments, m, l, past, future, dt)?;
+                    let mut id = fixed.identify_all(experiments, dims, dt)?;
                     id.order_reason = choice.reason.clone();
                     id.explanation.order_reason = choice.reason;
                     id.explanation.order_candidates = choice.candidates;
                     return Ok(id);
                 }
                 Err(why) => {
-                    let mut id = self.identify_all(experiments, m, l, past, future, dt)?;
+                    let mut id = self.identify_all(experiments, dims, dt)?;
                     id.explanation.order_reason = format!("{} ({why})", id.explanation.order_reason);
                     id.order_reason = id.explanation.order_reason.clone();
                     return Ok(id);
                 }
             }
         }
-        self.identify_all(experiments, m, l, past, future, dt)
+        self.identify_all(experiments, dims, dt)
     }
 
     /// One R factor of all the experiments, then [`Self::finish`].
     fn identify_all(
         &self,
         experiments: &[Experiment],
-        m: usize,
-        l: usize,
-        past: usize,
-        future: usize,
+        dims: Dims,
         dt: f64,
     ) -> Result<Identified, IdentifyError> {
+        let Dims { m, l, past, future } = dims;
         let mut acc = CorrelationAccumulator::new(m, l, past, future)?;
         for e in experiments {
             acc.push_experiment(e)?;
@@ -833,7 +907,7 @@ impl Identification {
             Ok(rf) => rf,
             Err((_, ratio)) => RFactor::from_qr(experiments, m, l, past, future, ratio)?,
         };
-        self.finish(&rf, acc.experiments().to_vec(), m, l, past, future, dt, Some(experiments))
+        self.finish(&rf, acc.experiments().to_vec(), dims, dt, Some(experiments))
     }
 
     /// The automatic order by held-out validation (see [`order`]): identified on the first two
@@ -988,6 +1062,18 @@ impl Identification {
         }
     }
 
+    /// The singular values of the weighted projection (step 3) of a finished accumulator, the
+    /// order's evidence, without identifying a model: for reading the order off (a scree plot)
+    /// before choosing it. The weighting is the one set ([`IdentificationBuilder::auto_method`]
+    /// chooses only when identifying, so MOESP here). Needs a usable Cholesky factor, as
+    /// [`Self::run_accumulated`].
+    pub fn singular_values(&self, acc: &CorrelationAccumulator) -> Result<Vec<f64>, IdentifyError> {
+        let (m, l, past, future) = acc.dims();
+        let rf = RFactor::from_accumulator(acc).map_err(|(e, _)| e)?;
+        let projection = weights::weighted_projection(&rf, Blocks::new(m, l, past, future), self.method)?;
+        Ok(projection.singular_values)
+    }
+
     /// Identifies from a finished accumulator (a streamed record). Needs a usable Cholesky factor
     /// (the QR fallback needs the data); no `x0` is estimated and [`BdMethod::SimulationError`] is
     /// not available.
@@ -1015,255 +1101,7 @@ impl Identification {
             });
         }
         let rf = RFactor::from_accumulator(acc).map_err(|(e, _)| e)?;
-        self.finish(&rf, acc.experiments().to_vec(), m, l, past, future, dt, None)
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    fn finish(
-        &self,
-        rf: &RFactor,
-        summaries: Vec<ExperimentSummary>,
-        m: usize,
-        l: usize,
-        past: usize,
-        future: usize,
-        dt: f64,
-        data: Option<&[Experiment]>,
-    ) -> Result<Identified, IdentifyError> {
-        let blocks = Blocks::new(m, l, past, future);
-        let total_samples: usize = summaries.iter().map(|e| e.samples).sum();
-        let mut warnings = Vec::new();
-
-        // Persistence of excitation: the input rows [U_f; U_p] of L.
-        let nu = blocks.mf + blocks.mp;
-        let input_sv = linalg::singular_values(rf.lower.as_ref().submatrix(0, 0, nu, nu), "the input block")?;
-        let smax = input_sv.first().copied().unwrap_or(0.0);
-        let rank = input_sv.iter().filter(|&&s| s > 1e-10 * smax).count();
-        let input_condition = match input_sv.last() {
-            Some(&s) if s > 0.0 => smax / s,
-            _ => f64::INFINITY,
-        };
-        if rank < nu {
-            // A window of 2s' samples is supported when the input is persistently exciting of
-            // order 2s', i.e. when 2s'·m ≤ rank; a shorter horizon helps only if such an s' ≥ 1 exists.
-            let supported_horizon = (rank / m.max(1)) / 2;
-            let advice = if supported_horizon >= 1 {
-                format!(
-                    "Use a richer input or a shorter horizon (at most {supported_horizon} block rows here)."
-                )
-            } else {
-                "No horizon helps: the input carries (almost) no excitation (e.g. it is constant); use a richer input."
-                    .to_string()
-            };
-            return Err(IdentifyError::NotPersistentlyExciting(format!(
-                "the input block [U_f; U_p] of the R factor ({nu}×{nu}, {m} input(s) over a window of {} samples) \
-                 has numerical rank {rank} (condition {input_condition:.2e}); the input must be persistently exciting \
-                 of order {} (e.g. not constant, not a single sinusoid). {advice}",
-                past + future,
-                past + future,
-            )));
-        }
-
-        let proj = weights::weighted_projection(rf, blocks, self.method)?;
-        let sv = proj.singular_values.clone();
-        let max_shift = l * (future - 1);
-        let n_limit = max_shift.min(sv.len());
-        let (n, order_reason) = match self.order {
-            Order::Fixed(n) => {
-                if n == 0 {
-                    return Err(IdentifyError::InvalidOrder("order 0 has no dynamics to identify".into()));
-                }
-                if n > n_limit {
-                    return Err(IdentifyError::InvalidOrder(format!(
-                        "order {n} is more than the future horizon f = {future} allows with {l} output(s): \
-                         the shift invariance needs n ≤ l(f−1) = {max_shift} (and n ≤ {} singular values); \
-                         use a horizon of at least {}",
-                        sv.len(),
-                        n.div_ceil(l) + 1
-                    )));
-                }
-                (n, "fixed by the user".to_string())
-            }
-            Order::Auto { max } | Order::LargestGap { max } => {
-                let cap = max.unwrap_or(n_limit).min(n_limit);
-                if let Some(mx) = max
-                    && mx > n_limit
-                {
-                    warnings.push(Warning::MaxOrderReduced { asked: mx, allowed: n_limit, future });
-                }
-                let (gap_order, gap_reason) = order::largest_log_gap(&sv, cap).ok_or_else(|| {
-                    IdentifyError::InvalidOrder(format!(
-                        "no order can be chosen: {} singular value(s) and at most {cap} state(s) allowed",
-                        sv.len()
-                    ))
-                })?;
-                // The largest gap whose model is stable: an unstable model of the largest gap is
-                // noise states, not the system (the gaps are tried from the largest down).
-                let is_stable = |n: usize| -> bool {
-                    system::a_c_from_observability(proj.observability(n).as_ref(), l, false)
-                        .and_then(|ac| system::eigenvalues(&ac.a))
-                        .is_ok_and(|poles| poles.iter().all(|z| z.norm() < 1.0))
-                };
-                let mut unstable = Vec::new();
-                let mut chosen = None;
-                for (n, _) in order::orders_by_gap(&sv, cap) {
-                    if is_stable(n) {
-                        chosen = Some(n);
-                        break;
-                    }
-                    unstable.push(n.to_string());
-                }
-                match chosen {
-                    Some(n) if n == gap_order => (gap_order, gap_reason),
-                    Some(n) => {
-                        let (_, reason) = order::log_gap_at(&sv, n);
-                        (
-                            n,
-                            format!(
-                                "{reason}; the larger drops at order(s) {} give unstable models",
-                                unstable.join(", ")
-                            ),
-                        )
-                    }
-                    None => {
-                        warnings.push(Warning::EveryOrderUnstable { max: cap });
-                        (gap_order, gap_reason)
-                    }
-                }
-            }
-        };
-        if sv[n - 1] <= 1e-12 * sv[0] {
-            warnings.push(Warning::OrderAtRoundingLevel { order: n, sigma_n: sv[n - 1], sigma_1: sv[0] });
-        }
-
-        let gamma = proj.observability(n);
-        let mut ac = system::a_c_from_observability(gamma.as_ref(), l, false)?;
-        let mut stable_enforced = false;
-        // With the data at hand, an unstable A is mended by reflecting only its unstable poles and
-        // re-estimating B, D and x0 for it by simulation-error least squares; from a stream (or
-        // when the reflection is ill-conditioned) by Maciejowski's stable shift equation.
-        let mut reflected = false;
-        let poles = system::eigenvalues(&ac.a)?;
-        let mend = self.stable && poles.iter().any(|z| z.norm() >= 1.0);
-        let reflection = match (mend, data) {
-            (true, Some(_)) => system::reflect_unstable_poles(&ac.a)?,
-            _ => None,
-        };
-        if let Some(a_reflected) = reflection {
-            let moved = moved_poles(&poles, &system::eigenvalues(&a_reflected)?);
-            warnings.push(Warning::UnstablePolesReflected { moved });
-            ac.a = a_reflected;
-            stable_enforced = true;
-            reflected = true;
-        } else if mend {
-            let st = system::a_c_from_observability(gamma.as_ref(), l, true)?;
-            let moved = moved_poles(&poles, &system::eigenvalues(&st.a)?);
-            warnings.push(Warning::UnstablePolesShifted { moved });
-            ac = st;
-            stable_enforced = true;
-        }
-        let (a, c) = (ac.a.clone(), ac.c.clone());
-
-        // B, D and the residual covariances from the R factor: the structured least squares on
-        // the given basis (States, also the covariances for SimulationError) or IB01PD's N4SID
-        // branch (N4sid), which also gives its own covariances.
-        let states = self.b_d(&BdProblem {
-            rf,
-            blocks,
-            gamma: gamma.as_ref(),
-            a: &a,
-            c: &c,
-            m,
-            feedthrough: self.feedthrough,
-            samples: total_samples,
-        })?;
-        let bd_method = if reflected { BdMethod::SimulationError } else { self.bd_method };
-        let (b, d, x0, x0_conditions, bd_condition) = match (bd_method, data) {
-            (BdMethod::SimulationError, Some(exps)) => {
-                let fit = system::simulation_least_squares(exps, &a, &c, m, self.feedthrough)?;
-                (fit.b, fit.d, fit.x0, Vec::new(), fit.condition)
-            }
-            (_, Some(exps)) if self.initial_state => {
-                let (x0, conds) = system::initial_states(exps, &a, &states.b, &c, &states.d)?;
-                (states.b.clone(), states.d.clone(), x0, conds, states.condition)
-            }
-            (_, _) => (states.b.clone(), states.d.clone(), Vec::new(), Vec::new(), states.condition),
-        };
-
-        // Noise covariances from the residuals of the state equations.
-        let cov = system::nearest_semidefinite(&states.covariance)?;
-        let q = linalg::block(cov.as_ref(), 0, 0, n, n);
-        let s = linalg::block(cov.as_ref(), 0, n, n, l);
-        let r = linalg::block(cov.as_ref(), n, n, l, l);
-        let (kalman_gain, kalman) = match lti::riccati::kalman_gain(&a, &c, &q, &r, &s) {
-            Ok(kf) => {
-                let text = format!(
-                    "covariances Q ({n}×{n}), R ({l}×{l}), S ({n}×{l}) = ρρᵀ/N from the residuals ρ of the state equations; \
-                     the Kalman gain K ({n}×{l}) from the discrete Riccati equation, innovation covariance trace {:.4e}.",
-                    (0..l).map(|i| kf.innovation_covariance[(i, i)]).sum::<f64>()
-                );
-                (Some(kf.gain), text)
-            }
-            Err(e) => {
-                warnings.push(Warning::NoKalmanGain { reason: e.to_string() });
-                (
-                    None,
-                    format!(
-                        "covariances Q, R, S = ρρᵀ/N from the residuals of the state equations; the Riccati equation \
-                         for the Kalman gain failed: {e}"
-                    ),
-                )
-            }
-        };
-        let noise_covariance = Some(NoiseCovariance { q, r, s });
-
-        let system =
-            StateSpace::discrete(a, b, c, d, dt).map_err(|e| IdentifyError::Numerical(e.to_string()))?;
-        let columns = rf.columns;
-        let explanation = Explanation {
-            method: self.method,
-            method_reason: None,
-            inputs: m,
-            outputs: l,
-            past,
-            future,
-            experiments: summaries,
-            columns,
-            path: rf.path,
-            cholesky_diagonal_ratio: rf.cholesky_diagonal_ratio,
-            input_condition,
-            weighting: proj.description.clone(),
-            svd_matrix: proj.matrix_size,
-            singular_values: sv.clone(),
-            order: n,
-            order_reason: order_reason.clone(),
-            order_candidates: Vec::new(),
-            ac_condition: ac.condition,
-            stable_enforced,
-            bd_method: match (bd_method, data) {
-                (BdMethod::SimulationError, None) => BdMethod::States,
-                (bd, _) => bd,
-            },
-            bd_condition,
-            x0_conditions,
-            kalman,
-            warnings: warnings.clone(),
-        };
-        Ok(Identified {
-            system,
-            kalman_gain,
-            noise_covariance,
-            x0,
-            singular_values: sv,
-            order: n,
-            order_reason,
-            path: rf.path,
-            warnings,
-            method: self.method,
-            method_reason: None,
-            explanation,
-            offsets: None,
-        })
+        self.finish(&rf, acc.experiments().to_vec(), Dims { m, l, past, future }, dt, None)
     }
 }
 
@@ -1275,21 +1113,6 @@ fn check_dt(dt: f64) -> Result<(), IdentifyError> {
             "the sample time must be a positive number of seconds, got {dt}"
         )))
     }
-}
-
-/// The poles that moved from `before` to `after` (each matched to its nearest), as
-/// "z (|z| = r) → w (|z| = r')" joined by "; ".
-fn moved_poles(before: &[faer::c64], after: &[faer::c64]) -> String {
-    system::match_poles(before, after)
-        .into_iter()
-        .filter(|(z, w)| (z - w).norm() > 1e-9 * z.norm().max(1.0))
-        .map(|(z, w)| format!("{} (|z| = {:.4}) → {} (|z| = {:.4})", fmt_c(z), z.norm(), fmt_c(w), w.norm()))
-        .collect::<Vec<_>>()
-        .join("; ")
-}
-
-fn fmt_c(z: faer::c64) -> String {
-    if z.im.abs() < 1e-12 { format!("{:.4}", z.re) } else { format!("{:.4}{:+.4}j", z.re, z.im) }
 }
 
 /// The result of [`Identification::validated_order`].
