@@ -63,6 +63,7 @@ fn identify_frf_2000_lines_order_8() -> usize {
         order: FrfOrder::Fixed(8),
         horizon: Some(16),
         weight_by_variance: false,
+        feedthrough: true,
     };
     identify_frf(&LINES, &opts).unwrap().order
 }

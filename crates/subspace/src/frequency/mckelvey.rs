@@ -38,7 +38,9 @@
 //!    `U_s[p:] = U_s[:−p] Â` in least squares.
 //! 4. `B`, `D` enter `G` linearly once `A`, `C` are fixed: `min Σ_k ‖w_k (G_k − D − Ĉ(z_kI − Â)⁻¹B)‖²`
 //!    over real `B`, `D`, one real least-squares problem (real and imaginary parts stacked) per
-//!    input.
+//!    input. Without feedthrough ([`FrfOptions::feedthrough`] off) the model is strictly proper:
+//!    `D = 0` for a discrete model; for a continuous one `G_c(∞) = G_d(−1) = 0`, which fixes
+//!    `D = −Ĉ(−I − Â)⁻¹B` and leaves `B` to fit `G_k ≈ Ĉ((z_kI − Â)⁻¹ − (−I − Â)⁻¹)B`.
 //!
 //! Without noise the model is exact (the algorithm is consistent for any grid of `M` distinct
 //! lines with `2Mm ≥ q(m + p)`, `q > n`). With noise of known variance, `--weight variance` scales
@@ -97,6 +99,8 @@ pub struct FrfOptions {
     pub horizon: Option<usize>,
     /// Weight each line by `1/σ` from the FRF's variance.
     pub weight_by_variance: bool,
+    /// Estimate the feedthrough `D`; when off, `D = 0` and only `B` is fitted in step 4.
+    pub feedthrough: bool,
 }
 
 /// The default horizon when the order is chosen from the singular values.
@@ -120,7 +124,10 @@ pub struct FrfIdentified {
 }
 
 /// The points `z_k` on the unit circle and, for a continuous model, the map's `T`.
-fn unit_circle_points(frf: &Frf, domain: Domain) -> Result<(Vec<c64>, Option<f64>), FrequencyError> {
+pub(crate) fn unit_circle_points(
+    frf: &Frf,
+    domain: Domain,
+) -> Result<(Vec<c64>, Option<f64>), FrequencyError> {
     match domain {
         Domain::Discrete { dt } => {
             if !(dt.is_finite() && dt > 0.0) {
@@ -138,13 +145,7 @@ fn unit_circle_points(frf: &Frf, domain: Domain) -> Result<(Vec<c64>, Option<f64
             Ok((frf.freqs_hz.iter().map(|f| c64::from_polar(1.0, 2.0 * PI * f * dt)).collect(), None))
         }
         Domain::Continuous => {
-            let positive: Vec<f64> = frf.freqs_hz.iter().copied().filter(|f| *f > 0.0).collect();
-            let (lo, hi) = (positive.first().copied(), positive.last().copied());
-            let (Some(lo), Some(hi)) = (lo, hi) else {
-                return Err(FrequencyError::Data("a continuous model needs lines above 0 Hz".into()));
-            };
-            let centre = 2.0 * PI * (lo * hi).sqrt();
-            let t = 2.0 / centre;
+            let t = bilinear_period(frf)?;
             let points = frf
                 .freqs_hz
                 .iter()
@@ -158,8 +159,18 @@ fn unit_circle_points(frf: &Frf, domain: Domain) -> Result<(Vec<c64>, Option<f64
     }
 }
 
+/// The bilinear map's `T` (s) for an FRF: the geometric mean of its positive lines maps to
+/// `ω_d = π/2`, `T = 2/(2π √(f_lo f_hi))`.
+pub(crate) fn bilinear_period(frf: &Frf) -> Result<f64, FrequencyError> {
+    let positive: Vec<f64> = frf.freqs_hz.iter().copied().filter(|f| *f > 0.0).collect();
+    let (Some(lo), Some(hi)) = (positive.first().copied(), positive.last().copied()) else {
+        return Err(FrequencyError::Data("a continuous model needs lines above 0 Hz".into()));
+    };
+    Ok(2.0 / (2.0 * PI * (lo * hi).sqrt()))
+}
+
 /// Per line and channel, `1/σ` (or 1 without weighting), at `(k·p + out)·m + inp`.
-fn weights(frf: &Frf, by_variance: bool) -> Result<Vec<f64>, FrequencyError> {
+pub(crate) fn weights(frf: &Frf, by_variance: bool) -> Result<Vec<f64>, FrequencyError> {
     let len = frf.values().len();
     if !by_variance {
         return Ok(vec![1.0; len]);
@@ -192,7 +203,14 @@ pub fn identify_frf(frf: &Frf, opts: &FrfOptions) -> Result<FrfIdentified, Frequ
         .map(|k| (w[k * p * m..(k + 1) * p * m].iter().map(|v| v * v).sum::<f64>() / (p * m) as f64).sqrt())
         .collect();
     let all: Vec<usize> = (0..lines).collect();
-    let data = Lines { frf, z: &z, w: &w, line_weight: &line_weight };
+    let data = Lines {
+        frf,
+        z: &z,
+        w: &w,
+        line_weight: &line_weight,
+        feedthrough: opts.feedthrough,
+        continuous: bilinear_t.is_some(),
+    };
     if opts.horizon.is_some_and(|q| q < 2) {
         return Err(FrequencyError::Option("--horizon: expected at least 2 block rows".into()));
     }
@@ -233,7 +251,16 @@ pub fn identify_frf(frf: &Frf, opts: &FrfOptions) -> Result<FrfIdentified, Frequ
             StateSpace::discrete(a, b, c, d, dt)
         }
         Some(t) => StateSpace::discrete(a, b, c, d, t)
-            .and_then(|sd| sd.d2c(Discretization::Tustin { prewarp_hz: None })),
+            .and_then(|sd| sd.d2c(Discretization::Tustin { prewarp_hz: None }))
+            .and_then(|sc| {
+                if opts.feedthrough {
+                    Ok(sc)
+                } else {
+                    // G_c(∞) = G_d(−1) = 0 up to rounding: make it exact.
+                    let d = Mat::zeros(p, m);
+                    StateSpace::continuous(sc.a().clone(), sc.b().clone(), sc.c().clone(), d)
+                }
+            }),
     }
     .map_err(|e| FrequencyError::Numerical(format!("the identified model is not valid: {e}")))?;
     Ok(FrfIdentified { system, singular_values: sv, order: n, order_reason, horizon: q, bilinear_t })
@@ -255,7 +282,7 @@ fn a_c_from_basis(basis: &Mat<f64>, n: usize, q: usize, p: usize) -> (Mat<f64>, 
 }
 
 /// `C (zI − A)⁻¹` (`p × n`, row-major), `None` when `z` is a pole.
-fn resolvent_rows(a: &Mat<f64>, c: &Mat<f64>, z: c64) -> Option<Vec<c64>> {
+pub(crate) fn resolvent_rows(a: &Mat<f64>, c: &Mat<f64>, z: c64) -> Option<Vec<c64>> {
     let (n, p) = (a.nrows(), c.nrows());
     let c_rows: Vec<c64> = (0..p * n).map(|ij| c64::new(c[(ij / n, ij % n)], 0.0)).collect();
     let s: Vec<c64> = (0..n * n)
@@ -276,6 +303,10 @@ struct Lines<'a> {
     w: &'a [f64],
     /// Per line.
     line_weight: &'a [f64],
+    /// Whether `D` is estimated (else the model is strictly proper).
+    feedthrough: bool,
+    /// Whether the points are the bilinear image of a continuous model's `jω`.
+    continuous: bool,
 }
 
 impl Lines<'_> {
@@ -336,10 +367,29 @@ impl Lines<'_> {
                 ))
             })?);
         }
+        // Without feedthrough the model must vanish at infinity: `D = 0` for a discrete model, and
+        // for the discrete image of a continuous one `G_d(−1) = G_c(∞) = 0`, i.e.
+        // `D = −C(−I − A)⁻¹B`, so `G_d(z) = (C(zI − A)⁻¹ − C(−I − A)⁻¹) B`: the regressors are the
+        // resolvent rows less their value at the pin `z = −1`, and `D = −φ_pin B`.
+        let phi_pin: Vec<c64> = match (self.feedthrough, self.continuous) {
+            (false, true) => resolvent_rows(a, c, c64::new(-1.0, 0.0)).ok_or_else(|| {
+                FrequencyError::Numerical(
+                    "the model has a pole at z = −1 (s = ∞); it cannot be made strictly proper".into(),
+                )
+            })?,
+            _ => vec![c64::new(0.0, 0.0); p * n],
+        };
+        for (at, _) in keep.iter().enumerate() {
+            for (v, pin) in phi[at * p * n..(at + 1) * p * n].iter_mut().zip(&phi_pin) {
+                *v -= pin;
+            }
+        }
         let mut b = Mat::zeros(n, m);
         let mut d = Mat::zeros(p, m);
+        // The columns: B's n entries of this input, then (with feedthrough) D's p.
+        let unknowns = if self.feedthrough { n + p } else { n };
         for j in 0..m {
-            let mut design = Mat::<f64>::zeros(2 * keep.len() * p, n + p);
+            let mut design = Mat::<f64>::zeros(2 * keep.len() * p, unknowns);
             let mut rhs = Mat::<f64>::zeros(2 * keep.len() * p, 1);
             for (at, &k) in keep.iter().enumerate() {
                 for o in 0..p {
@@ -350,14 +400,16 @@ impl Lines<'_> {
                         design[(re, s)] = v.re;
                         design[(im, s)] = v.im;
                     }
-                    design[(re, n + o)] = wk;
+                    if self.feedthrough {
+                        design[(re, n + o)] = wk;
+                    }
                     let g = self.frf.value(k, o, j) * wk;
                     rhs[(re, 0)] = g.re;
                     rhs[(im, 0)] = g.im;
                 }
             }
             let x = design.as_ref().qr().solve_lstsq(rhs.as_ref());
-            if (0..n + p).any(|i| !x[(i, 0)].is_finite()) {
+            if (0..unknowns).any(|i| !x[(i, 0)].is_finite()) {
                 return Err(FrequencyError::Numerical(
                     "the least-squares problem for B and D is singular".into(),
                 ));
@@ -366,7 +418,11 @@ impl Lines<'_> {
                 b[(s, j)] = x[(s, 0)];
             }
             for o in 0..p {
-                d[(o, j)] = x[(n + o, 0)];
+                d[(o, j)] = if self.feedthrough {
+                    x[(n + o, 0)]
+                } else {
+                    -(0..n).map(|s| phi_pin[o * n + s] * x[(s, 0)]).sum::<c64>().re
+                };
             }
         }
         Ok((b, d))
@@ -544,7 +600,7 @@ mod tests {
             };
             let frf = frf_of(&drawn.system, &freqs);
             let opts = FrfOptions {
-                domain: Domain::Discrete { dt }, order: FrfOrder::Fixed(n), horizon: None, weight_by_variance: false,
+                domain: Domain::Discrete { dt }, order: FrfOrder::Fixed(n), horizon: None, weight_by_variance: false, feedthrough: true,
             };
             let id = identify_frf(&frf, &opts).unwrap();
             let poles = id.system.eigenvalues().unwrap();
@@ -582,6 +638,7 @@ mod tests {
             order: FrfOrder::Fixed(2),
             horizon: None,
             weight_by_variance: false,
+            feedthrough: true,
         };
         let id = identify_frf(&frf, &opts).unwrap();
         assert!(!id.system.is_discrete());
@@ -611,6 +668,7 @@ mod tests {
             order: FrfOrder::Fixed(1),
             horizon: Some(4),
             weight_by_variance: false,
+            feedthrough: true,
         };
         let id = identify_frf(&frf, &opts).unwrap();
         let found = id.system.eigenvalues().unwrap();
@@ -618,6 +676,33 @@ mod tests {
         assert!(id.system.d()[(0, 0)].abs() < 1e-12);
         let dc = id.system.dc_gain().unwrap()[(0, 0)];
         assert!((dc - 1.0 / a).abs() < 1e-12, "dc gain {dc}");
+    }
+
+    /// Without feedthrough the model is strictly proper, discrete (`D = 0`) and continuous (the
+    /// discrete image pinned to `G_d(−1) = 0`), and a strictly proper truth is still recovered.
+    #[test]
+    fn without_feedthrough_the_model_is_strictly_proper() {
+        let drawn = RandomStable::new(3, 2, 2).seed(5).radius(0.4, 0.9).feedthrough(false).build().unwrap();
+        let dt = drawn.system.dt().unwrap();
+        let freqs = lti::freq::log_space(0.5 / dt * 1e-3, 0.5 / dt * 0.99, 150);
+        let continuous = drawn.system.d2c(Discretization::Zoh).unwrap();
+        for (truth, domain) in [(&drawn.system, Domain::Discrete { dt }), (&continuous, Domain::Continuous)] {
+            let frf = frf_of(truth, &freqs);
+            let opts = FrfOptions {
+                domain,
+                order: FrfOrder::Fixed(3),
+                horizon: None,
+                weight_by_variance: false,
+                feedthrough: false,
+            };
+            let id = identify_frf(&frf, &opts).unwrap();
+            assert!(id.system.d().col_iter().all(|c| c.iter().all(|v| *v == 0.0)), "{:?}", id.system.d());
+            for row in frf_fit_percent(&id.system, &frf).unwrap() {
+                for f in row {
+                    assert!(f > 100.0 - 1e-6, "{domain:?}: fit {f}");
+                }
+            }
+        }
     }
 
     #[test]
@@ -629,6 +714,7 @@ mod tests {
             order: FrfOrder::Fixed(4),
             horizon: None,
             weight_by_variance: false,
+            feedthrough: true,
         };
         let e = identify_frf(&frf, &opts).unwrap_err().to_string();
         assert!(e.contains("--horizon"), "{e}");

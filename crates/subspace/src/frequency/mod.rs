@@ -67,6 +67,7 @@
 pub mod file;
 pub mod mckelvey;
 pub mod periodic;
+pub mod refine;
 pub mod welch;
 
 pub use file::{read_frf, read_frf_str, write_frf};
