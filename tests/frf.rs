@@ -286,6 +286,44 @@ fn the_actuator_bench_by_multisine_frf_and_identify_frf() {
         found.iter().any(|f| (f - actuator).abs() < 0.005 * actuator),
         "no identified mode within 0.5 % of the actuator's {actuator} Hz: {found:?}"
     );
+
+    // Refined in the frequency domain, strictly proper (a ZOH-sampled plant has D = 0): the
+    // variance-weighted fit does not get worse, D stays zero, the model stays stable and near the
+    // linearisation, and the provenance records the refinement.
+    let order = id.system.order().to_string();
+    let out = ok(
+        s.path(),
+        &[
+            "identify",
+            "--frf",
+            "bench_frf.csv",
+            "--fs",
+            "20000",
+            "--order",
+            &order,
+            "--no-feedthrough",
+            "--refine",
+            "--json",
+            "--out",
+            "bench_refined.json",
+        ],
+    );
+    eprintln!("{out}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let (before, after) = (
+        v["refine"]["initial_fit_percent"].as_f64().unwrap(),
+        v["refine"]["final_fit_percent"].as_f64().unwrap(),
+    );
+    assert!(after >= before, "refined fit {after} below the start's {before}");
+    let refined = load(&s.file("bench_refined.json"));
+    assert_eq!(refined.provenance["feedthrough"], false);
+    assert_eq!(refined.provenance["refine"]["final_fit_percent"].as_f64(), Some(after));
+    assert!(refined.system.d()[(0, 0)] == 0.0 && refined.system.is_stable().unwrap());
+    let found = modes(refined.system.eigenvalues().unwrap(), refined.system.dt());
+    assert!(
+        found.iter().any(|f| (f - actuator).abs() < 0.005 * actuator),
+        "no refined mode within 0.5 % of the actuator's {actuator} Hz: {found:?}"
+    );
 }
 
 /// The peak frequencies (Hz) that `hankel bode --json` reports inside the model's band.

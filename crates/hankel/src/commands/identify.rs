@@ -8,10 +8,9 @@
 //! checked before the data are read and written only once identification has succeeded.
 
 use super::data_args::{DataArgs, data_err};
-use super::{fmt_e, provenance};
+use super::{fmt_e, provenance, write_model_and_singular_values};
 use crate::error::{CliError, CliResult};
-use crate::output::{check_output_paths, write_all_atomic};
-use crate::plot::singular_values::singular_values_svg;
+use crate::output::check_output_paths;
 use clap::{Args as ClapArgs, ValueEnum};
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -128,7 +127,8 @@ pub struct Args {
     /// How B and D are estimated.
     #[arg(long = "bd", value_enum, default_value = "states")]
     pub bd: BdArg,
-    /// Identify without feedthrough (D = 0).
+    /// Identify without feedthrough (D = 0; with --frf --continuous, the model vanishes at
+    /// infinite frequency).
     #[arg(long)]
     pub no_feedthrough: bool,
     /// Make an unstable A stable also when the data are streamed (the stable shift equation,
@@ -151,7 +151,9 @@ pub struct Args {
     pub label: Option<String>,
     /// Refine the subspace estimate by minimising the simulation (output) error with
     /// Levenberg–Marquardt over A, B, C, D and x0 (MATLAB's Focus 'simulation' followed by `oe`);
-    /// the Kalman gain of the subspace model no longer fits and is dropped.
+    /// the Kalman gain of the subspace model no longer fits and is dropped. With --frf: minimise
+    /// the weighted fit to the FRF (sum of w^2 |G - G_frf|^2, w = 1/sigma with --weight variance)
+    /// over A, B, C, D instead.
     #[arg(long)]
     pub refine: bool,
     /// Read the data in passes without holding them in memory (automatic for records over
@@ -404,24 +406,14 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         }),
     );
 
-    let svg = match &args.svd_svg {
-        Some(_) => Some(
-            singular_values_svg(
-                &format!("Singular values ({}, s = {}), order {}", id.method, horizons.1, id.order),
-                &id.singular_values,
-                Some(id.order),
-                (900, 550),
-            )
-            .map_err(CliError::job)?,
-        ),
-        None => None,
-    };
-    let text = model.to_json_string();
-    let mut files: Vec<(&Path, &[u8])> = vec![(&args.out, text.as_bytes())];
-    if let (Some(p), Some(svg)) = (&args.svd_svg, &svg) {
-        files.push((p, svg.as_bytes()));
-    }
-    write_all_atomic(&files)?;
+    write_model_and_singular_values(
+        &model,
+        &args.out,
+        args.svd_svg.as_deref(),
+        &format!("Singular values ({}, s = {}), order {}", id.method, horizons.1, id.order),
+        &id.singular_values,
+        id.order,
+    )?;
 
     let mut report = String::new();
     if args.explain {

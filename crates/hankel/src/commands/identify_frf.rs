@@ -1,18 +1,19 @@
 //! `hankel identify --frf FRF.csv --order N|auto [--horizon Q] [--fs HZ | --continuous]
-//! [--weight variance|none] --out MODEL.json`: a state-space model from an FRF file by
-//! frequency-domain subspace identification (`subspace::frequency::mckelvey`, McKelvey, Akçay &
-//! Ljung 1996).
+//! [--weight variance|none] [--no-feedthrough] [--refine] --out MODEL.json`: a state-space model
+//! from an FRF file by frequency-domain subspace identification (`subspace::frequency::mckelvey`,
+//! McKelvey, Akçay & Ljung 1996), optionally refined by Levenberg–Marquardt on the weighted fit
+//! (`subspace::frequency::refine`).
 //!
-//! Prints the singular values, the chosen order and the model's fit to the FRF per channel;
-//! `--explain` also teaches the steps. The model's provenance records the FRF file and its
-//! SHA-256. Nothing is written on any error.
+//! Prints the singular values, the chosen order, with `--refine` the weighted fit before and
+//! after, and the model's fit to the FRF per channel; `--explain` also teaches the steps. The
+//! model's provenance records the FRF file and its SHA-256, and the refinement. Nothing is
+//! written on any error.
 
 use super::frf::frequency_err;
 use super::identify::{Args, WeightArg};
-use super::{fmt_e, fmt_g, provenance, sha256_file};
+use super::{fmt_e, fmt_g, provenance, sha256_file, write_model_and_singular_values};
 use crate::error::{CliError, CliResult};
-use crate::output::{check_output_paths, print_report, write_all_atomic};
-use crate::plot::singular_values::singular_values_svg;
+use crate::output::{check_output_paths, print_report};
 use lti::Model;
 use serde_json::json;
 use std::fmt::Write as _;
@@ -20,9 +21,10 @@ use std::path::Path;
 use std::time::Instant;
 use subspace::frequency::mckelvey::{Domain, FrfOptions, FrfOrder, frf_fit_percent, identify_frf};
 use subspace::frequency::read_frf;
+use subspace::frequency::refine::{FrfRefineOptions, refine_frf};
 
 /// The flags of `identify` that only time data use, with whether each was given.
-fn time_data_flags(args: &Args) -> [(&'static str, bool); 7] {
+fn time_data_flags(args: &Args) -> [(&'static str, bool); 6] {
     [
         ("--input", !args.columns.input.is_empty()),
         ("--output", !args.columns.output.is_empty()),
@@ -30,19 +32,13 @@ fn time_data_flags(args: &Args) -> [(&'static str, bool); 7] {
         ("--range", args.columns.range.is_some()),
         ("--stream", args.stream),
         ("--stable", args.stable),
-        ("--refine", args.refine),
     ]
 }
 
 /// Runs `hankel identify --frf FRF.csv`.
 pub fn run(args: &Args, frf_path: &Path, argv: &[String]) -> CliResult<()> {
     if let Some((flag, _)) = time_data_flags(args).iter().find(|(_, given)| *given) {
-        let why = if *flag == "--refine" {
-            "the frequency-domain refinement is not implemented yet"
-        } else {
-            "it applies to time data"
-        };
-        return Err(CliError::input(format!("{flag} cannot be used with --frf: {why}")));
+        return Err(CliError::input(format!("{flag} cannot be used with --frf: it applies to time data")));
     }
     let mut outs: Vec<&Path> = vec![&args.out];
     if let Some(s) = &args.svd_svg {
@@ -85,14 +81,43 @@ pub fn run(args: &Args, frf_path: &Path, argv: &[String]) -> CliResult<()> {
     let frf = read_frf(frf_path).map_err(frequency_err)?;
     let sha256 = sha256_file(frf_path)?;
     let weight_by_variance = args.weight == WeightArg::Variance && frf.has_variance();
-    let opts = FrfOptions { domain, order, horizon: args.horizon, weight_by_variance };
+    let feedthrough = !args.no_feedthrough;
+    let opts = FrfOptions { domain, order, horizon: args.horizon, weight_by_variance, feedthrough };
     let t_id = Instant::now();
     let id = identify_frf(&frf, &opts).map_err(frequency_err)?;
     let identify_s = t_id.elapsed().as_secs_f64();
-    let fit = frf_fit_percent(&id.system, &frf).map_err(frequency_err)?;
-    let stable = id.system.is_stable().ok();
+    let t_refine = Instant::now();
+    let refined = if args.refine {
+        let options = FrfRefineOptions { weight_by_variance, feedthrough, ..FrfRefineOptions::default() };
+        Some(
+            refine_frf(&id.system, &frf, &options)
+                .map_err(|e| CliError::job(format!("frequency-domain refinement: {e}")))?,
+        )
+    } else {
+        None
+    };
+    let refine_s = t_refine.elapsed().as_secs_f64();
+    let system = refined.as_ref().map_or(&id.system, |r| &r.system);
+    let fit = frf_fit_percent(system, &frf).map_err(frequency_err)?;
+    let stable = system.is_stable().ok();
+    let refine_json = refined.as_ref().map(|r| {
+        json!({
+            "criterion": format!(
+                "weighted least squares in the frequency domain, sum over lines of w^2 |G - G_frf|^2, w = {}",
+                if weight_by_variance { "1/sigma from the FRF's variance" } else { "1" }
+            ),
+            "initial_cost": r.initial_cost,
+            "final_cost": r.final_cost,
+            "initial_fit_percent": r.initial_fit_percent(),
+            "final_fit_percent": r.final_fit_percent(),
+            "iterations": r.iterations,
+            "stop_reason": r.stop_reason,
+            "stabilised_start_poles": r.stabilised_start,
+            "stable": r.stable,
+        })
+    });
 
-    let mut model = Model::new(id.system.clone());
+    let mut model = Model::new(system.clone());
     model.inputs = frf.input_names.clone();
     model.outputs = frf.output_names.clone();
     model.label = args.label.clone();
@@ -105,7 +130,11 @@ pub fn run(args: &Args, frf_path: &Path, argv: &[String]) -> CliResult<()> {
         argv,
         json!({
             "operation": "identify",
-            "method": "frequency-domain subspace (McKelvey, Akcay & Ljung 1996)",
+            "method": if refined.is_some() {
+                "frequency-domain subspace (McKelvey, Akcay & Ljung 1996), refined by Levenberg-Marquardt on the FRF fit"
+            } else {
+                "frequency-domain subspace (McKelvey, Akcay & Ljung 1996)"
+            },
             "frf": {
                 "file": frf_path.display().to_string(),
                 "sha256": sha256,
@@ -119,31 +148,20 @@ pub fn run(args: &Args, frf_path: &Path, argv: &[String]) -> CliResult<()> {
             "order_selection": args.order.trim().to_ascii_lowercase(),
             "order_reason": id.order_reason,
             "weight": weight_name,
+            "feedthrough": feedthrough,
             "singular_values": id.singular_values,
+            "refine": refine_json,
             "fit_percent": fit,
         }),
     );
-    let svg = match &args.svd_svg {
-        Some(_) => Some(
-            singular_values_svg(
-                &format!(
-                    "Singular values (frequency-domain subspace, q = {}), order {}",
-                    id.horizon, id.order
-                ),
-                &id.singular_values,
-                Some(id.order),
-                (900, 550),
-            )
-            .map_err(CliError::job)?,
-        ),
-        None => None,
-    };
-    let text = model.to_json_string();
-    let mut files: Vec<(&Path, &[u8])> = vec![(&args.out, text.as_bytes())];
-    if let (Some(p), Some(svg)) = (&args.svd_svg, &svg) {
-        files.push((p, svg.as_bytes()));
-    }
-    write_all_atomic(&files)?;
+    write_model_and_singular_values(
+        &model,
+        &args.out,
+        args.svd_svg.as_deref(),
+        &format!("Singular values (frequency-domain subspace, q = {}), order {}", id.horizon, id.order),
+        &id.singular_values,
+        id.order,
+    )?;
 
     let mut report = String::new();
     let _ = writeln!(
@@ -201,6 +219,26 @@ pub fn run(args: &Args, frf_path: &Path, argv: &[String]) -> CliResult<()> {
             }
         );
     }
+    if let Some(r) = &refined {
+        if let Some(moved) = r.stabilised_start {
+            let _ = writeln!(
+                report,
+                "the subspace model was unstable: {moved} pole(s) reflected into the stability region before the refinement"
+            );
+        }
+        let _ = writeln!(
+            report,
+            "refined in the frequency domain: {}weighted fit {:.4} % -> {:.4} % (cost {} -> {}) in {} iteration(s), {:.3} s ({})",
+            if weight_by_variance { "variance-" } else { "" },
+            r.initial_fit_percent(),
+            r.final_fit_percent(),
+            fmt_e(r.initial_cost, 4),
+            fmt_e(r.final_cost, 4),
+            r.iterations,
+            refine_s,
+            r.stop_reason
+        );
+    }
     for (o, row) in fit.iter().enumerate() {
         for (i, f) in row.iter().enumerate() {
             let _ = writeln!(
@@ -225,9 +263,11 @@ pub fn run(args: &Args, frf_path: &Path, argv: &[String]) -> CliResult<()> {
                 "stable": stable,
                 "fit_percent": fit,
                 "weight": weight_name,
+                "feedthrough": feedthrough,
+                "refine": refine_json,
                 "domain": domain_json,
                 "out": args.out.display().to_string(),
-                "timing": {"identify_s": identify_s},
+                "timing": {"identify_s": identify_s, "refine_s": args.refine.then_some(refine_s)},
             })
         }),
     );

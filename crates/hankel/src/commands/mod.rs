@@ -167,6 +167,36 @@ pub fn fwmav_err(context: impl std::fmt::Display, e: fwmav::Error) -> CliError {
     }
 }
 
+/// Writes an identified model file and, when asked, its singular-value plot (titled `title`, the
+/// chosen `order` marked) together: both or neither (`write_all_atomic`).
+pub fn write_model_and_singular_values(
+    model: &Model,
+    out: &Path,
+    svd_svg: Option<&Path>,
+    title: &str,
+    singular_values: &[f64],
+    order: usize,
+) -> CliResult<()> {
+    let svg = match svd_svg {
+        Some(_) => Some(
+            crate::plot::singular_values::singular_values_svg(
+                title,
+                singular_values,
+                Some(order),
+                (900, 550),
+            )
+            .map_err(CliError::job)?,
+        ),
+        None => None,
+    };
+    let text = model.to_json_string();
+    let mut files: Vec<(&Path, &[u8])> = vec![(out, text.as_bytes())];
+    if let (Some(p), Some(svg)) = (svd_svg, &svg) {
+        files.push((p, svg.as_bytes()));
+    }
+    crate::output::write_all_atomic(&files)
+}
+
 /// A short description of the time domain: `continuous` or `discrete, dt = … s (fs = … Hz)`.
 pub fn describe_time(dt: Option<f64>) -> String {
     match dt {
