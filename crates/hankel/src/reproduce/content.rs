@@ -4,6 +4,7 @@
 use super::figures::{
     Figure, bode_curve, bode_figure, bode_figure_styled, curve, reference_style, xy_figure,
 };
+use super::frf_section::{self, FrfStudy};
 use super::report::{Block, Table, render};
 use super::study::{P_I_METHOD, Spread, error_percent};
 use super::{AmplitudePoint, Results, Settings, log_file};
@@ -11,7 +12,7 @@ use crate::commands::{fmt_g, provenance};
 use crate::error::{CliError, CliResult};
 use crate::output::finite_or_null;
 use crate::plot::PALETTE;
-use crate::plot::bode::BodeStyle;
+use crate::plot::bode::{BodeCurve, BodeStyle};
 use crate::plot::layout::LineStyle;
 use crate::plot::singular_values::singular_values_svg;
 use crate::plot::time_series::{Panel, time_series_svg};
@@ -220,6 +221,7 @@ pub fn summary(r: &Results) -> Value {
             "phase_at_100_hz_deg": r.bench.phase_100hz_deg,
             "resonance_hz": r.bench.resonance.map(|p| p.freq_hz),
         },
+        "frf_identification": frf_summary(r),
         "design": {
             "optimal_l3_um": d.l3_optimum.l3_m * 1e6,
             "optimal_l3_f_d_hz": d.l3_optimum.f_d_hz,
@@ -236,6 +238,113 @@ pub fn summary(r: &Results) -> Value {
             "not_misprints": errata_counts(&d.errata).0 - errata_counts(&d.errata).1,
         },
     })
+}
+
+/// One FRF study's numbers for `summary.json`.
+fn frf_study_json(f: &FrfStudy) -> Value {
+    json!({
+        "preset": f.settings.preset,
+        "excitation": "Schroeder multisine, 1 Hz lines",
+        "periods": frf_section::PERIODS,
+        "discarded_periods": 1,
+        "fs_hz": f.run.config.fs_hz,
+        "band_hz": [f.settings.band_hz.0, f.settings.band_hz.1],
+        "lines": f.estimate.frf.len(),
+        "noise_level_db": f.estimate.noise_level_db.as_ref().and_then(|v| v.first().copied()).map(finite_or_null),
+        "order": f.settings.order,
+        "subspace_weighted_fit_percent": finite_or_null(f.refined.initial_fit_percent()),
+        "refined_weighted_fit_percent": finite_or_null(f.refined.final_fit_percent()),
+        "refine_iterations": f.refined.iterations,
+        "refined_stable": f.refined.stable,
+        "peaks_hz": f.peaks_hz,
+    })
+}
+
+/// The `frf_identification` key of `summary.json`.
+fn frf_summary(r: &Results) -> Value {
+    let c = &r.frf_comparison;
+    let (truth, subspace, refined) = c.bench_resonance_hz;
+    let err = |x: Option<f64>| match (x, truth) {
+        (Some(x), Some(t)) => Some(error_percent(x, t)),
+        _ => None,
+    };
+    json!({
+        "actuator_bench": frf_study_json(&r.frf_bench),
+        "actuator_bench_resonance_hz": {
+            "exact_linearisation": truth,
+            "subspace": subspace,
+            "refined": refined,
+            "refined_error_percent": err(refined),
+        },
+        "p_i": frf_study_json(&r.frf_p_i),
+        "p_i_peaks": c.p_i_peaks.iter().map(|(t, f, e)| json!({
+            "time_domain_hz": t, "from_frf_hz": f, "error_percent": e })).collect::<Vec<_>>(),
+        "p_i_peak_tolerance_percent": frf_section::PEAK_TOLERANCE_PERCENT,
+        "p_i_peaks_agree": c.p_i_peaks_agree(),
+    })
+}
+
+/// The FRF figure: each measured FRF, its noise standard deviation per line, and the model
+/// identified from it.
+fn frf_figure(r: &Results) -> CliResult<Figure> {
+    let mut curves = Vec::new();
+    let mut styles = Vec::new();
+    for (i, (name, f)) in [("actuator bench", &r.frf_bench), ("hmf-2011", &r.frf_p_i)].into_iter().enumerate()
+    {
+        let mut measured = crate::commands::frf::frf_curves(&f.estimate.frf, &format!("{name}: FRF"));
+        let measured = measured.remove(0);
+        let sigma = BodeCurve {
+            label: format!("{name}: noise σ per line"),
+            freq_hz: measured.freq_hz.clone(),
+            mag_db: (0..f.estimate.frf.len())
+                .map(|k| 10.0 * f.estimate.frf.variance(k, 0, 0).unwrap_or(f64::NAN).log10())
+                .collect(),
+            phase_deg: vec![f64::NAN; measured.freq_hz.len()],
+            peaks_hz: Vec::new(),
+        };
+        let grid = lti::freq::log_space(f.settings.band_hz.0, f.settings.band_hz.1, 900);
+        let model = bode_curve(
+            &format!("{name}: model from the FRF (order {}, refined)", f.settings.order),
+            &f.refined.system,
+            &grid,
+            false,
+            f.peaks_hz.clone(),
+        )?;
+        let color = PALETTE[2 * i];
+        styles.push(BodeStyle { line: LineStyle::solid(PALETTE[2 * i + 1], 1), ..BodeStyle::nth(0) });
+        styles.push(BodeStyle { line: LineStyle::dashed(PALETTE[2 * i + 1], 1, 3, 3), ..BodeStyle::nth(0) });
+        styles.push(BodeStyle { line: LineStyle::solid(color, 2), ..BodeStyle::nth(0) });
+        curves.extend([measured, sigma, model]);
+    }
+    let c = &r.frf_comparison;
+    let peaks: Vec<String> = c
+        .p_i_peaks
+        .iter()
+        .map(|(t, f, e)| match (f, e) {
+            (Some(f), Some(e)) => format!("{t:.1} Hz by time data, {f:.1} Hz from the FRF ({e:+.2} %)"),
+            _ => format!("{t:.1} Hz by time data, none from the FRF"),
+        })
+        .collect();
+    bode_figure_styled(
+        "fig_frf_identification.svg",
+        "Models from measured FRFs",
+        format!(
+            "Each preset driven by its Schroeder multisine (1 Hz lines) for {} periods; the FRF by the periodic method (the first period dropped as the transient; the noise standard deviation of each line from the scatter over the other {}), a model identified from it by frequency-domain subspace identification (variance-weighted, D = 0) and refined by Levenberg–Marquardt on the variance-weighted fit. Actuator bench, order {}: weighted fit {:.2} % → {:.2} %, resonance {} Hz (exact linearisation {} Hz). P_I from the FRF, order {}: weighted fit {:.2} % → {:.2} %; peaks {}.",
+            frf_section::PERIODS,
+            frf_section::PERIODS - 1,
+            r.frf_bench.settings.order,
+            r.frf_bench.refined.initial_fit_percent(),
+            r.frf_bench.refined.final_fit_percent(),
+            c.bench_resonance_hz.2.map_or("—".into(), |f| format!("{f:.1}")),
+            c.bench_resonance_hz.0.map_or("—".into(), |f| format!("{f:.1}")),
+            r.frf_p_i.settings.order,
+            r.frf_p_i.refined.initial_fit_percent(),
+            r.frf_p_i.refined.final_fit_percent(),
+            peaks.join("; ")
+        ),
+        &curves,
+        &styles,
+    )
 }
 
 fn bode_grid(fs_hz: f64) -> Vec<f64> {
@@ -357,6 +466,8 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
             bode_curve("exact linear model (ZOH)", &r.bench.truth, &bg, true, vec![])?,
         ],
     )?);
+
+    figs.push(frf_figure(r)?);
 
     // Fig. 11.
     // Each geometry's eq. 2, and the nominal lever (the optimised levers differ from it by < 4 %).
@@ -970,6 +1081,11 @@ pub fn blocks(r: &Results) -> Vec<Block> {
         Block::Figure("hankel_singular_values.svg".into()),
         Block::Heading("The actuator".into()),
         Block::Figure("fig09_actuator_bench.svg".into()),
+        Block::Heading("Models from measured frequency responses".into()),
+        Block::Paragraph(
+            "A lab measures hardware like the actuator bench with a multisine and an analyser's FRF. Here the same is done on the virtual flapper: the FRF from a periodic multisine, with the noise variance of each line, and a state-space model identified from the FRF alone (hankel frf --method periodic, then hankel identify --frf --refine). For hmf-2011 this gives P_I a second way, from the frequency domain; its peaks are compared with those of the time-domain P_I above.".into(),
+        ),
+        Block::Figure("fig_frf_identification.svg".into()),
         Block::Heading("The theoretical model P_T".into()),
         Block::Table(table_i(r)),
         Block::Table(pt_table(r)),

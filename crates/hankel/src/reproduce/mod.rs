@@ -22,6 +22,7 @@
 
 mod content;
 pub mod figures;
+pub mod frf_section;
 pub mod recipe;
 pub mod report;
 pub mod study;
@@ -262,6 +263,12 @@ pub struct Results {
     pub headline: Headline,
     /// The actuator bench.
     pub bench: Bench,
+    /// The actuator bench measured by a multisine FRF, and its model.
+    pub frf_bench: frf_section::FrfStudy,
+    /// `P_I` identified from a periodic multisine FRF of `hmf-2011`.
+    pub frf_p_i: frf_section::FrfStudy,
+    /// Their numbers against the references.
+    pub frf_comparison: frf_section::FrfComparison,
     /// `P_T` and the design studies.
     pub design: Design,
     /// The amplitude study, in amplitude order.
@@ -423,6 +430,22 @@ fn bench(p: &Progress, s: &Settings) -> CliResult<Bench> {
     })
 }
 
+fn frf_job(p: &Progress, settings: frf_section::FrfStudySettings) -> CliResult<frf_section::FrfStudy> {
+    p.stage(
+        |f: &frf_section::FrfStudy| {
+            format!(
+                "{}: multisine FRF ({} lines), order {} from it, fit {:.2} % -> {:.2} % refined",
+                f.settings.preset,
+                f.estimate.frf.len(),
+                f.settings.order,
+                f.refined.initial_fit_percent(),
+                f.refined.final_fit_percent()
+            )
+        },
+        || frf_section::frf_study(settings),
+    )
+}
+
 fn design(p: &Progress, s: &Settings) -> CliResult<Design> {
     p.stage(
         |d: &Design| {
@@ -543,6 +566,7 @@ fn seed_point(p: &Progress, s: &Settings, preset: &Preset, seed: u64) -> CliResu
 enum Job {
     Headline,
     Bench,
+    Frf(frf_section::FrfStudySettings),
     Design,
     Seed(u64),
     Amplitude(f64),
@@ -551,6 +575,7 @@ enum Job {
 enum Done {
     Headline(Box<Headline>),
     Bench(Box<Bench>),
+    Frf(Box<frf_section::FrfStudy>),
     Design(Box<Design>),
     Seed(Box<SeedPoint>),
     Amplitude(AmplitudePoint),
@@ -575,6 +600,8 @@ fn compute_with(s: &Settings, p: &Progress) -> CliResult<Results> {
     }
     amplitudes.sort_by(f64::total_cmp);
     jobs.extend(amplitudes.iter().rev().map(|&a| Job::Amplitude(a)));
+    jobs.push(Job::Frf(frf_section::P_I));
+    jobs.push(Job::Frf(frf_section::BENCH));
     jobs.push(Job::Bench);
     jobs.push(Job::Design);
     let next = AtomicUsize::new(0);
@@ -589,6 +616,7 @@ fn compute_with(s: &Settings, p: &Progress) -> CliResult<Results> {
                     let r = match job {
                         Job::Headline => headline(p, s, &preset).map(|h| Done::Headline(Box::new(h))),
                         Job::Bench => bench(p, s).map(|b| Done::Bench(Box::new(b))),
+                        Job::Frf(settings) => frf_job(p, *settings).map(|f| Done::Frf(Box::new(f))),
                         Job::Design => design(p, s).map(|d| Done::Design(Box::new(d))),
                         Job::Seed(seed) => {
                             seed_point(p, s, &preset, *seed).map(|sp| Done::Seed(Box::new(sp)))
@@ -608,11 +636,12 @@ fn compute_with(s: &Settings, p: &Progress) -> CliResult<Results> {
     let mut done = done.into_inner().unwrap_or_else(|e| e.into_inner());
     done.sort_by_key(|(i, _)| *i);
     let (mut head, mut bench, mut design) = (None, None, None);
-    let (mut seeds, mut amplitudes) = (Vec::new(), Vec::new());
+    let (mut seeds, mut amplitudes, mut frf_studies) = (Vec::new(), Vec::new(), Vec::new());
     for (_, r) in done {
         match r? {
             Done::Headline(h) => head = Some(*h),
             Done::Bench(b) => bench = Some(*b),
+            Done::Frf(f) => frf_studies.push(*f),
             Done::Design(d) => design = Some(*d),
             Done::Seed(sp) => seeds.push(*sp),
             Done::Amplitude(a) => amplitudes.push(a),
@@ -630,10 +659,21 @@ fn compute_with(s: &Settings, p: &Progress) -> CliResult<Results> {
     );
     seeds.sort_by_key(|sp| sp.seed);
     amplitudes.sort_by(|a, b| a.amplitude_v.total_cmp(&b.amplitude_v));
+    let mut take_frf = |preset: &str| {
+        let at = frf_studies.iter().position(|f| f.settings.preset == preset).ok_or_else(missing)?;
+        Ok::<_, CliError>(frf_studies.swap_remove(at))
+    };
+    let frf_p_i = take_frf(frf_section::P_I.preset)?;
+    let frf_bench = take_frf(frf_section::BENCH.preset)?;
+    let bench = bench.ok_or_else(missing)?;
+    let frf_comparison = frf_section::compare(&frf_bench, &bench.truth, &frf_p_i, &headline.peaks_hz)?;
     Ok(Results {
+        frf_comparison,
+        frf_bench,
+        frf_p_i,
         settings: s.clone(),
         headline,
-        bench: bench.ok_or_else(missing)?,
+        bench,
         design: design.ok_or_else(missing)?,
         amplitudes,
         seeds,
