@@ -5,12 +5,13 @@ mod common;
 use common::*;
 use serde_json::Value;
 
-const FIGURES: [&str; 14] = [
+const FIGURES: [&str; 15] = [
     "experiment.svg",
     "fig05_p_i.svg",
     "singular_values.svg",
     "hankel_singular_values.svg",
     "fig09_actuator_bench.svg",
+    "fig_frf_identification.svg",
     "fig11_transmission.svg",
     "fig13_drag.svg",
     "fig15_p_t_vs_p_i.svg",
@@ -112,6 +113,45 @@ fn quick_reproduction_writes_every_file_with_sane_numbers() {
     // Progress: one line per stage with its time, and the total.
     let err_text = stderr(&out);
     assert!(err_text.contains("identify P_I") && err_text.contains("total"), "{err_text}");
+}
+
+/// The frequency-domain section: the actuator bench's mode from its multisine FRF against the
+/// preset's exact linearisation (within 0.5 %), `P_I` from a periodic multisine FRF with the
+/// same two peaks as the time-domain `P_I` (within 2 %), and the refinement never worse than
+/// its subspace start.
+#[test]
+fn the_frf_section_is_in_the_summary_within_its_tolerances() {
+    let s = Scratch::new("reproduce-frf");
+    let out = run(s.path(), &["reproduce", "--quick", "--out-dir", "out"]);
+    assert!(out.status.success(), "reproduce failed:\n{}", stderr(&out));
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(s.file("out").join("summary.json")).unwrap()).unwrap();
+    let frf = &summary["frf_identification"];
+    for study in ["actuator_bench", "p_i"] {
+        let st = &frf[study];
+        assert!(num(st, "lines") > 1000.0, "{study}: {st}");
+        assert!(num(st, "noise_level_db") < -20.0, "{study}: {st}");
+        let (start, refined) =
+            (num(st, "subspace_weighted_fit_percent"), num(st, "refined_weighted_fit_percent"));
+        assert!(refined >= start && refined > 90.0, "{study}: fit {start} -> {refined}");
+        assert_eq!(st["refined_stable"], true, "{study}");
+    }
+    let bench = &frf["actuator_bench_resonance_hz"];
+    let (truth, refined) = (num(bench, "exact_linearisation"), num(bench, "refined"));
+    assert!((refined - truth).abs() < 0.005 * truth, "bench resonance {refined} Hz vs {truth} Hz");
+    let peaks = frf["p_i_peaks"].as_array().unwrap();
+    assert_eq!(peaks.len(), 2, "the time-domain P_I's two peaks: {peaks:?}");
+    let tolerance = num(frf, "p_i_peak_tolerance_percent");
+    assert_eq!(tolerance, 2.0);
+    for p in peaks {
+        let (t, f) = (num(p, "time_domain_hz"), num(p, "from_frf_hz"));
+        assert!((f - t).abs() <= tolerance / 100.0 * t, "P_I peak {t} Hz by time data, {f} Hz from the FRF");
+    }
+    assert!(
+        num(&peaks[0], "time_domain_hz") < 200.0 && num(&peaks[1], "time_domain_hz") > 600.0,
+        "{peaks:?}"
+    );
+    assert_eq!(frf["p_i_peaks_agree"], true);
 }
 
 #[test]
