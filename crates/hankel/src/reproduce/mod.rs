@@ -14,9 +14,13 @@
 //!    `s = 30` is enough to read the first resonance), beside `P_T` and beside the flapper
 //!    linearised statistically at each run's RMS wing velocity; the spread of `P_I`'s resonance
 //!    over 8 noise seeds at the headline settings; the paper's misprints.
+//! 6. **Models from measured FRFs** ([`frf_section`]): the actuator bench and `hmf-2011` driven by
+//!    periodic multisines, their FRFs by the periodic method with the noise variance per line,
+//!    models identified from the FRFs alone and refined in the frequency domain; the bench's mode
+//!    against its exact linearisation, `P_I`'s two peaks against the time-domain `P_I`'s.
 //!
 //! The independent jobs (the headline experiment, each seed, each amplitude, the actuator bench,
-//! the design studies) are pure functions of their settings and run on up to two threads
+//! the two FRF studies, the design studies) are pure functions of their settings and run on up to two threads
 //! (`std::thread::scope`); the results are assembled in a fixed order, so the files are the same
 //! bytes on every run. Progress (one line per stage with its time) goes to stderr.
 
@@ -590,7 +594,7 @@ pub fn compute(settings: &Settings) -> CliResult<Results> {
 fn compute_with(s: &Settings, p: &Progress) -> CliResult<Results> {
     let preset = load_preset("hmf-2011")?;
     // The costliest first, so that two workers finish together.
-    let mut jobs = vec![Job::Headline];
+    let mut jobs = vec![Job::Headline, Job::Frf(frf_section::BENCH), Job::Frf(frf_section::P_I)];
     jobs.extend((1..s.seeds as u64).map(|k| Job::Seed(s.seed + k)));
     // The Fig. 5 amplitude joins the series, so the low order can be checked against order 48.
     let mut amplitudes = s.amplitudes_v.clone();
@@ -600,8 +604,6 @@ fn compute_with(s: &Settings, p: &Progress) -> CliResult<Results> {
     }
     amplitudes.sort_by(f64::total_cmp);
     jobs.extend(amplitudes.iter().rev().map(|&a| Job::Amplitude(a)));
-    jobs.push(Job::Frf(frf_section::P_I));
-    jobs.push(Job::Frf(frf_section::BENCH));
     jobs.push(Job::Bench);
     jobs.push(Job::Design);
     let next = AtomicUsize::new(0);
