@@ -14,14 +14,19 @@
 //!    `s = 30` is enough to read the first resonance), beside `P_T` and beside the flapper
 //!    linearised statistically at each run's RMS wing velocity; the spread of `P_I`'s resonance
 //!    over 8 noise seeds at the headline settings; the paper's misprints.
+//! 6. **Models from measured FRFs** ([`frf_section`]): the actuator bench and `hmf-2011` driven by
+//!    periodic multisines, their FRFs by the periodic method with the noise variance per line,
+//!    models identified from the FRFs alone and refined in the frequency domain; the bench's mode
+//!    against its exact linearisation, `P_I`'s two peaks against the time-domain `P_I`'s.
 //!
 //! The independent jobs (the headline experiment, each seed, each amplitude, the actuator bench,
-//! the design studies) are pure functions of their settings and run on up to two threads
+//! the two FRF studies, the design studies) are pure functions of their settings and run on up to two threads
 //! (`std::thread::scope`); the results are assembled in a fixed order, so the files are the same
 //! bytes on every run. Progress (one line per stage with its time) goes to stderr.
 
 mod content;
 pub mod figures;
+pub mod frf_section;
 pub mod recipe;
 pub mod report;
 pub mod study;
@@ -265,6 +270,12 @@ pub struct Results {
     pub headline: Headline,
     /// The actuator bench.
     pub bench: Bench,
+    /// The actuator bench measured by a multisine FRF, and its model.
+    pub frf_bench: frf_section::FrfStudy,
+    /// `P_I` identified from a periodic multisine FRF of `hmf-2011`.
+    pub frf_p_i: frf_section::FrfStudy,
+    /// Their numbers against the references.
+    pub frf_comparison: frf_section::FrfComparison,
     /// `P_T` and the design studies.
     pub design: Design,
     /// The amplitude study, in amplitude order.
@@ -442,6 +453,22 @@ fn bench(p: &Progress, s: &Settings) -> CliResult<Bench> {
     })
 }
 
+fn frf_job(p: &Progress, settings: frf_section::FrfStudySettings) -> CliResult<frf_section::FrfStudy> {
+    p.stage(
+        |f: &frf_section::FrfStudy| {
+            format!(
+                "{}: multisine FRF ({} lines), order {} from it, fit {:.2} % -> {:.2} % refined",
+                f.settings.preset,
+                f.estimate.frf.len(),
+                f.settings.order,
+                f.refined.initial_fit_percent(),
+                f.refined.final_fit_percent()
+            )
+        },
+        || frf_section::frf_study(settings),
+    )
+}
+
 fn design(p: &Progress, s: &Settings) -> CliResult<Design> {
     p.stage(
         |d: &Design| {
@@ -562,6 +589,7 @@ fn seed_point(p: &Progress, s: &Settings, preset: &Preset, seed: u64) -> CliResu
 enum Job {
     Headline,
     Bench,
+    Frf(frf_section::FrfStudySettings),
     Design,
     Seed(u64),
     Amplitude(f64),
@@ -570,6 +598,7 @@ enum Job {
 enum Done {
     Headline(Box<Headline>),
     Bench(Box<Bench>),
+    Frf(Box<frf_section::FrfStudy>),
     Design(Box<Design>),
     Seed(Box<SeedPoint>),
     Amplitude(AmplitudePoint),
@@ -584,7 +613,7 @@ pub fn compute(settings: &Settings) -> CliResult<Results> {
 fn compute_with(s: &Settings, p: &Progress) -> CliResult<Results> {
     let preset = load_preset("hmf-2011")?;
     // The costliest first, so that two workers finish together.
-    let mut jobs = vec![Job::Headline];
+    let mut jobs = vec![Job::Headline, Job::Frf(frf_section::BENCH), Job::Frf(frf_section::P_I)];
     jobs.extend((1..s.seeds as u64).map(|k| Job::Seed(s.seed + k)));
     // The Fig. 5 amplitude joins the series, so the low order can be checked against order 48.
     let mut amplitudes = s.amplitudes_v.clone();
@@ -608,6 +637,7 @@ fn compute_with(s: &Settings, p: &Progress) -> CliResult<Results> {
                     let r = match job {
                         Job::Headline => headline(p, s, &preset).map(|h| Done::Headline(Box::new(h))),
                         Job::Bench => bench(p, s).map(|b| Done::Bench(Box::new(b))),
+                        Job::Frf(settings) => frf_job(p, *settings).map(|f| Done::Frf(Box::new(f))),
                         Job::Design => design(p, s).map(|d| Done::Design(Box::new(d))),
                         Job::Seed(seed) => {
                             seed_point(p, s, &preset, *seed).map(|sp| Done::Seed(Box::new(sp)))
@@ -627,11 +657,12 @@ fn compute_with(s: &Settings, p: &Progress) -> CliResult<Results> {
     let mut done = done.into_inner().unwrap_or_else(|e| e.into_inner());
     done.sort_by_key(|(i, _)| *i);
     let (mut head, mut bench, mut design) = (None, None, None);
-    let (mut seeds, mut amplitudes) = (Vec::new(), Vec::new());
+    let (mut seeds, mut amplitudes, mut frf_studies) = (Vec::new(), Vec::new(), Vec::new());
     for (_, r) in done {
         match r? {
             Done::Headline(h) => head = Some(*h),
             Done::Bench(b) => bench = Some(*b),
+            Done::Frf(f) => frf_studies.push(*f),
             Done::Design(d) => design = Some(*d),
             Done::Seed(sp) => seeds.push(*sp),
             Done::Amplitude(a) => amplitudes.push(a),
@@ -649,10 +680,21 @@ fn compute_with(s: &Settings, p: &Progress) -> CliResult<Results> {
     );
     seeds.sort_by_key(|sp| sp.seed);
     amplitudes.sort_by(|a, b| a.amplitude_v.total_cmp(&b.amplitude_v));
+    let mut take_frf = |preset: &str| {
+        let at = frf_studies.iter().position(|f| f.settings.preset == preset).ok_or_else(missing)?;
+        Ok::<_, CliError>(frf_studies.swap_remove(at))
+    };
+    let frf_p_i = take_frf(frf_section::P_I.preset)?;
+    let frf_bench = take_frf(frf_section::BENCH.preset)?;
+    let bench = bench.ok_or_else(missing)?;
+    let frf_comparison = frf_section::compare(&frf_bench, &bench.truth, &frf_p_i, &headline.peaks_hz)?;
     Ok(Results {
+        frf_comparison,
+        frf_bench,
+        frf_p_i,
         settings: s.clone(),
         headline,
-        bench: bench.ok_or_else(missing)?,
+        bench,
         design: design.ok_or_else(missing)?,
         amplitudes,
         seeds,
