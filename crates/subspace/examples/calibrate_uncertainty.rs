@@ -10,7 +10,7 @@
 //! to `scripts/results/uncertainty.md`).
 //!
 //! `cargo run --release -p subspace --example calibrate_uncertainty -- [RUNS]` (default 200; the
-//! test suite runs a 40-run version of each system with wider tolerances).
+//! test suite runs a 50-run version of each system with wider tolerances).
 
 use lti::StateSpace;
 use lti::random::{InputSignal, RandomStable, add_output_noise, input_signal};

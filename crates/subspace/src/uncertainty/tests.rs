@@ -118,7 +118,7 @@ fn calibration(truth: &StateSpace, runs: usize, samples: usize) {
 #[test]
 fn predicted_spread_matches_the_monte_carlo_spread_siso() {
     let truth = RandomStable::new(2, 1, 1).seed(7).radius(0.6, 0.95).build().unwrap().system;
-    calibration(&truth, 40, 2000);
+    calibration(&truth, 50, 2000);
 }
 
 #[test]
@@ -169,5 +169,5 @@ fn too_few_samples_is_an_error() {
 #[test]
 fn predicted_spread_matches_the_monte_carlo_spread_mimo() {
     let truth = RandomStable::new(4, 2, 2).seed(21).radius(0.6, 0.95).build().unwrap().system;
-    calibration(&truth, 40, 2000);
+    calibration(&truth, 50, 2000);
 }
