@@ -67,7 +67,12 @@ fn the_readme_the_report_theory_and_summary_agree() {
     same("P_I with its std", first(line), f(&summary["p_i_peak_hz"]), 2);
     same("P_I's std from one experiment", first(after(line, "± ")), f(&summary["p_i_peak_hz_std"]), 3);
     same("P_T − P_I", first(after(line, "P_T − P_I = ")), f(&summary["p_t_minus_p_i_hz"]), 2);
-    same("seed spread beside it", first(after(line, "the spread over 8 seeds is ")), f(&seeds["p_i_peak_hz"]["std"]), 2);
+    same(
+        "seed spread beside it",
+        first(after(line, "the spread over 8 seeds is ")),
+        f(&seeds["p_i_peak_hz"]["std"]),
+        2,
+    );
     let row = after(&readme, "| error | ≈ 5 % | ");
     same("error in the table", first(row), f(&summary["error_percent"]), 1);
     let spread = after(row, &format!("({n} seeds: "));

@@ -155,6 +155,11 @@ fn convert_reduce_and_validate_carry_the_uncertainty() {
     assert!(stdout(&o).contains("covariance carried"), "{}", stdout(&o));
     let r = json_of(&run(s.path(), &["show", "r4.json", "--json"]));
     assert!(r["poles"][0]["f_n_hz_std"].as_f64().is_some());
+    // to an order whose parameters are fewer than the original covariance's rank: the stored
+    // factor shrinks to the reduced model's rank and the file reads back
+    ok(&run(s.path(), &["reduce", "m6.json", "--order", "2", "--out", "r2.json"]), "reduce to 2");
+    let r = json_of(&run(s.path(), &["show", "r2.json", "--json"]));
+    assert!(r["poles"][0]["f_n_hz_std"].as_f64().is_some(), "{r}");
     let o = run(s.path(), &["validate", "m.json", "val.csv", "--input", "u1", "--output", "y1", "--json"]);
     ok(&o, "validate");
     let v = json_of(&o);

@@ -204,12 +204,28 @@ impl ParameterCovariance {
     {
         let factor = self.propagate(sys, |s| Ok(parameters(&map(s)?)))?;
         Ok(ParameterCovariance {
-            factor,
+            // a smaller model has fewer parameters than the factor has columns
+            factor: compress(&factor)?,
             method: method.to_string(),
             samples: self.samples,
             residual_variance: self.residual_variance.clone(),
         })
     }
+}
+
+/// `F` with as few columns as its rank: `U Σ` of its thin SVD, singular values below `10⁻¹²` of
+/// the largest dropped. `F Fᵀ` is unchanged to rounding, and the columns never outnumber the rows.
+pub fn compress(f: &Mat<f64>) -> Result<Mat<f64>> {
+    if f.ncols() == 0 || f.nrows() == 0 {
+        return Ok(Mat::zeros(f.nrows(), 0));
+    }
+    let svd = f
+        .thin_svd()
+        .map_err(|e| Error::Numerical(format!("the SVD of a covariance factor failed: {e:?}")))?;
+    let s: Vec<f64> = svd.S().column_vector().iter().copied().collect();
+    let keep = s.iter().take_while(|&&x| x > 1e-12 * s[0] && x > 0.0).count();
+    let u = svd.U();
+    Ok(Mat::from_fn(f.nrows(), keep, |i, q| u[(i, q)] * s[q]))
 }
 
 /// Row norms of `G`: the standard deviations of the propagated quantities.

@@ -305,7 +305,8 @@ pub fn output_error_covariance(
     let estimated = lay.system_len();
     let sys_factor =
         Mat::from_fn(system_rows, identifiable, |i, q| if i < estimated { factor[(i, q)] } else { 0.0 });
-    let compact = compress(&sys_factor)?;
+    let compact =
+        lti::uncertainty::compress(&sys_factor).map_err(|e| UncertaintyError::Numerical(e.to_string()))?;
     Ok(ParameterCovariance {
         factor: compact,
         method: options.method.clone(),
@@ -374,19 +375,4 @@ pub fn fit_interval(
 /// fewer rows than columns).
 fn upper_square(r: Mat<f64>, k: usize) -> Mat<f64> {
     Mat::from_fn(k, k, |i, j| if i < r.nrows() && j >= i { r[(i, j)] } else { 0.0 })
-}
-
-/// `F` with as few columns as its rank: `U Σ` of its thin SVD, singular values below `10⁻¹²` of
-/// the largest dropped. `F Fᵀ` is unchanged to rounding.
-fn compress(f: &Mat<f64>) -> Result<Mat<f64>, UncertaintyError> {
-    if f.ncols() == 0 || f.nrows() == 0 {
-        return Ok(f.clone());
-    }
-    let svd = f.thin_svd().map_err(|e| {
-        UncertaintyError::Numerical(format!("the SVD of the covariance factor failed: {e:?}"))
-    })?;
-    let s: Vec<f64> = svd.S().column_vector().iter().copied().collect();
-    let keep = s.iter().take_while(|&&x| x > 1e-12 * s[0]).count();
-    let u = svd.U();
-    Ok(Mat::from_fn(f.nrows(), keep, |i, q| u[(i, q)] * s[q]))
 }
