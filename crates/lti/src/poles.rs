@@ -26,6 +26,25 @@ pub struct Pole {
     pub damping_ratio: Option<f64>,
 }
 
+impl Pole {
+    /// The pole `value` of a model with sample time `dt` (`None`: continuous), with its natural
+    /// frequency and damping ratio (see the module documentation).
+    pub fn new(value: c64, dt: Option<f64>) -> Pole {
+        let s = match dt {
+            None => Some(value),
+            Some(dt) => (value.norm() > 0.0).then(|| value.ln() / dt),
+        };
+        let (f, zeta) = match s {
+            None => (None, None),
+            Some(s) => {
+                let w = s.norm();
+                (Some(w / (2.0 * PI)), (w > 0.0).then(|| -s.re / w))
+            }
+        };
+        Pole { value, natural_frequency_hz: f, damping_ratio: zeta }
+    }
+}
+
 /// The eigenvalues of `A`, unsorted.
 pub fn eigenvalues(a: &Mat<f64>) -> Result<Vec<c64>> {
     if a.nrows() == 0 {
@@ -48,24 +67,7 @@ impl StateSpace {
     /// The poles with their natural frequency (Hz) and damping ratio, sorted by natural frequency
     /// (then by imaginary part, so a conjugate pair is adjacent with the negative part first).
     pub fn poles(&self) -> Result<Vec<Pole>> {
-        let mut poles: Vec<Pole> = self
-            .eigenvalues()?
-            .into_iter()
-            .map(|z| {
-                let s = match self.dt() {
-                    None => Some(z),
-                    Some(dt) => (z.norm() > 0.0).then(|| z.ln() / dt),
-                };
-                let (f, zeta) = match s {
-                    None => (None, None),
-                    Some(s) => {
-                        let w = s.norm();
-                        (Some(w / (2.0 * PI)), (w > 0.0).then(|| -s.re / w))
-                    }
-                };
-                Pole { value: z, natural_frequency_hz: f, damping_ratio: zeta }
-            })
-            .collect();
+        let mut poles: Vec<Pole> = self.eigenvalues()?.into_iter().map(|z| Pole::new(z, self.dt())).collect();
         poles.sort_by(|p, q| {
             let fp = p.natural_frequency_hz.unwrap_or(f64::INFINITY);
             let fq = q.natural_frequency_hz.unwrap_or(f64::INFINITY);

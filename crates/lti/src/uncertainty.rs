@@ -53,7 +53,6 @@ use crate::error::{Error, Result};
 use crate::poles::Pole;
 use crate::statespace::StateSpace;
 use faer::{Mat, c64};
-use std::f64::consts::PI;
 
 /// The name of the parametrisation [`ParameterCovariance`] refers to, as stored in model files.
 pub const PARAMETRISATION: &str = "full";
@@ -258,9 +257,10 @@ pub fn pole_uncertainty(sys: &StateSpace, cov: &ParameterCovariance) -> Result<V
         let matched = match_nearest(&values, &eig);
         let mut out = Vec::with_capacity(4 * values.len());
         for (z0, z) in values.iter().zip(matched) {
-            let (f, zeta) = characteristics(z, dt);
-            let (f0, zeta0) = characteristics(*z0, dt);
-            out.extend([z.re, z.im, f.or(f0).unwrap_or(0.0), zeta.or(zeta0).unwrap_or(0.0)]);
+            let (p, p0) = (Pole::new(z, dt), Pole::new(*z0, dt));
+            let f = p.natural_frequency_hz.or(p0.natural_frequency_hz).unwrap_or(0.0);
+            let zeta = p.damping_ratio.or(p0.damping_ratio).unwrap_or(0.0);
+            out.extend([z.re, z.im, f, zeta]);
         }
         Ok(out)
     })?;
@@ -276,21 +276,6 @@ pub fn pole_uncertainty(sys: &StateSpace, cov: &ParameterCovariance) -> Result<V
             damping_ratio_std: p.damping_ratio.map(|_| std[4 * i + 3]),
         })
         .collect())
-}
-
-/// Natural frequency (Hz) and damping ratio of a pole, as [`StateSpace::poles`] defines them.
-fn characteristics(z: c64, dt: Option<f64>) -> (Option<f64>, Option<f64>) {
-    let s = match dt {
-        None => Some(z),
-        Some(dt) => (z.norm() > 0.0).then(|| z.ln() / dt),
-    };
-    match s {
-        None => (None, None),
-        Some(s) => {
-            let w = s.norm();
-            (Some(w / (2.0 * PI)), (w > 0.0).then(|| -s.re / w))
-        }
-    }
 }
 
 /// For each of `nominal`, the nearest unused value of `perturbed`, taking the pairs closest
@@ -447,6 +432,7 @@ pub fn align_state_signs(sys: &StateSpace, reference: &StateSpace) -> Result<Sta
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::PI;
 
     /// A continuous second-order system `ω²/(s² + 2ζω s + ω²)` in companion form.
     fn second_order(f_n: f64, zeta: f64) -> StateSpace {

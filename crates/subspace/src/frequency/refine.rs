@@ -59,6 +59,7 @@
 
 use super::mckelvey::{Domain, bilinear_period, unit_circle_points, weights};
 use super::{FrequencyError, Frf, solve_right};
+use crate::refine::sensitivity::scale_to_unit_columns;
 use faer::{Mat, c64};
 use lti::StateSpace;
 use lti::convert::Discretization;
@@ -414,14 +415,7 @@ pub fn refine_frf(
         let Some(mut aug) = problem.jacobian_and_residual(&problem.unpack(&theta, &d_fixed)) else {
             break "the Jacobian is not finite (a pole on a line)".to_string();
         };
-        let mut col_norm = vec![1.0; params];
-        for (q, cn) in col_norm.iter_mut().enumerate() {
-            let norm = aug.col(q).norm_l2();
-            if norm > 0.0 && norm.is_finite() {
-                *cn = norm;
-                aug.col_mut(q).iter_mut().for_each(|v| *v /= norm);
-            }
-        }
+        let col_norm = scale_to_unit_columns(&mut aug, params);
         let r_factor = aug.qr().thin_R().to_owned();
         let rows = r_factor.nrows().min(params);
         let rj = Mat::from_fn(params, params, |i, j| if i < rows { r_factor[(i, j)] } else { 0.0 });
@@ -542,14 +536,7 @@ fn linear_least_squares(aug: &Mat<f64>, cols: &[usize]) -> Option<Vec<f64>> {
     let k = cols.len();
     let rhs = aug.ncols() - 1;
     let mut sub = Mat::from_fn(aug.nrows(), k + 1, |i, j| aug[(i, if j < k { cols[j] } else { rhs })]);
-    let mut norms = vec![1.0; k];
-    for (q, cn) in norms.iter_mut().enumerate() {
-        let norm = sub.col(q).norm_l2();
-        if norm > 0.0 && norm.is_finite() {
-            *cn = norm;
-            sub.col_mut(q).iter_mut().for_each(|v| *v /= norm);
-        }
-    }
+    let norms = scale_to_unit_columns(&mut sub, k);
     if sub.nrows() < k + 1 {
         return None;
     }

@@ -261,20 +261,7 @@ pub fn refine_output_error(
     options: &RefineOptions,
 ) -> Result<Refined, RefineError> {
     options.validate()?;
-    if !sys.is_discrete() {
-        return Err(RefineError::Continuous);
-    }
-    if experiments.is_empty() {
-        return Err(RefineError::NoExperiments);
-    }
-    let (n, m, p) = (sys.order(), sys.n_inputs(), sys.n_outputs());
-    if n == 0 {
-        return Err(RefineError::NoStates);
-    }
-    check_finite(experiments)?;
-    for e in experiments {
-        check_shapes(sys, e)?;
-    }
+    let (n, m, p) = check_problem(sys, experiments)?;
     let scale = output_scale(experiments, p, options.scale_outputs);
     let x0_start = weighted_initial_states(sys, experiments, &scale)?;
     let lay = Layout { n, m, p, feedthrough: options.feedthrough, experiments: experiments.len() };
@@ -370,14 +357,7 @@ pub fn refine_output_error(
         let mats = lay.matrices(&theta, &d_fixed);
         let mut aug = jacobian_and_residual(&lay, &mats, &theta, experiments, &scale);
         // Marquardt scaling: unit columns.
-        let mut col_norm = vec![1.0; params];
-        for (q, cn) in col_norm.iter_mut().enumerate() {
-            let norm = aug.col(q).norm_l2();
-            if norm > 0.0 && norm.is_finite() {
-                *cn = norm;
-                aug.col_mut(q).iter_mut().for_each(|v| *v /= norm);
-            }
-        }
+        let col_norm = sensitivity::scale_to_unit_columns(&mut aug, params);
         let r_factor = aug.qr().thin_R().to_owned();
         let rj = r_factor.as_ref().submatrix(0, 0, params, params).to_owned();
         let z: Vec<f64> = (0..params).map(|i| r_factor[(i, params)]).collect();
@@ -484,14 +464,7 @@ fn linear_least_squares(aug: &Mat<f64>, cols: &[usize]) -> Option<Vec<f64>> {
     let k = cols.len();
     let rhs = aug.ncols() - 1;
     let mut sub = Mat::from_fn(aug.nrows(), k + 1, |i, j| aug[(i, if j < k { cols[j] } else { rhs })]);
-    let mut norms = vec![1.0; k];
-    for (q, cn) in norms.iter_mut().enumerate() {
-        let norm = sub.col(q).norm_l2();
-        if norm > 0.0 && norm.is_finite() {
-            *cn = norm;
-            sub.col_mut(q).iter_mut().for_each(|v| *v /= norm);
-        }
-    }
+    let norms = sensitivity::scale_to_unit_columns(&mut sub, k);
     let r = sub.qr().thin_R().to_owned();
     let rk = r.as_ref().submatrix(0, 0, k, k).to_owned();
     let svd = rk.thin_svd().ok()?;
@@ -558,7 +531,30 @@ pub(crate) fn output_scale(exps: &[Experiment], p: usize, on: bool) -> Vec<f64> 
         .collect()
 }
 
-pub(crate) fn check_shapes(sys: &StateSpace, exp: &Experiment) -> Result<(), RefineError> {
+/// The sizes `(n, m, p)` of a discrete model with states whose output error can be formed on
+/// `experiments`: finite data of the model's input and output counts.
+pub(crate) fn check_problem(
+    sys: &StateSpace,
+    experiments: &[Experiment],
+) -> Result<(usize, usize, usize), RefineError> {
+    if !sys.is_discrete() {
+        return Err(RefineError::Continuous);
+    }
+    if experiments.is_empty() {
+        return Err(RefineError::NoExperiments);
+    }
+    let (n, m, p) = (sys.order(), sys.n_inputs(), sys.n_outputs());
+    if n == 0 {
+        return Err(RefineError::NoStates);
+    }
+    check_finite(experiments)?;
+    for e in experiments {
+        check_shapes(sys, e)?;
+    }
+    Ok((n, m, p))
+}
+
+fn check_shapes(sys: &StateSpace, exp: &Experiment) -> Result<(), RefineError> {
     let src = &exp.source;
     if exp.u.nrows() != exp.y.nrows() {
         return Err(RefineError::Data(format!(
@@ -587,7 +583,7 @@ pub(crate) fn check_shapes(sys: &StateSpace, exp: &Experiment) -> Result<(), Ref
     Ok(())
 }
 
-pub(crate) fn check_finite(exps: &[Experiment]) -> Result<(), RefineError> {
+fn check_finite(exps: &[Experiment]) -> Result<(), RefineError> {
     for exp in exps {
         for (name, x) in [("input", &exp.u), ("output", &exp.y)] {
             for j in 0..x.ncols() {

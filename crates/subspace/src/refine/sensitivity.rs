@@ -103,6 +103,20 @@ impl Layout {
     }
 }
 
+/// Scales the first `count` columns of `x` to unit norm (Marquardt's scaling) and returns their
+/// norms (1 for a zero or non-finite column, which is left as it is).
+pub(crate) fn scale_to_unit_columns(x: &mut Mat<f64>, count: usize) -> Vec<f64> {
+    let mut norms = vec![1.0; count];
+    for (q, cn) in norms.iter_mut().enumerate() {
+        let norm = x.col(q).norm_l2();
+        if norm > 0.0 && norm.is_finite() {
+            *cn = norm;
+            x.col_mut(q).iter_mut().for_each(|v| *v /= norm);
+        }
+    }
+    norms
+}
+
 /// Row-major copy of a matrix.
 pub(crate) fn row_major(x: &Mat<f64>) -> Vec<f64> {
     let mut v = Vec::with_capacity(x.nrows() * x.ncols());

@@ -62,8 +62,8 @@
 mod tests;
 
 use crate::data::Experiment;
-use crate::refine::sensitivity::{Layout, Matrices, jacobian_and_residual, row_major};
-use crate::refine::{check_finite, check_shapes, output_scale, weighted_initial_states};
+use crate::refine::sensitivity::{Layout, Matrices, jacobian_and_residual, row_major, scale_to_unit_columns};
+use crate::refine::{check_problem, output_scale, weighted_initial_states};
 use faer::Mat;
 use lti::{ParameterCovariance, StateSpace};
 use thiserror::Error;
@@ -195,20 +195,7 @@ pub fn output_error_covariance(
     x0: Option<&[Vec<f64>]>,
     options: &CovarianceOptions,
 ) -> Result<ParameterCovariance, UncertaintyError> {
-    if !sys.is_discrete() {
-        return Err(UncertaintyError::Continuous);
-    }
-    if experiments.is_empty() {
-        return Err(UncertaintyError::NoExperiments);
-    }
-    let (n, m, p) = (sys.order(), sys.n_inputs(), sys.n_outputs());
-    if n == 0 {
-        return Err(UncertaintyError::NoStates);
-    }
-    check_finite(experiments)?;
-    for e in experiments {
-        check_shapes(sys, e)?;
-    }
+    let (n, m, p) = check_problem(sys, experiments)?;
     let scale = output_scale(experiments, p, options.scale_outputs);
     let x0 = match x0 {
         Some(x) if x.len() == experiments.len() && x.iter().all(|v| v.len() == n) => x.to_vec(),
@@ -246,14 +233,7 @@ pub fn output_error_covariance(
         return Err(UncertaintyError::Numerical("the model's simulation overflows on these data".into()));
     }
     // Unit columns: the pseudo-inverse is taken in these coordinates (module documentation).
-    let mut col_norm = vec![1.0; params];
-    for (q, cn) in col_norm.iter_mut().enumerate() {
-        let norm = aug.col(q).norm_l2();
-        if norm > 0.0 && norm.is_finite() {
-            *cn = norm;
-            aug.col_mut(q).iter_mut().for_each(|v| *v /= norm);
-        }
-    }
+    let col_norm = scale_to_unit_columns(&mut aug, params);
     // R_r of each output's rows.
     let r_factors: Vec<Mat<f64>> = if p == 1 {
         let j = aug.as_ref().submatrix(0, 0, samples, params).to_owned();
