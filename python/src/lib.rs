@@ -201,7 +201,7 @@ fn names(given: Option<Vec<String>>, count: usize, what: &str) -> PyResult<Optio
 /// detrend: "none", "mean" or "linear", per experiment and channel. feedthrough=False fixes D = 0.
 /// bd: how B, D are estimated ("states", "simulation-error", "n4sid"). refine=True minimises the
 /// simulation error from the subspace estimate (Levenberg-Marquardt); K is then dropped.
-/// covariance: "auto" (the default: when it is estimated to take at most 2 s and 512 MB; always
+/// covariance: "auto" (the default: when it is estimated to take at most 5 s and 512 MB; always
 /// after refine), "always" or "never": the asymptotic output-error covariance of the parameters
 /// (Model.covariance, Model.pole_std(), Model.freqresp_std()); a skipped one is said in warnings.
 /// Raises HankelError with the library's message when the data or settings cannot support it.

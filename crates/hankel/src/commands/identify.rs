@@ -33,7 +33,7 @@ pub enum WeightArg {
 /// Whether the parameters' covariance is estimated.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum CovarianceArg {
-    /// When it is cheap (identify: the data in memory, an estimated 2 s of work and 512 MB at
+    /// When it is cheap (identify: the data in memory, an estimated 5 s of work and 512 MB at
     /// most; reduce: an estimated 5 s of reductions at most).
     Auto,
     /// Always (the data must be in memory; refused when the machine lacks the memory).
@@ -468,7 +468,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             let cells: Vec<String> = chunk.iter().map(|s| fmt_e(*s, 4)).collect();
             report.push_str(&format!("  {:>3}: {}\n", i * 6 + 1, cells.join("  ")));
         }
-        report.push_str(&format!("order {}: {}\n", id.order, id.order_reason));
+        report.push_str(&format!("{}\n", id.order_reason));
         for w in &id.warnings {
             report.push_str(&format!("warning: {w}\n"));
         }

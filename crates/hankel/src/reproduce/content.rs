@@ -127,13 +127,13 @@ fn confidence_note(r: &Results) -> String {
             r.settings.reduced_order,
             ps.n,
             ps.std,
-            if ps.std > 2.0 * sd {
+            if ps.std > 1.5 * sd {
                 format!(
-                    "{:.0} times the one-experiment figure: the covariance accounts for white residuals on this record only, while each seed also draws a new excitation of the nonlinear plant, so the seed spread is the figure to judge P_T − P_I by",
+                    "{:.1} times the one-experiment figure: one record's covariance holds its own residuals, their colour included, but not how the nonlinear plant's best linear approximation moves with a new excitation, which each seed draws; the seed spread is the figure to judge P_T − P_I by",
                     ps.std / sd
                 )
-            } else if ps.std < 0.5 * sd {
-                "less than half the one-experiment figure".to_string()
+            } else if ps.std < sd / 1.5 {
+                "less than the one-experiment figure".to_string()
             } else {
                 "close to the one-experiment figure".to_string()
             },

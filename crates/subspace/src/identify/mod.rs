@@ -516,7 +516,7 @@ pub struct Identified {
     pub singular_values: Vec<f64>,
     /// The order used.
     pub order: usize,
-    /// Why that order.
+    /// Why that order: a sentence that begins `order N:`.
     pub order_reason: String,
     /// Which factorisation produced the `R` factor.
     pub path: RFactorPath,

@@ -170,7 +170,7 @@ impl Identification {
                         n.div_ceil(l) + 1
                     )));
                 }
-                Ok((n, "fixed by the user".to_string()))
+                Ok((n, format!("order {n}: fixed by the user")))
             }
             Order::Auto { max } | Order::LargestGap { max } => {
                 let cap = max.unwrap_or(n_limit).min(n_limit);

@@ -48,9 +48,11 @@
 //! consistent but not efficient, so their actual spread is usually somewhat larger. The method
 //! string stored with the covariance says which was done.
 //!
-//! Coloured output noise (an output-error model of a system with process noise) makes the
-//! white-noise expression optimistic; the residual test of [`crate::validate`] tells when the
-//! residuals are not white.
+//! Coloured output noise (an output-error model of a system with process noise, or a linear model
+//! of a nonlinear plant) makes the white-noise expression optimistic where the residual is
+//! concentrated. By default the residuals of each output are modelled by an autoregression chosen
+//! by BIC, and the middle factor of the sandwich uses it ([`colour`]); white residuals give order
+//! zero and the expression above exactly.
 //!
 //! # Cost
 //!
@@ -61,8 +63,10 @@
 //! for the signals and `2 N p P²` for the QR with `P ≈ n(1 + m + p)` ([`modal`], the same
 //! covariance). [`CovariancePlan::for_model`] chooses the cheaper one and estimates the cost before
 //! anything is allocated: at order 48 on 10⁵ samples, 1.8·10¹² multiply-adds for the full
-//! Jacobian, 8·10⁹ (1.5 s) for the modal one.
+//! Jacobian, 8·10⁹ (1.5 s) for the modal one, and 5·10⁹ more (0.7–2 s) for the coloured
+//! residuals' filtered rows and Gram matrix.
 
+pub mod colour;
 pub mod modal;
 #[cfg(test)]
 mod tests;
@@ -129,6 +133,19 @@ pub struct CovarianceOptions {
     pub method: String,
     /// The Jacobian to use (`None`: the cheaper one that applies, [`CovariancePlan::for_model`]).
     pub coordinates: Option<JacobianCoordinates>,
+    /// How the residuals' spectrum enters the covariance.
+    pub residuals: ResidualSpectrum,
+}
+
+/// How the residual noise of each output is modelled in the covariance.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum ResidualSpectrum {
+    /// An autoregression per output, its order chosen by BIC (zero for white residuals): the
+    /// sandwich of [`colour`].
+    #[default]
+    Estimated,
+    /// White, whatever the residuals look like (the textbook expression).
+    White,
 }
 
 impl Default for CovarianceOptions {
@@ -136,10 +153,11 @@ impl Default for CovarianceOptions {
         CovarianceOptions {
             feedthrough: true,
             scale_outputs: true,
-            method: "asymptotic output-error covariance (Jacobian and white residual variance per output, \
+            method: "asymptotic output-error covariance (Jacobian and the residual noise of each output, \
                      similarity directions projected out)"
                 .into(),
             coordinates: None,
+            residuals: ResidualSpectrum::Estimated,
         }
     }
 }
@@ -149,14 +167,20 @@ impl CovarianceOptions {
     /// `refined`, otherwise at the subspace estimate (the method sentence says which).
     pub fn for_estimate(refined: bool, feedthrough: bool) -> CovarianceOptions {
         let method = if refined {
-            "asymptotic covariance of the output-error estimate: Jacobian at the optimum, white residual variance \
-             per output, similarity directions projected out"
+            "asymptotic covariance of the output-error estimate: Jacobian at the optimum, the residual noise of \
+             each output, similarity directions projected out"
         } else {
-            "output-error covariance evaluated at the subspace estimate (Jacobian and white residual variance per \
+            "output-error covariance evaluated at the subspace estimate (Jacobian and the residual noise of each \
              output, similarity directions projected out): the spread the refined estimate would have, a lower \
              estimate for the subspace one"
         };
-        CovarianceOptions { feedthrough, scale_outputs: true, method: method.into(), coordinates: None }
+        CovarianceOptions {
+            feedthrough,
+            scale_outputs: true,
+            method: method.into(),
+            coordinates: None,
+            residuals: ResidualSpectrum::Estimated,
+        }
     }
 }
 
@@ -165,12 +189,15 @@ impl CovarianceOptions {
 pub fn covariance_cost(n: usize, m: usize, p: usize, samples: usize, experiments: usize) -> f64 {
     let params = (lti::uncertainty::parameter_count(n, m, p) + n * experiments) as f64;
     let (n, m, p, samples) = (n as f64, m as f64, p as f64, samples as f64);
-    samples * n * n * n * (n + m) + 2.0 * samples * p * params * params + 4.0 * p * params.powi(3)
+    samples * n * n * n * (n + m)
+        + 2.0 * samples * p * params * params
+        + 4.0 * p * params.powi(3)
+        + colour::coloured_cost(params, p, samples)
 }
 
 /// The longest an automatic covariance may take, in seconds of one core as
 /// [`CovariancePlan::seconds`] estimates them ([`CovariancePlan::auto_skip_reason`]).
-pub const AUTO_SECONDS_LIMIT: f64 = 2.0;
+pub const AUTO_SECONDS_LIMIT: f64 = 5.0;
 
 /// Multiply-adds per second of the full Jacobian's scalar sensitivity loops on one core (measured
 /// on the project's 2-core machine: order 8, 10⁵ samples), for [`CovariancePlan::seconds`].
@@ -181,10 +208,11 @@ pub const MODAL_RATE: f64 = 5e9;
 /// The most memory (bytes) an automatic covariance takes for its Jacobian.
 pub const AUTO_MEMORY_LIMIT: f64 = 512e6;
 
-/// Bytes of the full Jacobian [`output_error_covariance`] holds (twice, for several outputs).
+/// Bytes of the full Jacobian [`output_error_covariance`] holds (twice, for several outputs), and
+/// one output's rows filtered by its noise model when the residuals are coloured.
 pub fn covariance_memory(n: usize, m: usize, p: usize, samples: usize, experiments: usize) -> f64 {
     let params = (lti::uncertainty::parameter_count(n, m, p) + n * experiments + 1) as f64;
-    let copies = if p > 1 { 2.0 } else { 1.0 };
+    let copies = if p > 1 { 3.0 } else { 2.0 };
     8.0 * samples as f64 * p as f64 * params * copies
 }
 
@@ -305,18 +333,25 @@ pub fn output_error_covariance(
     let coordinates = options
         .coordinates
         .unwrap_or_else(|| CovariancePlan::for_model(sys, samples, experiments.len()).coordinates);
-    let (factor, lambda, method) = match coordinates {
+    let noise = match options.residuals {
+        ResidualSpectrum::Estimated => {
+            colour::residual_noise(sys, experiments, &x0, &scale, colour::MAX_AR_ORDER)?
+        }
+        ResidualSpectrum::White => vec![colour::ResidualNoise::default(); p],
+    };
+    let (factor, lambda, mut method) = match coordinates {
         JacobianCoordinates::Full => {
-            let (factor, lambda) = full_factor(sys, experiments, &x0, &scale, options.feedthrough)?;
+            let (factor, lambda) = full_factor(sys, experiments, &x0, &scale, &noise, options.feedthrough)?;
             (factor, lambda, options.method.clone())
         }
         JacobianCoordinates::Modal => {
             let modes = modal::Modes::of(sys)?;
             let (factor, lambda, _) =
-                modal::modal_factor(sys, &modes, experiments, &x0, &scale, options.feedthrough)?;
+                modal::modal_factor(sys, &modes, experiments, &x0, &scale, &noise, options.feedthrough)?;
             (factor, lambda, format!("{}; Jacobian in modal coordinates", options.method))
         }
     };
+    method.push_str(&noise_sentence(&noise, options.residuals));
     let compact =
         lti::uncertainty::compress(&factor).map_err(|e| UncertaintyError::Numerical(e.to_string()))?;
     Ok(ParameterCovariance {
@@ -327,6 +362,63 @@ pub fn output_error_covariance(
     })
 }
 
+/// What the stored method says of the residual noise.
+fn noise_sentence(noise: &[colour::ResidualNoise], how: ResidualSpectrum) -> String {
+    if how == ResidualSpectrum::White {
+        "; residuals taken as white".into()
+    } else if noise.iter().all(colour::ResidualNoise::is_white) {
+        "; residuals white (BIC chose no autoregression)".into()
+    } else {
+        let orders: Vec<String> = noise.iter().map(|n| n.ar.len().to_string()).collect();
+        format!(
+            "; residuals coloured: an autoregression of order {} per output (BIC) in the sandwich \
+             (JᵀJ)⁻¹ JᵀΣJ (JᵀJ)⁻¹",
+            orders.join(", ")
+        )
+    }
+}
+
+/// The sandwich's middle factor `Σ_r λ_e,r Z_rᵀ Z_r` in the unit-column coordinates, `Z_r` output
+/// `r`'s Jacobian rows filtered by its noise model ([`colour`]); `None` when every output's
+/// residuals are white (the white expression then applies). `lambda`: the residual variance per
+/// output with the degrees of freedom taken off, which the innovation variances are scaled like.
+pub(crate) fn coloured_gram(
+    noise: &[colour::ResidualNoise],
+    lambda: &[f64],
+    grams: Vec<Option<Mat<f64>>>,
+    r_factors: &[Mat<f64>],
+    col_norm: &[f64],
+) -> Option<Mat<f64>> {
+    if noise.iter().all(colour::ResidualNoise::is_white) {
+        return None;
+    }
+    let params = col_norm.len();
+    let mut meat = Mat::<f64>::zeros(params, params);
+    for (r, gram) in grams.into_iter().enumerate() {
+        match gram {
+            Some(g) => {
+                // Innovation variance in the units of lambda (its degrees-of-freedom correction).
+                let ratio = if noise[r].variance > 0.0 { lambda[r] / noise[r].variance } else { 1.0 };
+                let weight = noise[r].innovation_variance * ratio;
+                for i in 0..params {
+                    for j in 0..params {
+                        meat[(i, j)] += weight * g[(i, j)] / (col_norm[i] * col_norm[j]);
+                    }
+                }
+            }
+            None => {
+                let rr = r_factors[r].transpose() * &r_factors[r];
+                for i in 0..params {
+                    for j in 0..params {
+                        meat[(i, j)] += lambda[r] * rr[(i, j)];
+                    }
+                }
+            }
+        }
+    }
+    Some(meat)
+}
+
 /// The full Jacobian's covariance factor of the model's parameters `θ` (`P_θ × d`, D's rows zero
 /// when D was not estimated) and the residual variance per output (scaled units).
 fn full_factor(
@@ -334,6 +426,7 @@ fn full_factor(
     experiments: &[Experiment],
     x0: &[Vec<f64>],
     scale: &[f64],
+    noise: &[colour::ResidualNoise],
     feedthrough: bool,
 ) -> Result<(Mat<f64>, Vec<f64>), UncertaintyError> {
     let (n, m, p) = (sys.order(), sys.n_inputs(), sys.n_outputs());
@@ -362,6 +455,27 @@ fn full_factor(
     if lambda.iter().any(|l| !l.is_finite()) {
         return Err(UncertaintyError::Numerical("the model's simulation overflows on these data".into()));
     }
+    // The coloured outputs' filtered Jacobians' Gram matrices (unscaled columns).
+    let grams: Vec<Option<Mat<f64>>> = (0..p)
+        .map(|r| {
+            (!noise[r].is_white()).then(|| {
+                let mut filter = colour::RowFilter::new(&noise[r].ar, params);
+                let mut z = Mat::<f64>::zeros(samples, params);
+                let (mut row, mut out) = (vec![0.0; params], vec![0.0; params]);
+                let mut k = 0;
+                for exp in experiments {
+                    filter.restart();
+                    for _ in 0..exp.n_samples() {
+                        row.iter_mut().enumerate().for_each(|(q, v)| *v = aug[(k * p + r, q)]);
+                        filter.push(&row, &mut out);
+                        out.iter().enumerate().for_each(|(q, v)| z[(k, q)] = *v);
+                        k += 1;
+                    }
+                }
+                z.transpose() * &z
+            })
+        })
+        .collect();
     // Unit columns: the pseudo-inverse is taken in these coordinates (module documentation).
     let col_norm = scale_to_unit_columns(&mut aug, params);
     // R_r of each output's rows.
@@ -377,7 +491,8 @@ fn full_factor(
             .collect()
     };
     drop(aug);
-    let factor = factor_from_r_factors(&r_factors, &lambda, gauge, &col_norm)?;
+    let meat = coloured_gram(noise, &lambda, grams, &r_factors, &col_norm);
+    let factor = factor_from_r_factors(&r_factors, &lambda, meat.as_ref(), gauge, &col_norm)?;
     // The model's own parameters; D's rows are zero when D was not estimated.
     let system_rows = lti::uncertainty::parameter_count(n, m, p);
     let estimated = lay.system_len();
@@ -388,10 +503,12 @@ fn full_factor(
 
 /// The covariance factor `W Tᵀ` (module documentation) in the Jacobian's unscaled coordinates,
 /// `P × d`: from each output's R factor of the unit-column Jacobian, the residual variance per
-/// output, the number of gauge directions to drop, and the columns' norms.
+/// output, the sandwich's middle factor when the residuals are coloured (`meat`, unit-column
+/// coordinates; [`colour`]), the number of gauge directions to drop, and the columns' norms.
 pub(crate) fn factor_from_r_factors(
     r_factors: &[Mat<f64>],
     lambda: &[f64],
+    meat: Option<&Mat<f64>>,
     gauge: usize,
     col_norm: &[f64],
 ) -> Result<Mat<f64>, UncertaintyError> {
@@ -415,6 +532,24 @@ pub(crate) fn factor_from_r_factors(
     // W = V_d S_d⁻² and the stacked √λ_r R_r V_d.
     let w = Mat::from_fn(params, identifiable, |i, q| v[(i, q)] / (s[q] * s[q]));
     let v_d = v.submatrix(0, 0, params, identifiable);
+    if let Some(meat) = meat {
+        // Coloured: V_dᵀ M V_d = Q Λ Qᵀ, and the factor W Q Λ^½.
+        let projected = v_d.transpose() * meat * v_d;
+        let symmetric =
+            Mat::from_fn(identifiable, identifiable, |i, j| 0.5 * (projected[(i, j)] + projected[(j, i)]));
+        let eig = symmetric.self_adjoint_eigen(faer::Side::Lower).map_err(|e| {
+            UncertaintyError::Numerical(format!(
+                "the eigendecomposition of the sandwich's middle factor failed: {e:?}"
+            ))
+        })?;
+        let values: Vec<f64> = eig.S().column_vector().iter().map(|x| x.max(0.0).sqrt()).collect();
+        let root = Mat::from_fn(identifiable, identifiable, |i, q| eig.U()[(i, q)] * values[q]);
+        let mut factor = &w * root;
+        for (i, cn) in col_norm.iter().enumerate() {
+            factor.row_mut(i).iter_mut().for_each(|x| *x /= cn);
+        }
+        return Ok(factor);
+    }
     let mut weighted = Mat::<f64>::zeros(p * params, identifiable);
     for (r, rf) in r_factors.iter().enumerate() {
         let block = rf * v_d;

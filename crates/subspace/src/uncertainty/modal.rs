@@ -63,7 +63,8 @@
 //! number above [`MODAL_CONDITION_LIMIT`]) has no reliable modal form; the full Jacobian is used
 //! there ([`super::CovariancePlan`]).
 
-use super::{UncertaintyError, factor_from_r_factors, upper_square};
+use super::colour::{ResidualNoise, RowFilter};
+use super::{UncertaintyError, coloured_gram, factor_from_r_factors, upper_square};
 use crate::data::Experiment;
 use faer::{Mat, c64};
 use lti::StateSpace;
@@ -235,8 +236,10 @@ impl Modes {
     }
 }
 
-/// Multiply-adds of the modal covariance: the filters and Jacobian rows (`N` samples), and the
-/// QR of each output's rows, absorbed a block at a time.
+/// Multiply-adds of the modal covariance: the filters and Jacobian rows (`N` samples), the QR of
+/// each output's rows, absorbed a block at a time, and for coloured residuals the rows filtered by
+/// the noise model and their Gram matrix (counted always: whether the residuals are coloured is
+/// known only once they are computed).
 pub fn modal_cost(n: usize, m: usize, p: usize, samples: usize, experiments: usize) -> f64 {
     let params = (n * (1 + m + p) + p * m + n * experiments) as f64;
     let (n, m, p, samples) = (n as f64, m as f64, p as f64, samples as f64);
@@ -244,12 +247,14 @@ pub fn modal_cost(n: usize, m: usize, p: usize, samples: usize, experiments: usi
     samples * (4.0 * n * (m + 3.0) + 2.0 * p * params)
         + 2.0 * samples * p * params * params * (1.0 + params / rows_per_block)
         + 4.0 * p * params.powi(3)
+        + super::colour::coloured_cost(params, p, samples)
 }
 
-/// Bytes the modal covariance holds: each output's QR factor and block of rows.
+/// Bytes the modal covariance holds: each output's QR factor and block of rows, and for coloured
+/// residuals a block of filtered rows and a Gram matrix.
 pub fn modal_memory(n: usize, m: usize, p: usize, experiments: usize) -> f64 {
     let params = (n * (1 + m + p) + p * m + n * experiments) as f64;
-    8.0 * p as f64 * params * (2.0 * params + BLOCK_ROWS as f64)
+    8.0 * p as f64 * params * (3.0 * params + 2.0 * BLOCK_ROWS as f64)
 }
 
 /// The covariance factor of the modal parameters' system part mapped to the model's own
@@ -262,6 +267,7 @@ pub(crate) fn modal_factor(
     experiments: &[Experiment],
     x0: &[Vec<f64>],
     scale: &[f64],
+    noise: &[ResidualNoise],
     feedthrough: bool,
 ) -> Result<(Mat<f64>, Vec<f64>, usize), UncertaintyError> {
     let (n, m, p) = (modes.n, modes.m, modes.p);
@@ -284,18 +290,35 @@ pub(crate) fn modal_factor(
     let mut row_vals = vec![0.0; params];
     let state_at: Vec<usize> = (0..count).map(|i| state_index(modes, i)).collect();
     let mut squares = vec![0.0; p];
+    // The coloured outputs' rows filtered by their noise models, and the Gram matrices of those.
+    let mut filters: Vec<Option<RowFilter>> =
+        noise.iter().map(|nm| (!nm.is_white()).then(|| RowFilter::new(&nm.ar, params))).collect();
+    let mut filtered: Vec<Option<Mat<f64>>> =
+        filters.iter().map(|f| f.as_ref().map(|_| Mat::zeros(BLOCK_ROWS, params))).collect();
+    let mut grams: Vec<Option<Mat<f64>>> =
+        filters.iter().map(|f| f.as_ref().map(|_| Mat::zeros(params, params))).collect();
+    let mut filtered_row = vec![0.0; params];
     let absorb =
-        |r_factors: &mut Vec<Mat<f64>>, block: &Vec<Mat<f64>>, rows: usize| {
+        |r_factors: &mut Vec<Mat<f64>>,
+         grams: &mut Vec<Option<Mat<f64>>>,
+         block: &Vec<Mat<f64>>,
+         filtered: &Vec<Option<Mat<f64>>>,
+         rows: usize| {
             for (r, rf) in r_factors.iter_mut().enumerate() {
                 let top = rf.nrows();
                 let stacked = Mat::from_fn(top + rows, params, |i, q| {
                     if i < top { rf[(i, q)] } else { block[r][(i - top, q)] }
                 });
                 *rf = upper_square(stacked.qr().thin_R().to_owned(), params);
+                if let (Some(g), Some(z)) = (grams[r].as_mut(), filtered[r].as_ref()) {
+                    let z = z.as_ref().submatrix(0, 0, rows, params);
+                    *g += z.transpose() * z;
+                }
             }
         };
     for (e, exp) in experiments.iter().enumerate() {
         let x0_at = system_len + e * state_len;
+        filters.iter_mut().flatten().for_each(RowFilter::restart);
         // ξ, η (m per mode), ζ and λ^k of every mode.
         let mut xi: Vec<c64> = modes.w.iter().map(|wi| (0..n).map(|t| wi[t] * x0[e][t]).sum()).collect();
         let mut eta = vec![c64::new(0.0, 0.0); count * m];
@@ -348,6 +371,12 @@ pub(crate) fn modal_factor(
                 for (q, &v) in row_vals.iter().enumerate() {
                     block[r][(filled, q)] = v;
                 }
+                if let (Some(f), Some(z)) = (filters[r].as_mut(), filtered[r].as_mut()) {
+                    f.push(&row_vals, &mut filtered_row);
+                    for (q, &v) in filtered_row.iter().enumerate() {
+                        z[(filled, q)] = v;
+                    }
+                }
             }
             // Advance every filter by one sample (ζ and η use ξ[k], u[k] before ξ moves).
             for i in 0..count {
@@ -364,15 +393,16 @@ pub(crate) fn modal_factor(
             }
             filled += 1;
             if filled == BLOCK_ROWS {
-                absorb(&mut r_factors, &block, filled);
+                absorb(&mut r_factors, &mut grams, &block, &filtered, filled);
                 filled = 0;
             }
         }
     }
     if filled > 0 {
-        absorb(&mut r_factors, &block, filled);
+        absorb(&mut r_factors, &mut grams, &block, &filtered, filled);
     }
     drop(block);
+    drop(filtered);
     let dof = samples as f64 - identifiable as f64 / p as f64;
     let lambda: Vec<f64> = squares.iter().map(|s| s / dof).collect();
     if lambda.iter().any(|l| !l.is_finite()) {
@@ -390,7 +420,8 @@ pub(crate) fn modal_factor(
             rf.col_mut(q).iter_mut().for_each(|x| *x /= cn);
         }
     }
-    let factor = factor_from_r_factors(&r_factors, &lambda, gauge, &col_norm)?;
+    let meat = coloured_gram(noise, &lambda, grams, &r_factors, &col_norm);
+    let factor = factor_from_r_factors(&r_factors, &lambda, meat.as_ref(), gauge, &col_norm)?;
     // G: the modal system parameters' directions in θ.
     let theta_len = lti::uncertainty::parameter_count(n, m, p);
     let mut g = Mat::<f64>::zeros(theta_len, system_len);

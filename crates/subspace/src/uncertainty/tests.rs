@@ -12,8 +12,43 @@ fn record(truth: &StateSpace, samples: usize, noise: f64, seed: u64) -> Experime
     Experiment::new(u, y, format!("record {seed}"))
 }
 
-/// MOESP then output-error refinement, and the covariance at the optimum.
-fn identify_refined(exp: &Experiment, order: usize, dt: f64) -> (StateSpace, ParameterCovariance) {
+/// A record of `truth` whose output noise is coloured: white noise through the resonance
+/// `1/(1 − 2ρ cos ω q⁻¹ + ρ² q⁻²)` at `f_hz`, scaled to `noise` of each output's std.
+fn coloured_record(truth: &StateSpace, samples: usize, noise: f64, f_hz: f64, seed: u64) -> Experiment {
+    let u = input_signal(InputSignal::White, samples, truth.n_inputs(), seed);
+    let y = truth.simulate(&u, None).unwrap();
+    let white = input_signal(InputSignal::White, samples, truth.n_outputs(), seed ^ 0x5eed);
+    let (rho, w) = (0.97, 2.0 * std::f64::consts::PI * f_hz * truth.dt().unwrap());
+    let (a1, a2) = (-2.0 * rho * w.cos(), rho * rho);
+    let mut noisy = y.clone();
+    for r in 0..truth.n_outputs() {
+        let mut v = vec![0.0; samples];
+        for k in 0..samples {
+            v[k] = white[(k, r)]
+                - if k >= 1 { a1 * v[k - 1] } else { 0.0 }
+                - if k >= 2 { a2 * v[k - 2] } else { 0.0 };
+        }
+        let std = |x: &mut dyn Iterator<Item = f64>| {
+            let v: Vec<f64> = x.collect();
+            let m = mean(&v);
+            (v.iter().map(|a| (a - m).powi(2)).sum::<f64>() / v.len() as f64).sqrt()
+        };
+        let gain = noise * std(&mut (0..samples).map(|k| y[(k, r)])) / std(&mut v.iter().copied());
+        for k in 0..samples {
+            noisy[(k, r)] += gain * v[k];
+        }
+    }
+    Experiment::new(u, noisy, format!("coloured record {seed}"))
+}
+
+/// MOESP then output-error refinement, and the covariance at the optimum with the residuals
+/// modelled as `residuals` says.
+fn identify_refined_with(
+    exp: &Experiment,
+    order: usize,
+    dt: f64,
+    residuals: ResidualSpectrum,
+) -> (StateSpace, ParameterCovariance) {
     let id = Identification::builder()
         .method(Method::Moesp)
         .horizon(10)
@@ -28,7 +63,7 @@ fn identify_refined(exp: &Experiment, order: usize, dt: f64) -> (StateSpace, Par
         &refined.system,
         std::slice::from_ref(exp),
         Some(&refined.x0),
-        &CovarianceOptions::default(),
+        &CovarianceOptions { residuals, ..CovarianceOptions::default() },
     )
     .unwrap();
     (refined.system, cov)
@@ -46,6 +81,20 @@ fn sample_std(v: &[f64]) -> f64 {
 /// Over seeded runs, the predicted standard deviation of a pole's natural frequency and damping
 /// and of |G| in dB matches the spread of the estimates, and the 95 % intervals cover the truth.
 fn calibration(truth: &StateSpace, runs: usize, samples: usize) {
+    let (checks, coverage) = calibration_checks(truth, runs, samples, None, ResidualSpectrum::Estimated);
+    assert_calibrated(&checks, coverage);
+}
+
+/// (what, spread of the estimates, RMS predicted std) for f_n, ζ and |G| at three frequencies,
+/// and the 95 % intervals' coverage of the truth; the output noise white, or coloured by a
+/// resonance at `coloured_at_hz`.
+fn calibration_checks(
+    truth: &StateSpace,
+    runs: usize,
+    samples: usize,
+    coloured_at_hz: Option<f64>,
+    residuals: ResidualSpectrum,
+) -> (Vec<(&'static str, f64, f64)>, f64) {
     let true_poles = truth.poles().unwrap();
     // the oscillating pole with positive imaginary part of largest |z|
     let target = true_poles
@@ -65,8 +114,11 @@ fn calibration(truth: &StateSpace, runs: usize, samples: usize) {
     let mut covered = 0usize;
     let mut intervals = 0usize;
     for run in 0..runs {
-        let exp = record(truth, samples, 0.1, 1000 + run as u64);
-        let (sys, cov) = identify_refined(&exp, truth.order(), truth.dt().unwrap());
+        let exp = match coloured_at_hz {
+            None => record(truth, samples, 0.1, 1000 + run as u64),
+            Some(f) => coloured_record(truth, samples, 0.1, f, 1000 + run as u64),
+        };
+        let (sys, cov) = identify_refined_with(&exp, truth.order(), truth.dt().unwrap(), residuals);
         let poles = pole_uncertainty(&sys, &cov).unwrap();
         let p = poles
             .iter()
@@ -100,14 +152,17 @@ fn calibration(truth: &StateSpace, runs: usize, samples: usize) {
         checks.push(("|G| dB", sample_std(&g[k]), rms(&g_sd[k])));
     }
     eprintln!("coverage {covered}/{intervals}; (what, spread, predicted): {checks:?}");
-    for (what, empirical, predicted) in checks {
+    (checks, covered as f64 / intervals as f64)
+}
+
+fn assert_calibrated(checks: &[(&str, f64, f64)], coverage: f64) {
+    for &(what, empirical, predicted) in checks {
         let ratio = predicted / empirical;
         assert!(
             (0.6..=1.6).contains(&ratio),
             "{what}: predicted std {predicted:.3e} against the spread {empirical:.3e} (ratio {ratio:.2})"
         );
     }
-    let coverage = covered as f64 / intervals as f64;
     assert!(
         (0.85..=1.0).contains(&coverage),
         "95 % intervals covered the truth in {:.1} % of cases",
@@ -119,6 +174,29 @@ fn calibration(truth: &StateSpace, runs: usize, samples: usize) {
 fn predicted_spread_matches_the_monte_carlo_spread_siso() {
     let truth = RandomStable::new(2, 1, 1).seed(7).radius(0.6, 0.95).build().unwrap().system;
     calibration(&truth, 50, 2000);
+}
+
+#[test]
+fn coloured_output_noise_is_calibrated_by_the_sandwich_and_not_by_the_white_expression() {
+    // Output noise concentrated at the lightly damped mode, as a nonlinear plant's residual is.
+    let truth = RandomStable::new(2, 1, 1).seed(7).radius(0.6, 0.95).build().unwrap().system;
+    let mode = truth
+        .poles()
+        .unwrap()
+        .iter()
+        .filter(|p| p.value.im > 0.0)
+        .max_by(|a, b| a.value.norm().total_cmp(&b.value.norm()))
+        .and_then(|p| p.natural_frequency_hz)
+        .unwrap();
+    let (checks, coverage) = calibration_checks(&truth, 50, 4000, Some(mode), ResidualSpectrum::Estimated);
+    assert_calibrated(&checks, coverage);
+    // The white expression on the same records spreads the noise evenly over the band: too small
+    // at the mode, too large away from it (the failure the sandwich mends).
+    let (white, _) = calibration_checks(&truth, 50, 4000, Some(mode), ResidualSpectrum::White);
+    assert!(
+        white.iter().any(|(_, spread, predicted)| !(0.6..=1.6).contains(&(predicted / spread))),
+        "the white expression passed on coloured noise: {white:?}"
+    );
 }
 
 #[test]
@@ -185,10 +263,14 @@ fn covariance_in(
 /// The modal and the full Jacobian describe the same first-order covariance: every quantity that
 /// does not depend on the coordinates has the same standard deviation from either.
 fn modal_agrees_with_full(truth: &StateSpace, samples: usize) {
-    let exp = record(truth, samples, 0.1, 17);
+    modal_agrees_with_full_on(truth, &record(truth, samples, 0.1, 17));
+}
+
+fn modal_agrees_with_full_on(truth: &StateSpace, exp: &Experiment) {
+    let exp = exp.clone();
     let full = covariance_in(truth, &exp, JacobianCoordinates::Full);
     let modal = covariance_in(truth, &exp, JacobianCoordinates::Modal);
-    assert!(modal.method.ends_with("modal coordinates"), "{}", modal.method);
+    assert!(modal.method.contains("modal coordinates"), "{}", modal.method);
     assert_eq!(full.rank(), modal.rank());
     let (pf, pm) = (pole_uncertainty(truth, &full).unwrap(), pole_uncertainty(truth, &modal).unwrap());
     let close = |a: f64, b: f64| (a - b).abs() <= 1e-6 * a.abs().max(b.abs()) + 1e-300;
@@ -218,6 +300,16 @@ fn modal_agrees_with_full(truth: &StateSpace, samples: usize) {
 fn the_modal_jacobian_gives_the_full_jacobians_covariance_siso() {
     let truth = RandomStable::new(4, 1, 1).seed(9).radius(0.5, 0.95).build().unwrap().system;
     modal_agrees_with_full(&truth, 3000);
+}
+
+#[test]
+fn the_modal_jacobian_gives_the_full_jacobians_covariance_with_coloured_residuals() {
+    // Noise concentrated at 120 Hz: both Jacobians filtered by the same noise models.
+    let truth = RandomStable::new(6, 2, 2).seed(4).radius(0.5, 0.95).build().unwrap().system;
+    let exp = coloured_record(&truth, 3000, 0.1, 120.0, 5);
+    let full = covariance_in(&truth, &exp, JacobianCoordinates::Full);
+    assert!(full.method.contains("residuals coloured"), "{}", full.method);
+    modal_agrees_with_full_on(&truth, &exp);
 }
 
 #[test]
