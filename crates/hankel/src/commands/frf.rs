@@ -233,6 +233,19 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
                 .collect();
             let min_coherence = coherence.iter().copied().fold(f64::INFINITY, f64::min);
             let median_coherence = median(coherence);
+            // Outside the band the input excited the coherence is near zero by construction: its
+            // median there is the figure that says how good the estimate is.
+            let band = subspace::spectrum::excited_band(&data.experiments, data.dt);
+            let excited: Vec<f64> = match band {
+                Some(b) => (0..kept.len())
+                    .filter(|&k| (b.low_hz..=b.high_hz).contains(&kept.freqs_hz[k]))
+                    .flat_map(|k| (0..kept.n_outputs()).map(move |o| (k, o)))
+                    .filter_map(|(k, o)| kept.coherence(k, o, 0))
+                    .collect(),
+                None => Vec::new(),
+            };
+            let excited_lines = excited.len();
+            let median_excited = median(excited);
             let _ = writeln!(
                 report,
                 "welch H1: {} segments of {nfft} samples ({} window, overlap {}), line spacing {} Hz",
@@ -246,9 +259,21 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
                 "coherence: median {:.4}, smallest {:.4} (over the lines kept and the outputs)",
                 median_coherence, min_coherence
             );
+            if let (Some(b), true) = (band, excited_lines > 0) {
+                let _ = writeln!(
+                    report,
+                    "coherence inside the band the input excited ({} .. {} Hz, {} line(s) and output(s)): median {:.4}",
+                    fmt_g(b.low_hz),
+                    fmt_g(b.high_hz),
+                    excited_lines,
+                    median_excited
+                );
+            }
             let j = json!({
                 "method": "welch", "nfft": nfft, "overlap": args.overlap, "window": opts.window.name(),
                 "segments": est.segments, "coherence_median": median_coherence, "coherence_min": min_coherence,
+                "excited_band_hz": band.map(|b| [b.low_hz, b.high_hz]),
+                "coherence_median_excited": (excited_lines > 0).then_some(median_excited),
             });
             (est.frf, j)
         }
