@@ -46,6 +46,25 @@ impl PyModel {
     }
 
     /// A model made from this one by `operation`, keeping names and label, its provenance linked.
+    /// The model's covariance carried through a conversion `map` named `method` (as `hankel
+    /// convert` carries it); `None` when the model has none.
+    fn carried_covariance<M>(
+        &self,
+        py: Python<'_>,
+        method: &str,
+        call: &str,
+        map: M,
+    ) -> PyResult<Option<lti::ParameterCovariance>>
+    where
+        M: FnMut(&StateSpace) -> lti::Result<StateSpace> + Send,
+    {
+        let Some(cov) = &self.model.covariance else { return Ok(None) };
+        let name = method.trim().to_ascii_lowercase();
+        let name = if name == "bilinear" { "tustin".to_string() } else { name };
+        let sys = self.sys();
+        py.detach(|| cov.carried_through(sys, &name, map)).or_hankel(call).map(Some)
+    }
+
     pub fn derived(&self, system: StateSpace, extra: Value) -> PyModel {
         let mut out = Model::new(system);
         out.inputs = self.model.inputs.clone();
@@ -435,10 +454,13 @@ impl PyModel {
             return Err(hankel_error("the model is already continuous-time"));
         }
         let c = py.detach(|| sys.d2c(how)).or_hankel("to_continuous")?;
-        Ok(self.derived(
+        let covariance = self.carried_covariance(py, method, "to_continuous", |s| s.d2c(how))?;
+        let mut out = self.derived(
             c,
             json!({"operation": "d2c", "method": method.trim().to_ascii_lowercase(), "prewarp_hz": prewarp_hz}),
-        ))
+        );
+        out.model.covariance = covariance;
+        Ok(out)
     }
 
     /// to_discrete(dt, method="zoh", prewarp_hz=None) -> Model: the discrete-time equivalent of a
@@ -464,10 +486,13 @@ impl PyModel {
             return Err(hankel_error(format!("dt: expected a positive number of seconds, got {dt}")));
         }
         let d = py.detach(|| sys.c2d(dt, how)).or_hankel("to_discrete")?;
-        Ok(self.derived(
+        let covariance = self.carried_covariance(py, method, "to_discrete", |s| s.c2d(dt, how))?;
+        let mut out = self.derived(
             d,
             json!({"operation": "c2d", "method": method.trim().to_ascii_lowercase(), "prewarp_hz": prewarp_hz}),
-        ))
+        );
+        out.model.covariance = covariance;
+        Ok(out)
     }
 
     /// save(path): writes the model as a hankel-model/1 file (JSON), the format every `hankel`

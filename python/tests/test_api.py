@@ -292,3 +292,28 @@ def test_the_covariance_is_the_clis_and_its_deviations_shrink_with_the_data(tmp_
         never.pole_std()
     with pytest.raises(hankel.HankelError, match="covariance"):
         hankel.identify(rng.standard_normal(500), rng.standard_normal(500), 1e-3, order=2, covariance="sometimes")
+
+
+def test_to_continuous_and_to_discrete_carry_the_covariance_as_convert_does(tmp_path, cli):
+    rng = np.random.default_rng(2)
+    truth = hankel.Model(a=[[0.9, 0.3], [-0.3, 0.9]], b=[[1], [0]], c=[[1, 0]], d=[[0]], dt=1e-3)
+    u = rng.standard_normal(3000)
+    y = truth.simulate(u)
+    m = hankel.identify(u, y + 0.05 * np.std(y) * rng.standard_normal(y.shape), 1e-3, order=2, refine=True)
+    c = m.to_continuous()
+    assert c.covariance is not None and "carried through zoh" in c.covariance_method
+    # d2c keeps f_n and zeta (s = ln z / dt), so their deviations are the discrete model's
+    by_f = lambda poles: sorted(poles, key=lambda p: p["f_n_hz"])  # noqa: E731
+    for a, b in zip(by_f(m.pole_std()), by_f(c.pole_std())):
+        assert b["f_n_hz_std"] == pytest.approx(a["f_n_hz_std"], rel=1e-4)
+        assert b["zeta_std"] == pytest.approx(a["zeta_std"], rel=1e-4)
+    # the same factor as the command line's convert
+    m.save(tmp_path / "m.json")
+    cli("convert", tmp_path / "m.json", "--to", "continuous", "--out", tmp_path / "c.json")
+    shown = json.loads(cli("show", tmp_path / "c.json", "--json").stdout)
+    for a, b in zip(by_f(c.pole_std()), by_f(shown["poles"])):
+        assert a["f_n_hz_std"] == pytest.approx(b["f_n_hz_std"], rel=1e-9)
+    back = c.to_discrete(1e-3)
+    assert back.covariance is not None
+    for a, b in zip(by_f(m.pole_std()), by_f(back.pole_std())):
+        assert b["f_n_hz_std"] == pytest.approx(a["f_n_hz_std"], rel=1e-4)

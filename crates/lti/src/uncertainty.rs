@@ -210,6 +210,19 @@ impl ParameterCovariance {
             residual_variance: self.residual_variance.clone(),
         })
     }
+
+    /// [`ParameterCovariance::mapped`] with the method sentence extended to say so: `through`
+    /// names the map (`"zoh"`, `"the reduction to order 4"`).
+    pub fn carried_through<M>(&self, sys: &StateSpace, through: &str, map: M) -> Result<ParameterCovariance>
+    where
+        M: FnMut(&StateSpace) -> Result<StateSpace>,
+    {
+        self.mapped(
+            sys,
+            &format!("{}, carried through {through} by first-order propagation", self.method),
+            map,
+        )
+    }
 }
 
 /// `F` with as few columns as its rank: `U Σ` of its thin SVD, singular values below `10⁻¹²` of

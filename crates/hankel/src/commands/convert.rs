@@ -150,13 +150,12 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     // d2c and c2d keep the state basis, so the covariance maps through them smoothly.
     let covariance = match &model.covariance {
         Some(cov) => {
-            let how =
-                format!("{}, carried through {} by first-order propagation", cov.method, args.method.name());
+            let how = args.method.name();
             let mapped = match args.to {
-                Domain::Continuous => cov.mapped(sys, &how, |s| s.d2c(method)),
+                Domain::Continuous => cov.carried_through(sys, how, |s| s.d2c(method)),
                 Domain::Discrete => {
                     let dt = converted.dt().unwrap_or(1.0);
-                    cov.mapped(sys, &how, |s| s.c2d(dt, method))
+                    cov.carried_through(sys, how, |s| s.c2d(dt, method))
                 }
             };
             Some(mapped.map_err(|e| lti_err(&file, e))?)

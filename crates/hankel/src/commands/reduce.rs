@@ -401,9 +401,7 @@ fn carry_covariance(
         };
         lti::uncertainty::align_state_signs(&reduced, &outcome.system)
     };
-    let method =
-        format!("{}, carried through the reduction to order {order} by first-order propagation", cov.method);
-    match cov.mapped(full, &method, reduce) {
+    match cov.carried_through(full, &format!("the reduction to order {order}"), reduce) {
         Ok(c) => (Some(c), None),
         Err(e) => (None, Some(format!("propagating it through the reduction failed: {e}"))),
     }
