@@ -395,50 +395,74 @@ fn bode_grid(fs_hz: f64) -> Vec<f64> {
 
 /// Every figure of the report, in reading order.
 pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
+    let mut figs = Vec::new();
+    figs.extend(experiment_figure(r)?);
+    figs.push(fig05_p_i(r)?);
+    figs.push(singular_values_figure(r)?);
+    figs.push(hankel_singular_values_figure(r)?);
+    figs.push(fig09_actuator_bench(r)?);
+    figs.push(frf_figure(r)?);
+    figs.push(fig11_transmission(r)?);
+    figs.push(fig13_drag(r)?);
+    figs.push(fig15_p_t_vs_p_i(r)?);
+    figs.push(fig16_p_t_alpha(r)?);
+    figs.extend(l3_figures(r)?);
+    figs.extend(amplitude_figures(r)?);
+    figs.push(seed_spread_figure(r)?);
+    Ok(figs)
+}
+
+/// The first 0.2 s of the Fig. 5 experiment's signals (none when the log is too short).
+fn experiment_figure(r: &Results) -> CliResult<Option<Figure>> {
     let s = &r.settings;
     let h = &r.headline;
-    let d = &r.design;
-    let n = h.identified.order;
-    let nr = s.reduced_order;
-    let grid = bode_grid(s.fs_hz);
-    let pk = |x: Option<super::study::Resonance>| x.map(|r| vec![r.freq_hz]).unwrap_or_default();
-    let mut figs = Vec::new();
-
-    // The experiment.
     let t = h.run.log.column("t").unwrap_or(&[]);
     let show = t.len().min((0.2 * s.fs_hz) as usize).max(2).min(t.len());
-    if show >= 2 {
-        let col = |name: &str, scale: f64| -> Vec<f64> {
-            h.run.log.column(name).map(|v| v[..show].iter().map(|x| x * scale).collect()).unwrap_or_default()
-        };
-        let panels = vec![
-            Panel { y_desc: "u at the D/A [V]".into(), curves: vec![("u".into(), col("u", 1.0))] },
-            Panel {
-                y_desc: "actuator tip [µm]".into(),
-                curves: vec![("y (laser)".into(), col("y", 1e6)), ("x (true)".into(), col("x_true", 1e6))],
-            },
-            Panel {
-                y_desc: "wing angle φ [deg]".into(),
-                curves: vec![("φ".into(), col("phi_true", 180.0 / std::f64::consts::PI))],
-            },
-        ];
-        figs.push(Figure::new(
-            "experiment.svg",
-            "The Fig. 5 experiment (first 0.2 s)",
-            format!(
-                "hmf-2011 virtual flapper driven by band-limited noise, {} V RMS at the D/A, {} s at {} Hz, seed {}; the laser reads the actuator tip (noise, 1 µm resolution, 16-bit A/D).",
-                h.run.config.amplitude_v, h.run.config.duration_s, h.run.config.fs_hz, h.run.config.seed
-            ),
-            time_series_svg("The Fig. 5 experiment (first 0.2 s)", &t[..show], &panels, 900),
-        )?);
+    if show < 2 {
+        return Ok(None);
     }
-
-    // The top of the excitation's band: above it P_I fits noise, and its phase means nothing.
-    let band_top = match &h.run.config.excitation {
-        flapper::Excitation::Noise { f_max_hz, .. } => f_max_hz.min(0.49 * s.fs_hz),
-        _ => 0.49 * s.fs_hz,
+    let col = |name: &str, scale: f64| -> Vec<f64> {
+        h.run.log.column(name).map(|v| v[..show].iter().map(|x| x * scale).collect()).unwrap_or_default()
     };
-    figs.push(bode_figure_styled(
+    let panels = vec![
+        Panel { y_desc: "u at the D/A [V]".into(), curves: vec![("u".into(), col("u", 1.0))] },
+        Panel {
+            y_desc: "actuator tip [µm]".into(),
+            curves: vec![("y (laser)".into(), col("y", 1e6)), ("x (true)".into(), col("x_true", 1e6))],
+        },
+        Panel {
+            y_desc: "wing angle φ [deg]".into(),
+            curves: vec![("φ".into(), col("phi_true", 180.0 / std::f64::consts::PI))],
+        },
+    ];
+    Ok(Some(Figure::new(
+        "experiment.svg",
+        "The Fig. 5 experiment (first 0.2 s)",
+        format!(
+            "hmf-2011 virtual flapper driven by band-limited noise, {} V RMS at the D/A, {} s at {} Hz, seed {}; the laser reads the actuator tip (noise, 1 µm resolution, 16-bit A/D).",
+            h.run.config.amplitude_v, h.run.config.duration_s, h.run.config.fs_hz, h.run.config.seed
+        ),
+        time_series_svg("The Fig. 5 experiment (first 0.2 s)", &t[..show], &panels, 900),
+    )?))
+}
+
+/// The top of the excitation's band: above it P_I fits noise, and its phase means nothing.
+fn excitation_band_top(r: &Results) -> f64 {
+    let fs_hz = r.settings.fs_hz;
+    match &r.headline.run.config.excitation {
+        flapper::Excitation::Noise { f_max_hz, .. } => f_max_hz.min(0.49 * fs_hz),
+        _ => 0.49 * fs_hz,
+    }
+}
+
+/// Fig. 5: P_I at the full order and its reduction.
+fn fig05_p_i(r: &Results) -> CliResult<Figure> {
+    let s = &r.settings;
+    let h = &r.headline;
+    let (n, nr) = (h.identified.order, s.reduced_order);
+    let grid = bode_grid(s.fs_hz);
+    let band_top = excitation_band_top(r);
+    bode_figure_styled(
         "fig05_p_i.svg",
         "Fig. 5: identified model P_I",
         format!(
@@ -452,7 +476,13 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
         ),
         &[
             bode_curve(&format!("P_I, order {n}"), &h.identified.system, &grid, true, h.peaks_hz.clone())?,
-            bode_curve(&format!("P_I, order {nr}"), &h.reduction.system, &grid, true, h.reduced_peaks_hz.clone())?,
+            bode_curve(
+                &format!("P_I, order {nr}"),
+                &h.reduction.system,
+                &grid,
+                true,
+                h.reduced_peaks_hz.clone(),
+            )?,
         ],
         &[
             BodeStyle {
@@ -468,30 +498,55 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
                 peaks_in_legend: false,
             },
         ],
-    )?);
+    )
+}
 
-    figs.push(Figure::new(
+/// The singular values that chose P_I's order.
+fn singular_values_figure(r: &Results) -> CliResult<Figure> {
+    let h = &r.headline;
+    let n = h.identified.order;
+    Figure::new(
         "singular_values.svg",
         "Singular values of the identification",
         format!(
             "Singular values of the weighted projection ({P_I_METHOD}, horizon {}): the first {n} states are kept (the paper's order); {}",
-            s.horizon, h.identified.order_reason
+            r.settings.horizon, h.identified.order_reason
         ),
-        singular_values_svg(&format!("Singular values ({P_I_METHOD})"), &h.identified.singular_values, Some(n), (900, 520)),
-    )?);
-    figs.push(Figure::new(
+        singular_values_svg(
+            &format!("Singular values ({P_I_METHOD})"),
+            &h.identified.singular_values,
+            Some(n),
+            (900, 520),
+        ),
+    )
+}
+
+/// The Hankel singular values behind the reduction.
+fn hankel_singular_values_figure(r: &Results) -> CliResult<Figure> {
+    let h = &r.headline;
+    let (n, nr) = (h.identified.order, r.settings.reduced_order);
+    Figure::new(
         "hankel_singular_values.svg",
         "Hankel singular values of P_I",
         format!(
             "Hankel singular values of the order-{n} P_I; balanced truncation keeps {nr}. Glover's bound on the H∞ error: {}.",
             fmt_g(h.reduction.error_bound)
         ),
-        singular_values_svg("Hankel singular values of P_I", &h.reduction.hankel_singular_values, Some(nr), (900, 520)),
-    )?);
+        singular_values_svg(
+            "Hankel singular values of P_I",
+            &h.reduction.hankel_singular_values,
+            Some(nr),
+            (900, 520),
+        ),
+    )
+}
 
-    // Fig. 9.
+/// Fig. 9: the actuator bench, identified against its exact linear model.
+fn fig09_actuator_bench(r: &Results) -> CliResult<Figure> {
+    let s = &r.settings;
+    let pk = |x: Option<super::study::Resonance>| x.map(|r| vec![r.freq_hz]).unwrap_or_default();
     let bg = bode_grid(r.bench.run.config.fs_hz);
-    figs.push(bode_figure(
+    bode_figure(
         "fig09_actuator_bench.svg",
         "Fig. 9: the actuator bench",
         format!(
@@ -507,12 +562,13 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
             bode_curve("identified", &r.bench.identified.system, &bg, true, pk(r.bench.resonance))?,
             bode_curve("exact linear model (ZOH)", &r.bench.truth, &bg, true, vec![])?,
         ],
-    )?);
+    )
+}
 
-    figs.push(frf_figure(r)?);
-
-    // Fig. 11.
-    // Each geometry's eq. 2, and the nominal lever (the optimised levers differ from it by < 4 %).
+/// Fig. 11: each geometry's eq. 2, and the nominal lever (the optimised levers differ from it by
+/// < 4 %).
+fn fig11_transmission(r: &Results) -> CliResult<Figure> {
+    let d = &r.design;
     let mut tcurves = Vec::new();
     for (i, (name, fb, pts)) in d.transmission.iter().enumerate() {
         tcurves.push(curve(&format!("{name}: eq. 2"), pts.iter().map(|p| (p.0 * 1e6, p.1.to_degrees()))));
@@ -523,7 +579,7 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
             ));
         }
     }
-    figs.push(xy_figure(
+    xy_figure(
         "fig11_transmission.svg",
         "Fig. 11: fourbar transmission, exact and linear",
         ("actuator displacement x [µm]", "wing angle φ [deg]"),
@@ -536,10 +592,13 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
         &tcurves,
         None,
         &[],
-    )?);
+    )
+}
 
-    // Fig. 13.
-    figs.push(xy_figure(
+/// Fig. 13: the drag over a period, nonlinear and linearised.
+fn fig13_drag(r: &Results) -> CliResult<Figure> {
+    let d = &r.design;
+    xy_figure(
         "fig13_drag.svg",
         "Fig. 13: nonlinear and linearised drag over a period",
         ("time [ms]", "drag force [µN]"),
@@ -550,25 +609,34 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
         ],
         None,
         &[],
-    )?);
+    )
+}
 
-    // Fig. 15.
-    let cgrid = lti::freq::log_space(10.0, 0.49 * s.fs_hz, 900);
+/// Fig. 15: P_T against P_I and its continuous reduction.
+fn fig15_p_t_vs_p_i(r: &Results) -> CliResult<Figure> {
+    let s = &r.settings;
+    let h = &r.headline;
+    let d = &r.design;
+    let (n, nr) = (h.identified.order, s.reduced_order);
+    let grid = bode_grid(s.fs_hz);
+    let band_top = excitation_band_top(r);
     let reduced_label = match h.reduced_continuous_peak {
         Some(p) => format!("P_I, order {nr}, continuous (peak {:.1} Hz)", p.freq_hz),
         None => format!("P_I, order {nr}, continuous"),
     };
-    figs.push(bode_figure_styled(
+    bode_figure_styled(
         "fig15_p_t_vs_p_i.svg",
         "Fig. 15: P_T against P_I",
         format!(
             "P_T from Table I (eq. 17, b_eq from eq. 15) against P_I (order {n}, discrete) and its order-{nr} reduction in continuous time, all DC-normalised. Resonances marked: P_T {:.1} Hz, P_I (order {n}, the headline's) {:.1} Hz; the order-{nr} model's peak is in the legend. P_I's phase is drawn up to {} Hz, the top of the excitation's band.",
-            d.p_t_peak.freq_hz, h.peak.freq_hz, fmt_g(band_top)
+            d.p_t_peak.freq_hz,
+            h.peak.freq_hz,
+            fmt_g(band_top)
         ),
         &[
-            bode_curve("P_T (theory)", &d.p_t_system, &cgrid, true, vec![d.p_t_peak.freq_hz])?,
+            bode_curve("P_T (theory)", &d.p_t_system, &grid, true, vec![d.p_t_peak.freq_hz])?,
             bode_curve(&format!("P_I, order {n}"), &h.identified.system, &grid, true, vec![h.peak.freq_hz])?,
-            bode_curve(&reduced_label, &h.reduced_continuous, &cgrid, true, vec![])?,
+            bode_curve(&reduced_label, &h.reduced_continuous, &grid, true, vec![])?,
         ],
         &[
             BodeStyle {
@@ -590,33 +658,40 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
                 peaks_in_legend: false,
             },
         ],
-    )?);
+    )
+}
 
-    // Fig. 16.
+/// Fig. 16: P_T with the drag linearised at three angles of attack.
+fn fig16_p_t_alpha(r: &Results) -> CliResult<Figure> {
+    let grid = bode_grid(r.settings.fs_hz);
     let mut dcurves = Vec::new();
-    for (alpha, m) in &d.damping {
+    for (alpha, m) in &r.design.damping {
         let sys = m.state_space_dc_normalised().map_err(|e| CliError::job(format!("Fig. 16: {e}")))?;
         dcurves.push(bode_curve(
             &format!("α = {alpha:.0}° (ζ = {:.3})", m.zeta),
             &sys,
-            &cgrid,
+            &grid,
             false,
             m.f_peak_hz.into_iter().collect(),
         )?);
     }
-    figs.push(bode_figure(
+    bode_figure(
         "fig16_p_t_alpha.svg",
         "Fig. 16: P_T linearised at α = 30°, 45°, 60°",
         "P_T with the drag linearised at φ̇₀ = 392 rad/s and α₀ = 30°, 45°, 60° (β fixed by Table I's b), DC-normalised.".into(),
         &dcurves,
-    )?);
+    )
+}
 
-    // Figs 17, 18.
+/// Figs 17 and 18: the damped resonance and the characteristic wing velocity against L3.
+fn l3_figures(r: &Results) -> CliResult<[Figure; 2]> {
+    let d = &r.design;
+    let s = &r.settings;
     let l3 = |f: fn(&fwmav::design::L3Point) -> f64| d.l3_sweep.iter().map(move |p| (p.l3_m * 1e6, f(p)));
     let opt = d.l3_optimum.l3_m * 1e6;
     let table_l3 = 1e6 / d.params.transmission_ratio;
     let (lo, hi) = (s.l3_range.0 * 1e6, s.l3_range.1 * 1e6);
-    figs.push(xy_figure(
+    let fig17 = xy_figure(
         "fig17_fd_vs_l3.svg",
         "Fig. 17: damped resonance against L3",
         ("L3 [µm] (T = 1/L3)", "frequency [Hz]"),
@@ -631,8 +706,8 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
         ],
         Some(&[LineStyle::nth(0), LineStyle::nth(1), reference_style()]),
         &[(table_l3, "Table I".into()), (opt, format!("optimum {opt:.0} µm"))],
-    )?);
-    figs.push(xy_figure(
+    )?;
+    let fig18 = xy_figure(
         "fig18_velocity_vs_l3.svg",
         "Fig. 18: characteristic wing velocity against L3",
         ("L3 [µm] (T = 1/L3)", "φ̇_char = |φ|·ω_d [rad/s]"),
@@ -643,18 +718,23 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
         &[curve("φ̇_char", l3(|p| p.characteristic_velocity))],
         None,
         &[(table_l3, "Table I".into()), (opt, format!("optimum {opt:.0} µm"))],
-    )?);
+    )?;
+    Ok([fig17, fig18])
+}
 
-    // Beyond the paper: amplitude study.
+/// Beyond the paper: the resonance and its damping against the drive amplitude.
+fn amplitude_figures(r: &Results) -> CliResult<[Figure; 2]> {
+    let s = &r.settings;
+    let d = &r.design;
     let ok: Vec<(f64, &super::AmplitudeOutcome)> =
         r.amplitudes.iter().filter_map(|a| a.outcome.as_ref().ok().map(|o| (a.amplitude_v, o))).collect();
     let (a0, a1) = r.amplitudes.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), a| {
         (lo.min(a.amplitude_v), hi.max(a.amplitude_v))
     });
     let flat = |v: f64| vec![(a0, v), (a1, v)];
-    let marker = [(h.run.config.amplitude_v, "Fig. 5 run".to_string())];
+    let marker = [(r.headline.run.config.amplitude_v, "Fig. 5 run".to_string())];
     let (ao, ah) = s.amplitude_order;
-    figs.push(xy_figure(
+    let resonance = xy_figure(
         "amplitude_resonance.svg",
         "Resonance against drive amplitude",
         ("noise drive [V RMS at the D/A]", "resonance [Hz]"),
@@ -664,13 +744,16 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
         ),
         &[
             curve("P_I (identified)", ok.iter().filter_map(|(a, o)| o.peak.map(|p| (*a, p.freq_hz)))),
-            curve("flapper linearised at RMS φ̇", ok.iter().filter_map(|(a, o)| o.linearised_peak.map(|p| (*a, p.freq_hz)))),
+            curve(
+                "flapper linearised at RMS φ̇",
+                ok.iter().filter_map(|(a, o)| o.linearised_peak.map(|p| (*a, p.freq_hz))),
+            ),
             curve("P_T (Table I)", flat(d.p_t_peak.freq_hz)),
         ],
         Some(&[LineStyle::nth(0), LineStyle::nth(1), reference_style()]),
         &marker,
-    )?);
-    figs.push(xy_figure(
+    )?;
+    let damping = xy_figure(
         "amplitude_damping.svg",
         "Damping of the resonance against drive amplitude",
         ("noise drive [V RMS at the D/A]", "damping ratio ζ"),
@@ -682,10 +765,14 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
         ],
         Some(&[LineStyle::nth(0), LineStyle::nth(1), reference_style()]),
         &marker,
-    )?);
+    )?;
+    Ok([resonance, damping])
+}
 
-    // Seed study overlay: P_T black and dashed, each seed its own colour; the peaks in the legend,
-    // since they crowd within a hertz of each other.
+/// The seed study overlay: P_T black and dashed, each seed its own colour; the peaks in the
+/// legend, since they crowd within a hertz of each other.
+fn seed_spread_figure(r: &Results) -> CliResult<Figure> {
+    let d = &r.design;
     let band = lti::freq::log_space(40.0, 400.0, 500);
     let mut scurves = vec![bode_curve("P_T", &d.p_t_system, &band, true, vec![d.p_t_peak.freq_hz])?];
     let mut sstyles = vec![BodeStyle {
@@ -723,18 +810,18 @@ pub fn figures(r: &Results) -> CliResult<Vec<Figure>> {
             peaks_in_legend: true,
         });
     }
-    figs.push(bode_figure_styled(
+    bode_figure_styled(
         "seed_spread.svg",
         "P_I over repeated experiments",
         format!(
-            "P_I (order {n}, horizon {}) from {} experiments that differ only in the noise seed (excitation and sensor noise), DC-normalised, 40-400 Hz, with P_T; each peak is marked and its frequency given in the legend.",
-            s.horizon,
+            "P_I (order {}, horizon {}) from {} experiments that differ only in the noise seed (excitation and sensor noise), DC-normalised, 40-400 Hz, with P_T; each peak is marked and its frequency given in the legend.",
+            r.headline.identified.order,
+            r.settings.horizon,
             r.seeds.len()
         ),
         &scurves,
         &sstyles,
-    )?);
-    Ok(figs)
+    )
 }
 
 fn model_file(system: &StateSpace, label: &str, argv: &[String], what: Value) -> Vec<u8> {
