@@ -280,6 +280,47 @@ fn parse_order(text: &str, max: Option<usize>) -> CliResult<Order> {
 
 /// Runs `hankel identify` from time data (`--frf` runs `identify_frf::run`).
 pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
+    let plan = plan(args)?;
+    let started = Instant::now();
+    let estimate =
+        if plan.streaming { identify_streamed(args, &plan)? } else { identify_loaded(args, &plan)? };
+    let identify_s = started.elapsed().as_secs_f64() - estimate.load_s;
+    // Messages wait until the job has succeeded: a failure prints exactly one line.
+    let loaded = data_line(&estimate);
+    let model = model_file(args, argv, &plan, &estimate);
+    let id = &estimate.id;
+    write_model_and_singular_values(
+        &model,
+        &args.out,
+        args.svd_svg.as_deref(),
+        &format!("Singular values ({}, s = {}), order {}", id.method, id.explanation.future, id.order),
+        &id.singular_values,
+        id.order,
+    )?;
+    let stable = model.system.is_stable().ok();
+    crate::output::print_report(
+        &text_report(args, &estimate, &model, stable),
+        args.json.then(|| json_summary(args, &estimate, stable, identify_s)),
+    );
+    eprintln!("{loaded}");
+    eprintln!("wrote {} (identification {identify_s:.3} s)", args.out.display());
+    Ok(())
+}
+
+/// What the arguments ask for, checked before any data are read.
+struct Plan {
+    /// Read the data in passes rather than loading them.
+    streaming: bool,
+    /// Whether an unstable estimate is made stable.
+    stable: bool,
+    /// The identification of loaded data (detrended on loading).
+    loaded: Identification,
+    /// The identification of a stream, which the library detrends as it reads.
+    streamed: Identification,
+}
+
+/// Checks the outputs and the settings and chooses how the data are read.
+fn plan(args: &Args) -> CliResult<Plan> {
     let inputs: Vec<&Path> = args.data.iter().map(PathBuf::as_path).collect();
     let mut outs: Vec<&Path> = vec![&args.out];
     if let Some(s) = &args.svd_svg {
@@ -308,106 +349,131 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     if let Some(s) = args.horizon {
         builder = builder.horizon(s);
     }
-    let settings = builder.clone().build().map_err(identify_err)?;
-    // A stream is detrended by the library as it reads (loaded data are detrended on loading).
-    let stream_settings = builder.detrend(args.columns.detrend.into()).build().map_err(identify_err)?;
-
+    let loaded = builder.clone().build().map_err(identify_err)?;
+    let streamed = builder.detrend(args.columns.detrend.into()).build().map_err(identify_err)?;
     if args.stream && !streamable {
         return Err(CliError::input("--stream: --bd simulation-error and --refine need the data in memory"));
     }
-    let mut streamed = None;
-    let mut load_s = 0.0;
-    let t_id = Instant::now();
-    if streaming {
-        let (opts, time_source) = args.columns.load_options(&args.data)?;
-        let s = stream_settings.run_files(&args.data, &opts).map_err(|e| match e {
-            StreamError::Data(e) => data_err(e),
-            StreamError::Identify(e) => identify_err(e),
-        })?;
-        streamed = Some((s, time_source));
-    }
-    let mut refined = None;
-    // The covariance, or why there is none.
-    let mut covariance: Option<(lti::ParameterCovariance, f64)> = None;
-    let mut covariance_note: Option<String> = None;
-    // What detrending removed, from whichever path read the data.
-    let offsets: Option<lti::Offsets>;
-    let (id, set, how_read) = match streamed {
-        Some((s, time_source)) => {
-            offsets = s.id.offsets.clone();
-            let set = DataSummary {
-                band: None,
-                experiments: s.samples.len(),
-                samples: s.samples.iter().sum(),
-                dt: s.dt,
-                time_source,
-                files: s.files,
-                input_names: s.input_names,
-                output_names: s.output_names,
-            };
-            let how_read = match s.read {
-                ReadPath::Streamed => "streamed",
-                ReadPath::LoadedAfterAll => "loaded",
-            };
-            (s.id, set, how_read)
-        }
-        None => {
-            let t_load = Instant::now();
-            let (data, time_source, found) = args.columns.load(&args.data)?;
-            offsets = found;
-            load_s = t_load.elapsed().as_secs_f64();
-            check_experiment_outputs_not_zero(
-                &data.output_names,
-                &data.experiments,
-                args.columns.detrend.into(),
-            )
-            .map_err(identify_err)?;
-            let id = settings.run(&data.experiments, data.dt).map_err(identify_err)?;
-            if args.refine {
-                let options = RefineOptions { feedthrough: !args.no_feedthrough, ..RefineOptions::default() };
-                refined = Some(
-                    refine_output_error(&id.system, &data.experiments, &options)
-                        .map_err(|e| CliError::job(format!("output-error refinement: {e}")))?,
-                );
-            }
-            match estimate_covariance(args, &id, refined.as_ref(), &data.experiments)? {
-                Ok(found) => covariance = Some(found),
-                Err(why) => covariance_note = why,
-            }
-            let set = DataSummary {
-                band: subspace::spectrum::excited_band(&data.experiments, data.dt),
-                experiments: data.experiments.len(),
-                samples: data.experiments.iter().map(|e| e.n_samples()).sum(),
-                dt: data.dt,
-                time_source,
-                files: data.files,
-                input_names: data.input_names,
-                output_names: data.output_names,
-            };
-            (id, set, "loaded")
-        }
+    Ok(Plan { streaming, stable, loaded, streamed })
+}
+
+/// The identified model and what came with it, however the data were read.
+struct Estimate {
+    id: subspace::identify::Identified,
+    data: DataSummary,
+    /// `streamed` or `loaded`.
+    how_read: &'static str,
+    /// What detrending removed.
+    offsets: Option<lti::Offsets>,
+    refined: Option<subspace::refine::Refined>,
+    /// The covariance and the seconds it took, or (`covariance_note`) why there is none.
+    covariance: Option<(lti::ParameterCovariance, f64)>,
+    covariance_note: Option<String>,
+    /// Seconds spent loading the data (0 for a stream).
+    load_s: f64,
+}
+
+/// Identifies from the files read in passes (the library may still load a short record).
+fn identify_streamed(args: &Args, plan: &Plan) -> CliResult<Estimate> {
+    let (opts, time_source) = args.columns.load_options(&args.data)?;
+    let s = plan.streamed.run_files(&args.data, &opts).map_err(|e| match e {
+        StreamError::Data(e) => data_err(e),
+        StreamError::Identify(e) => identify_err(e),
+    })?;
+    let data = DataSummary {
+        band: None,
+        experiments: s.samples.len(),
+        samples: s.samples.iter().sum(),
+        dt: s.dt,
+        time_source,
+        files: s.files,
+        input_names: s.input_names,
+        output_names: s.output_names,
     };
-    if streaming && args.covariance != CovarianceArg::Never {
-        covariance_note = Some("the data were streamed; the covariance needs them in memory".into());
-    }
-    let identify_s = t_id.elapsed().as_secs_f64() - load_s;
-    let samples = set.samples;
-    // Messages wait until the job has succeeded: a failure prints exactly one line.
-    let loaded = format!(
-        "{how_read} {} experiment(s), {samples} samples, {} input(s), {} output(s), dt = {} s (from {}){}",
+    let how_read = match s.read {
+        ReadPath::Streamed => "streamed",
+        ReadPath::LoadedAfterAll => "loaded",
+    };
+    let covariance_note = (args.covariance != CovarianceArg::Never)
+        .then(|| "the data were streamed; the covariance needs them in memory".to_string());
+    Ok(Estimate {
+        offsets: s.id.offsets.clone(),
+        id: s.id,
+        data,
+        how_read,
+        refined: None,
+        covariance: None,
+        covariance_note,
+        load_s: 0.0,
+    })
+}
+
+/// Loads the data, identifies, refines on request and estimates the covariance.
+fn identify_loaded(args: &Args, plan: &Plan) -> CliResult<Estimate> {
+    let t_load = Instant::now();
+    let (data, time_source, offsets) = args.columns.load(&args.data)?;
+    let load_s = t_load.elapsed().as_secs_f64();
+    check_experiment_outputs_not_zero(&data.output_names, &data.experiments, args.columns.detrend.into())
+        .map_err(identify_err)?;
+    let id = plan.loaded.run(&data.experiments, data.dt).map_err(identify_err)?;
+    let refined = if args.refine {
+        let options = RefineOptions { feedthrough: !args.no_feedthrough, ..RefineOptions::default() };
+        Some(
+            refine_output_error(&id.system, &data.experiments, &options)
+                .map_err(|e| CliError::job(format!("output-error refinement: {e}")))?,
+        )
+    } else {
+        None
+    };
+    let (covariance, covariance_note) =
+        match estimate_covariance(args, &id, refined.as_ref(), &data.experiments)? {
+            Ok(found) => (Some(found), None),
+            Err(why) => (None, why),
+        };
+    let summary = DataSummary {
+        band: subspace::spectrum::excited_band(&data.experiments, data.dt),
+        experiments: data.experiments.len(),
+        samples: data.experiments.iter().map(|e| e.n_samples()).sum(),
+        dt: data.dt,
+        time_source,
+        files: data.files,
+        input_names: data.input_names,
+        output_names: data.output_names,
+    };
+    Ok(Estimate {
+        id,
+        data: summary,
+        how_read: "loaded",
+        offsets,
+        refined,
+        covariance,
+        covariance_note,
+        load_s,
+    })
+}
+
+/// The line that says how the data were read.
+fn data_line(e: &Estimate) -> String {
+    let set = &e.data;
+    format!(
+        "{} {} experiment(s), {} samples, {} input(s), {} output(s), dt = {} s (from {}){}",
+        e.how_read,
         set.experiments,
+        set.samples,
         set.input_names.len(),
         set.output_names.len(),
         super::fmt_g(set.dt),
         set.time_source,
-        if how_read == "loaded" { format!(" ({load_s:.3} s)") } else { String::new() }
-    );
+        if e.how_read == "loaded" { format!(" ({:.3} s)", e.load_s) } else { String::new() }
+    )
+}
 
-    let path = id.path.as_str();
-    let horizons = (id.explanation.past, id.explanation.future);
+/// The model file: the identified (or refined) model, its names and its provenance.
+fn model_file(args: &Args, argv: &[String], plan: &Plan, e: &Estimate) -> lti::Model {
+    let (id, set) = (&e.id, &e.data);
     let mut model = id.model();
-    model.offsets = offsets.or_else(|| id.offsets.clone());
-    if let Some(r) = &refined {
+    model.offsets = e.offsets.clone().or_else(|| id.offsets.clone());
+    if let Some(r) = &e.refined {
         model.system = r.system.clone();
         model.x0 = r.x0.first().cloned();
         // K and the noise covariances belong to the subspace (A, C); after refinement they would
@@ -415,7 +481,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         model.kalman_gain = None;
         model.noise_covariance = None;
     }
-    model.covariance = covariance.as_ref().map(|(c, _)| c.clone());
+    model.covariance = e.covariance.as_ref().map(|(c, _)| c.clone());
     model.inputs = set.input_names.clone();
     model.outputs = set.output_names.clone();
     model.label = args.label.clone();
@@ -425,8 +491,8 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         order_selection: &order_selection,
         detrend: args.columns.detrend.into(),
         feedthrough: !args.no_feedthrough,
-        stable,
-        read: how_read,
+        stable: plan.stable,
+        read: e.how_read,
         bd_method: args.bd.bd_method(),
         dt: set.dt,
         band: set.band,
@@ -436,29 +502,29 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         set.files.iter().map(|f| json!({"file": f.path, "sha256": f.sha256, "rows": f.rows})).collect();
     identified["x0_per_experiment"] = json!(id.x0);
     identified["warnings"] = json!(id.warnings);
-    identified["covariance"] = match &covariance {
+    identified["covariance"] = match &e.covariance {
         Some((c, seconds)) => json!({"estimated": true, "method": c.method, "seconds": seconds}),
-        None => json!({"estimated": false, "reason": covariance_note}),
+        None => json!({"estimated": false, "reason": e.covariance_note}),
     };
-    identified["refine"] = json!(refined.as_ref().map(|r| r.provenance()));
+    identified["refine"] = json!(e.refined.as_ref().map(|r| r.provenance()));
     model.provenance = provenance(argv, identified);
+    model
+}
 
-    write_model_and_singular_values(
-        &model,
-        &args.out,
-        args.svd_svg.as_deref(),
-        &format!("Singular values ({}, s = {}), order {}", id.method, horizons.1, id.order),
-        &id.singular_values,
-        id.order,
-    )?;
-
+/// The human report: the identification (or its full explanation), the refinement, the
+/// covariance and stability.
+fn text_report(args: &Args, e: &Estimate, model: &lti::Model, stable: Option<bool>) -> String {
+    let id = &e.id;
     let mut report = String::new();
     if args.explain {
         report.push_str(&id.explanation.to_string());
     } else {
         report.push_str(&format!(
-            "{} weighting, horizons past {} / future {}, R factor by {path}\n",
-            id.method, horizons.0, horizons.1
+            "{} weighting, horizons past {} / future {}, R factor by {}\n",
+            id.method,
+            id.explanation.past,
+            id.explanation.future,
+            id.path.as_str()
         ));
         if let Some(why) = &id.method_reason {
             report.push_str(&format!("weighting chosen: {why}\n"));
@@ -473,34 +539,10 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             report.push_str(&format!("warning: {w}\n"));
         }
     }
-    if let Some(r) = &refined {
-        if let Some(moved) = r.stabilised_start {
-            report.push_str(&format!(
-                "note: the subspace model was unstable; {moved} of its poles were reflected into the unit circle \
-                 (z -> 1/conj(z)) before the refinement, which then kept the model stable\n"
-            ));
-        }
-        report.push_str(&format!(
-            "refined by output error: cost {} -> {} in {} iteration(s) ({})\n",
-            super::fmt_g(r.initial_cost),
-            super::fmt_g(r.final_cost),
-            r.iterations,
-            r.stop_reason
-        ));
-        if r.on_stability_boundary() {
-            report.push_str(&format!(
-                "warning: the refined model is barely stable (largest |z| = {:.7}): the output-error optimum lies \
-                 at or beyond the stability boundary; a lower order or more data may serve better\n",
-                r.spectral_radius
-            ));
-        } else if r.spectral_radius >= 1.0 {
-            report.push_str(&format!(
-                "warning: the refined model is unstable (largest |z| = {:.4}): its start could not be stabilised\n",
-                r.spectral_radius
-            ));
-        }
+    if let Some(r) = &e.refined {
+        report.push_str(&refinement_report(r));
     }
-    match (&covariance, &covariance_note) {
+    match (&e.covariance, &e.covariance_note) {
         (Some((c, seconds)), _) => {
             report.push_str(&format!("covariance: {} ({seconds:.3} s)\n", c.method));
             if let Ok(poles) = lti::uncertainty::pole_uncertainty(&model.system, c) {
@@ -510,7 +552,6 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         (None, Some(why)) => report.push_str(&format!("note: no covariance: {why}\n")),
         (None, None) => {}
     }
-    let stable = model.system.is_stable().ok();
     if stable == Some(false) {
         report.push_str(if args.allow_unstable {
             "note: the identified model is unstable (--allow-unstable kept it so; without it the unstable poles are reflected)\n"
@@ -518,29 +559,59 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             "note: the identified model is unstable (from a stream, --stable makes it stable; or try another order)\n"
         });
     }
-    crate::output::print_report(
-        &report,
-        args.json.then(|| {
-            json!({
-                "order": id.order,
-                "singular_values": id.singular_values,
-                "method": id.method.as_str(),
-                "method_reason": id.method_reason,
-                "path": path,
-                "horizon": {"past": horizons.0, "future": horizons.1},
-                "order_reason": id.order_reason,
-                "stable": stable,
-                "dt": set.dt,
-                "samples": samples,
-                "out": args.out.display().to_string(),
-                "warnings": id.warnings,
-                "covariance": covariance.is_some(),
-                "refined": refined.as_ref().map(|r| json!({"initial_cost": r.initial_cost, "final_cost": r.final_cost, "iterations": r.iterations})),
-                "timing": {"load_s": load_s, "identify_s": identify_s},
-            })
-        }),
-    );
-    eprintln!("{loaded}");
-    eprintln!("wrote {} (identification {identify_s:.3} s)", args.out.display());
-    Ok(())
+    report
+}
+
+/// The refinement's lines of the report: a stabilised start, the cost, and a model on or beyond
+/// the stability boundary.
+fn refinement_report(r: &subspace::refine::Refined) -> String {
+    let mut report = String::new();
+    if let Some(moved) = r.stabilised_start {
+        report.push_str(&format!(
+            "note: the subspace model was unstable; {moved} of its poles were reflected into the unit circle \
+             (z -> 1/conj(z)) before the refinement, which then kept the model stable\n"
+        ));
+    }
+    report.push_str(&format!(
+        "refined by output error: cost {} -> {} in {} iteration(s) ({})\n",
+        super::fmt_g(r.initial_cost),
+        super::fmt_g(r.final_cost),
+        r.iterations,
+        r.stop_reason
+    ));
+    if r.on_stability_boundary() {
+        report.push_str(&format!(
+            "warning: the refined model is barely stable (largest |z| = {:.7}): the output-error optimum lies \
+             at or beyond the stability boundary; a lower order or more data may serve better\n",
+            r.spectral_radius
+        ));
+    } else if r.spectral_radius >= 1.0 {
+        report.push_str(&format!(
+            "warning: the refined model is unstable (largest |z| = {:.4}): its start could not be stabilised\n",
+            r.spectral_radius
+        ));
+    }
+    report
+}
+
+/// The `--json` summary.
+fn json_summary(args: &Args, e: &Estimate, stable: Option<bool>, identify_s: f64) -> serde_json::Value {
+    let id = &e.id;
+    json!({
+        "order": id.order,
+        "singular_values": id.singular_values,
+        "method": id.method.as_str(),
+        "method_reason": id.method_reason,
+        "path": id.path.as_str(),
+        "horizon": {"past": id.explanation.past, "future": id.explanation.future},
+        "order_reason": id.order_reason,
+        "stable": stable,
+        "dt": e.data.dt,
+        "samples": e.data.samples,
+        "out": args.out.display().to_string(),
+        "warnings": id.warnings,
+        "covariance": e.covariance.is_some(),
+        "refined": e.refined.as_ref().map(|r| json!({"initial_cost": r.initial_cost, "final_cost": r.final_cost, "iterations": r.iterations})),
+        "timing": {"load_s": e.load_s, "identify_s": identify_s},
+    })
 }
