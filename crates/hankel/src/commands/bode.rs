@@ -175,6 +175,64 @@ fn default_limits(models: &[Loaded], fmin: Option<f64>, fmax: Option<f64>) -> Cl
 
 /// Runs `hankel bode`.
 pub fn run(args: &Args) -> CliResult<()> {
+    let outs = check_args(args)?;
+    let models = load_models(&args.models)?;
+    let labels = unique_labels(&models.iter().map(|m| m.label.clone()).collect::<Vec<_>>());
+    let (fmin, fmax) = default_limits(&models, args.fmin, args.fmax)?;
+    let freqs = log_space(fmin, fmax, args.points);
+    let mut notes = nyquist_notes(&models, fmax);
+    let mut report = String::new();
+    let mut responses = Vec::new();
+    for (m, label) in models.iter().zip(&labels) {
+        responses.push(model_response(args, m, label, &freqs, (fmin, fmax), &mut report, &mut notes)?);
+    }
+    // Every channel of every model, in the CSV header's order.
+    let curves: Vec<BodeCurve> = responses.iter_mut().flat_map(|r| std::mem::take(&mut r.curves)).collect();
+    let bands: Vec<Option<ConfidenceBand>> =
+        responses.iter_mut().flat_map(|r| std::mem::take(&mut r.bands)).collect();
+    let svg = match &args.svg {
+        Some(_) => Some(
+            bode_svg_with_bands(&svg_title(args, &bands), &curves, &bands, (1000, 800))
+                .map_err(CliError::job)?,
+        ),
+        None => None,
+    };
+    let header = csv_header_with_bands(
+        &models
+            .iter()
+            .zip(&labels)
+            .zip(&responses)
+            .map(|((m, l), r)| (l.clone(), m.model.outputs.clone(), m.model.inputs.clone(), r.has_band))
+            .collect::<Vec<_>>(),
+    );
+    write_outputs(args, &header, &freqs, &curves, &bands, svg.as_deref())?;
+    crate::output::print_report(
+        &report,
+        args.json.then(|| {
+            json!({
+                "fmin_hz": fmin,
+                "fmax_hz": fmax,
+                "points": args.points,
+                "normalize_dc": args.normalize_dc,
+                "confidence_k": args.confidence,
+                "models": responses.iter().map(|r| r.summary.clone()).collect::<Vec<_>>(),
+                "csv": args.csv.as_ref().map(|p| p.display().to_string()),
+                "svg": args.svg.as_ref().map(|p| p.display().to_string()),
+                "timing": {"response_s": responses.iter().map(|r| r.response_s).sum::<f64>()},
+            })
+        }),
+    );
+    for n in &notes {
+        eprintln!("{n}");
+    }
+    for p in outs {
+        eprintln!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+/// Checks the output paths and the flags before any model is read; returns the outputs.
+fn check_args(args: &Args) -> CliResult<Vec<&Path>> {
     let inputs: Vec<&Path> = args.models.iter().map(PathBuf::as_path).collect();
     let outs: Vec<&Path> = [&args.csv, &args.svg].into_iter().flatten().map(PathBuf::as_path).collect();
     check_output_paths(&outs, &inputs)?;
@@ -198,17 +256,23 @@ pub fn run(args: &Args) -> CliResult<()> {
     if let Some(k) = args.confidence {
         super::check_flag_range("--confidence", "a number of standard deviations", k, 0.1, 10.0)?;
     }
+    Ok(outs)
+}
+
+fn load_models(paths: &[PathBuf]) -> CliResult<Vec<Loaded>> {
     let mut models = Vec::new();
-    for p in &args.models {
+    for p in paths {
         let model = load_model(p)?;
         let label = model_label(&model, p);
         models.push(Loaded { path: p.clone(), label, model });
     }
-    let labels = unique_labels(&models.iter().map(|m| m.label.clone()).collect::<Vec<_>>());
-    let (fmin, fmax) = default_limits(&models, args.fmin, args.fmax)?;
-    let freqs = log_space(fmin, fmax, args.points);
+    Ok(models)
+}
+
+/// A note for each discrete model whose Nyquist frequency lies below `fmax`.
+fn nyquist_notes(models: &[Loaded], fmax: f64) -> Vec<String> {
     let mut notes = Vec::new();
-    for m in &models {
+    for m in models {
         if let Some(dt) = m.model.system.dt()
             && fmax > 0.5 / dt * (1.0 + 1e-12)
         {
@@ -219,197 +283,211 @@ pub fn run(args: &Args) -> CliResult<()> {
             ));
         }
     }
+    notes
+}
 
-    let mut summary = Vec::new();
-    let mut curves = Vec::new();
-    let mut bands: Vec<Option<ConfidenceBand>> = Vec::new();
-    let mut has_band = Vec::new();
-    // The frequency-response evaluation alone, for benchmarks (no file reading or plotting).
-    let mut response_s = 0.0;
-    let mut report = String::new();
-    for (m, label) in models.iter().zip(&labels) {
-        let file = m.path.display().to_string();
-        let sys = &m.model.system;
-        let started = std::time::Instant::now();
-        let mut resp = sys.freq_response(&freqs).map_err(|e| lti_err(&file, e))?;
-        response_s += started.elapsed().as_secs_f64();
-        let below_nyquist = match sys.dt() {
-            Some(dt) => freqs.partition_point(|&f| f < 0.5 / dt * (1.0 - 1e-9)),
-            None => freqs.len(),
-        };
-        if !sys.is_stable().map_err(|e| lti_err(&file, e))? {
-            report.push_str(&format!(
-                "warning: {} is unstable: its frequency response is not the steady-state response to a sine, \
-                 and its peaks are not resonances of a system at rest\n",
+/// One model's response: a curve (and band) per channel, in the CSV header's order, and its
+/// entry of the `--json` summary.
+struct ModelResponse {
+    curves: Vec<BodeCurve>,
+    bands: Vec<Option<ConfidenceBand>>,
+    has_band: bool,
+    summary: serde_json::Value,
+    /// The frequency-response evaluation alone, for benchmarks (no file reading or plotting).
+    response_s: f64,
+}
+
+/// Evaluates one model on the grid, finds each channel's peaks and, when asked and possible, the
+/// confidence band; its lines go to `report`, its notes to `notes`.
+fn model_response(
+    args: &Args,
+    m: &Loaded,
+    label: &str,
+    freqs: &[f64],
+    (fmin, fmax): (f64, f64),
+    report: &mut String,
+    notes: &mut Vec<String>,
+) -> CliResult<ModelResponse> {
+    let file = m.path.display().to_string();
+    let sys = &m.model.system;
+    let started = std::time::Instant::now();
+    let mut resp = sys.freq_response(freqs).map_err(|e| lti_err(&file, e))?;
+    let response_s = started.elapsed().as_secs_f64();
+    let below_nyquist = match sys.dt() {
+        Some(dt) => freqs.partition_point(|&f| f < 0.5 / dt * (1.0 - 1e-9)),
+        None => freqs.len(),
+    };
+    if !sys.is_stable().map_err(|e| lti_err(&file, e))? {
+        report.push_str(&format!(
+            "warning: {} is unstable: its frequency response is not the steady-state response to a sine, \
+             and its peaks are not resonances of a system at rest\n",
+            m.label
+        ));
+    }
+    let dc = if args.normalize_dc {
+        let dc = sys.dc_gain().map_err(|e| CliError::input(format!("{file}: --normalize-dc: {e}")))?;
+        resp =
+            resp.normalized_by(&dc).map_err(|e| CliError::input(format!("{file}: --normalize-dc: {e}")))?;
+        Some(dc)
+    } else {
+        None
+    };
+    // The response's standard deviations, when asked for and the model carries a covariance.
+    let uncertainty = match (args.confidence, &m.model.covariance) {
+        (Some(_), Some(cov)) => Some((
+            cov,
+            if args.normalize_dc {
+                lti::uncertainty::normalized_response_uncertainty(sys, cov, freqs)
+            } else {
+                lti::uncertainty::frequency_response_uncertainty(sys, cov, freqs)
+            }
+            .map_err(|e| lti_err(&file, e))?,
+        )),
+        (Some(_), None) => {
+            notes.push(format!(
+                "note: {} carries no covariance, so it has no confidence band (identify stores one and reduce carries it: see their --covariance)",
                 m.label
             ));
-        }
-        let dc = if args.normalize_dc {
-            let dc = sys.dc_gain().map_err(|e| CliError::input(format!("{file}: --normalize-dc: {e}")))?;
-            resp = resp
-                .normalized_by(&dc)
-                .map_err(|e| CliError::input(format!("{file}: --normalize-dc: {e}")))?;
-            Some(dc)
-        } else {
             None
-        };
-        // The response's standard deviations, when asked for and the model carries a covariance.
-        let uncertainty = match (args.confidence, &m.model.covariance) {
-            (Some(_), Some(cov)) => Some((
-                cov,
-                if args.normalize_dc {
-                    lti::uncertainty::normalized_response_uncertainty(sys, cov, &freqs)
-                } else {
-                    lti::uncertainty::frequency_response_uncertainty(sys, cov, &freqs)
-                }
-                .map_err(|e| lti_err(&file, e))?,
-            )),
-            (Some(_), None) => {
-                notes.push(format!(
-                    "note: {} carries no covariance, so it has no confidence band (identify stores one and reduce carries it: see their --covariance)",
-                    m.label
+        }
+        _ => None,
+    };
+    let k_std = args.confidence.unwrap_or(3.0);
+    let mut out = ModelResponse {
+        curves: Vec::new(),
+        bands: Vec::new(),
+        has_band: uncertainty.is_some(),
+        summary: serde_json::Value::Null,
+        response_s,
+    };
+    let mut channels = Vec::new();
+    for o in 0..sys.n_outputs() {
+        for i in 0..sys.n_inputs() {
+            let shift_db = dc.as_ref().map_or(0.0, |g| 20.0 * g[(o, i)].abs().log10());
+            // A discrete response repeats above Nyquist (its maxima there are aliases, e.g. of
+            // DC at multiples of fs): peaks are sought below it only.
+            let peaks = resonant_peaks(sys, o, i, &freqs[..below_nyquist]).map_err(|e| lti_err(&file, e))?;
+            let prefix = channel_prefix(label, &m.model.outputs, &m.model.inputs, o, i);
+            // A label shown twice is told apart by its unique CSV form (`P_T_2`).
+            let shown = if label != sanitize(&m.label) { label.to_string() } else { m.label.clone() };
+            let name = if sys.n_outputs() == 1 && sys.n_inputs() == 1 {
+                shown
+            } else {
+                format!("{shown} {} <- {}", m.model.outputs[o], m.model.inputs[i])
+            };
+            if peaks.is_empty() {
+                report.push_str(&format!(
+                    "{name}: no resonant peak in {} .. {} Hz\n",
+                    fmt_g(fmin),
+                    fmt_g(fmax)
                 ));
-                None
             }
-            _ => None,
-        };
-        has_band.push(uncertainty.is_some());
-        let k_std = args.confidence.unwrap_or(3.0);
-        let mut channels = Vec::new();
-        for out in 0..sys.n_outputs() {
-            for inp in 0..sys.n_inputs() {
-                let shift_db = dc.as_ref().map_or(0.0, |g| 20.0 * g[(out, inp)].abs().log10());
-                // A discrete response repeats above Nyquist (its maxima there are aliases, e.g. of
-                // DC at multiples of fs): peaks are sought below it only.
-                let peaks =
-                    resonant_peaks(sys, out, inp, &freqs[..below_nyquist]).map_err(|e| lti_err(&file, e))?;
-                let prefix = channel_prefix(label, &m.model.outputs, &m.model.inputs, out, inp);
-                // A label shown twice is told apart by its unique CSV form (`P_T_2`).
-                let shown = if *label != sanitize(&m.label) { label.clone() } else { m.label.clone() };
-                let name = if sys.n_outputs() == 1 && sys.n_inputs() == 1 {
-                    shown
-                } else {
-                    format!("{shown} {} <- {}", m.model.outputs[out], m.model.inputs[inp])
-                };
-                if peaks.is_empty() {
+            // Beyond the band its identification data excited a model was fitted to noise:
+            // its peaks there are said to be unsupported rather than called resonances.
+            let band = super::excited_band(&m.model);
+            let supported = |f: f64| band.is_none_or(|(low, high)| f >= low && f <= high);
+            let peak_std: Vec<Option<f64>> = match &uncertainty {
+                Some((cov, _)) => peaks
+                    .iter()
+                    .map(|pk| lti::uncertainty::peak_frequency_std(sys, cov, o, i, pk.freq_hz))
+                    .collect::<Result<_, _>>()
+                    .map_err(|e| lti_err(&file, e))?,
+                None => vec![None; peaks.len()],
+            };
+            for (pk, sd) in peaks.iter().zip(&peak_std) {
+                if supported(pk.freq_hz) {
+                    let pm =
+                        sd.map_or(String::new(), |sd| format!(" ± {sd:.2e} Hz (one standard deviation)"));
                     report.push_str(&format!(
-                        "{name}: no resonant peak in {} .. {} Hz\n",
-                        fmt_g(fmin),
-                        fmt_g(fmax)
+                        "{name}: resonant peak at {} Hz{pm}, {:.2} dB\n",
+                        fmt_g(pk.freq_hz),
+                        pk.magnitude_db - shift_db
+                    ));
+                } else if let Some((low, high)) = band {
+                    report.push_str(&format!(
+                        "{name}: peak at {} Hz, {:.2} dB, outside the band its data excited ({} .. {} Hz): not supported by the data\n",
+                        fmt_g(pk.freq_hz),
+                        pk.magnitude_db - shift_db,
+                        fmt_g(low),
+                        fmt_g(high)
                     ));
                 }
-                // Beyond the band its identification data excited a model was fitted to noise:
-                // its peaks there are said to be unsupported rather than called resonances.
-                let band = super::excited_band(&m.model);
-                let supported = |f: f64| band.is_none_or(|(low, high)| f >= low && f <= high);
-                let peak_std: Vec<Option<f64>> = match &uncertainty {
-                    Some((cov, _)) => peaks
-                        .iter()
-                        .map(|pk| lti::uncertainty::peak_frequency_std(sys, cov, out, inp, pk.freq_hz))
-                        .collect::<Result<_, _>>()
-                        .map_err(|e| lti_err(&file, e))?,
-                    None => vec![None; peaks.len()],
+            }
+            channels.push(json!({
+                "column_prefix": prefix,
+                "output": m.model.outputs[o],
+                "input": m.model.inputs[i],
+                "peaks": peaks.iter().zip(&peak_std).map(|(p, sd)| json!({
+                    "freq_hz": p.freq_hz,
+                    "freq_hz_std": sd,
+                    "magnitude_db": finite_or_null(p.magnitude_db - shift_db),
+                    "in_excited_band": band.map(|_| supported(p.freq_hz)),
+                })).collect::<Vec<_>>(),
+                "excited_band_hz": band.map(|(low, high)| json!([low, high])),
+            }));
+            let mag_db = resp.magnitude_db(o, i);
+            let phase_deg = resp.phase_deg(o, i);
+            out.bands.push(uncertainty.as_ref().map(|(_, u)| {
+                let (ms, ps) =
+                    (u.magnitude_db_std(o, i, sys.n_inputs()), u.phase_deg_std(o, i, sys.n_inputs()));
+                let edge = |x: &[f64], sd: &[f64], sign: f64| -> Vec<f64> {
+                    x.iter().zip(sd).map(|(v, s)| v + sign * k_std * s).collect()
                 };
-                for (pk, sd) in peaks.iter().zip(&peak_std) {
-                    if supported(pk.freq_hz) {
-                        let pm =
-                            sd.map_or(String::new(), |sd| format!(" ± {sd:.2e} Hz (one standard deviation)"));
-                        report.push_str(&format!(
-                            "{name}: resonant peak at {} Hz{pm}, {:.2} dB\n",
-                            fmt_g(pk.freq_hz),
-                            pk.magnitude_db - shift_db
-                        ));
-                    } else if let Some((low, high)) = band {
-                        report.push_str(&format!(
-                            "{name}: peak at {} Hz, {:.2} dB, outside the band its data excited ({} .. {} Hz): not supported by the data\n",
-                            fmt_g(pk.freq_hz),
-                            pk.magnitude_db - shift_db,
-                            fmt_g(low),
-                            fmt_g(high)
-                        ));
-                    }
+                ConfidenceBand {
+                    mag_db_lo: edge(&mag_db, &ms, -1.0),
+                    mag_db_hi: edge(&mag_db, &ms, 1.0),
+                    phase_deg_lo: edge(&phase_deg, &ps, -1.0),
+                    phase_deg_hi: edge(&phase_deg, &ps, 1.0),
                 }
-                channels.push(json!({
-                    "column_prefix": prefix,
-                    "output": m.model.outputs[out],
-                    "input": m.model.inputs[inp],
-                    "peaks": peaks.iter().zip(&peak_std).map(|(p, sd)| json!({
-                        "freq_hz": p.freq_hz,
-                        "freq_hz_std": sd,
-                        "magnitude_db": finite_or_null(p.magnitude_db - shift_db),
-                        "in_excited_band": band.map(|_| supported(p.freq_hz)),
-                    })).collect::<Vec<_>>(),
-                    "excited_band_hz": band.map(|(low, high)| json!([low, high])),
-                }));
-                let mag_db = resp.magnitude_db(out, inp);
-                let phase_deg = resp.phase_deg(out, inp);
-                bands.push(uncertainty.as_ref().map(|(_, u)| {
-                    let (ms, ps) = (
-                        u.magnitude_db_std(out, inp, sys.n_inputs()),
-                        u.phase_deg_std(out, inp, sys.n_inputs()),
-                    );
-                    let edge = |x: &[f64], sd: &[f64], sign: f64| -> Vec<f64> {
-                        x.iter().zip(sd).map(|(v, s)| v + sign * k_std * s).collect()
-                    };
-                    ConfidenceBand {
-                        mag_db_lo: edge(&mag_db, &ms, -1.0),
-                        mag_db_hi: edge(&mag_db, &ms, 1.0),
-                        phase_deg_lo: edge(&phase_deg, &ps, -1.0),
-                        phase_deg_hi: edge(&phase_deg, &ps, 1.0),
-                    }
-                }));
-                curves.push(BodeCurve {
-                    label: name,
-                    freq_hz: freqs.clone(),
-                    mag_db,
-                    phase_deg,
-                    peaks_hz: peaks.iter().map(|p| p.freq_hz).collect(),
-                });
-            }
+            }));
+            out.curves.push(BodeCurve {
+                label: name,
+                freq_hz: freqs.to_vec(),
+                mag_db,
+                phase_deg,
+                peaks_hz: peaks.iter().map(|p| p.freq_hz).collect(),
+            });
         }
-        summary.push(json!({
-            "file": file,
-            "label": m.label,
-            "dt": sys.dt(),
-            "order": sys.order(),
-            "confidence_band": uncertainty.is_some(),
-            "channels": channels,
-        }));
     }
+    out.summary = json!({
+        "file": file,
+        "label": m.label,
+        "dt": sys.dt(),
+        "order": sys.order(),
+        "confidence_band": out.has_band,
+        "channels": channels,
+    });
+    Ok(out)
+}
 
-    let svg = match &args.svg {
-        Some(_) => {
-            let mut title =
-                if args.normalize_dc { "Bode plot (normalised to the DC gain)" } else { "Bode plot" }
-                    .to_string();
-            if bands.iter().any(Option::is_some) {
-                title.push_str(&format!(
-                    ", shaded ±{} standard deviations",
-                    fmt_g(args.confidence.unwrap_or(3.0))
-                ));
-            }
-            Some(bode_svg_with_bands(&title, &curves, &bands, (1000, 800)).map_err(CliError::job)?)
-        }
-        None => None,
-    };
+fn svg_title(args: &Args, bands: &[Option<ConfidenceBand>]) -> String {
+    let mut title =
+        if args.normalize_dc { "Bode plot (normalised to the DC gain)" } else { "Bode plot" }.to_string();
+    if bands.iter().any(Option::is_some) {
+        title.push_str(&format!(", shaded ±{} standard deviations", fmt_g(args.confidence.unwrap_or(3.0))));
+    }
+    title
+}
+
+/// Writes the CSV and the SVG asked for: both files or neither.
+fn write_outputs(
+    args: &Args,
+    header: &[String],
+    freqs: &[f64],
+    curves: &[BodeCurve],
+    bands: &[Option<ConfidenceBand>],
+    svg: Option<&str>,
+) -> CliResult<()> {
     let mut staged = Vec::new();
     if let Some(path) = &args.csv {
-        let header = csv_header_with_bands(
-            &models
-                .iter()
-                .zip(&labels)
-                .zip(&has_band)
-                .map(|((m, l), b)| (l.clone(), m.model.outputs.clone(), m.model.inputs.clone(), *b))
-                .collect::<Vec<_>>(),
-        );
         // `curves` holds the channels in the header's order, phases already unwrapped.
         staged.push(stage_with(path, |w| {
             let mut csv = csv::Writer::from_writer(w);
-            csv.write_record(&header)?;
+            csv.write_record(header)?;
             for (k, f) in freqs.iter().enumerate() {
                 let mut row = Vec::with_capacity(header.len());
                 row.push(format!("{f:e}"));
-                for (c, b) in curves.iter().zip(&bands) {
+                for (c, b) in curves.iter().zip(bands) {
                     row.push(format!("{:e}", c.mag_db[k]));
                     row.push(format!("{:e}", c.phase_deg[k]));
                     if let Some(b) = b {
@@ -424,34 +502,10 @@ pub fn run(args: &Args) -> CliResult<()> {
             Ok(())
         })?);
     }
-    if let (Some(p), Some(svg)) = (&args.svg, &svg) {
+    if let (Some(p), Some(svg)) = (&args.svg, svg) {
         staged.push(stage_with(p, |w| w.write_all(svg.as_bytes()))?);
     }
-    // Both files or neither.
-    commit_all(staged)?;
-    crate::output::print_report(
-        &report,
-        args.json.then(|| {
-            json!({
-                "fmin_hz": fmin,
-                "fmax_hz": fmax,
-                "points": args.points,
-                "normalize_dc": args.normalize_dc,
-                "confidence_k": args.confidence,
-                "models": summary,
-                "csv": args.csv.as_ref().map(|p| p.display().to_string()),
-                "svg": args.svg.as_ref().map(|p| p.display().to_string()),
-                "timing": {"response_s": response_s},
-            })
-        }),
-    );
-    for n in &notes {
-        eprintln!("{n}");
-    }
-    for p in outs {
-        eprintln!("wrote {}", p.display());
-    }
-    Ok(())
+    commit_all(staged)
 }
 
 #[cfg(test)]
