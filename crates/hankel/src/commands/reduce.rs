@@ -106,34 +106,73 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     check_output_paths(&outs, &[&args.model])?;
     let model = load_model(&args.model)?;
     let file = args.model.display().to_string();
+    let part = part_to_reduce(args, &model, &file)?;
+    let band = band_for(args, &model, &part.system)?;
+    let started = std::time::Instant::now();
+    let outcome = reduce(args, &part.system, band, &file)?;
+    // The reduction alone (stable/unstable split excluded), for benchmarks.
+    let reduce_s = started.elapsed().as_secs_f64();
+    let label = model_label(&model, &args.model);
+    let (covariance, covariance_note) = match &model.covariance {
+        None => (None, None),
+        Some(cov) => carry_covariance(cov, &model.system, args, &outcome, reduce_s),
+    };
+    let out = reduced_model_file(args, argv, &model, &part, &outcome, covariance)?;
+    let svg = match &args.svg {
+        Some(_) => Some(singular_values_plot(args, &label, &outcome)?),
+        None => None,
+    };
+    let text = out.to_json_string();
+    let mut files: Vec<(&Path, &[u8])> = vec![(&args.out, text.as_bytes())];
+    if let (Some(p), Some(svg)) = (&args.svg, &svg) {
+        files.push((p, svg.as_bytes()));
+    }
+    write_all_atomic(&files)?;
+    crate::output::print_report(
+        &text_report(args, &label, &model, &part, &outcome, &out, covariance_note.as_deref()),
+        args.json.then(|| json_summary(args, &model, &part, &outcome, reduce_s)),
+    );
+    eprintln!("wrote {}", args.out.display());
+    Ok(())
+}
+
+/// What is reduced: the whole model with `--keep-unstable`, else its stable part.
+struct PartToReduce {
+    system: StateSpace,
+    /// How many unstable poles were dropped, and the list of them.
+    dropped: usize,
+    dropped_poles: String,
+}
+
+/// The part of the model to reduce, refused when it cannot be reduced to `--order`.
+fn part_to_reduce(args: &Args, model: &Model, file: &str) -> CliResult<PartToReduce> {
     if model.system.order() == 0 {
         return Err(CliError::input(format!(
             "{file}: the model has no states; nothing to reduce (it is a static gain)"
         )));
     }
-    let (stable, dropped) = if args.keep_unstable {
+    let (system, dropped) = if args.keep_unstable {
         (model.system.clone(), 0)
     } else {
-        stable_part(&model.system).map_err(|e| lti_err(&file, e))?
+        stable_part(&model.system).map_err(|e| lti_err(file, e))?
     };
-    let dropped_poles = if dropped > 0 { unstable_pole_list(&model.system, &file)? } else { String::new() };
-    let sys = &stable;
-    if sys.order() == 0 {
+    let dropped_poles = if dropped > 0 { unstable_pole_list(&model.system, file)? } else { String::new() };
+    if system.order() == 0 {
         return Err(CliError::input(format!(
             "{file}: dropping the unstable part leaves nothing to reduce: all {dropped} poles are unstable \
              ({dropped_poles}); --keep-unstable keeps the model whole"
         )));
     }
-    if dropped > 0 && sys.order() == 1 {
+    if dropped > 0 && system.order() == 1 {
         return Err(CliError::input(format!(
             "{file}: its stable part, {dropped} unstable pole(s) dropped, has 1 state: there is nothing to reduce \
              (--keep-unstable keeps the unstable part whole: {dropped_poles})"
         )));
     }
-    if args.order == 0 || args.order >= sys.order() {
+    if args.order == 0 || args.order >= system.order() {
         return Err(CliError::input(format!(
             "--order: expected 1 ≤ R < {} (the order of {file}{}), got {}",
-            sys.order(),
+            system.order(),
             if dropped > 0 {
                 format!("'s stable part, {dropped} unstable pole(s) dropped")
             } else {
@@ -142,11 +181,16 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             args.order
         )));
     }
+    Ok(PartToReduce { system, dropped, dropped_poles })
+}
+
+/// The band `--band` chooses for `sys`, refused with a method other than truncation.
+fn band_for(args: &Args, model: &Model, sys: &StateSpace) -> CliResult<Option<(f64, f64, String)>> {
     // The unstable part kept whole has no band Gramians: `auto` then balances over every frequency.
     let band = if args.keep_unstable && args.band.trim() == "auto" {
         None
     } else {
-        chosen_band(&args.band, &model, sys)?
+        chosen_band(&args.band, model, sys)?
     };
     if band.is_some() && args.method != Method::Truncation {
         return Err(CliError::input(format!(
@@ -154,11 +198,14 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             args.method.name()
         )));
     }
-    let started = std::time::Instant::now();
-    let outcome = match band {
+    Ok(band)
+}
+
+/// Reduces `sys` to `--order` over the band, or by `--method` over every frequency.
+fn reduce(args: &Args, sys: &StateSpace, band: Option<(f64, f64, String)>, file: &str) -> CliResult<Outcome> {
+    Ok(match band {
         Some((low, high, why)) => {
-            let r =
-                frequency_limited_truncation(sys, args.order, low, high).map_err(|e| lti_err(&file, e))?;
+            let r = frequency_limited_truncation(sys, args.order, low, high).map_err(|e| lti_err(file, e))?;
             Outcome {
                 system: r.system,
                 singular_values: r.singular_values,
@@ -175,7 +222,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
                 }
                 Method::SingularPerturbation => singular_perturbation(sys, args.order),
             }
-            .map_err(|e| lti_err(&file, e))?;
+            .map_err(|e| lti_err(file, e))?;
             Outcome {
                 system: r.system,
                 singular_values: r.hankel_singular_values,
@@ -184,17 +231,19 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
                 band: None,
             }
         }
-    };
-    // The reduction alone (stable/unstable split excluded), for benchmarks.
-    let reduce_s = started.elapsed().as_secs_f64();
-    let sv = &outcome.singular_values;
-    let stable_kept = args.order - outcome.unstable_states_kept;
-    let label = model_label(&model, &args.model);
+    })
+}
 
-    let (covariance, covariance_note) = match &model.covariance {
-        None => (None, None),
-        Some(cov) => carry_covariance(cov, &model.system, args, &outcome, reduce_s),
-    };
+/// The reduced model with the original's names, label and offsets, and its provenance.
+fn reduced_model_file(
+    args: &Args,
+    argv: &[String],
+    model: &Model,
+    part: &PartToReduce,
+    outcome: &Outcome,
+    covariance: Option<lti::ParameterCovariance>,
+) -> CliResult<Model> {
+    let sv = &outcome.singular_values;
     let mut out = Model::new(outcome.system.clone());
     out.covariance = covariance;
     out.inputs = model.inputs.clone();
@@ -202,6 +251,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     out.label = args.label.clone().or_else(|| model.label.clone());
     // The reduced model relates the same deviations, about the same operating point.
     out.offsets = model.offsets.clone();
+    let file = args.model.display().to_string();
     let source = json!({"file": file, "sha256": sha256_file(&args.model)?, "provenance": model.provenance});
     out.provenance = provenance(
         argv,
@@ -213,7 +263,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
                 "order": args.order,
                 "original_order": model.system.order(),
                 "band_hankel_singular_values": sv,
-                "unstable_states_dropped": dropped,
+                "unstable_states_dropped": part.dropped,
                 "source": source,
             }),
             (None, bound) => json!({
@@ -224,33 +274,46 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
                 "hankel_singular_values": sv,
                 "error_bound": bound,
                 "unstable_states_kept": outcome.unstable_states_kept,
-                "unstable_states_dropped": dropped,
+                "unstable_states_dropped": part.dropped,
                 "source": source,
             }),
         },
     );
-    let svg = match &args.svg {
-        Some(_) => {
-            let title = match &outcome.band {
-                Some((low, high, _)) => format!(
-                    "Hankel singular values over {} .. {} Hz of {label}, order {} kept",
-                    fmt_g(*low),
-                    fmt_g(*high),
-                    args.order
-                ),
-                None => format!("Hankel singular values of {label}, order {stable_kept} kept"),
-            };
-            Some(singular_values_svg(&title, sv, Some(stable_kept), (900, 550)).map_err(CliError::job)?)
-        }
-        None => None,
-    };
-    let text = out.to_json_string();
-    let mut files: Vec<(&Path, &[u8])> = vec![(&args.out, text.as_bytes())];
-    if let (Some(p), Some(svg)) = (&args.svg, &svg) {
-        files.push((p, svg.as_bytes()));
-    }
-    write_all_atomic(&files)?;
+    Ok(out)
+}
 
+/// The stable states the reduced model keeps.
+fn stable_kept(args: &Args, outcome: &Outcome) -> usize {
+    args.order - outcome.unstable_states_kept
+}
+
+/// The `--svg` plot of the Hankel singular values, the kept ones marked.
+fn singular_values_plot(args: &Args, label: &str, outcome: &Outcome) -> CliResult<String> {
+    let kept = stable_kept(args, outcome);
+    let title = match &outcome.band {
+        Some((low, high, _)) => format!(
+            "Hankel singular values over {} .. {} Hz of {label}, order {} kept",
+            fmt_g(*low),
+            fmt_g(*high),
+            args.order
+        ),
+        None => format!("Hankel singular values of {label}, order {kept} kept"),
+    };
+    singular_values_svg(&title, &outcome.singular_values, Some(kept), (900, 550)).map_err(CliError::job)
+}
+
+/// The human report: what was reduced how, the Hankel singular values, the covariance and the
+/// error bound.
+fn text_report(
+    args: &Args,
+    label: &str,
+    model: &Model,
+    part: &PartToReduce,
+    outcome: &Outcome,
+    out: &Model,
+    covariance_note: Option<&str>,
+) -> String {
+    let dropped = part.dropped;
     let mut text = match &outcome.band {
         Some((low, high, why)) => format!(
             "{label}: order {} -> {} by balanced truncation over {} .. {} Hz ({why})\n",
@@ -266,7 +329,8 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     if dropped > 0 {
         text.push_str(&format!(
             "warning: {dropped} unstable pole(s) dropped, the stable part reduced (--keep-unstable keeps them; \
-             pairs listed once): {dropped_poles}\n"
+             pairs listed once): {}\n",
+            part.dropped_poles
         ));
     }
     if outcome.unstable_states_kept > 0 {
@@ -280,15 +344,16 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     } else {
         "  Hankel singular values:\n"
     });
-    for (i, s) in sv.iter().enumerate() {
+    let kept = stable_kept(args, outcome);
+    for (i, s) in outcome.singular_values.iter().enumerate() {
         text.push_str(&format!(
             "    {:>3}  {}{}\n",
             i + 1,
             fmt_e(*s, 6),
-            if i < stable_kept { "  kept" } else { "" }
+            if i < kept { "  kept" } else { "" }
         ));
     }
-    match (&out.covariance, &covariance_note) {
+    match (&out.covariance, covariance_note) {
         (Some(_), _) => text.push_str(
             "  covariance carried to the reduced model by first-order propagation (the reduction of each \
              perturbed model, its states' signs aligned)\n",
@@ -304,36 +369,43 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
             "  (frequency-limited truncation has no a-priori error bound; bode compares the models)\n",
         ),
     }
-    crate::output::print_report(
-        &text,
-        args.json.then(|| match &outcome.band {
-            Some((low, high, _)) => json!({
-                "order": args.order,
-                "original_order": model.system.order(),
-                "unstable_states_dropped": dropped,
-                "method": "frequency-limited truncation",
-                "band_hz": [low, high],
-                "band_hankel_singular_values": sv,
-                "error_bound": null,
-                "unstable_states_kept": 0,
-                "out": args.out.display().to_string(),
-                "timing": {"reduce_s": reduce_s},
-            }),
-            None => json!({
-                "order": args.order,
-                "original_order": model.system.order(),
-                "unstable_states_dropped": dropped,
-                "method": args.method.name(),
-                "hankel_singular_values": sv,
-                "error_bound": outcome.error_bound,
-                "unstable_states_kept": outcome.unstable_states_kept,
-                "out": args.out.display().to_string(),
-                "timing": {"reduce_s": reduce_s},
-            }),
+    text
+}
+
+/// The `--json` summary.
+fn json_summary(
+    args: &Args,
+    model: &Model,
+    part: &PartToReduce,
+    outcome: &Outcome,
+    reduce_s: f64,
+) -> serde_json::Value {
+    let sv = &outcome.singular_values;
+    match &outcome.band {
+        Some((low, high, _)) => json!({
+            "order": args.order,
+            "original_order": model.system.order(),
+            "unstable_states_dropped": part.dropped,
+            "method": "frequency-limited truncation",
+            "band_hz": [low, high],
+            "band_hankel_singular_values": sv,
+            "error_bound": null,
+            "unstable_states_kept": 0,
+            "out": args.out.display().to_string(),
+            "timing": {"reduce_s": reduce_s},
         }),
-    );
-    eprintln!("wrote {}", args.out.display());
-    Ok(())
+        None => json!({
+            "order": args.order,
+            "original_order": model.system.order(),
+            "unstable_states_dropped": part.dropped,
+            "method": args.method.name(),
+            "hankel_singular_values": sv,
+            "error_bound": outcome.error_bound,
+            "unstable_states_kept": outcome.unstable_states_kept,
+            "out": args.out.display().to_string(),
+            "timing": {"reduce_s": reduce_s},
+        }),
+    }
 }
 
 /// The reduced model's covariance, by first-order propagation of the original's through the same
