@@ -19,9 +19,11 @@ use serde_json::json;
 use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
-use subspace::frequency::mckelvey::{Domain, FrfOptions, FrfOrder, frf_fit_percent, identify_frf};
-use subspace::frequency::read_frf;
-use subspace::frequency::refine::{FrfRefineOptions, refine_frf};
+use subspace::frequency::mckelvey::{
+    Domain, FrfIdentified, FrfOptions, FrfOrder, frf_fit_percent, identify_frf,
+};
+use subspace::frequency::refine::{FrfRefineOptions, FrfRefined, refine_frf};
+use subspace::frequency::{Frf, read_frf};
 
 /// The flags of `identify` that only time data use, with whether each was given.
 fn time_data_flags(args: &Args) -> [(&'static str, bool); 6] {
@@ -37,6 +39,42 @@ fn time_data_flags(args: &Args) -> [(&'static str, bool); 6] {
 
 /// Runs `hankel identify --frf FRF.csv`.
 pub fn run(args: &Args, frf_path: &Path, argv: &[String]) -> CliResult<()> {
+    let (domain, order) = check_args(args, frf_path)?;
+    let fitted = identify_and_refine(args, frf_path, domain, order)?;
+    let model = model_file(args, argv, frf_path, domain, &fitted);
+    let id = &fitted.id;
+    write_model_and_singular_values(
+        &model,
+        &args.out,
+        args.svd_svg.as_deref(),
+        &format!("Singular values (frequency-domain subspace, q = {}), order {}", id.horizon, id.order),
+        &id.singular_values,
+        id.order,
+    )?;
+    print_report(
+        &text_report(args, frf_path, domain, &fitted),
+        args.json.then(|| {
+            json!({
+                "order": id.order,
+                "order_reason": id.order_reason,
+                "singular_values": id.singular_values,
+                "horizon": id.horizon,
+                "stable": fitted.stable,
+                "fit_percent": fitted.fit,
+                "weight": fitted.weight_name(),
+                "feedthrough": !args.no_feedthrough,
+                "refine": fitted.refine_json(),
+                "domain": domain_json(domain, id),
+                "out": args.out.display().to_string(),
+                "timing": {"identify_s": fitted.identify_s, "refine_s": args.refine.then_some(fitted.refine_s)},
+            })
+        }),
+    );
+    Ok(())
+}
+
+/// Refuses time-data flags, checks the outputs, and reads the model's domain and the order rule.
+fn check_args(args: &Args, frf_path: &Path) -> CliResult<(Domain, FrfOrder)> {
     if let Some((flag, _)) = time_data_flags(args).iter().find(|(_, given)| *given) {
         return Err(CliError::input(format!("{flag} cannot be used with --frf: it applies to time data")));
     }
@@ -78,6 +116,56 @@ pub fn run(args: &Args, frf_path: &Path, argv: &[String]) -> CliResult<()> {
             }
         },
     };
+    Ok((domain, order))
+}
+
+/// The FRF, the model identified from it (refined on request) and its fit.
+struct Fitted {
+    frf: Frf,
+    sha256: String,
+    id: FrfIdentified,
+    refined: Option<FrfRefined>,
+    /// The final model's fit to the FRF per output and input (%).
+    fit: Vec<Vec<f64>>,
+    stable: Option<bool>,
+    weight_by_variance: bool,
+    identify_s: f64,
+    refine_s: f64,
+}
+
+impl Fitted {
+    /// The refined model, else the subspace one.
+    fn system(&self) -> &lti::StateSpace {
+        self.refined.as_ref().map_or(&self.id.system, |r| &r.system)
+    }
+
+    fn weight_name(&self) -> &'static str {
+        if self.weight_by_variance { "variance" } else { "none" }
+    }
+
+    /// The refinement as the provenance and `--json` record it.
+    fn refine_json(&self) -> Option<serde_json::Value> {
+        self.refined.as_ref().map(|r| {
+            json!({
+                "criterion": format!(
+                    "weighted least squares in the frequency domain, sum over lines of w^2 |G - G_frf|^2, w = {}",
+                    if self.weight_by_variance { "1/sigma from the FRF's variance" } else { "1" }
+                ),
+                "initial_cost": r.initial_cost,
+                "final_cost": r.final_cost,
+                "initial_fit_percent": r.initial_fit_percent(),
+                "final_fit_percent": r.final_fit_percent(),
+                "iterations": r.iterations,
+                "stop_reason": r.stop_reason,
+                "stabilised_start_poles": r.stabilised_start,
+                "stable": r.stable,
+            })
+        })
+    }
+}
+
+/// Reads the FRF, identifies, refines on request and scores the model against the FRF.
+fn identify_and_refine(args: &Args, frf_path: &Path, domain: Domain, order: FrfOrder) -> CliResult<Fitted> {
     let frf = read_frf(frf_path).map_err(frequency_err)?;
     let sha256 = sha256_file(frf_path)?;
     let weight_by_variance = args.weight == WeightArg::Variance && frf.has_variance();
@@ -100,69 +188,59 @@ pub fn run(args: &Args, frf_path: &Path, argv: &[String]) -> CliResult<()> {
     let system = refined.as_ref().map_or(&id.system, |r| &r.system);
     let fit = frf_fit_percent(system, &frf).map_err(frequency_err)?;
     let stable = system.is_stable().ok();
-    let refine_json = refined.as_ref().map(|r| {
-        json!({
-            "criterion": format!(
-                "weighted least squares in the frequency domain, sum over lines of w^2 |G - G_frf|^2, w = {}",
-                if weight_by_variance { "1/sigma from the FRF's variance" } else { "1" }
-            ),
-            "initial_cost": r.initial_cost,
-            "final_cost": r.final_cost,
-            "initial_fit_percent": r.initial_fit_percent(),
-            "final_fit_percent": r.final_fit_percent(),
-            "iterations": r.iterations,
-            "stop_reason": r.stop_reason,
-            "stabilised_start_poles": r.stabilised_start,
-            "stable": r.stable,
-        })
-    });
+    Ok(Fitted { frf, sha256, id, refined, fit, stable, weight_by_variance, identify_s, refine_s })
+}
 
-    let mut model = Model::new(system.clone());
+fn domain_json(domain: Domain, id: &FrfIdentified) -> serde_json::Value {
+    match domain {
+        Domain::Discrete { dt } => json!({"time": "discrete", "dt": dt}),
+        Domain::Continuous => json!({"time": "continuous", "bilinear_t": id.bilinear_t}),
+    }
+}
+
+/// The model file: the final model, the FRF's names, and the provenance.
+fn model_file(args: &Args, argv: &[String], frf_path: &Path, domain: Domain, f: &Fitted) -> Model {
+    let (frf, id) = (&f.frf, &f.id);
+    let mut model = Model::new(f.system().clone());
     model.inputs = frf.input_names.clone();
     model.outputs = frf.output_names.clone();
     model.label = args.label.clone();
-    let domain_json = match domain {
-        Domain::Discrete { dt } => json!({"time": "discrete", "dt": dt}),
-        Domain::Continuous => json!({"time": "continuous", "bilinear_t": id.bilinear_t}),
-    };
-    let weight_name = if weight_by_variance { "variance" } else { "none" };
     model.provenance = provenance(
         argv,
         json!({
             "operation": "identify",
-            "method": if refined.is_some() {
+            "method": if f.refined.is_some() {
                 "frequency-domain subspace (McKelvey, Akcay & Ljung 1996), refined by Levenberg-Marquardt on the FRF fit"
             } else {
                 "frequency-domain subspace (McKelvey, Akcay & Ljung 1996)"
             },
             "frf": {
                 "file": frf_path.display().to_string(),
-                "sha256": sha256,
+                "sha256": f.sha256,
                 "lines": frf.len(),
                 "freq_min_hz": frf.freqs_hz[0],
                 "freq_max_hz": frf.freqs_hz.last(),
             },
-            "domain": domain_json,
+            "domain": domain_json(domain, id),
             "horizon": id.horizon,
             "order": id.order,
             "order_selection": args.order.trim().to_ascii_lowercase(),
             "order_reason": id.order_reason,
-            "weight": weight_name,
-            "feedthrough": feedthrough,
+            "weight": f.weight_name(),
+            "feedthrough": !args.no_feedthrough,
             "singular_values": id.singular_values,
-            "refine": refine_json,
-            "fit_percent": fit,
+            "refine": f.refine_json(),
+            "fit_percent": f.fit,
         }),
     );
-    write_model_and_singular_values(
-        &model,
-        &args.out,
-        args.svd_svg.as_deref(),
-        &format!("Singular values (frequency-domain subspace, q = {}), order {}", id.horizon, id.order),
-        &id.singular_values,
-        id.order,
-    )?;
+    model
+}
 
+/// The human report: the FRF read, the identification (with `--explain`, its steps), the
+/// refinement and the fit per channel.
+fn text_report(args: &Args, frf_path: &Path, domain: Domain, f: &Fitted) -> String {
+    let (frf, id) = (&f.frf, &f.id);
+    let weight_by_variance = f.weight_by_variance;
     let mut report = String::new();
     let _ = writeln!(
         report,
@@ -196,8 +274,12 @@ pub fn run(args: &Args, frf_path: &Path, argv: &[String]) -> CliResult<()> {
             2 * frf.len() * frf.n_inputs()
         );
     } else {
-        let _ =
-            writeln!(report, "frequency-domain subspace, horizon q = {}, weight {weight_name}", id.horizon);
+        let _ = writeln!(
+            report,
+            "frequency-domain subspace, horizon q = {}, weight {}",
+            id.horizon,
+            f.weight_name()
+        );
     }
     report.push_str("singular values:\n");
     for (i, chunk) in id.singular_values.chunks(6).enumerate() {
@@ -219,7 +301,7 @@ pub fn run(args: &Args, frf_path: &Path, argv: &[String]) -> CliResult<()> {
             }
         );
     }
-    if let Some(r) = &refined {
+    if let Some(r) = &f.refined {
         if let Some(moved) = r.stabilised_start {
             let _ = writeln!(
                 report,
@@ -235,41 +317,22 @@ pub fn run(args: &Args, frf_path: &Path, argv: &[String]) -> CliResult<()> {
             fmt_e(r.initial_cost, 4),
             fmt_e(r.final_cost, 4),
             r.iterations,
-            refine_s,
+            f.refine_s,
             r.stop_reason
         );
     }
-    for (o, row) in fit.iter().enumerate() {
-        for (i, f) in row.iter().enumerate() {
+    for (o, row) in f.fit.iter().enumerate() {
+        for (i, fit) in row.iter().enumerate() {
             let _ = writeln!(
                 report,
                 "fit to the FRF {} <- {}: {:.2} %",
-                frf.output_names[o], frf.input_names[i], f
+                frf.output_names[o], frf.input_names[i], fit
             );
         }
     }
-    if stable == Some(false) {
+    if f.stable == Some(false) {
         let _ = writeln!(report, "note: the identified model is unstable (try another order or horizon)");
     }
-    let _ = writeln!(report, "wrote {} (identification {identify_s:.3} s)", args.out.display());
-    print_report(
-        &report,
-        args.json.then(|| {
-            json!({
-                "order": id.order,
-                "order_reason": id.order_reason,
-                "singular_values": id.singular_values,
-                "horizon": id.horizon,
-                "stable": stable,
-                "fit_percent": fit,
-                "weight": weight_name,
-                "feedthrough": feedthrough,
-                "refine": refine_json,
-                "domain": domain_json,
-                "out": args.out.display().to_string(),
-                "timing": {"identify_s": identify_s, "refine_s": args.refine.then_some(refine_s)},
-            })
-        }),
-    );
-    Ok(())
+    let _ = writeln!(report, "wrote {} (identification {:.3} s)", args.out.display(), f.identify_s);
+    report
 }
