@@ -17,6 +17,7 @@ use serde_json::json;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+use subspace::data::DataSet;
 use subspace::frequency::{
     FrequencyError, Frf, PeriodicOptions, WelchOptions, Window, periodic, welch, write_frf,
 };
@@ -160,43 +161,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 /// Runs `hankel frf`.
 pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
-    let inputs: Vec<&Path> = args.data.iter().map(PathBuf::as_path).collect();
-    let mut outs: Vec<&Path> = vec![&args.out];
-    if let Some(s) = &args.svg {
-        outs.push(s);
-    }
-    check_output_paths(&outs, &inputs)?;
-    for (flag, value) in [("--fmin", args.fmin), ("--fmax", args.fmax)] {
-        if let Some(f) = value
-            && !(f.is_finite() && f >= 0.0)
-        {
-            return Err(CliError::input(format!("{flag}: expected a frequency >= 0 Hz, got {f}")));
-        }
-    }
-    if let (Some(lo), Some(hi)) = (args.fmin, args.fmax)
-        && lo >= hi
-    {
-        return Err(CliError::input(format!("--fmin {lo} must be below --fmax {hi}")));
-    }
-    match args.method {
-        MethodArg::Welch => {
-            if args.periods.is_some() || args.discard_periods.is_some() {
-                return Err(CliError::input("--periods and --discard-periods apply to --method periodic"));
-            }
-        }
-        MethodArg::Periodic => {
-            if args.periods.is_none() {
-                return Err(CliError::input(
-                    "--method periodic needs --periods P, the whole periods in each record",
-                ));
-            }
-            if args.nfft.is_some() {
-                return Err(CliError::input(
-                    "--nfft applies to --method welch; a periodic record's lines are its periods'",
-                ));
-            }
-        }
-    }
+    check_args(args)?;
     let t_load = Instant::now();
     let (data, time_source, _) = args.columns.load(&args.data)?;
     let load_s = t_load.elapsed().as_secs_f64();
@@ -213,98 +178,8 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         time_source
     );
     let (frf, method_json) = match args.method {
-        MethodArg::Welch => {
-            let shortest = data.experiments.iter().map(|e| e.n_samples()).min().unwrap_or(0);
-            let nfft = args.nfft.unwrap_or_else(|| {
-                let mut l = DEFAULT_NFFT;
-                while l > 16 && (l / 2) * 9 > shortest {
-                    l /= 2;
-                }
-                l
-            });
-            let opts = WelchOptions { segment: nfft, overlap: args.overlap, window: args.window.into() };
-            let est = welch(&data.experiments, data.dt, &opts, &data.output_names, &data.input_names)
-                .map_err(frequency_err)?;
-            // The coherence over the lines kept (--fmin, --fmax).
-            let kept = est.frf.band(args.fmin, args.fmax);
-            let coherence: Vec<f64> = (0..kept.len())
-                .flat_map(|k| (0..kept.n_outputs()).map(move |o| (k, o)))
-                .filter_map(|(k, o)| kept.coherence(k, o, 0))
-                .collect();
-            let min_coherence = coherence.iter().copied().fold(f64::INFINITY, f64::min);
-            let median_coherence = median(coherence);
-            let _ = writeln!(
-                report,
-                "welch H1: {} segments of {nfft} samples ({} window, overlap {}), line spacing {} Hz",
-                est.segments,
-                opts.window.name(),
-                fmt_g(args.overlap),
-                fmt_g(1.0 / (nfft as f64 * data.dt))
-            );
-            let _ = writeln!(
-                report,
-                "coherence: median {:.4}, smallest {:.4} (over the lines kept and the outputs)",
-                median_coherence, min_coherence
-            );
-            let j = json!({
-                "method": "welch", "nfft": nfft, "overlap": args.overlap, "window": opts.window.name(),
-                "segments": est.segments, "coherence_median": median_coherence, "coherence_min": min_coherence,
-            });
-            (est.frf, j)
-        }
-        MethodArg::Periodic => {
-            let periods = args.periods.expect("checked above");
-            let discard = args.discard_periods.unwrap_or(if periods >= 3 { 1 } else { 0 });
-            let opts = PeriodicOptions { periods, discard };
-            let est = periodic(&data.experiments, data.dt, &opts, &data.output_names, &data.input_names)
-                .map_err(frequency_err)?;
-            let _ = writeln!(
-                report,
-                "periodic: {} periods of {} samples ({} Hz lines), {discard} dropped as transient, {} excited lines",
-                periods,
-                est.period_samples,
-                fmt_g(1.0 / (est.period_samples as f64 * data.dt)),
-                est.frf.len()
-            );
-            match &est.noise_level_db {
-                Some(levels) => {
-                    for (name, l) in data.output_names.iter().zip(levels) {
-                        let _ = writeln!(
-                            report,
-                            "noise on {name}: {l:.1} dB relative to the output at the excited lines"
-                        );
-                    }
-                }
-                None => {
-                    let _ = writeln!(report, "noise: one period averaged, no variance (give more periods)");
-                }
-            }
-            match &est.distortion {
-                Some(d) => {
-                    for (name, l) in data.output_names.iter().zip(&d.level_db) {
-                        let _ = writeln!(
-                            report,
-                            "nonlinear distortion on {name}: {l:.1} dB relative to the output at the excited lines ({} unexcited lines)",
-                            d.freqs_hz.len()
-                        );
-                    }
-                }
-                None => {
-                    let _ = writeln!(
-                        report,
-                        "nonlinear distortion: not measurable, the excitation leaves no line unexcited inside its band"
-                    );
-                }
-            }
-            let j = json!({
-                "method": "periodic", "periods": periods, "discard_periods": discard,
-                "period_samples": est.period_samples,
-                "noise_level_db": est.noise_level_db,
-                "distortion_level_db": est.distortion.as_ref().map(|d| d.level_db.clone()),
-                "unexcited_lines": est.distortion.as_ref().map_or(0, |d| d.freqs_hz.len()),
-            });
-            (est.frf, j)
-        }
+        MethodArg::Welch => welch_estimate(args, &data, &mut report)?,
+        MethodArg::Periodic => periodic_estimate(args, &data, &mut report)?,
     };
     let frf = frf.band(args.fmin, args.fmax);
     if frf.is_empty() {
@@ -315,19 +190,9 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
         )));
     }
     let estimate_s = t_est.elapsed().as_secs_f64();
-    let mut text = format!("# hankel frf {}: {}\n", env!("CARGO_PKG_VERSION"), super::command_line(argv));
-    for f in &data.files {
-        let _ = writeln!(text, "# data: {} sha256 {}", f.path, f.sha256);
-    }
-    text.push_str(&write_frf(&frf));
+    let text = frf_file_text(argv, &data.files, &frf);
     let svg = match &args.svg {
-        Some(_) => {
-            let label = args.out.file_stem().map_or("FRF".into(), |s| s.to_string_lossy().into_owned());
-            Some(
-                bode_svg("Frequency response estimate", &frf_curves(&frf, &label), (1000, 800))
-                    .map_err(CliError::job)?,
-            )
-        }
+        Some(_) => Some(frf_svg(args, &frf)?),
         None => None,
     };
     let mut files: Vec<(&Path, &[u8])> = vec![(&args.out, text.as_bytes())];
@@ -366,4 +231,163 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     });
     print_report(&report, summary);
     Ok(())
+}
+
+/// Checks the outputs, the band and the flags of the method before the data are read.
+fn check_args(args: &Args) -> CliResult<()> {
+    let inputs: Vec<&Path> = args.data.iter().map(PathBuf::as_path).collect();
+    let mut outs: Vec<&Path> = vec![&args.out];
+    if let Some(s) = &args.svg {
+        outs.push(s);
+    }
+    check_output_paths(&outs, &inputs)?;
+    for (flag, value) in [("--fmin", args.fmin), ("--fmax", args.fmax)] {
+        if let Some(f) = value
+            && !(f.is_finite() && f >= 0.0)
+        {
+            return Err(CliError::input(format!("{flag}: expected a frequency >= 0 Hz, got {f}")));
+        }
+    }
+    if let (Some(lo), Some(hi)) = (args.fmin, args.fmax)
+        && lo >= hi
+    {
+        return Err(CliError::input(format!("--fmin {lo} must be below --fmax {hi}")));
+    }
+    match args.method {
+        MethodArg::Welch => {
+            if args.periods.is_some() || args.discard_periods.is_some() {
+                return Err(CliError::input("--periods and --discard-periods apply to --method periodic"));
+            }
+        }
+        MethodArg::Periodic => {
+            if args.periods.is_none() {
+                return Err(CliError::input(
+                    "--method periodic needs --periods P, the whole periods in each record",
+                ));
+            }
+            if args.nfft.is_some() {
+                return Err(CliError::input(
+                    "--nfft applies to --method welch; a periodic record's lines are its periods'",
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Welch's H1 estimate, its lines of the report and its `--json` record.
+fn welch_estimate(args: &Args, data: &DataSet, report: &mut String) -> CliResult<(Frf, serde_json::Value)> {
+    let shortest = data.experiments.iter().map(|e| e.n_samples()).min().unwrap_or(0);
+    let nfft = args.nfft.unwrap_or_else(|| {
+        let mut l = DEFAULT_NFFT;
+        while l > 16 && (l / 2) * 9 > shortest {
+            l /= 2;
+        }
+        l
+    });
+    let opts = WelchOptions { segment: nfft, overlap: args.overlap, window: args.window.into() };
+    let est = welch(&data.experiments, data.dt, &opts, &data.output_names, &data.input_names)
+        .map_err(frequency_err)?;
+    // The coherence over the lines kept (--fmin, --fmax).
+    let kept = est.frf.band(args.fmin, args.fmax);
+    let coherence: Vec<f64> = (0..kept.len())
+        .flat_map(|k| (0..kept.n_outputs()).map(move |o| (k, o)))
+        .filter_map(|(k, o)| kept.coherence(k, o, 0))
+        .collect();
+    let min_coherence = coherence.iter().copied().fold(f64::INFINITY, f64::min);
+    let median_coherence = median(coherence);
+    let _ = writeln!(
+        report,
+        "welch H1: {} segments of {nfft} samples ({} window, overlap {}), line spacing {} Hz",
+        est.segments,
+        opts.window.name(),
+        fmt_g(args.overlap),
+        fmt_g(1.0 / (nfft as f64 * data.dt))
+    );
+    let _ = writeln!(
+        report,
+        "coherence: median {:.4}, smallest {:.4} (over the lines kept and the outputs)",
+        median_coherence, min_coherence
+    );
+    let j = json!({
+        "method": "welch", "nfft": nfft, "overlap": args.overlap, "window": opts.window.name(),
+        "segments": est.segments, "coherence_median": median_coherence, "coherence_min": min_coherence,
+    });
+    Ok((est.frf, j))
+}
+
+/// The periodic estimate, its lines of the report (noise and nonlinear distortion) and its
+/// `--json` record.
+fn periodic_estimate(
+    args: &Args,
+    data: &DataSet,
+    report: &mut String,
+) -> CliResult<(Frf, serde_json::Value)> {
+    let periods = args.periods.expect("checked by check_args");
+    let discard = args.discard_periods.unwrap_or(if periods >= 3 { 1 } else { 0 });
+    let opts = PeriodicOptions { periods, discard };
+    let est = periodic(&data.experiments, data.dt, &opts, &data.output_names, &data.input_names)
+        .map_err(frequency_err)?;
+    let _ = writeln!(
+        report,
+        "periodic: {} periods of {} samples ({} Hz lines), {discard} dropped as transient, {} excited lines",
+        periods,
+        est.period_samples,
+        fmt_g(1.0 / (est.period_samples as f64 * data.dt)),
+        est.frf.len()
+    );
+    match &est.noise_level_db {
+        Some(levels) => {
+            for (name, l) in data.output_names.iter().zip(levels) {
+                let _ = writeln!(
+                    report,
+                    "noise on {name}: {l:.1} dB relative to the output at the excited lines"
+                );
+            }
+        }
+        None => {
+            let _ = writeln!(report, "noise: one period averaged, no variance (give more periods)");
+        }
+    }
+    match &est.distortion {
+        Some(d) => {
+            for (name, l) in data.output_names.iter().zip(&d.level_db) {
+                let _ = writeln!(
+                    report,
+                    "nonlinear distortion on {name}: {l:.1} dB relative to the output at the excited lines ({} unexcited lines)",
+                    d.freqs_hz.len()
+                );
+            }
+        }
+        None => {
+            let _ = writeln!(
+                report,
+                "nonlinear distortion: not measurable, the excitation leaves no line unexcited inside its band"
+            );
+        }
+    }
+    let j = json!({
+        "method": "periodic", "periods": periods, "discard_periods": discard,
+        "period_samples": est.period_samples,
+        "noise_level_db": est.noise_level_db,
+        "distortion_level_db": est.distortion.as_ref().map(|d| d.level_db.clone()),
+        "unexcited_lines": est.distortion.as_ref().map_or(0, |d| d.freqs_hz.len()),
+    });
+    Ok((est.frf, j))
+}
+
+/// The FRF file: `#` lines with the command and the data's SHA-256, then the table.
+fn frf_file_text(argv: &[String], files: &[subspace::data::FileRecord], frf: &Frf) -> String {
+    let mut text = format!("# hankel frf {}: {}\n", env!("CARGO_PKG_VERSION"), super::command_line(argv));
+    for f in files {
+        let _ = writeln!(text, "# data: {} sha256 {}", f.path, f.sha256);
+    }
+    text.push_str(&write_frf(frf));
+    text
+}
+
+/// The `--svg` Bode plot of the estimate, labelled by the output file's stem.
+fn frf_svg(args: &Args, frf: &Frf) -> CliResult<String> {
+    let label = args.out.file_stem().map_or("FRF".into(), |s| s.to_string_lossy().into_owned());
+    bode_svg("Frequency response estimate", &frf_curves(frf, &label), (1000, 800)).map_err(CliError::job)
 }
