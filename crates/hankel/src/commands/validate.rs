@@ -16,7 +16,8 @@ use clap::Args as ClapArgs;
 use lti::convert::Discretization;
 use serde_json::json;
 use std::path::{Path, PathBuf};
-use subspace::validate::{CorrelationTest, ResidualKind, ValidateError, validate};
+use subspace::data::DataSet;
+use subspace::validate::{CorrelationTest, ResidualKind, ValidateError, ValidationReport, validate};
 
 /// Arguments of `hankel validate`.
 #[derive(Debug, ClapArgs)]
@@ -93,6 +94,65 @@ pub fn run(args: &Args) -> CliResult<()> {
     let mut model = load_model(&args.model)?;
     let label = model_label(&model, &args.model);
     let (set, _time_source, _) = args.columns.load(&args.data)?;
+    let mut notes = match_model_to_data(args, &mut model, &set, &label, &file)?;
+    let report = validate(&model, &set.experiments).map_err(|e| validate_err(&file, e))?;
+    // The fit's spread from the model's own uncertainty, when it carries a covariance.
+    let fit_std = match &model.covariance {
+        Some(_) => match subspace::uncertainty::fit_interval(&model, &set.experiments) {
+            Ok(s) => Some(s),
+            Err(e) => {
+                notes.push(format!("note: no interval for the fit: {e}"));
+                None
+            }
+        },
+        None => None,
+    };
+    if let Some(p) = &args.svg {
+        let svg = outputs_svg(&label, &report, &set)?;
+        write_atomic(p, svg.as_bytes())?;
+    }
+    crate::output::print_report(
+        &text_report(&label, &file, &notes, &report, fit_std.as_deref()),
+        args.json.then(|| {
+            let mut summary = report.summary_json();
+            if let Some(obj) = summary.as_object_mut() {
+                obj.insert("model".into(), json!(file));
+                obj.insert("label".into(), json!(label));
+                obj.insert("dt".into(), json!(set.dt));
+                obj.insert(
+                    "worst_simulation_fit_percent".into(),
+                    json!(report.worst_simulation_fit_percent()),
+                );
+                obj.insert(
+                    "simulation_fit_percent_interval_95".into(),
+                    json!(fit_std.as_ref().map(|s| {
+                        s.iter()
+                            .map(|e| e.iter().map(|(l, h)| [*l, *h]).collect::<Vec<_>>())
+                            .collect::<Vec<_>>()
+                    })),
+                );
+                obj.insert("svg".into(), json!(args.svg.as_ref().map(|p| p.display().to_string())));
+                obj.insert("notes".into(), json!(notes));
+            }
+            summary
+        }),
+    );
+    if let Some(p) = &args.svg {
+        eprintln!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+/// Makes the model fit the data as validated: its operating point applied or not, a continuous
+/// model discretised at the data's dt (a discrete one must have it), its channels named by the
+/// data's columns. Returns the notes that say so.
+fn match_model_to_data(
+    args: &Args,
+    model: &mut lti::Model,
+    set: &DataSet,
+    label: &str,
+    file: &str,
+) -> CliResult<Vec<String>> {
     let mut notes = Vec::new();
     if let Some(off) = &model.offsets {
         if args.columns.detrend == DetrendArg::None {
@@ -110,7 +170,7 @@ pub fn run(args: &Args) -> CliResult<()> {
     }
     match model.system.dt() {
         None => {
-            model.system = model.system.c2d(set.dt, Discretization::Zoh).map_err(|e| lti_err(&file, e))?;
+            model.system = model.system.c2d(set.dt, Discretization::Zoh).map_err(|e| lti_err(file, e))?;
             // K and x0 of a continuous model have no meaning in the discretised one.
             model.kalman_gain = None;
             model.x0 = None;
@@ -143,61 +203,53 @@ pub fn run(args: &Args) -> CliResult<()> {
     }
     model.inputs = set.input_names.clone();
     model.outputs = set.output_names.clone();
-    let report = validate(&model, &set.experiments).map_err(|e| validate_err(&file, e))?;
-    // The fit's spread from the model's own uncertainty, when it carries a covariance.
-    let fit_std = match &model.covariance {
-        Some(_) => match subspace::uncertainty::fit_interval(&model, &set.experiments) {
-            Ok(s) => Some(s),
-            Err(e) => {
-                notes.push(format!("note: no interval for the fit: {e}"));
-                None
-            }
-        },
-        None => None,
-    };
+    Ok(notes)
+}
 
-    let svg = match &args.svg {
-        Some(_) => {
-            let mut panels = Vec::new();
-            let single = report.experiments.len() == 1;
-            for (ev, exp) in report.experiments.iter().zip(&set.experiments) {
-                for (i, o) in ev.outputs.iter().enumerate() {
-                    if panels.len() == MAX_PANELS {
-                        break;
-                    }
-                    let measured = exp.y.col_as_slice(i).to_vec();
-                    let simulated = ev.simulated.col_as_slice(i).to_vec();
-                    let desc = if single { o.name.clone() } else { format!("{} ({})", o.name, ev.source) };
-                    panels.push(Panel {
-                        y_desc: desc,
-                        curves: vec![
-                            ("measured".into(), measured),
-                            (format!("simulated, fit {:.1} %", o.simulation_fit_percent), simulated),
-                        ],
-                    });
-                }
+/// The `--svg` plot: measured and simulated outputs, a panel per output and experiment (at most
+/// `MAX_PANELS`).
+fn outputs_svg(label: &str, report: &ValidationReport, set: &DataSet) -> CliResult<String> {
+    let mut panels = Vec::new();
+    let single = report.experiments.len() == 1;
+    for (ev, exp) in report.experiments.iter().zip(&set.experiments) {
+        for (i, o) in ev.outputs.iter().enumerate() {
+            if panels.len() == MAX_PANELS {
+                break;
             }
-            let longest = set.experiments.iter().map(|e| e.n_samples()).max().unwrap_or(0);
-            let t: Vec<f64> = (0..longest).map(|k| k as f64 * set.dt).collect();
-            // Panels of shorter experiments are padded with gaps so all share one time axis.
-            for p in &mut panels {
-                for (_, v) in &mut p.curves {
-                    v.resize(longest, f64::NAN);
-                }
-            }
-            Some(
-                time_series_svg(&format!("{label}: measured and simulated outputs"), &t, &panels, 1000)
-                    .map_err(CliError::job)?,
-            )
+            let measured = exp.y.col_as_slice(i).to_vec();
+            let simulated = ev.simulated.col_as_slice(i).to_vec();
+            let desc = if single { o.name.clone() } else { format!("{} ({})", o.name, ev.source) };
+            panels.push(Panel {
+                y_desc: desc,
+                curves: vec![
+                    ("measured".into(), measured),
+                    (format!("simulated, fit {:.1} %", o.simulation_fit_percent), simulated),
+                ],
+            });
         }
-        None => None,
-    };
-    if let (Some(p), Some(svg)) = (&args.svg, &svg) {
-        write_atomic(p, svg.as_bytes())?;
     }
+    let longest = set.experiments.iter().map(|e| e.n_samples()).max().unwrap_or(0);
+    let t: Vec<f64> = (0..longest).map(|k| k as f64 * set.dt).collect();
+    // Panels of shorter experiments are padded with gaps so all share one time axis.
+    for p in &mut panels {
+        for (_, v) in &mut p.curves {
+            v.resize(longest, f64::NAN);
+        }
+    }
+    time_series_svg(&format!("{label}: measured and simulated outputs"), &t, &panels, 1000)
+        .map_err(CliError::job)
+}
 
+/// The human report: the notes, then per experiment and output the fits and the residual tests.
+fn text_report(
+    label: &str,
+    file: &str,
+    notes: &[String],
+    report: &ValidationReport,
+    fit_std: Option<&[Vec<(f64, f64)>]>,
+) -> String {
     let mut text = String::new();
-    for n in &notes {
+    for n in notes {
         text.push_str(n);
         text.push('\n');
     }
@@ -210,7 +262,7 @@ pub fn run(args: &Args) -> CliResult<()> {
         };
         for (j, o) in ev.outputs.iter().enumerate() {
             text.push_str(&format!("  {}: simulation fit {:.2} %", o.name, o.simulation_fit_percent));
-            if let Some((low, high)) = fit_std.as_ref().map(|s| s[e][j]) {
+            if let Some((low, high)) = fit_std.map(|s| s[e][j]) {
                 text.push_str(&format!(
                     " ({low:.2} .. {high:.2} % for 95 % of the models its covariance admits)"
                 ));
@@ -232,34 +284,5 @@ pub fn run(args: &Args) -> CliResult<()> {
         "residual tests: {}\n",
         if report.residual_tests_pass() { "pass" } else { "some fail" }
     ));
-    crate::output::print_report(
-        &text,
-        args.json.then(|| {
-            let mut summary = report.summary_json();
-            if let Some(obj) = summary.as_object_mut() {
-                obj.insert("model".into(), json!(file));
-                obj.insert("label".into(), json!(label));
-                obj.insert("dt".into(), json!(set.dt));
-                obj.insert(
-                    "worst_simulation_fit_percent".into(),
-                    json!(report.worst_simulation_fit_percent()),
-                );
-                obj.insert(
-                    "simulation_fit_percent_interval_95".into(),
-                    json!(fit_std.as_ref().map(|s| {
-                        s.iter()
-                            .map(|e| e.iter().map(|(l, h)| [*l, *h]).collect::<Vec<_>>())
-                            .collect::<Vec<_>>()
-                    })),
-                );
-                obj.insert("svg".into(), json!(args.svg.as_ref().map(|p| p.display().to_string())));
-                obj.insert("notes".into(), json!(notes));
-            }
-            summary
-        }),
-    );
-    if let Some(p) = &args.svg {
-        eprintln!("wrote {}", p.display());
-    }
-    Ok(())
+    text
 }
