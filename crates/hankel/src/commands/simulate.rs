@@ -124,13 +124,13 @@ fn flapper_err(e: flapper::Error) -> CliError {
 /// The refusal of an amplitude that drives the actuator tip out of the fourbar's range: the
 /// amplitude used, where the run left the range, and the largest amplitude of the same
 /// experiment (excitation, duration, fs, seed, substeps) that stays inside, found by
-/// [`flapper::excitation::largest_amplitude_in_range`].
+/// [`flapper::excitation::largest_amplitude_in_range`]; and whether no amplitude stays inside.
 fn out_of_range(
     preset: &Preset,
     config: &SimulationConfig,
     amplitude_given: bool,
     (t_s, x_m, (lo, hi)): (f64, f64, (f64, f64)),
-) -> CliResult<CliError> {
+) -> CliResult<(CliError, bool)> {
     let kind = config.excitation.kind();
     let what = if kind == ExcitationKind::Noise { "RMS amplitude" } else { "amplitude" };
     let used = if amplitude_given {
@@ -138,16 +138,19 @@ fn out_of_range(
     } else {
         format!("the preset's default {what} {} V", fmt_g(config.amplitude_v))
     };
-    let largest =
+    let (largest, none_inside) =
         match flapper::excitation::largest_amplitude_in_range(preset, config).map_err(flapper_err)? {
-            Some(limit) if limit.largest_v > 0.0 => format!(
-                "; the largest {what} that stays inside for this {} (this duration, fs and seed) is {} V",
-                kind.name(),
-                fmt_g(limit.largest_v)
+            Some(limit) if limit.largest_v > 0.0 => (
+                format!(
+                    "; the largest {what} that stays inside for this {} (this duration, fs and seed) is {} V",
+                    kind.name(),
+                    fmt_g(limit.largest_v)
+                ),
+                false,
             ),
-            _ => "; no amplitude of this excitation stays inside".into(),
+            _ => ("; no amplitude of this excitation stays inside".to_string(), true),
         };
-    Ok(CliError::input(format!(
+    let err = CliError::input(format!(
         "{used}: the {} drives the actuator tip to x = {:.1} um at t = {:.4} s, outside the fourbar's \
          range [{:.1}, {:.1}] um{largest}",
         kind.name(),
@@ -155,7 +158,8 @@ fn out_of_range(
         t_s,
         lo * 1e6,
         hi * 1e6
-    )))
+    ));
+    Ok((err, none_inside))
 }
 
 /// The parameter most likely at fault when a run from a parameter file blew up (see
@@ -363,15 +367,15 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     });
     bar.finish_and_clear();
     if let Some(e) = failure {
-        let mut err = match e {
+        // A run that blew up (it diverged, or no amplitude stays inside the fourbar's range).
+        let (mut err, blew_up) = match e {
             flapper::Error::OutOfRange { t_s, x_m, range_m } => {
                 out_of_range(&preset, &config, args.amplitude.is_some(), (t_s, x_m, range_m))?
             }
-            e => flapper_err(e),
+            e @ flapper::Error::Diverged { .. } => (flapper_err(e), true),
+            e => (flapper_err(e), false),
         };
-        // A run that blew up with a parameter file in use: name the parameter most likely at fault.
-        let blew_up = err.message.starts_with("simulation diverged")
-            || err.message.ends_with("no amplitude of this excitation stays inside");
+        // With a parameter file in use: name the parameter most likely at fault.
         if let (true, Some(file)) = (blew_up, &args.params) {
             err.message.push_str(&divergence_cause(&preset, &config, &file.display().to_string()));
         }
