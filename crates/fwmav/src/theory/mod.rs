@@ -311,6 +311,9 @@ pub struct Erratum {
     pub recomputed: String,
     /// Explanation.
     pub note: String,
+    /// Whether the paper is wrong here: `false` for a check that found it right (the note then
+    /// begins "not a misprint").
+    pub misprint: bool,
 }
 
 /// Every misprint and inconsistency found in the paper, recomputed from the preset
@@ -326,7 +329,13 @@ pub fn errata_for(p: &PhysicalParams) -> Vec<Erratum> {
         .iter()
         .filter_map(|row| {
             let (recomputed, note) = (row.finds)(&found)?;
-            Some(Erratum { location: row.location.into(), printed: row.printed.into(), recomputed, note })
+            Some(Erratum {
+                location: row.location.into(),
+                printed: row.printed.into(),
+                recomputed,
+                note,
+                misprint: row.misprint,
+            })
         })
         .collect()
 }
@@ -337,6 +346,8 @@ struct ErratumRow {
     location: &'static str,
     printed: &'static str,
     finds: fn(&Findings<'_>) -> Option<(String, String)>,
+    /// `false` for a check that found the paper right.
+    misprint: bool,
 }
 
 /// The paper's errata in the order of [`errata`].
@@ -345,55 +356,79 @@ const ERRATA: &[ErratumRow] = &[
         location: "eq. 3",
         printed: "L_u = L1 + L2 − L4, then again L_y = L1 + L2 − L4",
         finds: eq_3,
+        misprint: true,
     },
     ErratumRow {
-        location: "eq. 4", printed: "C1 = L3² + (L2 − L4)² − L1² + L3² (L3² twice)", finds: eq_4
+        location: "eq. 4",
+        printed: "C1 = L3² + (L2 − L4)² − L1² + L3² (L3² twice)",
+        finds: eq_4,
+        misprint: false,
     },
-    ErratumRow { location: "eq. 2", printed: "tan⁻¹(L3/(L_y − x))", finds: eq_2 },
+    ErratumRow { location: "eq. 2", printed: "tan⁻¹(L3/(L_y − x))", finds: eq_2, misprint: true },
     ErratumRow {
         location: "Table I, T; eq. 6",
         printed: "T = 2,857 rad/m with T = 1/L3 and L3 = 300 µm",
         finds: transmission_ratio,
+        misprint: true,
     },
-    ErratumRow { location: "Table I, b", printed: "2.91 µN·s/m", finds: unit_of_b },
-    ErratumRow { location: "Table I, b_eq", printed: "b_eq = 0.2613 N·s/m", finds: b_eq },
-    ErratumRow { location: "eq. 13", printed: "m_eq ẍ + b_eq ẋ + k_eq = F", finds: eq_13 },
-    ErratumRow { location: "eq. 15", printed: "b_eq = T² r_cp b printed twice", finds: eq_15 },
-    ErratumRow { location: "§IV, Fig. 15", printed: "P_T resonance 133 Hz", finds: resonance_133 },
+    ErratumRow { location: "Table I, b", printed: "2.91 µN·s/m", finds: unit_of_b, misprint: true },
+    ErratumRow { location: "Table I, b_eq", printed: "b_eq = 0.2613 N·s/m", finds: b_eq, misprint: true },
+    ErratumRow {
+        location: "eq. 13", printed: "m_eq ẍ + b_eq ẋ + k_eq = F", finds: eq_13, misprint: true
+    },
+    ErratumRow {
+        location: "eq. 15",
+        printed: "b_eq = T² r_cp b printed twice",
+        finds: eq_15,
+        misprint: true,
+    },
+    ErratumRow {
+        location: "§IV, Fig. 15",
+        printed: "P_T resonance 133 Hz",
+        finds: resonance_133,
+        misprint: true,
+    },
     ErratumRow {
         location: "eq. 20",
         printed: "ω_d = √((m_a + T²J_φ)/(k_a + T²k_t)) · √(1 − b_eq²/(4 m_eq k_eq))",
         finds: eq_20,
+        misprint: true,
     },
     ErratumRow {
         location: "eq. 19, Fig. 17",
         printed: "ω_d = ω_n√(1 − ζ²) called the \"damped resonant frequency\"",
         finds: eq_19,
+        misprint: true,
     },
     ErratumRow {
         location: "Fig. 16 caption",
         printed: "α = 30° underdamped, α = 60° overdamped",
         finds: fig_16,
+        misprint: true,
     },
     ErratumRow {
         location: "§III-C-1, eq. 7–9",
         printed: "φ̇_max = 418 rad/s, ψ̇_max = 314 rad/s; K_φ = 3.96 µJ, K_ψ = 0.084 µJ, ratio ≈ 47",
         finds: eq_7,
+        misprint: false,
     },
     ErratumRow {
         location: "Fig. 11 caption",
         printed: "over ±250 µm the kinematics deviate from the lever \"as wing angles approach ±60°\"",
         finds: fig_11,
+        misprint: true,
     },
     ErratumRow {
         location: "§II",
         printed: "P_I peaks \"around 127 Hz and 750 Hz\" ... \"the 120 Hz peak\"",
         finds: section_2,
+        misprint: true,
     },
     ErratumRow {
         location: "eq. 10–12",
         printed: "F_D = ½ρβC_D φ̇², linearised as F_D = ρβC_D(α₀)φ̇₀ Δφ̇ and used as F_D = b φ̇",
         finds: eq_10,
+        misprint: true,
     },
 ];
 
@@ -815,6 +850,10 @@ mod tests {
             "§IV, Fig. 15",
         ] {
             assert!(locs.contains(&needle), "missing {needle}: {locs:?}");
+        }
+        // The flag and the note say the same: a check that found the paper right says so.
+        for x in &e {
+            assert_eq!(x.misprint, !x.note.starts_with("not a misprint"), "{}", x.location);
         }
         let t = e.iter().find(|x| x.location.starts_with("Table I, T")).unwrap();
         assert!(t.recomputed.contains("3333.3"), "{}", t.recomputed);

@@ -273,7 +273,7 @@ pub fn summary(r: &Results) -> Value {
         },
         "errata": d.errata.iter().map(|e| json!({
             "location": e.location, "printed": e.printed, "recomputed": e.recomputed, "note": e.note,
-            "misprint": is_misprint(e) })).collect::<Vec<_>>(),
+            "misprint": e.misprint })).collect::<Vec<_>>(),
         "errata_counts": {
             "entries": errata_counts(&d.errata).0,
             "misprints": errata_counts(&d.errata).1,
@@ -1122,15 +1122,9 @@ fn seed_table(r: &Results) -> Table {
     )
 }
 
-/// Whether an entry of the errata list is a misprint: the list also records checks that found
-/// the paper right, whose note says "not a misprint".
-pub fn is_misprint(e: &fwmav::theory::Erratum) -> bool {
-    !e.note.starts_with("not a misprint")
-}
-
 /// `(entries, misprints)` of the errata list.
 pub fn errata_counts(errata: &[fwmav::theory::Erratum]) -> (usize, usize) {
-    (errata.len(), errata.iter().filter(|e| is_misprint(e)).count())
+    (errata.len(), errata.iter().filter(|e| e.misprint).count())
 }
 
 /// The sentence that states the errata list's counts (the README says the same).
