@@ -166,17 +166,7 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     let (data, time_source, _) = args.columns.load(&args.data)?;
     let load_s = t_load.elapsed().as_secs_f64();
     let t_est = Instant::now();
-    let mut report = String::new();
-    let _ = writeln!(
-        report,
-        "loaded {} experiment(s), {} samples, {} input(s), {} output(s), dt = {} s (from {}) ({load_s:.3} s)",
-        data.experiments.len(),
-        data.experiments.iter().map(|e| e.n_samples()).sum::<usize>(),
-        data.input_names.len(),
-        data.output_names.len(),
-        fmt_g(data.dt),
-        time_source
-    );
+    let mut report = data_line(&data, &time_source, load_s);
     let (frf, method_json) = match args.method {
         MethodArg::Welch => welch_estimate(args, &data, &mut report)?,
         MethodArg::Periodic => periodic_estimate(args, &data, &mut report)?,
@@ -213,22 +203,8 @@ pub fn run(args: &Args, argv: &[String]) -> CliResult<()> {
     if let Some(s) = &args.svg {
         let _ = writeln!(report, "wrote {}", s.display());
     }
-    let summary = args.json.then(|| {
-        let sources: Vec<serde_json::Value> =
-            data.files.iter().map(|f| json!({"file": f.path, "sha256": f.sha256, "rows": f.rows})).collect();
-        json!({
-            "command": "frf",
-            "out": args.out.display().to_string(),
-            "lines": frf.len(),
-            "freq_min_hz": frf.freqs_hz[0],
-            "freq_max_hz": frf.freqs_hz.last(),
-            "outputs": frf.output_names,
-            "inputs": frf.input_names,
-            "estimate": method_json,
-            "seconds": {"load": load_s, "estimate": estimate_s},
-            "provenance": provenance(argv, json!({"data": sources})),
-        })
-    });
+    let summary =
+        args.json.then(|| json_summary(args, argv, &data.files, &frf, method_json, (load_s, estimate_s)));
     print_report(&report, summary);
     Ok(())
 }
@@ -390,4 +366,42 @@ fn frf_file_text(argv: &[String], files: &[subspace::data::FileRecord], frf: &Fr
 fn frf_svg(args: &Args, frf: &Frf) -> CliResult<String> {
     let label = args.out.file_stem().map_or("FRF".into(), |s| s.to_string_lossy().into_owned());
     bode_svg("Frequency response estimate", &frf_curves(frf, &label), (1000, 800)).map_err(CliError::job)
+}
+
+/// The report's first line: what was loaded.
+fn data_line(data: &DataSet, time_source: &str, load_s: f64) -> String {
+    format!(
+        "loaded {} experiment(s), {} samples, {} input(s), {} output(s), dt = {} s (from {}) ({load_s:.3} s)\n",
+        data.experiments.len(),
+        data.experiments.iter().map(|e| e.n_samples()).sum::<usize>(),
+        data.input_names.len(),
+        data.output_names.len(),
+        fmt_g(data.dt),
+        time_source
+    )
+}
+
+/// The `--json` summary; `seconds` are loading and estimating.
+fn json_summary(
+    args: &Args,
+    argv: &[String],
+    files: &[subspace::data::FileRecord],
+    frf: &Frf,
+    method_json: serde_json::Value,
+    (load_s, estimate_s): (f64, f64),
+) -> serde_json::Value {
+    let sources: Vec<serde_json::Value> =
+        files.iter().map(|f| json!({"file": f.path, "sha256": f.sha256, "rows": f.rows})).collect();
+    json!({
+        "command": "frf",
+        "out": args.out.display().to_string(),
+        "lines": frf.len(),
+        "freq_min_hz": frf.freqs_hz[0],
+        "freq_max_hz": frf.freqs_hz.last(),
+        "outputs": frf.output_names,
+        "inputs": frf.input_names,
+        "estimate": method_json,
+        "seconds": {"load": load_s, "estimate": estimate_s},
+        "provenance": provenance(argv, json!({"data": sources})),
+    })
 }
