@@ -382,10 +382,7 @@ fn model_response(
                     fmt_g(fmax)
                 ));
             }
-            // Beyond the band its identification data excited a model was fitted to noise:
-            // its peaks there are said to be unsupported rather than called resonances.
             let band = super::excited_band(&m.model);
-            let supported = |f: f64| band.is_none_or(|(low, high)| f >= low && f <= high);
             let peak_std: Vec<Option<f64>> = match &uncertainty {
                 Some((cov, _)) => peaks
                     .iter()
@@ -394,52 +391,22 @@ fn model_response(
                     .map_err(|e| lti_err(&file, e))?,
                 None => vec![None; peaks.len()],
             };
-            for (pk, sd) in peaks.iter().zip(&peak_std) {
-                if supported(pk.freq_hz) {
-                    let pm =
-                        sd.map_or(String::new(), |sd| format!(" ± {sd:.2e} Hz (one standard deviation)"));
-                    report.push_str(&format!(
-                        "{name}: resonant peak at {} Hz{pm}, {:.2} dB\n",
-                        fmt_g(pk.freq_hz),
-                        pk.magnitude_db - shift_db
-                    ));
-                } else if let Some((low, high)) = band {
-                    report.push_str(&format!(
-                        "{name}: peak at {} Hz, {:.2} dB, outside the band its data excited ({} .. {} Hz): not supported by the data\n",
-                        fmt_g(pk.freq_hz),
-                        pk.magnitude_db - shift_db,
-                        fmt_g(low),
-                        fmt_g(high)
-                    ));
-                }
-            }
+            let channel_peaks = ChannelPeaks { peaks: &peaks, std_hz: &peak_std, shift_db, band };
+            report.push_str(&channel_peaks.lines(&name));
             channels.push(json!({
                 "column_prefix": prefix,
                 "output": m.model.outputs[o],
                 "input": m.model.inputs[i],
-                "peaks": peaks.iter().zip(&peak_std).map(|(p, sd)| json!({
-                    "freq_hz": p.freq_hz,
-                    "freq_hz_std": sd,
-                    "magnitude_db": finite_or_null(p.magnitude_db - shift_db),
-                    "in_excited_band": band.map(|_| supported(p.freq_hz)),
-                })).collect::<Vec<_>>(),
+                "peaks": channel_peaks.json(),
                 "excited_band_hz": band.map(|(low, high)| json!([low, high])),
             }));
             let mag_db = resp.magnitude_db(o, i);
             let phase_deg = resp.phase_deg(o, i);
-            out.bands.push(uncertainty.as_ref().map(|(_, u)| {
-                let (ms, ps) =
-                    (u.magnitude_db_std(o, i, sys.n_inputs()), u.phase_deg_std(o, i, sys.n_inputs()));
-                let edge = |x: &[f64], sd: &[f64], sign: f64| -> Vec<f64> {
-                    x.iter().zip(sd).map(|(v, s)| v + sign * k_std * s).collect()
-                };
-                ConfidenceBand {
-                    mag_db_lo: edge(&mag_db, &ms, -1.0),
-                    mag_db_hi: edge(&mag_db, &ms, 1.0),
-                    phase_deg_lo: edge(&phase_deg, &ps, -1.0),
-                    phase_deg_hi: edge(&phase_deg, &ps, 1.0),
-                }
-            }));
+            out.bands.push(
+                uncertainty
+                    .as_ref()
+                    .map(|(_, u)| confidence_band(&mag_db, &phase_deg, u, (o, i, sys.n_inputs()), k_std)),
+            );
             out.curves.push(BodeCurve {
                 label: name,
                 freq_hz: freqs.to_vec(),
@@ -458,6 +425,84 @@ fn model_response(
         "channels": channels,
     });
     Ok(out)
+}
+
+/// One channel's resonant peaks, their standard deviations, the dB shift of `--normalize-dc`
+/// and the band the model's data excited.
+struct ChannelPeaks<'a> {
+    peaks: &'a [lti::freq::Peak],
+    std_hz: &'a [Option<f64>],
+    shift_db: f64,
+    band: Option<(f64, f64)>,
+}
+
+impl ChannelPeaks<'_> {
+    /// Beyond the band its identification data excited a model was fitted to noise: its peaks
+    /// there are said to be unsupported rather than called resonances.
+    fn supported(&self, f: f64) -> bool {
+        self.band.is_none_or(|(low, high)| f >= low && f <= high)
+    }
+
+    /// The report's line for each peak.
+    fn lines(&self, name: &str) -> String {
+        let mut text = String::new();
+        for (pk, sd) in self.peaks.iter().zip(self.std_hz) {
+            if self.supported(pk.freq_hz) {
+                let pm = sd.map_or(String::new(), |sd| format!(" ± {sd:.2e} Hz (one standard deviation)"));
+                text.push_str(&format!(
+                    "{name}: resonant peak at {} Hz{pm}, {:.2} dB\n",
+                    fmt_g(pk.freq_hz),
+                    pk.magnitude_db - self.shift_db
+                ));
+            } else if let Some((low, high)) = self.band {
+                text.push_str(&format!(
+                    "{name}: peak at {} Hz, {:.2} dB, outside the band its data excited ({} .. {} Hz): not supported by the data\n",
+                    fmt_g(pk.freq_hz),
+                    pk.magnitude_db - self.shift_db,
+                    fmt_g(low),
+                    fmt_g(high)
+                ));
+            }
+        }
+        text
+    }
+
+    /// The peaks as the `--json` summary lists them.
+    fn json(&self) -> Vec<serde_json::Value> {
+        self.peaks
+            .iter()
+            .zip(self.std_hz)
+            .map(|(p, sd)| {
+                json!({
+                    "freq_hz": p.freq_hz,
+                    "freq_hz_std": sd,
+                    "magnitude_db": finite_or_null(p.magnitude_db - self.shift_db),
+                    "in_excited_band": self.band.map(|_| self.supported(p.freq_hz)),
+                })
+            })
+            .collect()
+    }
+}
+
+/// The band of `k_std` standard deviations about one channel's magnitude and phase;
+/// `(out, inp, n_inputs)` picks the channel.
+fn confidence_band(
+    mag_db: &[f64],
+    phase_deg: &[f64],
+    u: &lti::uncertainty::ResponseUncertainty,
+    (out, inp, n_inputs): (usize, usize, usize),
+    k_std: f64,
+) -> ConfidenceBand {
+    let (ms, ps) = (u.magnitude_db_std(out, inp, n_inputs), u.phase_deg_std(out, inp, n_inputs));
+    let edge = |x: &[f64], sd: &[f64], sign: f64| -> Vec<f64> {
+        x.iter().zip(sd).map(|(v, s)| v + sign * k_std * s).collect()
+    };
+    ConfidenceBand {
+        mag_db_lo: edge(mag_db, &ms, -1.0),
+        mag_db_hi: edge(mag_db, &ms, 1.0),
+        phase_deg_lo: edge(phase_deg, &ps, -1.0),
+        phase_deg_hi: edge(phase_deg, &ps, 1.0),
+    }
 }
 
 fn svg_title(args: &Args, bands: &[Option<ConfidenceBand>]) -> String {
