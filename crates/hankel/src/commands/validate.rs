@@ -112,7 +112,7 @@ pub fn run(args: &Args) -> CliResult<()> {
         write_atomic(p, svg.as_bytes())?;
     }
     crate::output::print_report(
-        &text_report(&label, &file, &notes, &report, fit_std.as_deref()),
+        &text_report(&label, &file, &notes, &report, fit_std.as_ref()),
         args.json.then(|| {
             let mut summary = report.summary_json();
             if let Some(obj) = summary.as_object_mut() {
@@ -126,10 +126,15 @@ pub fn run(args: &Args) -> CliResult<()> {
                 obj.insert(
                     "simulation_fit_percent_interval_95".into(),
                     json!(fit_std.as_ref().map(|s| {
-                        s.iter()
+                        s.bounds
+                            .iter()
                             .map(|e| e.iter().map(|(l, h)| [*l, *h]).collect::<Vec<_>>())
                             .collect::<Vec<_>>()
                     })),
+                );
+                obj.insert(
+                    "simulation_fit_interval_unstable_draws".into(),
+                    json!(fit_std.as_ref().map(|s| s.unstable_draws)),
                 );
                 obj.insert("svg".into(), json!(args.svg.as_ref().map(|p| p.display().to_string())));
                 obj.insert("notes".into(), json!(notes));
@@ -246,7 +251,7 @@ fn text_report(
     file: &str,
     notes: &[String],
     report: &ValidationReport,
-    fit_std: Option<&[Vec<(f64, f64)>]>,
+    fit_std: Option<&subspace::uncertainty::FitInterval>,
 ) -> String {
     let mut text = String::new();
     for n in notes {
@@ -262,10 +267,17 @@ fn text_report(
         };
         for (j, o) in ev.outputs.iter().enumerate() {
             text.push_str(&format!("  {}: simulation fit {:.2} %", o.name, o.simulation_fit_percent));
-            if let Some((low, high)) = fit_std.map(|s| s[e][j]) {
-                text.push_str(&format!(
-                    " ({low:.2} .. {high:.2} % for 95 % of the models its covariance admits)"
-                ));
+            if let Some(s) = fit_std {
+                let (low, high) = s.bounds[e][j];
+                let which = if s.unstable_draws > 0 {
+                    format!(
+                        " stable models its covariance admits; {} of {} drawn were unstable",
+                        s.unstable_draws, s.draws
+                    )
+                } else {
+                    " models its covariance admits".to_string()
+                };
+                text.push_str(&format!(" ({low:.2} .. {high:.2} % for 95 % of the{which})"));
             }
             if let Some(p) = o.prediction_fit_percent {
                 text.push_str(&format!(", one-step prediction fit {p:.2} %"));

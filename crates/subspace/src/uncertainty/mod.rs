@@ -104,6 +104,17 @@ pub enum UncertaintyError {
     /// Data that do not fit the model.
     #[error("the data do not fit the model: {0}")]
     Data(String),
+    /// Most models the covariance admits are unstable, so they have no fit.
+    #[error(
+        "{unstable} of the {draws} models drawn from the covariance are unstable (modes near |z| = 1 whose \
+         uncertainty reaches it)"
+    )]
+    UnstableDraws {
+        /// Unstable draws.
+        unstable: usize,
+        /// Draws made.
+        draws: usize,
+    },
     /// A numerical method failed.
     #[error("numerical failure: {0}")]
     Numerical(String),
@@ -572,16 +583,26 @@ pub(crate) fn factor_from_r_factors(
 /// Models drawn from the covariance for [`fit_interval`].
 pub const FIT_DRAWS: usize = 100;
 
-/// The interval of the simulation fit % of `model` on each experiment and output
-/// (`[experiment][output]` as `(low, high)`) that holds 95 % of the models drawn from its covariance
-/// (`θ̂ + F z`, `z` standard normal, [`FIT_DRAWS`] draws from a fixed seed, each validated with its
-/// own least-squares initial state). The fit is near its maximum at the estimate, so its change is
-/// of second order in the parameters' error and a first-order propagation would report almost
-/// none; drawing the models shows the spread the model's uncertainty gives on these data.
-pub fn fit_interval(
-    model: &lti::Model,
-    experiments: &[Experiment],
-) -> Result<Vec<Vec<(f64, f64)>>, UncertaintyError> {
+/// The fit's interval from the models a covariance admits ([`fit_interval`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FitInterval {
+    /// `[experiment][output]`: the `(low, high)` fit % that holds 95 % of the stable draws.
+    pub bounds: Vec<Vec<(f64, f64)>>,
+    /// Draws left out because they are unstable (their simulation diverges: no fit).
+    pub unstable_draws: usize,
+    /// Draws made ([`FIT_DRAWS`]).
+    pub draws: usize,
+}
+
+/// The interval of the simulation fit % of `model` on each experiment and output that holds 95 %
+/// of the models drawn from its covariance (`θ̂ + F z`, `z` standard normal, [`FIT_DRAWS`] draws
+/// from a fixed seed, each validated with its own least-squares initial state). The fit is near
+/// its maximum at the estimate, so its change is of second order in the parameters' error and a
+/// first-order propagation would report almost none; drawing the models shows the spread the
+/// model's uncertainty gives on these data. A lightly damped mode near the unit circle can make a
+/// draw unstable: such draws have no fit, are left out and counted; when more than half are, no
+/// interval is given.
+pub fn fit_interval(model: &lti::Model, experiments: &[Experiment]) -> Result<FitInterval, UncertaintyError> {
     let cov = model
         .covariance
         .as_ref()
@@ -591,6 +612,7 @@ pub fn fit_interval(
     let z = lti::random::input_signal(lti::random::InputSignal::White, FIT_DRAWS, cov.rank().max(1), 0x0f17);
     let p = model.system.n_outputs();
     let mut fits: Vec<Vec<f64>> = vec![Vec::with_capacity(FIT_DRAWS); experiments.len() * p];
+    let mut unstable_draws = 0;
     for d in 0..FIT_DRAWS {
         let drawn: Vec<f64> = (0..theta.len())
             .map(|i| theta[i] + (0..cov.rank()).map(|k| cov.factor[(i, k)] * z[(d, k)]).sum::<f64>())
@@ -599,6 +621,11 @@ pub fn fit_interval(
         perturbed.system = lti::uncertainty::from_parameters(&model.system, &drawn)
             .map_err(|e| UncertaintyError::Numerical(e.to_string()))?;
         perturbed.covariance = None;
+        let stable = perturbed.system.poles().is_ok_and(|poles| poles.iter().all(|q| q.value.norm() < 1.0));
+        if !stable {
+            unstable_draws += 1;
+            continue;
+        }
         let report = crate::validate::validate(&perturbed, experiments)
             .map_err(|e| UncertaintyError::Numerical(e.to_string()))?;
         for (e, ev) in report.experiments.iter().enumerate() {
@@ -607,13 +634,16 @@ pub fn fit_interval(
             }
         }
     }
+    if 2 * unstable_draws > FIT_DRAWS {
+        return Err(UncertaintyError::UnstableDraws { unstable: unstable_draws, draws: FIT_DRAWS });
+    }
     let quantile = |v: &mut Vec<f64>, q: f64| {
         v.sort_by(f64::total_cmp);
         let at = q * (v.len() - 1) as f64;
         let (lo, hi) = (at.floor() as usize, at.ceil() as usize);
         v[lo] + (at - lo as f64) * (v[hi] - v[lo])
     };
-    Ok((0..experiments.len())
+    let bounds = (0..experiments.len())
         .map(|e| {
             (0..p)
                 .map(|j| {
@@ -622,7 +652,8 @@ pub fn fit_interval(
                 })
                 .collect()
         })
-        .collect())
+        .collect();
+    Ok(FitInterval { bounds, unstable_draws, draws: FIT_DRAWS })
 }
 
 /// The square upper-triangular `k × k` part of a thin R (padded with zero rows when the QR had

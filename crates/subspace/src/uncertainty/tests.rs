@@ -351,3 +351,24 @@ fn the_plan_takes_the_modal_jacobian_at_high_order_and_the_full_one_for_a_jordan
             .unwrap();
     assert!(!cov.method.contains("modal"));
 }
+
+#[test]
+fn the_fit_interval_leaves_out_unstable_draws_and_refuses_when_most_are() {
+    let truth = RandomStable::new(2, 1, 1).seed(7).radius(0.6, 0.95).build().unwrap().system;
+    let exp = record(&truth, 2000, 0.1, 3);
+    let cov = covariance_in(&truth, &exp, JacobianCoordinates::Full);
+    let mut model = lti::Model::new(truth.clone());
+    model.covariance = Some(cov.clone());
+    let interval = fit_interval(&model, std::slice::from_ref(&exp)).unwrap();
+    assert_eq!((interval.unstable_draws, interval.draws), (0, FIT_DRAWS));
+    let (low, high) = interval.bounds[0][0];
+    assert!(low < high && high <= 100.0, "{low} .. {high}");
+    // A covariance a thousand times wider admits mostly unstable models: no interval, said so.
+    let mut wide = cov;
+    wide.factor = &wide.factor * faer::Scale(1e3);
+    model.covariance = Some(wide);
+    match fit_interval(&model, std::slice::from_ref(&exp)) {
+        Err(UncertaintyError::UnstableDraws { unstable, draws }) => assert!(2 * unstable > draws),
+        other => panic!("expected UnstableDraws, got {other:?}"),
+    }
+}
