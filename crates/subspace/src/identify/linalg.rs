@@ -63,7 +63,8 @@ pub fn vstack(parts: &[MatRef<'_, f64>]) -> Mat<f64> {
     out
 }
 
-/// Column-major vectorisation `vec(A)`.
+/// Column-major vectorisation `vec(A)` (the dense reference of the B, D least squares).
+#[cfg(test)]
 pub fn vec_of(a: MatRef<'_, f64>) -> Vec<f64> {
     let mut v = Vec::with_capacity(a.nrows() * a.ncols());
     for j in 0..a.ncols() {

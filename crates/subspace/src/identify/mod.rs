@@ -106,6 +106,7 @@
 //! ```
 
 pub(crate) mod hankel;
+mod kron_lstsq;
 mod linalg;
 pub mod order;
 mod steps;

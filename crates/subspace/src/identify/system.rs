@@ -5,7 +5,8 @@
 
 use super::IdentifyError;
 use super::hankel::RFactor;
-use super::linalg::{Lstsq, block, lstsq, vec_of, vstack};
+use super::kron_lstsq::KronLstsq;
+use super::linalg::{Lstsq, block, lstsq, vstack};
 use super::weights::Blocks;
 use crate::data::Experiment;
 use faer::{Mat, MatRef, Side, c64};
@@ -53,6 +54,7 @@ pub struct BdEstimate {
     pub covariance: Mat<f64>,
 }
 
+#[cfg(test)]
 /// The block lower-triangular Toeplitz matrix `H_f` (`l f × m f`) of Markov parameters
 /// `D, CB, CAB, …`.
 fn toeplitz(a: &Mat<f64>, b: &Mat<f64>, c: &Mat<f64>, d: &Mat<f64>, f: usize) -> Mat<f64> {
@@ -107,8 +109,26 @@ pub struct BdProblem<'a> {
 /// where `Z_i = Y_f / [W_p; U_f]`, `Z_{i+1} = Y_f⁻ / [W_p⁺; U_f⁻]` (the window moved one step),
 /// and `𝒦` is linear in `(B, D)`. On `L` the projections are truncations: `Z_i` keeps the first `k`
 /// coordinates of the `Y_f` rows, `Z_{i+1}` the first `k + l` of the `Y_f⁻` rows.
-#[allow(clippy::too_many_arguments)]
 pub fn b_d_from_states(problem: &BdProblem<'_>) -> Result<BdEstimate, IdentifyError> {
+    b_d_from_states_by(problem, false)
+}
+
+/// [`b_d_from_states`]; `dense` forces the dense SVD of the least-squares matrix (for tests).
+///
+/// # The blocks of the least-squares problem
+///
+/// Block column `j` of `𝒦` is linear in `θ = [B; D]`: with `P_i` (`n × l`) the block columns of
+/// `Γ_f⁺`, `M_i` those of `Γ_{f−1}⁺`, and the Markov parameters `D, C A^{k−1} B` of `H_f`,
+///
+/// ```text
+///   Γ_f⁺ H_f (block j)       = P_j D + Σ_{k=1}^{f−1−j} P_{j+k} C A^{k−1} B  =: G^D_j D + G^B_j B,
+///   Γ_{f−1}⁺ H_{f−1} (j − 1) = M_{j−1} D + Σ_{k=1}^{f−1−j} M_{j−1+k} C A^{k−1} B =: U^D_j D + U^B_j B,
+///   𝒦_j = N_j θ,   N_j = [ [j=0] I + U^B_j − A G^B_j ,  U^D_j − A G^D_j ;
+///                          −C G^B_j ,                  [j=0] I − C G^D_j ]      ((n+l) × (n+l)),
+/// ```
+///
+/// (`U_0 = 0`), so `E₁ − 𝒦 L11 = E₁ − Σ_j N_j θ L11_j`, the problem [`KronLstsq`] solves.
+pub(crate) fn b_d_from_states_by(problem: &BdProblem<'_>, dense: bool) -> Result<BdEstimate, IdentifyError> {
     let BdProblem { rf, blocks, gamma, a, c, m, feedthrough, samples } = *problem;
     let lo = rf.lower.as_ref();
     let (mf, k, lf, total) = (blocks.mf, blocks.k(), blocks.lf, blocks.total());
@@ -129,46 +149,60 @@ pub fn b_d_from_states(problem: &BdProblem<'_>) -> Result<BdEstimate, IdentifyEr
     let lhs = vstack(&[xi1.as_ref(), yii.as_ref()]);
     let e = &lhs - &ac * &xi;
     let l11 = block(lo, 0, 0, mf, mf);
-    let kmat = |b: &Mat<f64>, d: &Mat<f64>| -> Mat<f64> {
-        let h = toeplitz(a, b, c, d, f);
-        let gh = &pinv_g * &h; // n × mf
-        let mut top = Mat::zeros(n, mf);
-        top.submatrix_mut(0, 0, n, m).copy_from(b);
-        if f > 1 {
-            let hu = block(h.as_ref(), 0, 0, l * (f - 1), m * (f - 1));
-            top.submatrix_mut(0, m, n, m * (f - 1)).copy_from(&pinv_gu * &hu);
-        }
-        let top = top - a * &gh;
-        let mut bottom = Mat::zeros(l, mf);
-        bottom.submatrix_mut(0, 0, l, m).copy_from(d);
-        let bottom = bottom - c * &gh;
-        vstack(&[top.as_ref(), bottom.as_ref()])
-    };
-    let n_theta = n * m + if feedthrough { l * m } else { 0 };
-    let unit = |idx: usize| -> (Mat<f64>, Mat<f64>) {
-        let mut b = Mat::zeros(n, m);
-        let mut d = Mat::zeros(l, m);
-        if idx < n * m {
-            b[(idx % n, idx / n)] = 1.0;
-        } else {
-            let j = idx - n * m;
-            d[(j % l, j / l)] = 1.0;
-        }
-        (b, d)
-    };
-    let rows = (n + l) * mf;
-    let mut design = Mat::zeros(rows, n_theta);
-    for idx in 0..n_theta {
-        let (b, d) = unit(idx);
-        let col = vec_of((kmat(&b, &d) * &l11).as_ref());
-        for (r, v) in col.into_iter().enumerate() {
-            design[(r, idx)] = v;
-        }
+
+    // C A^k, k = 0 … f−2.
+    let mut powers = Vec::with_capacity(f);
+    let mut cak = c.clone();
+    for _ in 0..f.saturating_sub(1) {
+        let next = &cak * a;
+        powers.push(std::mem::replace(&mut cak, next));
     }
+    let p_blk = |i: usize| pinv_g.as_ref().subcols(i * l, l);
+    let m_blk = |i: usize| pinv_gu.as_ref().subcols(i * l, l);
+    let nblocks: Vec<Mat<f64>> = (0..f)
+        .map(|j| {
+            let mut gb = Mat::<f64>::zeros(n, n);
+            for kk in 1..f - j {
+                gb += p_blk(j + kk) * &powers[kk - 1];
+            }
+            let gd = p_blk(j).to_owned();
+            let mut top_b = -(a * &gb);
+            let mut top_d = -(a * &gd);
+            if j == 0 {
+                for i in 0..n {
+                    top_b[(i, i)] += 1.0;
+                }
+            } else {
+                top_d += m_blk(j - 1);
+                for kk in 1..f - j {
+                    top_b += m_blk(j - 1 + kk) * &powers[kk - 1];
+                }
+            }
+            let bottom_b = -(c * &gb);
+            let mut bottom_d = -(c * &gd);
+            if j == 0 {
+                for i in 0..l {
+                    bottom_d[(i, i)] += 1.0;
+                }
+            }
+            let mut nj = Mat::zeros(n + l, n + l);
+            nj.submatrix_mut(0, 0, n, n).copy_from(&top_b);
+            nj.submatrix_mut(0, n, n, l).copy_from(&top_d);
+            nj.submatrix_mut(n, 0, l, n).copy_from(&bottom_b);
+            nj.submatrix_mut(n, n, l, l).copy_from(&bottom_d);
+            nj
+        })
+        .collect();
+
     let e1 = block(e.as_ref(), 0, 0, n + l, mf);
-    let target = vec_of(e1.as_ref());
-    let rhs = Mat::from_fn(rows, 1, |i, _| target[i]);
-    let sol = lstsq(design.as_ref(), rhs.as_ref(), 1e-13, "B and D")?;
+    let kron = KronLstsq {
+        blocks: &nblocks,
+        l11: l11.as_ref(),
+        target: e1.as_ref(),
+        keep: 0..if feedthrough { n + l } else { n },
+    };
+    let sol = if dense { kron.solve_dense("B and D")? } else { kron.solve("B and D")? };
+    let n_theta = kron.keep.len() * m;
     if sol.rank < n_theta {
         return Err(IdentifyError::NotPersistentlyExciting(format!(
             "the least-squares problem for B and D has rank {} < {n_theta} unknowns (condition {:.2e}): \
@@ -176,19 +210,15 @@ pub fn b_d_from_states(problem: &BdProblem<'_>) -> Result<BdEstimate, IdentifyEr
             sol.rank, sol.condition
         )));
     }
-    let mut b = Mat::zeros(n, m);
-    let mut d = Mat::zeros(l, m);
-    for idx in 0..n_theta {
-        let v = sol.x[(idx, 0)];
-        if idx < n * m {
-            b[(idx % n, idx / n)] = v;
-        } else {
-            let j = idx - n * m;
-            d[(j % l, j / l)] = v;
-        }
+    let b = block(sol.theta.as_ref(), 0, 0, n, m);
+    let d = block(sol.theta.as_ref(), n, 0, l, m);
+    // ρ = E − [N_0 θ, …, N_{f−1} θ] L11 on the first m f coordinates, E beyond them.
+    let mut kmat = Mat::<f64>::zeros(n + l, mf);
+    for (j, nj) in nblocks.iter().enumerate() {
+        kmat.submatrix_mut(0, j * m, n + l, m).copy_from(nj * &sol.theta);
     }
+    let fitted = kmat * &l11;
     let mut rho = e.clone();
-    let fitted = kmat(&b, &d) * &l11;
     for i in 0..n + l {
         for j in 0..mf {
             rho[(i, j)] -= fitted[(i, j)];
@@ -341,31 +371,10 @@ pub fn b_d_n4sid(problem: &BdProblem<'_>) -> Result<BdEstimate, IdentifyError> {
 
     // Unknowns: θ = [D; B] column by column; without feedthrough only the B rows.
     let first_row = if feedthrough { 0 } else { l };
-    let per_col = l + n - first_row;
-    let n_theta = per_col * m;
-    let rows = (n + l) * mf;
-    let mut design = Mat::<f64>::zeros(rows, n_theta);
-    for q in 0..m {
-        for r in 0..per_col {
-            let col = q * per_col + r;
-            let theta_row = first_row + r;
-            // Unit θ at (theta_row, q): block i contributes N_i[:, theta_row] L11(i m + q, :).
-            for (i, ni) in nblocks.iter().enumerate() {
-                for cc in 0..mf {
-                    let w = lo[(i * m + q, cc)];
-                    if w == 0.0 {
-                        continue;
-                    }
-                    for p in 0..n + l {
-                        design[(cc * (n + l) + p, col)] += ni[(p, theta_row)] * w;
-                    }
-                }
-            }
-        }
-    }
-    let target = vec_of(e1.as_ref());
-    let rhs = Mat::from_fn(rows, 1, |i, _| target[i]);
-    let sol = lstsq(design.as_ref(), rhs.as_ref(), 1e-13, "B and D (N4SID)")?;
+    let l11 = block(lo, 0, 0, mf, mf);
+    let kron = KronLstsq { blocks: &nblocks, l11: l11.as_ref(), target: e1.as_ref(), keep: first_row..l + n };
+    let sol = kron.solve("B and D (N4SID)")?;
+    let n_theta = kron.keep.len() * m;
     if sol.rank < n_theta {
         return Err(IdentifyError::NotPersistentlyExciting(format!(
             "the N4SID least-squares problem for B and D has rank {} < {n_theta} unknowns (condition {:.2e}): \
@@ -373,14 +382,7 @@ pub fn b_d_n4sid(problem: &BdProblem<'_>) -> Result<BdEstimate, IdentifyError> {
             sol.rank, sol.condition
         )));
     }
-    let theta =
-        Mat::from_fn(
-            l + n,
-            m,
-            |row, q| {
-                if row < first_row { 0.0 } else { sol.x[(q * per_col + row - first_row, 0)] }
-            },
-        );
+    let theta = sol.theta;
     let d = block(theta.as_ref(), 0, 0, l, m);
     let b_u = block(theta.as_ref(), l, 0, n, m);
 
@@ -710,4 +712,99 @@ pub fn match_poles(before: &[c64], after: &[c64]) -> Vec<(c64, c64)> {
             }
         })
         .collect()
+}
+
+/// The dense formulation [`b_d_from_states`] had before the structured solver: `T` built column
+/// by column from `𝒦(unit θ) L11` through the Toeplitz matrix of Markov parameters.
+#[cfg(test)]
+pub(crate) fn b_d_from_states_reference(problem: &BdProblem<'_>) -> Result<BdEstimate, IdentifyError> {
+    use super::linalg::vec_of;
+    let BdProblem { rf, blocks, gamma, a, c, m, feedthrough, samples } = *problem;
+    let lo = rf.lower.as_ref();
+    let (mf, k, lf, total) = (blocks.mf, blocks.k(), blocks.lf, blocks.total());
+    let (n, l) = (a.nrows(), c.nrows());
+    let f = lf / l;
+    let mut zi = Mat::zeros(lf, total);
+    zi.submatrix_mut(0, 0, lf, k).copy_from(lo.submatrix(k, 0, lf, k));
+    let mut zi1 = Mat::zeros(lf - l, total);
+    zi1.submatrix_mut(0, 0, lf - l, k + l).copy_from(lo.submatrix(k + l, 0, lf - l, k + l));
+    let gamma_up = block(gamma, 0, 0, lf - l, n);
+    let xi = lstsq(gamma, zi.as_ref(), 1e-13, "the state sequence X_i = Γ⁺ Z_i")?.x;
+    let xi1 = lstsq(gamma_up.as_ref(), zi1.as_ref(), 1e-13, "the state sequence X_{i+1}")?.x;
+    let pinv_g = lstsq(gamma, Mat::<f64>::identity(lf, lf).as_ref(), 1e-13, "Γ⁺")?.x;
+    let pinv_gu =
+        lstsq(gamma_up.as_ref(), Mat::<f64>::identity(lf - l, lf - l).as_ref(), 1e-13, "Γ_{f-1}⁺")?.x;
+    let yii = block(lo, k, 0, l, total);
+    let ac = vstack(&[a.as_ref(), c.as_ref()]);
+    let lhs = vstack(&[xi1.as_ref(), yii.as_ref()]);
+    let e = &lhs - &ac * &xi;
+    let l11 = block(lo, 0, 0, mf, mf);
+    let kmat = |b: &Mat<f64>, d: &Mat<f64>| -> Mat<f64> {
+        let h = toeplitz(a, b, c, d, f);
+        let gh = &pinv_g * &h; // n × mf
+        let mut top = Mat::zeros(n, mf);
+        top.submatrix_mut(0, 0, n, m).copy_from(b);
+        if f > 1 {
+            let hu = block(h.as_ref(), 0, 0, l * (f - 1), m * (f - 1));
+            top.submatrix_mut(0, m, n, m * (f - 1)).copy_from(&pinv_gu * &hu);
+        }
+        let top = top - a * &gh;
+        let mut bottom = Mat::zeros(l, mf);
+        bottom.submatrix_mut(0, 0, l, m).copy_from(d);
+        let bottom = bottom - c * &gh;
+        vstack(&[top.as_ref(), bottom.as_ref()])
+    };
+    let n_theta = n * m + if feedthrough { l * m } else { 0 };
+    let unit = |idx: usize| -> (Mat<f64>, Mat<f64>) {
+        let mut b = Mat::zeros(n, m);
+        let mut d = Mat::zeros(l, m);
+        if idx < n * m {
+            b[(idx % n, idx / n)] = 1.0;
+        } else {
+            let j = idx - n * m;
+            d[(j % l, j / l)] = 1.0;
+        }
+        (b, d)
+    };
+    let rows = (n + l) * mf;
+    let mut design = Mat::zeros(rows, n_theta);
+    for idx in 0..n_theta {
+        let (b, d) = unit(idx);
+        let col = vec_of((kmat(&b, &d) * &l11).as_ref());
+        for (r, v) in col.into_iter().enumerate() {
+            design[(r, idx)] = v;
+        }
+    }
+    let e1 = block(e.as_ref(), 0, 0, n + l, mf);
+    let target = vec_of(e1.as_ref());
+    let rhs = Mat::from_fn(rows, 1, |i, _| target[i]);
+    let sol = lstsq(design.as_ref(), rhs.as_ref(), 1e-13, "B and D")?;
+    if sol.rank < n_theta {
+        return Err(IdentifyError::NotPersistentlyExciting(format!(
+            "the least-squares problem for B and D has rank {} < {n_theta} unknowns (condition {:.2e}): \
+             the future inputs do not excite every state",
+            sol.rank, sol.condition
+        )));
+    }
+    let mut b = Mat::zeros(n, m);
+    let mut d = Mat::zeros(l, m);
+    for idx in 0..n_theta {
+        let v = sol.x[(idx, 0)];
+        if idx < n * m {
+            b[(idx % n, idx / n)] = v;
+        } else {
+            let j = idx - n * m;
+            d[(j % l, j / l)] = v;
+        }
+    }
+    let mut rho = e.clone();
+    let fitted = kmat(&b, &d) * &l11;
+    for i in 0..n + l {
+        for j in 0..mf {
+            rho[(i, j)] -= fitted[(i, j)];
+        }
+    }
+    // Divided by the number of samples, as SLICOT IB01BD (NSMPL = NSMP), not by the J columns.
+    let covariance = (&rho * rho.transpose()) * (1.0 / samples as f64);
+    Ok(BdEstimate { b, d, condition: sol.condition, covariance })
 }

@@ -787,3 +787,46 @@ fn the_default_horizon_follows_the_order_the_outputs_and_the_record() {
     assert_eq!(s(Order::Fixed(4), 1, 1, Some(10)), 5);
     assert_eq!(s(Order::Fixed(48), 1, 1, Some(100_000)), 50);
 }
+
+/// The structured solver of the B, D least squares (normal equations from the Kronecker blocks)
+/// gives the B, D, covariances and condition number of the dense formulation it replaced, on a
+/// noisy MIMO case, with and without feedthrough.
+#[test]
+fn structured_b_d_least_squares_equal_the_dense_formulation() {
+    let mut rng = Rng(23);
+    let (sys, _) = random_system(&mut rng, 5, 3, 2, (0.3, 0.9), 0.05);
+    let e = simulate(&mut rng, &sys, 3000, 0.1);
+    let (m, l, s, n) = (3, 2, 6, 5);
+    let mut acc = CorrelationAccumulator::new(m, l, s, s).unwrap();
+    acc.push_experiment(&e).unwrap();
+    let rf = RFactor::from_accumulator(&acc).map_err(|(e, _)| e).unwrap();
+    let blocks = Blocks::new(m, l, s, s);
+    let proj = weights::weighted_projection(&rf, blocks, Method::Moesp).unwrap();
+    let gamma = proj.observability(n);
+    let ac = system::a_c_from_observability(gamma.as_ref(), l, false).unwrap();
+    let rel = |x: &Mat<f64>, y: &Mat<f64>| (x - y).norm_max() / y.norm_max().max(f64::MIN_POSITIVE);
+    for feedthrough in [true, false] {
+        let problem = BdProblem {
+            rf: &rf,
+            blocks,
+            gamma: gamma.as_ref(),
+            a: &ac.a,
+            c: &ac.c,
+            m,
+            feedthrough,
+            samples: 3000,
+        };
+        let reference = system::b_d_from_states_reference(&problem).unwrap();
+        for dense in [false, true] {
+            let got = system::b_d_from_states_by(&problem, dense).unwrap();
+            assert!(rel(&got.b, &reference.b) < 1e-10, "B, dense {dense}, feedthrough {feedthrough}");
+            if feedthrough {
+                assert!(rel(&got.d, &reference.d) < 1e-10, "D, dense {dense}");
+            } else {
+                assert!(got.d.norm_max() == 0.0);
+            }
+            assert!(rel(&got.covariance, &reference.covariance) < 1e-10, "covariance, dense {dense}");
+            assert!((got.condition / reference.condition - 1.0).abs() < 1e-6, "condition, dense {dense}");
+        }
+    }
+}
