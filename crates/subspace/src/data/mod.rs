@@ -49,7 +49,9 @@ use std::str::FromStr;
 use thiserror::Error;
 
 pub use detrend::{Trend, detrend};
-pub use reader::{MAX_LINE_BYTES, ScanSummary, check_rereadable, for_each_sample, scan_samples};
+pub use reader::{
+    MAX_LINE_BYTES, ScanSummary, check_rereadable, for_each_leading_sample, for_each_sample, scan_samples,
+};
 pub use time_base::{InferredTimeBase, infer_time_base, sidecar_path};
 
 /// One experiment: `N` samples of `m` inputs and `l` outputs, one row per sample.

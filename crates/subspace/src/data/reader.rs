@@ -271,7 +271,21 @@ pub(super) struct PassSummary {
 }
 
 /// One pass over the file: calls `on_sample(u, y, t, line)` for each kept sample, in order.
-fn pass<F>(path: &Path, opts: &LoadOptions, mut on_sample: F) -> Result<PassSummary, DataError>
+fn pass<F>(path: &Path, opts: &LoadOptions, on_sample: F) -> Result<PassSummary, DataError>
+where
+    F: FnMut(&[f64], &[f64], Option<f64>, usize) -> Result<(), DataError>,
+{
+    pass_until(path, opts, usize::MAX, on_sample)
+}
+
+/// [`pass`] that stops after `stop_after` kept samples; a pass stopped early skips the checks of
+/// the whole file (the range's end) and its summary's hash and row count cover only what it read.
+fn pass_until<F>(
+    path: &Path,
+    opts: &LoadOptions,
+    stop_after: usize,
+    mut on_sample: F,
+) -> Result<PassSummary, DataError>
 where
     F: FnMut(&[f64], &[f64], Option<f64>, usize) -> Result<(), DataError>,
 {
@@ -404,6 +418,9 @@ where
         };
         kept += 1;
         on_sample(&urow, &yrow, t, line_no)?;
+        if kept >= stop_after {
+            break;
+        }
     }
     let Some(s) = sel else {
         return Err(DataError::Empty { file });
@@ -413,6 +430,7 @@ where
     }
     if let Some(r) = opts.range
         && r.last > rows
+        && kept < stop_after
     {
         return Err(DataError::RangeOutside { file, first: r.first, last: r.last, samples: rows });
     }
@@ -645,4 +663,22 @@ pub fn for_each_sample(
     f: impl FnMut(&[f64], &[f64]),
 ) -> Result<FileRecord, DataError> {
     scan_samples(path, opts, f).map(|s| s.file)
+}
+
+/// The first `count` kept samples of a file, `f(u_row, y_row)` for each, without reading the rest
+/// (the x0 pass of a stream, after a full pass has checked the file); returns how many it saw.
+pub fn for_each_leading_sample(
+    path: &Path,
+    opts: &LoadOptions,
+    count: usize,
+    mut f: impl FnMut(&[f64], &[f64]),
+) -> Result<usize, DataError> {
+    if count == 0 {
+        return Ok(0);
+    }
+    pass_until(path, opts, count, |u, y, _, _| {
+        f(u, y);
+        Ok(())
+    })
+    .map(|s| s.kept)
 }

@@ -13,7 +13,7 @@
 //! 3. the first `T` samples of each file for the initial state `x0`: its least-squares estimate
 //!    uses `C Aᵗ` only until `‖C Aᵗ‖ < 10⁻¹² ‖C‖` ([`system::initial_state_window`]), and `T`
 //!    follows from `A, C` alone, so this pass keeps `T` samples (at most [`X0_MAX_SAMPLES`]) and
-//!    gives the same `x0` as the in-memory path.
+//!    gives the same `x0` as the in-memory path; it stops reading after them.
 //!
 //! Memory is then the accumulator plus `T` samples, independent of `N`. When the Cholesky factor
 //! is unusable ([`IdentifyError::CholeskyUnusable`]), the QR path needs the data themselves: the
@@ -253,11 +253,10 @@ impl Identification {
                 let mut rows: Vec<f64> = Vec::with_capacity(t.min(1 << 20) * p);
                 let mut w = vec![0.0; p];
                 let mut k = 0usize;
-                data::for_each_sample(path.as_ref(), opts, |u, y| {
-                    if k < t {
-                        trend.apply(k, u, y, &mut w);
-                        rows.extend_from_slice(&w);
-                    }
+                // Only the first t samples: the rest of the file is not read again.
+                data::for_each_leading_sample(path.as_ref(), opts, t, |u, y| {
+                    trend.apply(k, u, y, &mut w);
+                    rows.extend_from_slice(&w);
                     k += 1;
                 })?;
                 let nk = rows.len() / p;
