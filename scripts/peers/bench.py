@@ -34,17 +34,26 @@ ID_CASES = [
     ("mimo2x2_o6_N1e5", 2002, 6, 2, 2, 10**5, 0.1, 10, False),
     ("siso48_s50_N1e5", 4848, 48, 1, 1, 10**5, 0.01, 50, False),
     ("siso48_s50_N1e6", 4848, 48, 1, 1, 10**6, 0.01, 50, False),
+    ("mimo20x20_o20_s21_N1e5", 1, 20, 20, 20, 10**5, 0.1, 21, False),
 ]
 # Per-case time limits (s) below --limit: at N = 1e5, order 48, SLICOT took 25 s and SIPPY 22-27 s;
 # ten times the data would take minutes per peer, so they are shown as timed out after 120 s
 # rather than stretching the run by half an hour.
 CASE_LIMIT_S = {"siso48_s50_N1e6": 120.0}
+# Cases that run only some hankel methods and peers: at 20 inputs and 20 outputs SIPPY and nfoursid
+# form the 800 x 1e5 Hankel matrix and its SVD (minutes and GB); the case measures hankel's MOESP
+# against SLICOT IB01AD + IB01BD (MOESP B, D; the combined N4SID B, D; A, C only, then IB01CD
+# for B, D). SLICOT needs n < s
+# (IB01BD: "N must be in range (0, NOBR)"), so the horizon is 21, not hankel's default 10.
+CASE_HANKEL_METHODS = {"mimo20x20_o20_s21_N1e5": ["moesp"]}
+CASE_PEERS = {"mimo20x20_o20_s21_N1e5": ["slicot:moesp", "slicot:combined", "slicot:moesp_cd"]}
 # the radius range of the true poles per case family
 RADII = {"siso48": (0.8, 0.98)}
 
 # peers for identification: key -> (peer, variant, hankel method it is compared with)
 ID_PEERS = [
     ("slicot:combined", "slicot", "combined", "moesp"),
+    ("slicot:moesp", "slicot", "moesp", "moesp"),
     ("slicot:moesp_cd", "slicot", "moesp_cd", "moesp"),
     ("sippy:MOESP", "sippy", "MOESP", "moesp"),
     ("sippy:N4SID", "sippy", "N4SID", "n4sid"),
@@ -88,7 +97,9 @@ def _child(q, fn, args):
             else:
                 done += 1
             if done >= reps:
-                q.put(("done", None, None))
+                import resource
+
+                q.put(("done", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, None))
                 return
     except MemoryError as e:
         q.put(("error", f"out of memory: {e}", None))
@@ -105,6 +116,7 @@ def run_timed(fn, args, limit):
     t0 = time.time()
     times = []
     result = None
+    max_rss_mb = None
     status = None
     msg = None
     while True:
@@ -123,6 +135,7 @@ def run_timed(fn, args, limit):
                 result = out
         elif kind == "done":
             status = "ok"
+            max_rss_mb = out
             break
         else:
             status, msg = "error", out
@@ -137,7 +150,23 @@ def run_timed(fn, args, limit):
             return {"status": "timeout", "message": f"no result within {limit:.0f} s"}
     if status != "ok":
         return {"status": status, "message": msg}
-    return {"status": "ok", "time_s": statistics.median(times), "runs": len(times), "result": result}
+    rec = {"status": "ok", "time_s": statistics.median(times), "runs": len(times), "result": result}
+    if max_rss_mb is not None:
+        # the forked child's peak, which includes what it inherited (numpy, the peers, the data)
+        rec["max_rss_mb"] = max_rss_mb
+        rec["parent_rss_mb"] = _rss_mb()
+    return rec
+
+
+def _rss_mb():
+    """This process's resident set size now, MB (Linux /proc), or None."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return None
 
 
 # ------------------------------------------------------------ identification
@@ -165,19 +194,22 @@ def assess(a, b, c, d, uv, yv, true_poles):
 def hankel_repeated(args, limit, repeats=5):
     """Runs hankel `repeats` times (fewer if a run is slow): the median wall time of the process and
     the median of its own `timing` (the computation alone, as the peers' in-process times are)."""
-    walls, timings, res = [], [], None
+    walls, timings, rss, res = [], [], [], None
     for _ in range(repeats):
         res = hankel_cli.run(args, limit)
         if res["status"] != "ok":
             return res
         walls.append(res["wall_s"])
+        if res.get("max_rss_mb") is not None:
+            rss.append(res["max_rss_mb"])
         t = hankel_cli.timing_seconds(res.get("json"))
         if t is not None:
             timings.append(t)
         if res["wall_s"] > 20:
             break
     return {"status": "ok", "wall_s": statistics.median(walls), "runs": len(walls),
-            "time_s": statistics.median(timings) if timings else None, "json": res.get("json")}
+            "time_s": statistics.median(timings) if timings else None, "json": res.get("json"),
+            "max_rss_mb": max(rss) if rss else None}
 
 
 def hankel_identify(csv, val_csv, m, l_, n, s, method, work, limit, true_poles, uv, yv, repeats=3):
@@ -199,7 +231,7 @@ def hankel_identify(csv, val_csv, m, l_, n, s, method, work, limit, true_poles, 
     if res["status"] != "ok":
         return {"status": res["status"], "message": res.get("message")}
     rec = {"status": "ok", "wall_s": res["wall_s"], "runs": res["runs"], "time_s": res["time_s"],
-           "timing": (res.get("json") or {}).get("timing")}
+           "timing": (res.get("json") or {}).get("timing"), "max_rss_mb": res.get("max_rss_mb")}
     try:
         a, b, c, d, _dt = hankel_cli.load_model(model)
     except Exception as e:
@@ -240,13 +272,16 @@ def id_case(case, data_dir, work, limit, run_peers=True):
     uv, yv = gen_data.load_csv(val)
     entry = {"case": name, "n": n, "m": m, "l": l_, "N": N, "noise": noise, "s": s, "seed": seed,
              "data": str(csv.relative_to(HERE.parent)) if csv.is_relative_to(HERE.parent) else str(csv),
-             "true_spectral_radius": max(abs(p) for p in true_poles), "hankel": {}, "peers": {}}
-    for method in ID_HANKEL_METHODS:
+             "true_spectral_radius": max(abs(p) for p in true_poles), "hankel": {}, "peers": {},
+             "load_average_before": list(os.getloadavg())}
+    for method in CASE_HANKEL_METHODS.get(name, ID_HANKEL_METHODS):
         r = hankel_identify(csv, val, m, l_, n, s, method, work, limit, true_poles, uv, yv)
         entry["hankel"][method] = r
         log(name, f"hankel:{method}", r)
     if run_peers:
         for key, peer, variant, hmethod in ID_PEERS:
+            if key not in CASE_PEERS.get(name, [k for k, *_ in ID_PEERS if k != "slicot:moesp"]):
+                continue
             r = run_timed(peer_identify, (peer, variant, u, y, n, s), limit)
             if r["status"] == "ok":
                 a, b, c, d, _sv = r.pop("result")
@@ -258,6 +293,7 @@ def id_case(case, data_dir, work, limit, run_peers=True):
                 r["ratio_to_hankel"] = r["time_s"] / ht
             entry["peers"][key] = r
             log(name, key, r)
+    entry["load_average_after"] = list(os.getloadavg())
     return entry
 
 
@@ -509,28 +545,34 @@ def markdown(res):
         "Times: median of several runs (5 if a run takes < 1 s, 3 if < 20 s, else 1); for peers only the "
         "identification / reduction / response call, in-process; for hankel its own `timing` JSON (t hankel) and "
         "the wall time of the whole process (wall). ratio = peer time / hankel time (`timing` if given, else wall). "
+        "Peak RSS: hankel's process (from wait4), a peer's forked child (which includes what it inherits: "
+        "Python, NumPy, the peers and the data). "
         "Pole error = largest |p − p_true| after one-to-one matching. Fit % on a separate validation record "
         "(results/daisy_peers.md states the fit and its least-squares x0). No detrending. "
         f"Time limit {res['limit_s']:.0f} s per peer and case.",
         "",
         "## Identification (synthetic, true poles known)",
         "",
-        "| case | who | t s | wall s | ratio | max pole error | median pole error | fit % | stable |",
-        "|---|---|---:|---:|---:|---:|---:|---|---|",
+        "| case | who | t s | wall s | ratio | peak RSS MB | max pole error | median pole error | fit % | stable |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---|---|",
     ]
     for e in res["identification"]:
-        label = f"{e['case']} (n={e['n']}, s={e['s']}, N={e['N']}, noise {e['noise']})"
+        label = f"{e['case']} (n={e['n']}, s={e['s']}, N={e['N']}, noise {e['noise']}"
+        if e.get("load_average_before"):
+            label += ("; load " + " / ".join(f"{x:.1f}" for x in e["load_average_before"][:1] + e.get("load_average_after", [])[:1]))
+        label += ")"
         rows = [(f"hankel {k}", r) for k, r in e["hankel"].items()] + list(e["peers"].items())
         for who, r in rows:
             if r["status"] == "ok":
                 L.append(
                     f"| {label} | {who} | {fnum(r.get('time_s'))} | {fnum(r.get('wall_s'))} | "
-                    f"{fnum(r.get('ratio_to_hankel'), 3)} | {fnum(r.get('max_pole_error'), 3)} | "
+                    f"{fnum(r.get('ratio_to_hankel'), 3)} | {fnum(r.get('max_rss_mb'), 4)} | "
+                    f"{fnum(r.get('max_pole_error'), 3)} | "
                     f"{fnum(r.get('median_pole_error'), 3)} | {fits(r)} | "
                     f"{'yes' if r.get('stable') else 'NO'} |"
                 )
             else:
-                L.append(f"| {label} | {who} | {status_cell(r)} | | | | | | |")
+                L.append(f"| {label} | {who} | {status_cell(r)} | | | | | | | |")
             label = ""
     if res.get("daisy_hankel"):
         L += ["", "## DaISy: hankel against the better of SLICOT and SIPPY (per output)", "",
@@ -624,7 +666,9 @@ def main():
     ap.add_argument("--quick", action="store_true", help="small cases only")
     ap.add_argument("--daisy", action="store_true", help="only the DaISy peer fits (results/daisy_peers.*)")
     ap.add_argument("--skip-daisy-peers", action="store_true", help="reuse results/daisy_peers.json")
-    ap.add_argument("--only", default=None, help="comma list of case names (identification) to run")
+    ap.add_argument("--only", default=None,
+                    help="comma list of identification case names: run just those (no DaISy, reduction, bode or "
+                         "flapper) and write results/peers_<names>.{json,md}")
     ap.add_argument("--limit", type=float, default=300.0, help="time limit per peer and case, s")
     ap.add_argument("--out-dir", default=str(HERE / "results"))
     ap.add_argument("--render", action="store_true", help="only rewrite the .md files from the .json files")
@@ -645,14 +689,20 @@ def main():
     work.mkdir(parents=True, exist_ok=True)
     import daisy
 
-    if not args.skip_daisy_peers or not (out_dir / "daisy_peers.json").exists():
+    only = set(args.only.split(",")) if args.only else None
+    if only:
+        unknown = only - {c[0] for c in ID_CASES}
+        if unknown:
+            raise SystemExit(f"bench-peers: --only: no case named {', '.join(sorted(unknown))}")
+    elif not args.skip_daisy_peers or not (out_dir / "daisy_peers.json").exists():
         daisy.run(args.limit, out_dir)
     if args.daisy:
         return
     res = {"machine": common.machine_info(), "versions": common.peer_versions(), "quick": args.quick,
            "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS", "unset"),
            "hankel_bin": hankel_cli.binary(), "limit_s": args.limit, "identification": []}
-    only = set(args.only.split(",")) if args.only else None
+    if only:
+        res["only"] = sorted(only)
     for case in ID_CASES:
         if args.quick and not case[8]:
             continue
@@ -661,6 +711,8 @@ def main():
         limit = min(args.limit, CASE_LIMIT_S.get(case[0], args.limit))
         res["identification"].append(id_case(case, data_dir, work, limit))
         write(res, out_dir)
+    if only:
+        return
     res["daisy_hankel"] = daisy_hankel(work, args.limit)
     write(res, out_dir)
     m48 = order48_model(data_dir, work)
@@ -678,7 +730,10 @@ def main():
 
 
 def write(res, out_dir):
-    name = "peers_quick" if res["quick"] else "peers"
+    if res.get("only"):
+        name = "peers_" + "+".join(res["only"])
+    else:
+        name = "peers_quick" if res["quick"] else "peers"
     (out_dir / f"{name}.json").write_text(json.dumps(res, indent=1, default=str) + "\n")
     (out_dir / f"{name}.md").write_text(markdown(res))
 

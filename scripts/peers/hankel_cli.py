@@ -21,9 +21,8 @@ def run(args, limit=600.0):
     if not Path(exe).exists():
         return {"status": "skipped", "message": f"hankel binary not found at {exe} (set HANKEL_BIN)"}
     t = time.perf_counter()
-    try:
-        p = subprocess.run([exe, *args], capture_output=True, text=True, timeout=limit)
-    except subprocess.TimeoutExpired:
+    p = _run_measured([exe, *args], limit)
+    if p is None:
         return {"status": "timeout", "message": f"no result within {limit:.0f} s"}
     wall = time.perf_counter() - t
     if p.returncode != 0:
@@ -42,7 +41,46 @@ def run(args, limit=600.0):
             out = json.loads(p.stdout)
         except json.JSONDecodeError:
             out = None
-    return {"status": "ok", "wall_s": wall, "json": out}
+    return {"status": "ok", "wall_s": wall, "json": out, "max_rss_mb": p.max_rss_mb}
+
+
+class _Finished:
+    def __init__(self, returncode, stdout, stderr, max_rss_mb):
+        self.returncode, self.stdout, self.stderr, self.max_rss_mb = returncode, stdout, stderr, max_rss_mb
+
+
+def _run_measured(argv, limit):
+    """Runs argv with its output captured; returns its exit code, output and peak RSS (MB, from
+    wait4's rusage of that one process), or None after `limit` seconds (the process is killed)."""
+    import threading
+
+    p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    chunks = {"out": b"", "err": b""}
+
+    def drain(stream, key):
+        chunks[key] = stream.read()
+
+    readers = [threading.Thread(target=drain, args=(p.stdout, "out")),
+               threading.Thread(target=drain, args=(p.stderr, "err"))]
+    for r in readers:
+        r.start()
+    killed = []
+
+    def kill():
+        killed.append(True)
+        p.kill()
+
+    timer = threading.Timer(limit, kill)
+    timer.start()
+    _, status, usage = os.wait4(p.pid, 0)
+    timer.cancel()
+    for r in readers:
+        r.join()
+    p.returncode = os.waitstatus_to_exitcode(status)
+    if killed:
+        return None
+    return _Finished(p.returncode, chunks["out"].decode(errors="replace"), chunks["err"].decode(errors="replace"),
+                     usage.ru_maxrss / 1024.0)
 
 
 def timing_seconds(js):
