@@ -26,6 +26,7 @@
 //! `O(f² m² r²)` for the matrix instead of `O(r³ m³ f)` for a factorisation of `T`, then a
 //! Cholesky solve of size `r m`. The normal equations square the condition number, so they are
 //! used only where that costs no accuracy that matters: when `cond(T)² = λ_max/λ_min(TᵀT) ≤ 1e10`
+//! (exact eigenvalues up to 1000 unknowns, power and inverse iteration beyond)
 //! (at most six digits lost, far below the statistical error of a subspace estimate, and the
 //! threshold of the R factor's own Cholesky path in spirit). Otherwise, or when `TᵀT` is
 //! singular, `T` is formed and solved through its SVD with the rank tolerance `1e-13`, as before;
@@ -33,6 +34,7 @@
 
 use super::IdentifyError;
 use super::linalg::{Lstsq, lstsq};
+use faer::linalg::solvers::{Llt, Solve};
 use faer::{Mat, MatRef, Side};
 use std::ops::Range;
 
@@ -136,19 +138,18 @@ impl KronLstsq<'_> {
             rhs.as_mut().submatrix_mut(q * per, 0, per, 1).copy_from(&acc);
         }
 
-        let eig = normal.self_adjoint_eigenvalues(Side::Lower).map_err(|e| {
-            IdentifyError::Numerical(format!("eigenvalues of the normal equations for {what}: {e:?}"))
-        })?;
-        let (lo, hi) = (eig.first().copied().unwrap_or(0.0), eig.last().copied().unwrap_or(0.0));
+        // Jacobi scaling before the Cholesky solve: the columns of T may differ in size.
+        let scale: Vec<f64> = (0..p).map(|i| normal[(i, i)].sqrt().recip()).collect();
+        if scale.iter().any(|x| !x.is_finite()) {
+            return Ok(None);
+        }
+        let scaled = Mat::from_fn(p, p, |i, j| normal[(i, j)] * scale[i] * scale[j]);
+        let Ok(llt) = scaled.llt(Side::Lower) else { return Ok(None) };
+        let Some((lo, hi)) = extreme_eigenvalues(&normal, &llt, &scale, what)? else { return Ok(None) };
         if !(hi > 0.0 && lo > 0.0 && hi / lo <= NORMAL_CONDITION_MAX && hi.is_finite()) {
             return Ok(None);
         }
-        // Jacobi scaling before the Cholesky solve: the columns of T may differ in size.
-        let scale: Vec<f64> = (0..p).map(|i| normal[(i, i)].sqrt().recip()).collect();
-        let scaled = Mat::from_fn(p, p, |i, j| normal[(i, j)] * scale[i] * scale[j]);
-        let Ok(llt) = scaled.llt(Side::Lower) else { return Ok(None) };
         let srhs = Mat::from_fn(p, 1, |i, _| rhs[(i, 0)] * scale[i]);
-        use faer::linalg::solvers::Solve;
         let z = llt.solve(&srhs);
         let mut theta = Mat::<f64>::zeros(r, m);
         for (i, sc) in scale.iter().enumerate() {
@@ -189,6 +190,59 @@ impl KronLstsq<'_> {
         }
         Ok(KronSolution { theta, condition, rank, path: KronPath::Dense })
     }
+}
+
+/// Up to this many unknowns the extreme eigenvalues of `TᵀT` are computed exactly (a
+/// tridiagonalisation, `4p³/3`); beyond, by power and inverse iteration (`O(p²)` a step).
+const EXACT_EIGENVALUES_MAX: usize = 1000;
+/// Steps of the power and inverse iterations.
+const ITERATIONS: usize = 60;
+
+/// `(λ_min, λ_max)` of the normal matrix `N` (`None`: not positive). Large `N`: the Rayleigh
+/// quotients of power iteration on `N` and inverse iteration through its Cholesky factor
+/// (`N⁻¹ = S (S N S)⁻¹ S`, `S` the Jacobi scaling), from a fixed start, so deterministic. After
+/// 60 steps every eigencomponent more than twice as far from the extreme is damped by `2⁻⁶⁰`, so
+/// the estimate is within a small factor of the truth even without a gap — enough for the
+/// threshold and the reported condition number.
+fn extreme_eigenvalues(
+    normal: &Mat<f64>,
+    llt: &Llt<f64>,
+    scale: &[f64],
+    what: &str,
+) -> Result<Option<(f64, f64)>, IdentifyError> {
+    let p = normal.nrows();
+    if p <= EXACT_EIGENVALUES_MAX {
+        let eig = normal.self_adjoint_eigenvalues(Side::Lower).map_err(|e| {
+            IdentifyError::Numerical(format!("eigenvalues of the normal equations for {what}: {e:?}"))
+        })?;
+        return Ok(eig.first().copied().zip(eig.last().copied()));
+    }
+    let start = || Mat::from_fn(p, 1, |i, _| 1.0 + (i % 7) as f64 / 7.0);
+    let unit = |v: Mat<f64>| -> Option<Mat<f64>> {
+        let norm = v.norm_l2();
+        (norm > 0.0 && norm.is_finite()).then(|| v * (1.0 / norm))
+    };
+    let rayleigh = |v: &Mat<f64>, w: &Mat<f64>| (v.transpose() * w)[(0, 0)];
+    let (mut v, mut hi) = (unit(start()), 0.0);
+    for _ in 0..ITERATIONS {
+        let Some(x) = v else { return Ok(None) };
+        let w = normal * &x;
+        hi = rayleigh(&x, &w);
+        v = unit(w);
+    }
+    let inverse = |x: &Mat<f64>| -> Mat<f64> {
+        let sx = Mat::from_fn(p, 1, |i, _| x[(i, 0)] * scale[i]);
+        let y = llt.solve(&sx);
+        Mat::from_fn(p, 1, |i, _| y[(i, 0)] * scale[i])
+    };
+    let (mut v, mut inv_lo) = (unit(start()), 0.0);
+    for _ in 0..ITERATIONS {
+        let Some(x) = v else { return Ok(None) };
+        let w = inverse(&x);
+        inv_lo = rayleigh(&x, &w);
+        v = unit(w);
+    }
+    Ok((inv_lo > 0.0 && hi > 0.0).then(|| (1.0 / inv_lo, hi)))
 }
 
 /// The lower triangle of a square matrix (the strict upper part set to zero).
@@ -232,6 +286,25 @@ mod tests {
             assert!((&normal.theta - &dense.theta).norm_max() <= 1e-12 * scale, "keep {keep:?}");
             assert!((normal.condition / dense.condition - 1.0).abs() < 1e-6);
         }
+    }
+
+    /// The iterative extreme eigenvalues agree with the exact ones on a normal matrix beyond the
+    /// exact method's size.
+    #[test]
+    fn the_iterated_extreme_eigenvalues_are_close_to_the_exact_ones() {
+        let mut s = 11u64;
+        let p = EXACT_EIGENVALUES_MAX + 20;
+        let t = Mat::from_fn(p + 400, p, |_, _| pseudo_random(&mut s));
+        let normal = t.transpose() * &t;
+        let scale: Vec<f64> = (0..p).map(|i| normal[(i, i)].sqrt().recip()).collect();
+        let scaled = Mat::from_fn(p, p, |i, j| normal[(i, j)] * scale[i] * scale[j]);
+        let llt = scaled.llt(Side::Lower).unwrap();
+        let (lo, hi) = extreme_eigenvalues(&normal, &llt, &scale, "test").unwrap().unwrap();
+        let exact = normal.self_adjoint_eigenvalues(Side::Lower).unwrap();
+        let (elo, ehi) = (exact[0], exact[p - 1]);
+        // A random Gram matrix has no gap at either end, the worst case: a fraction of a percent.
+        assert!(hi <= ehi * (1.0 + 1e-9) && hi > 0.99 * ehi, "{hi} vs {ehi}");
+        assert!(lo >= elo * (1.0 - 1e-9) && lo < 1.01 * elo, "{lo} vs {elo}");
     }
 
     #[test]
