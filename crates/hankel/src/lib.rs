@@ -30,6 +30,24 @@ pub struct Cli {
     /// The subcommand to run.
     #[command(subcommand)]
     pub command: Command,
+    /// Threads for the parallel parts (identification's correlation pass, frequency grids), 1 to
+    /// 256 (default: all the machine's cores); every count gives the same result bits.
+    #[arg(long, global = true, value_name = "N")]
+    pub threads: Option<usize>,
+}
+
+/// Checks `--threads` and hands it to the library ([`lti::parallel::set_threads`]).
+fn apply_threads(threads: Option<usize>) -> CliResult<()> {
+    if let Some(n) = threads {
+        if !(1..=lti::parallel::MAX_THREADS).contains(&n) {
+            return Err(CliError::input(format!(
+                "--threads: expected 1 to {} threads, got {n}",
+                lti::parallel::MAX_THREADS
+            )));
+        }
+        lti::parallel::set_threads(n);
+    }
+    Ok(())
 }
 
 /// The subcommands.
@@ -68,6 +86,7 @@ pub enum Command {
 
 /// Runs a parsed command line. `argv` is the raw command line, recorded in provenance.
 pub fn run(cli: &Cli, argv: &[String]) -> CliResult<()> {
+    apply_threads(cli.threads)?;
     match &cli.command {
         Command::Show(a) => commands::show::run(a),
         Command::Bode(a) => commands::bode::run(a),

@@ -5,7 +5,7 @@
 //! ([`freq`]), time simulation ([`simulate`]), conversions between continuous and discrete time
 //! ([`convert`]), the discrete Fourier transform of any length ([`fft`]), matrix functions ([`matfun`]), the real Schur form ([`schur`]), Lyapunov and
 //! Stein equations ([`lyapunov`]), the discrete Riccati equation and Kalman gain ([`riccati`]),
-//! model reduction ([`reduce`]), random stable systems with known poles and their excitation
+//! model reduction ([`reduce`]), the thread count and a deterministic parallel map ([`parallel`]), random stable systems with known poles and their excitation
 //! ([`random`]), the model file `hankel-model/1` ([`model_file`]), the operating point detrending removed
 //! ([`offsets`]), the uncertainty a model carries and its propagation ([`uncertainty`]) and fit metrics
 //! ([`metrics`]).
@@ -26,6 +26,7 @@ pub mod metrics;
 pub mod model_file;
 mod model_numbers;
 pub mod offsets;
+pub mod parallel;
 pub mod poles;
 pub mod random;
 pub mod reduce;

@@ -627,7 +627,7 @@ fn compute_with(s: &Settings, p: &Progress) -> CliResult<Results> {
     jobs.push(Job::Design);
     let next = AtomicUsize::new(0);
     let done: Mutex<Vec<(usize, CliResult<Done>)>> = Mutex::new(Vec::new());
-    let workers = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, 2);
+    let workers = lti::parallel::threads().clamp(1, 2);
     std::thread::scope(|scope| {
         for _ in 0..workers {
             scope.spawn(|| {

@@ -441,6 +441,11 @@ impl HessenbergModel {
     }
 }
 
+/// Frequencies per item of the parallel frequency grid.
+const POINTS_PER_ITEM: usize = 4;
+/// Below this many multiply-adds (points × (n² + n(m + p))) a grid is computed on one thread.
+const PARALLEL_WORK_MIN: usize = 4_000_000;
+
 fn check_frequencies(freqs_hz: &[f64]) -> Result<()> {
     if let Some((k, f)) = freqs_hz.iter().enumerate().find(|(_, f)| !(f.is_finite() && **f >= 0.0)) {
         return Err(Error::InvalidArgument(format!(
@@ -457,15 +462,37 @@ impl StateSpace {
         check_frequencies(freqs_hz)?;
         let model = hessenberg_model(self);
         let (p, m) = (self.n_outputs(), self.n_inputs());
-        let mut values = vec![c64::new(0.0, 0.0); freqs_hz.len() * p * m];
-        let mut lu = model.lu();
-        let mut x = Vec::with_capacity(self.order() * m);
-        for (k, &f) in freqs_hz.iter().enumerate() {
-            let (lambda, _) = model.point(f);
-            model
-                .eval(lambda, &mut lu, &mut x, &mut values[k * p * m..(k + 1) * p * m])
-                .map_err(|e| Error::Numerical(format!("at {f} Hz: {e}")))?;
-        }
+        let pm = p * m;
+        // Runs of POINTS_PER_ITEM frequencies are the items of the parallel map; every point is
+        // computed alone (its own factorisation), so the thread count changes no bit.
+        let points = |range: std::ops::Range<usize>| -> Result<Vec<c64>> {
+            let mut out = vec![c64::new(0.0, 0.0); range.len() * pm];
+            let mut lu = model.lu();
+            let mut x = Vec::with_capacity(self.order() * m);
+            for (k, &f) in freqs_hz[range].iter().enumerate() {
+                let (lambda, _) = model.point(f);
+                model
+                    .eval(lambda, &mut lu, &mut x, &mut out[k * pm..(k + 1) * pm])
+                    .map_err(|e| Error::Numerical(format!("at {f} Hz: {e}")))?;
+            }
+            Ok(out)
+        };
+        let nf = freqs_hz.len();
+        let n = self.order();
+        // Threads pay only for a few million multiply-adds or more (a spawn costs ~50 µs).
+        let values = if nf < 2 || nf * (n * n + n * (m + p)) < PARALLEL_WORK_MIN {
+            points(0..nf)?
+        } else {
+            let items = nf.div_ceil(POINTS_PER_ITEM);
+            let parts = crate::parallel::map_indexed(items, |i| {
+                points(i * POINTS_PER_ITEM..((i + 1) * POINTS_PER_ITEM).min(nf))
+            });
+            let mut values = Vec::with_capacity(nf * pm);
+            for part in parts {
+                values.extend(part?);
+            }
+            values
+        };
         Ok(FrequencyResponse { freqs_hz: freqs_hz.to_vec(), n_outputs: p, n_inputs: m, values })
     }
 }
@@ -623,6 +650,23 @@ mod tests {
             mat(&[&[0.0]]),
         )
         .unwrap()
+    }
+
+    /// A grid large enough to be split over threads gives the same bits on 1, 2 and 3 threads.
+    #[test]
+    fn the_frequency_grid_has_the_same_bits_for_any_thread_count() {
+        let sys = crate::random::RandomStable::new(60, 2, 2).seed(3).build().unwrap().system;
+        let freqs = log_space(0.1, 400.0, 2001);
+        assert!(freqs.len() * 60 * 60 >= PARALLEL_WORK_MIN);
+        let at = |t: usize| {
+            crate::parallel::set_threads(t);
+            let r = sys.freq_response(&freqs).unwrap();
+            crate::parallel::set_threads(0);
+            r.values.iter().flat_map(|z| [z.re.to_bits(), z.im.to_bits()]).collect::<Vec<u64>>()
+        };
+        let one = at(1);
+        assert_eq!(one, at(2));
+        assert_eq!(one, at(3));
     }
 
     /// The bracketing regula falsi finds the zero of a smooth slope to a few ulp in far fewer

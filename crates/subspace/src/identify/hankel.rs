@@ -25,8 +25,10 @@
 //! samples of the record give the exact Gram matrix. [`CorrelationAccumulator::push_sample`] keeps
 //! the last `W` samples, so a record can be streamed; it collects [`BLOCK`] samples and adds their
 //! products to the lagged sums as one matrix product (the windows of consecutive samples overlap,
-//! so they are a strided view of the sample history, not a copy). Each experiment contributes its
-//! own `J_j` columns and is never joined to the next one.
+//! so they are a strided view of the sample history, not a copy). The blocks are summed a chunk of
+//! [`CHUNK`] samples at a time and the chunks' sums added in order, which lets worker threads sum
+//! chunks while the caller reads on, with the same bits for any thread count. Each experiment
+//! contributes its own `J_j` columns and is never joined to the next one.
 //!
 //! ## The R factor
 //!
@@ -42,9 +44,18 @@ use super::IdentifyError;
 use crate::data::Experiment;
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, MatMut, MatRef, Par, Side};
+use std::collections::VecDeque;
+use std::thread::JoinHandle;
+
+/// `acc += part`, element by element.
+fn add_into(acc: &mut [f64], part: &[f64]) {
+    for (a, v) in acc.iter_mut().zip(part) {
+        *a += v;
+    }
+}
 
 /// Samples per blocked update of the lagged sums: large enough for the matrix product to run at
-/// speed, small enough for the history (`(W + BLOCK)(m+l)` values) to stay in cache.
+/// speed, small enough for the rows one product reads (`(W + BLOCK)(m+l)` values) to stay in cache.
 pub const BLOCK: usize = 256;
 
 /// Which factorisation produced the `R` factor.
@@ -69,18 +80,29 @@ impl std::fmt::Display for RFactorPath {
 ///
 /// Feed samples with [`push_sample`](Self::push_sample) and close each experiment with
 /// [`end_experiment`](Self::end_experiment), or give whole experiments to
-/// [`push_experiment`](Self::push_experiment). Memory is `O(W (m+l)²)`, independent of `N`.
-#[derive(Clone, Debug)]
+/// [`push_experiment`](Self::push_experiment). Memory is `O(W (m+l)²)` plus a chunk of
+/// [`CHUNK`] samples per thread, independent of `N`.
+///
+/// The lagged sums are accumulated a chunk of [`CHUNK`] samples (counted from the experiment's
+/// start) at a time: each chunk's contribution is summed block by block from zero, and the chunks'
+/// sums are added in chunk order. With more than one thread ([`lti::parallel::threads`]) the
+/// chunks are computed on worker threads while the caller keeps reading; the sums and their order
+/// are the same, so the thread count changes no bit of the result.
+#[derive(Debug)]
 pub struct CorrelationAccumulator {
     m: usize,
     l: usize,
     past: usize,
     future: usize,
-    /// `W + BLOCK` sample rows in time order: the last `W` samples before the pending block
-    /// (zeros before the experiment's start), then the `pending` samples not yet accumulated.
-    history: Vec<f64>,
-    /// Samples in `history` waiting for the next blocked update of `lagged`.
-    pending: usize,
+    /// `W + CHUNK` sample rows in time order: the last `W` samples before the current chunk
+    /// (zeros before the experiment's start), then the `filled` samples of the chunk.
+    buffer: Vec<f64>,
+    /// Samples of the current chunk in `buffer`.
+    filled: usize,
+    /// Chunks being summed on worker threads, oldest first.
+    in_flight: VecDeque<JoinHandle<Vec<f64>>>,
+    /// Threads in use (the caller's included).
+    threads: usize,
     /// The first `W − 1` samples of the current experiment.
     head: Vec<f64>,
     /// Lagged sums of the current experiment, one column (length `W p`) per channel `c2`:
@@ -91,6 +113,35 @@ pub struct CorrelationAccumulator {
     columns: usize,
     samples: usize,
     experiments: Vec<ExperimentSummary>,
+}
+
+/// Samples per chunk of the lagged sums (a multiple of [`BLOCK`]): the unit of work of a thread.
+pub const CHUNK: usize = 64 * BLOCK;
+
+/// One chunk's contribution to the lagged sums: `buffer` holds `W` samples of history, then
+/// `filled` samples. With `H` the buffer rows, sample `k` of a block starting at `s` is row
+/// `W + s + k` and its window (the `W` samples ending with it) rows `s + k + 1 ..= s + k + W`,
+/// which are contiguous: the windows are the columns of a strided view `Ω` (`W p × b`, column
+/// stride `p`), the samples the rows of `S` (`b × p`), and `lagged += Ω S` is one matrix product
+/// per block of [`BLOCK`] samples instead of `b` rank-one updates.
+fn chunk_lagged_sums(buffer: &[f64], filled: usize, w: usize, p: usize) -> Vec<f64> {
+    let wp = w * p;
+    let mut lagged = vec![0.0; wp * p];
+    let mut start = 0;
+    while start < filled {
+        let b = BLOCK.min(filled - start);
+        let windows = MatRef::from_column_major_slice_with_stride(
+            &buffer[(start + 1) * p..(w + start + b) * p],
+            wp,
+            b,
+            p,
+        );
+        let samples = MatRef::from_row_major_slice(&buffer[(w + start) * p..(w + start + b) * p], b, p);
+        let view = MatMut::from_column_major_slice_mut(&mut lagged, wp, p).transpose_mut();
+        matmul(view, Accum::Add, samples.transpose(), windows.transpose(), 1.0, Par::Seq);
+        start += b;
+    }
+    lagged
 }
 
 /// What one experiment contributed to the correlation matrix.
@@ -122,8 +173,10 @@ impl CorrelationAccumulator {
             l,
             past,
             future,
-            history: vec![0.0; (w + BLOCK) * p],
-            pending: 0,
+            buffer: vec![0.0; (w + CHUNK) * p],
+            filled: 0,
+            in_flight: VecDeque::new(),
+            threads: lti::parallel::threads(),
             head: Vec::with_capacity((w - 1) * p),
             lagged: vec![0.0; w * p * p],
             count: 0,
@@ -146,42 +199,53 @@ impl CorrelationAccumulator {
         debug_assert_eq!(u_row.len(), self.m);
         debug_assert_eq!(y_row.len(), self.l);
         let p = self.m + self.l;
-        let at = (self.window() + self.pending) * p;
+        let at = (self.window() + self.filled) * p;
         // Element loops: a row is a few values, for which a `memcpy` call costs more than the copy.
-        let row = &mut self.history[at..at + p];
+        let row = &mut self.buffer[at..at + p];
         for (x, &v) in row.iter_mut().zip(u_row.iter().chain(y_row)) {
             *x = v;
         }
         if self.count < self.window() - 1 {
-            self.head.extend_from_slice(&self.history[at..at + p]);
+            self.head.extend_from_slice(&self.buffer[at..at + p]);
         }
         self.count += 1;
-        self.pending += 1;
-        if self.pending == BLOCK {
-            self.flush();
+        self.filled += 1;
+        if self.filled == CHUNK {
+            self.dispatch();
         }
     }
 
-    /// Adds the pending samples' products to the lagged sums. With `H` the history rows, sample
-    /// `k` of the block is row `W + k` and its window (the `W` samples ending with it) rows
-    /// `k + 1 ..= k + W`, which are contiguous: the windows are the columns of a strided view `Ω`
-    /// (`W p × b`, column stride `p`), the samples the rows of `S` (`b × p`), and
-    /// `lagged += Ω S` is one matrix product instead of `b` rank-one updates.
-    fn flush(&mut self) {
-        let b = self.pending;
-        if b == 0 {
+    /// Sums the current chunk (on a worker thread when there are threads to spare) and starts the
+    /// next one with the last `W` samples as its history.
+    fn dispatch(&mut self) {
+        let filled = self.filled;
+        if filled == 0 {
             return;
         }
         let p = self.m + self.l;
         let w = self.window();
-        let wp = w * p;
-        let windows = MatRef::from_column_major_slice_with_stride(&self.history[p..(w + b) * p], wp, b, p);
-        let samples = MatRef::from_row_major_slice(&self.history[w * p..(w + b) * p], b, p);
-        let lagged = MatMut::from_column_major_slice_mut(&mut self.lagged, wp, p).transpose_mut();
-        matmul(lagged, Accum::Add, samples.transpose(), windows.transpose(), 1.0, Par::Seq);
-        // Keep the last W samples for the next block's windows.
-        self.history.copy_within(b * p..(w + b) * p, 0);
-        self.pending = 0;
+        if self.threads <= 1 {
+            let part = chunk_lagged_sums(&self.buffer, filled, w, p);
+            add_into(&mut self.lagged, &part);
+            self.buffer.copy_within(filled * p..(w + filled) * p, 0);
+        } else {
+            if self.in_flight.len() + 1 >= self.threads {
+                self.join_oldest();
+            }
+            let mut next = vec![0.0; self.buffer.len()];
+            next[..w * p].copy_from_slice(&self.buffer[filled * p..(w + filled) * p]);
+            let chunk = std::mem::replace(&mut self.buffer, next);
+            self.in_flight.push_back(std::thread::spawn(move || chunk_lagged_sums(&chunk, filled, w, p)));
+        }
+        self.filled = 0;
+    }
+
+    /// Adds the oldest chunk in flight to the lagged sums (chunks are added in their order).
+    fn join_oldest(&mut self) {
+        if let Some(h) = self.in_flight.pop_front() {
+            let part = h.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
+            add_into(&mut self.lagged, &part);
+        }
     }
 
     /// Closes the current experiment: turns its lagged sums into its Gram matrix (exactly its
@@ -198,11 +262,14 @@ impl CorrelationAccumulator {
                 need: w,
             });
         }
-        self.flush();
+        self.dispatch();
+        while !self.in_flight.is_empty() {
+            self.join_oldest();
+        }
         let j = n - w + 1;
         let wp = w * p;
         // The last W samples: window[i] = w_{N−W+i}.
-        let window = self.history[..w * p].to_vec();
+        let window = self.buffer[..w * p].to_vec();
         let tail = |t: usize| -> &[f64] {
             let i = t - (n - w);
             &window[i * p..(i + 1) * p]
@@ -255,8 +322,8 @@ impl CorrelationAccumulator {
         self.experiments.push(ExperimentSummary { source: source.to_string(), samples: n, columns: j });
         self.count = 0;
         self.head.clear();
-        self.history.iter_mut().for_each(|x| *x = 0.0);
-        self.pending = 0;
+        self.buffer.iter_mut().for_each(|x| *x = 0.0);
+        self.filled = 0;
         self.lagged.iter_mut().for_each(|x| *x = 0.0);
         Ok(())
     }

@@ -830,3 +830,30 @@ fn structured_b_d_least_squares_equal_the_dense_formulation() {
         }
     }
 }
+
+/// The correlation pass splits the record into fixed chunks summed in order: 1, 2 and 3 threads
+/// give the same bits of the Gram matrix and of the identified model.
+#[test]
+fn the_thread_count_changes_no_bit_of_the_identification() {
+    let mut rng = Rng(31);
+    let (sys, _) = random_system(&mut rng, 4, 2, 2, (0.3, 0.9), 0.05);
+    let e = simulate(&mut rng, &sys, 3 * hankel::CHUNK + 777, 0.1);
+    let bits = |m: &Mat<f64>| -> Vec<u64> {
+        (0..m.nrows())
+            .flat_map(|i| (0..m.ncols()).map(move |j| (i, j)))
+            .map(|(i, j)| m[(i, j)].to_bits())
+            .collect()
+    };
+    let run = |threads: usize| {
+        lti::parallel::set_threads(threads);
+        let mut acc = CorrelationAccumulator::new(2, 2, 8, 8).unwrap();
+        acc.push_experiment(&e).unwrap();
+        let id = identify(Method::Moesp, std::slice::from_ref(&e), 8, Order::Fixed(4));
+        lti::parallel::set_threads(0);
+        let s = &id.system;
+        (bits(&acc.gram()), [bits(s.a()), bits(s.b()), bits(s.c()), bits(s.d())])
+    };
+    let one = run(1);
+    assert_eq!(one, run(2));
+    assert_eq!(one, run(3));
+}

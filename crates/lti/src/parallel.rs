@@ -1,0 +1,67 @@
+//! The process-wide thread count and a deterministic parallel map.
+//!
+//! Work is split into items whose boundaries do not depend on the thread count (frequency
+//! points, fixed sample blocks); each item is computed by the same code whichever thread runs it,
+//! and the results are returned (and combined by the caller) in item order. So any thread count
+//! gives the same bits: threads only change which core computes an item, never what is summed
+//! with what.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// The largest thread count [`set_threads`] accepts.
+pub const MAX_THREADS: usize = 256;
+
+/// 0: not set, use [`std::thread::available_parallelism`].
+static THREADS: AtomicUsize = AtomicUsize::new(0);
+
+/// Sets the number of threads the library may use (clamped to `1 ..= MAX_THREADS`); `0` returns
+/// to the default, all the machine's cores.
+pub fn set_threads(n: usize) {
+    THREADS.store(n.min(MAX_THREADS), Ordering::Relaxed);
+}
+
+/// The number of threads the library may use: the value given to [`set_threads`], else the
+/// machine's available parallelism.
+pub fn threads() -> usize {
+    match THREADS.load(Ordering::Relaxed) {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()).min(MAX_THREADS),
+        n => n,
+    }
+}
+
+/// `f(i)` for every `i < count`, in index order, on up to [`threads`] threads (contiguous runs of
+/// indices per thread). `f` must not depend on which thread runs it.
+pub fn map_indexed<T: Send>(count: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
+    let workers = threads().min(count);
+    if workers <= 1 {
+        return (0..count).map(f).collect();
+    }
+    let per = count.div_ceil(workers);
+    let f = &f;
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..workers)
+            .map(|w| {
+                let range = w * per..((w + 1) * per).min(count);
+                scope.spawn(move || range.map(f).collect::<Vec<T>>())
+            })
+            .collect();
+        handles.into_iter().flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_map_keeps_the_index_order_whatever_the_thread_count() {
+        let expected: Vec<usize> = (0..37).map(|i| i * i).collect();
+        for t in [1, 2, 3, 8] {
+            set_threads(t);
+            assert_eq!(threads(), t);
+            assert_eq!(map_indexed(37, |i| i * i), expected);
+        }
+        set_threads(0);
+        assert!(threads() >= 1);
+    }
+}
