@@ -306,6 +306,9 @@ const CASES: &[Case] = &[
     case("design drag --phidot -1 --csv out.csv", 2, "--phidot"),
     case("design drag --points 100000000000 --csv out.csv", 2, "--points: expected at most"),
     case("design l3-sweep --csv /dev/full", 1, "writing /dev/full failed"),
+    // The global thread count.
+    case("--threads 0 show m.json", 2, "--threads: expected 1 to 256 threads, got 0"),
+    case("show m.json --threads 257", 2, "--threads: expected 1 to 256 threads, got 257"),
 ];
 
 /// Every file in `dir` with its bytes.
@@ -1265,5 +1268,73 @@ fn every_numeric_flag_states_its_range_and_refuses_values_outside() {
     assert!(failures.is_empty(), "{}", failures.join("\n"));
     for f in ["out.json", "out.csv"] {
         assert_eq!(std::fs::read_to_string(s.file(f)).unwrap(), "OLD RESULT\n", "{f}");
+    }
+}
+
+/// `--threads` changes no byte of a result: the correlation pass of a record longer than one
+/// chunk (16384 samples), with 2 inputs and 2 outputs, and a frequency grid large enough to be
+/// split, on 1, 2 and 3 threads (the provenance's command line and recorded times aside).
+#[test]
+fn the_thread_count_changes_no_byte_of_identify_or_bode() {
+    let s = Scratch::new("threads");
+    let out = run(
+        s.path(),
+        &[
+            "random-model",
+            "--states",
+            "40",
+            "--inputs",
+            "2",
+            "--outputs",
+            "2",
+            "--seed",
+            "5",
+            "--out",
+            "m.json",
+        ],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let out = run(
+        s.path(),
+        &["simulate", "--model", "m.json", "--samples", "40000", "--noise", "0.1", "--out", "d.csv"],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let without_command = |name: &str| -> String {
+        let text = std::fs::read_to_string(s.file(name)).unwrap();
+        // The command line names the flag, and the covariance's time is recorded.
+        let varies = |l: &str| ["\"command\"", "\"seconds\""].iter().any(|k| l.trim_start().starts_with(k));
+        text.lines().filter(|l| !varies(l)).collect::<Vec<_>>().join("\n")
+    };
+    let mut first: Option<(String, String)> = None;
+    for t in ["1", "2", "3"] {
+        let model = format!("id{t}.json");
+        let csv = format!("bode{t}.csv");
+        let out = run(
+            s.path(),
+            &[
+                "--threads",
+                t,
+                "identify",
+                "d.csv",
+                "--input",
+                "u1,u2",
+                "--output",
+                "y1,y2",
+                "--order",
+                "8",
+                "--method",
+                "moesp",
+                "--out",
+                &model,
+            ],
+        );
+        assert!(out.status.success(), "{}", stderr(&out));
+        let out = run(s.path(), &["bode", "m.json", "--points", "3000", "--csv", &csv, "--threads", t]);
+        assert!(out.status.success(), "{}", stderr(&out));
+        let got = (without_command(&model), std::fs::read_to_string(s.file(&csv)).unwrap());
+        match &first {
+            None => first = Some(got),
+            Some(one) => assert!(*one == got, "--threads {t} gave other bytes than --threads 1"),
+        }
     }
 }
