@@ -49,6 +49,15 @@ pub fn map_indexed<T: Send>(count: usize, f: impl Fn(usize) -> T + Sync) -> Vec<
     })
 }
 
+/// `f(range)` for [`threads`] contiguous ranges covering `0..count`, in order, one per thread.
+/// For work whose every index is computed alone (a frequency point): how the indices are grouped
+/// then changes no bit, and each thread sets up its scratch space once.
+pub fn map_ranges<T: Send>(count: usize, f: impl Fn(std::ops::Range<usize>) -> T + Sync) -> Vec<T> {
+    let workers = threads().min(count).max(1);
+    let per = count.div_ceil(workers);
+    map_indexed(workers, |w| f((w * per).min(count)..((w + 1) * per).min(count)))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -60,6 +69,8 @@ mod tests {
             set_threads(t);
             assert_eq!(threads(), t);
             assert_eq!(map_indexed(37, |i| i * i), expected);
+            let joined: Vec<usize> = map_ranges(37, |r| r.map(|i| i * i).collect::<Vec<_>>()).concat();
+            assert_eq!(joined, expected);
         }
         set_threads(0);
         assert!(threads() >= 1);

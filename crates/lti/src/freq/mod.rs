@@ -441,8 +441,6 @@ impl HessenbergModel {
     }
 }
 
-/// Frequencies per item of the parallel frequency grid.
-const POINTS_PER_ITEM: usize = 4;
 /// Below this many multiply-adds (points × (n² + n(m + p))) a grid is computed on one thread.
 const PARALLEL_WORK_MIN: usize = 4_000_000;
 
@@ -463,8 +461,8 @@ impl StateSpace {
         let model = hessenberg_model(self);
         let (p, m) = (self.n_outputs(), self.n_inputs());
         let pm = p * m;
-        // Runs of POINTS_PER_ITEM frequencies are the items of the parallel map; every point is
-        // computed alone (its own factorisation), so the thread count changes no bit.
+        // Every point is computed alone (its own factorisation), so splitting the grid into one
+        // run of points per thread changes no bit; the scratch is allocated once per run.
         let points = |range: std::ops::Range<usize>| -> Result<Vec<c64>> {
             let mut out = vec![c64::new(0.0, 0.0); range.len() * pm];
             let mut lu = model.lu();
@@ -483,10 +481,7 @@ impl StateSpace {
         let values = if nf < 2 || nf * (n * n + n * (m + p)) < PARALLEL_WORK_MIN {
             points(0..nf)?
         } else {
-            let items = nf.div_ceil(POINTS_PER_ITEM);
-            let parts = crate::parallel::map_indexed(items, |i| {
-                points(i * POINTS_PER_ITEM..((i + 1) * POINTS_PER_ITEM).min(nf))
-            });
+            let parts = crate::parallel::map_ranges(nf, points);
             let mut values = Vec::with_capacity(nf * pm);
             for part in parts {
                 values.extend(part?);
@@ -515,19 +510,31 @@ pub fn resonant_peaks(sys: &StateSpace, out: usize, inp: usize, freqs_hz: &[f64]
         )));
     }
     let model = hessenberg_model(sys);
-    let mut lu = model.lu();
-    let mut grid = Vec::with_capacity(freqs_hz.len());
-    for &f in freqs_hz {
-        grid.push(model.eval_channel_with_derivative(f, out, inp, &mut lu)?);
-    }
+    let nf = freqs_hz.len();
+    let n = sys.order();
+    // Every grid point and every peak's refinement is computed alone (its own factorisations),
+    // so splitting them over threads changes no bit; threads only for enough work.
+    let parallel = nf >= 2 && nf * n * n >= PARALLEL_WORK_MIN;
+    let grid_points = |range: std::ops::Range<usize>| -> Result<Vec<(c64, c64)>> {
+        let mut lu = model.lu();
+        freqs_hz[range].iter().map(|&f| model.eval_channel_with_derivative(f, out, inp, &mut lu)).collect()
+    };
+    let grid: Vec<(c64, c64)> = if parallel {
+        let parts = crate::parallel::map_ranges(nf, grid_points);
+        let mut grid = Vec::with_capacity(nf);
+        for part in parts {
+            grid.extend(part?);
+        }
+        grid
+    } else {
+        grid_points(0..nf)?
+    };
     let mag: Vec<f64> = grid.iter().map(|(g, _)| g.norm()).collect();
     // d|G|²/df up to the factor 2.
     let slope = |(g, dg): (c64, c64)| (g.conj() * dg).re;
-    let mut peaks = Vec::new();
-    for k in 1..freqs_hz.len().saturating_sub(1) {
-        if !(mag[k] > mag[k - 1] && mag[k] >= mag[k + 1]) {
-            continue;
-        }
+    let candidates: Vec<usize> =
+        (1..nf.saturating_sub(1)).filter(|&k| mag[k] > mag[k - 1] && mag[k] >= mag[k + 1]).collect();
+    let refine = |k: usize, lu: &mut HessenbergLu| -> Result<Peak> {
         let (fl, fc, fr) = (freqs_hz[k - 1], freqs_hz[k], freqs_hz[k + 1]);
         let (sl, sc, sr) = (slope(grid[k - 1]), slope(grid[k]), slope(grid[k + 1]));
         let bracket = if sc == 0.0 {
@@ -542,18 +549,27 @@ pub fn resonant_peaks(sys: &StateSpace, out: usize, inp: usize, freqs_hz: &[f64]
         let f_peak = match bracket {
             None if sc == 0.0 => fc,
             None => golden_section_max(fl, fr, |f| {
-                model.eval_channel_with_derivative(f, out, inp, &mut lu).map(|(g, _)| g.norm()).unwrap_or(0.0)
+                model.eval_channel_with_derivative(f, out, inp, lu).map(|(g, _)| g.norm()).unwrap_or(0.0)
             }),
             Some((lo, hi)) => {
-                slope_zero(lo, hi, |f| Ok(slope(model.eval_channel_with_derivative(f, out, inp, &mut lu)?)))?
+                slope_zero(lo, hi, |f| Ok(slope(model.eval_channel_with_derivative(f, out, inp, lu)?)))?
             }
         };
-        let g = model.eval_channel_with_derivative(f_peak, out, inp, &mut lu)?.0.norm();
+        let g = model.eval_channel_with_derivative(f_peak, out, inp, lu)?.0.norm();
         // Never report a refined value below the grid value it came from.
         let (f_peak, g) = if g >= mag[k] { (f_peak, g) } else { (fc, mag[k]) };
-        peaks.push(Peak { freq_hz: f_peak, magnitude_db: 20.0 * g.log10() });
-    }
-    Ok(peaks)
+        Ok(Peak { freq_hz: f_peak, magnitude_db: 20.0 * g.log10() })
+    };
+    let refine_run = |range: std::ops::Range<usize>| -> Vec<Result<Peak>> {
+        let mut lu = model.lu();
+        candidates[range].iter().map(|&k| refine(k, &mut lu)).collect()
+    };
+    let refined: Vec<Result<Peak>> = if parallel && candidates.len() > 1 {
+        crate::parallel::map_ranges(candidates.len(), refine_run).concat()
+    } else {
+        refine_run(0..candidates.len())
+    };
+    refined.into_iter().collect()
 }
 
 /// The zero of the slope `s(f)` between `(a, s(a) > 0)` and `(b, s(b) < 0)`, to machine precision.
@@ -652,7 +668,8 @@ mod tests {
         .unwrap()
     }
 
-    /// A grid large enough to be split over threads gives the same bits on 1, 2 and 3 threads.
+    /// A grid large enough to be split over threads, and its peaks, have the same bits on 1, 2 and
+    /// 3 threads.
     #[test]
     fn the_frequency_grid_has_the_same_bits_for_any_thread_count() {
         let sys = crate::random::RandomStable::new(60, 2, 2).seed(3).build().unwrap().system;
@@ -661,10 +678,14 @@ mod tests {
         let at = |t: usize| {
             crate::parallel::set_threads(t);
             let r = sys.freq_response(&freqs).unwrap();
+            let peaks = resonant_peaks(&sys, 1, 0, &freqs).unwrap();
             crate::parallel::set_threads(0);
-            r.values.iter().flat_map(|z| [z.re.to_bits(), z.im.to_bits()]).collect::<Vec<u64>>()
+            let mut bits: Vec<u64> = r.values.iter().flat_map(|z| [z.re.to_bits(), z.im.to_bits()]).collect();
+            bits.extend(peaks.iter().flat_map(|p| [p.freq_hz.to_bits(), p.magnitude_db.to_bits()]));
+            (bits, peaks.len())
         };
         let one = at(1);
+        assert!(one.1 > 1, "the model should have several peaks");
         assert_eq!(one, at(2));
         assert_eq!(one, at(3));
     }
