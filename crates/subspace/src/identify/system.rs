@@ -113,6 +113,53 @@ pub fn b_d_from_states(problem: &BdProblem<'_>) -> Result<BdEstimate, IdentifyEr
     b_d_from_states_by(problem, false)
 }
 
+/// The state equations' regression that both `B, D` solvers work on: `Γ⁺` and `Γ_{f−1}⁺`, the
+/// residual `E = [X_{i+1}; Y_{i|i}] − [A; C] X_i` of the state sequences on the `R` factor, and
+/// `L11`, the future inputs' block.
+struct StateRegression {
+    pinv_g: Mat<f64>,
+    pinv_gu: Mat<f64>,
+    e: Mat<f64>,
+    l11: Mat<f64>,
+}
+
+impl StateRegression {
+    fn of(problem: &BdProblem<'_>) -> Result<StateRegression, IdentifyError> {
+        let BdProblem { rf, blocks, gamma, a, c, .. } = *problem;
+        let lo = rf.lower.as_ref();
+        let (mf, k, lf, total) = (blocks.mf, blocks.k(), blocks.lf, blocks.total());
+        let (n, l) = (a.nrows(), c.nrows());
+        let mut zi = Mat::zeros(lf, total);
+        zi.submatrix_mut(0, 0, lf, k).copy_from(lo.submatrix(k, 0, lf, k));
+        let mut zi1 = Mat::zeros(lf - l, total);
+        zi1.submatrix_mut(0, 0, lf - l, k + l).copy_from(lo.submatrix(k + l, 0, lf - l, k + l));
+        let gamma_up = block(gamma, 0, 0, lf - l, n);
+        let xi = lstsq(gamma, zi.as_ref(), 1e-13, "the state sequence X_i = Γ⁺ Z_i")?.x;
+        let xi1 = lstsq(gamma_up.as_ref(), zi1.as_ref(), 1e-13, "the state sequence X_{i+1}")?.x;
+        let pinv_g = lstsq(gamma, Mat::<f64>::identity(lf, lf).as_ref(), 1e-13, "Γ⁺")?.x;
+        let pinv_gu =
+            lstsq(gamma_up.as_ref(), Mat::<f64>::identity(lf - l, lf - l).as_ref(), 1e-13, "Γ_{f-1}⁺")?.x;
+        let yii = block(lo, k, 0, l, total);
+        let ac = vstack(&[a.as_ref(), c.as_ref()]);
+        let lhs = vstack(&[xi1.as_ref(), yii.as_ref()]);
+        let e = &lhs - &ac * &xi;
+        let l11 = block(lo, 0, 0, mf, mf);
+        Ok(StateRegression { pinv_g, pinv_gu, e, l11 })
+    }
+}
+
+/// `[Q S; Sᵀ Ry] = ρ ρᵀ / N`, `ρ` the residual `e` less `fitted` on its first columns.
+fn residual_covariance(e: &Mat<f64>, fitted: &Mat<f64>, samples: usize) -> Mat<f64> {
+    let mut rho = e.clone();
+    for i in 0..fitted.nrows() {
+        for j in 0..fitted.ncols() {
+            rho[(i, j)] -= fitted[(i, j)];
+        }
+    }
+    // Divided by the number of samples, as SLICOT IB01BD (NSMPL = NSMP), not by the J columns.
+    (&rho * rho.transpose()) * (1.0 / samples as f64)
+}
+
 /// [`b_d_from_states`]; `dense` forces the dense SVD of the least-squares matrix (for tests).
 ///
 /// # The blocks of the least-squares problem
@@ -129,26 +176,11 @@ pub fn b_d_from_states(problem: &BdProblem<'_>) -> Result<BdEstimate, IdentifyEr
 ///
 /// (`U_0 = 0`), so `E₁ − 𝒦 L11 = E₁ − Σ_j N_j θ L11_j`, the problem [`KronLstsq`] solves.
 pub(crate) fn b_d_from_states_by(problem: &BdProblem<'_>, dense: bool) -> Result<BdEstimate, IdentifyError> {
-    let BdProblem { rf, blocks, gamma, a, c, m, feedthrough, samples } = *problem;
-    let lo = rf.lower.as_ref();
-    let (mf, k, lf, total) = (blocks.mf, blocks.k(), blocks.lf, blocks.total());
+    let BdProblem { blocks, a, c, m, feedthrough, samples, .. } = *problem;
+    let mf = blocks.mf;
     let (n, l) = (a.nrows(), c.nrows());
-    let f = lf / l;
-    let mut zi = Mat::zeros(lf, total);
-    zi.submatrix_mut(0, 0, lf, k).copy_from(lo.submatrix(k, 0, lf, k));
-    let mut zi1 = Mat::zeros(lf - l, total);
-    zi1.submatrix_mut(0, 0, lf - l, k + l).copy_from(lo.submatrix(k + l, 0, lf - l, k + l));
-    let gamma_up = block(gamma, 0, 0, lf - l, n);
-    let xi = lstsq(gamma, zi.as_ref(), 1e-13, "the state sequence X_i = Γ⁺ Z_i")?.x;
-    let xi1 = lstsq(gamma_up.as_ref(), zi1.as_ref(), 1e-13, "the state sequence X_{i+1}")?.x;
-    let pinv_g = lstsq(gamma, Mat::<f64>::identity(lf, lf).as_ref(), 1e-13, "Γ⁺")?.x;
-    let pinv_gu =
-        lstsq(gamma_up.as_ref(), Mat::<f64>::identity(lf - l, lf - l).as_ref(), 1e-13, "Γ_{f-1}⁺")?.x;
-    let yii = block(lo, k, 0, l, total);
-    let ac = vstack(&[a.as_ref(), c.as_ref()]);
-    let lhs = vstack(&[xi1.as_ref(), yii.as_ref()]);
-    let e = &lhs - &ac * &xi;
-    let l11 = block(lo, 0, 0, mf, mf);
+    let f = blocks.lf / l;
+    let StateRegression { pinv_g, pinv_gu, e, l11 } = StateRegression::of(problem)?;
 
     // C A^k, k = 0 … f−2.
     let mut powers = Vec::with_capacity(f);
@@ -217,15 +249,7 @@ pub(crate) fn b_d_from_states_by(problem: &BdProblem<'_>, dense: bool) -> Result
     for (j, nj) in nblocks.iter().enumerate() {
         kmat.submatrix_mut(0, j * m, n + l, m).copy_from(nj * &sol.theta);
     }
-    let fitted = kmat * &l11;
-    let mut rho = e.clone();
-    for i in 0..n + l {
-        for j in 0..mf {
-            rho[(i, j)] -= fitted[(i, j)];
-        }
-    }
-    // Divided by the number of samples, as SLICOT IB01BD (NSMPL = NSMP), not by the J columns.
-    let covariance = (&rho * rho.transpose()) * (1.0 / samples as f64);
+    let covariance = residual_covariance(&e, &(kmat * &l11), samples);
     Ok(BdEstimate { b, d, condition: sol.condition, covariance })
 }
 
@@ -719,26 +743,11 @@ pub fn match_poles(before: &[c64], after: &[c64]) -> Vec<(c64, c64)> {
 #[cfg(test)]
 pub(crate) fn b_d_from_states_reference(problem: &BdProblem<'_>) -> Result<BdEstimate, IdentifyError> {
     use super::linalg::vec_of;
-    let BdProblem { rf, blocks, gamma, a, c, m, feedthrough, samples } = *problem;
-    let lo = rf.lower.as_ref();
-    let (mf, k, lf, total) = (blocks.mf, blocks.k(), blocks.lf, blocks.total());
+    let BdProblem { blocks, a, c, m, feedthrough, samples, .. } = *problem;
+    let mf = blocks.mf;
     let (n, l) = (a.nrows(), c.nrows());
-    let f = lf / l;
-    let mut zi = Mat::zeros(lf, total);
-    zi.submatrix_mut(0, 0, lf, k).copy_from(lo.submatrix(k, 0, lf, k));
-    let mut zi1 = Mat::zeros(lf - l, total);
-    zi1.submatrix_mut(0, 0, lf - l, k + l).copy_from(lo.submatrix(k + l, 0, lf - l, k + l));
-    let gamma_up = block(gamma, 0, 0, lf - l, n);
-    let xi = lstsq(gamma, zi.as_ref(), 1e-13, "the state sequence X_i = Γ⁺ Z_i")?.x;
-    let xi1 = lstsq(gamma_up.as_ref(), zi1.as_ref(), 1e-13, "the state sequence X_{i+1}")?.x;
-    let pinv_g = lstsq(gamma, Mat::<f64>::identity(lf, lf).as_ref(), 1e-13, "Γ⁺")?.x;
-    let pinv_gu =
-        lstsq(gamma_up.as_ref(), Mat::<f64>::identity(lf - l, lf - l).as_ref(), 1e-13, "Γ_{f-1}⁺")?.x;
-    let yii = block(lo, k, 0, l, total);
-    let ac = vstack(&[a.as_ref(), c.as_ref()]);
-    let lhs = vstack(&[xi1.as_ref(), yii.as_ref()]);
-    let e = &lhs - &ac * &xi;
-    let l11 = block(lo, 0, 0, mf, mf);
+    let f = blocks.lf / l;
+    let StateRegression { pinv_g, pinv_gu, e, l11 } = StateRegression::of(problem)?;
     let kmat = |b: &Mat<f64>, d: &Mat<f64>| -> Mat<f64> {
         let h = toeplitz(a, b, c, d, f);
         let gh = &pinv_g * &h; // n × mf
@@ -797,14 +806,6 @@ pub(crate) fn b_d_from_states_reference(problem: &BdProblem<'_>) -> Result<BdEst
             d[(j % l, j / l)] = v;
         }
     }
-    let mut rho = e.clone();
-    let fitted = kmat(&b, &d) * &l11;
-    for i in 0..n + l {
-        for j in 0..mf {
-            rho[(i, j)] -= fitted[(i, j)];
-        }
-    }
-    // Divided by the number of samples, as SLICOT IB01BD (NSMPL = NSMP), not by the J columns.
-    let covariance = (&rho * rho.transpose()) * (1.0 / samples as f64);
+    let covariance = residual_covariance(&e, &(kmat(&b, &d) * &l11), samples);
     Ok(BdEstimate { b, d, condition: sol.condition, covariance })
 }
