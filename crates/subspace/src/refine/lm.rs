@@ -318,20 +318,7 @@ pub fn linear_least_squares(aug: &Mat<f64>, cols: &[usize]) -> Option<Vec<f64>> 
         return None;
     }
     let r = sub.qr().thin_R().to_owned();
-    let rk = r.as_ref().submatrix(0, 0, k, k).to_owned();
-    let svd = rk.thin_svd().ok()?;
-    let (u, v, s) = (svd.U(), svd.V(), svd.S().column_vector());
-    let smax = if k > 0 { s[0] } else { 0.0 };
-    let mut delta = vec![0.0; k];
-    for q in 0..k {
-        if s[q] <= 1e-12 * smax || s[q] == 0.0 {
-            continue;
-        }
-        let coef = (0..k).map(|i| u[(i, q)] * r[(i, k)]).sum::<f64>() / s[q];
-        for (i, d) in delta.iter_mut().enumerate() {
-            *d += v[(i, q)] * coef;
-        }
-    }
+    let mut delta = crate::validate::solve_triangular_least_squares(r.as_ref(), k)?;
     delta.iter_mut().zip(&norms).for_each(|(d, n)| *d /= n);
     Some(delta)
 }

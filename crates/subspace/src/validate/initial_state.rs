@@ -74,17 +74,17 @@ pub(super) fn least_squares_free_response(sys: &StateSpace, r: &Mat<f64>) -> Vec
             break;
         }
     }
-    solve_triangular_least_squares(&factor, n)
+    // faer's SVD does not converge only on non-finite input, which the model and data exclude.
+    solve_triangular_least_squares(factor.as_ref(), n).unwrap_or_else(|| vec![0.0; n])
 }
 
-/// Minimum-norm solution of `R x = z` from the factor `[R z; 0 ρ]`, through the SVD of `R`.
-fn solve_triangular_least_squares(factor: &Mat<f64>, n: usize) -> Vec<f64> {
-    let rmat = factor.as_ref().submatrix(0, 0, n, n).to_owned();
-    let z: Vec<f64> = (0..n).map(|i| factor[(i, n)]).collect();
-    let Ok(svd) = rmat.thin_svd() else {
-        // faer's SVD does not converge only on non-finite input, which the model and data exclude.
-        return vec![0.0; n];
-    };
+/// Minimum-norm solution of `R x = z` from the factor `[R z; …]` (its first `n` rows, `R` the
+/// `n × n` block, `z` column `n`), through the SVD of `R`, singular values below `10⁻¹²` of the
+/// largest dropped; `None` when the SVD does not converge (only on non-finite input). Shared with
+/// the Levenberg–Marquardt step ([`crate::refine::lm::linear_least_squares`]).
+pub(crate) fn solve_triangular_least_squares(factor: faer::MatRef<'_, f64>, n: usize) -> Option<Vec<f64>> {
+    let rmat = factor.submatrix(0, 0, n, n).to_owned();
+    let svd = rmat.thin_svd().ok()?;
     let (u, v, s) = (svd.U(), svd.V(), svd.S().column_vector());
     let smax = if n > 0 { s[0] } else { 0.0 };
     let mut x = vec![0.0; n];
@@ -92,10 +92,10 @@ fn solve_triangular_least_squares(factor: &Mat<f64>, n: usize) -> Vec<f64> {
         if s[q] <= 1e-12 * smax || s[q] == 0.0 {
             continue;
         }
-        let coef: f64 = (0..n).map(|i| u[(i, q)] * z[i]).sum::<f64>() / s[q];
+        let coef: f64 = (0..n).map(|i| u[(i, q)] * factor[(i, n)]).sum::<f64>() / s[q];
         for (i, xi) in x.iter_mut().enumerate() {
             *xi += v[(i, q)] * coef;
         }
     }
-    x
+    Some(x)
 }

@@ -40,6 +40,7 @@ use thiserror::Error;
 
 pub use correlation::{CorrelationTest, MAX_LAG, Z_99};
 pub use initial_state::estimate_initial_state;
+pub(crate) use initial_state::solve_triangular_least_squares;
 
 /// Why a model cannot be validated against the data.
 // The variants' fields are what their `#[error]` messages name; a doc line each would repeat them.
