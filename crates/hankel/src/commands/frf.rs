@@ -266,23 +266,20 @@ fn welch_estimate(args: &Args, data: &DataSet, report: &mut String) -> CliResult
         .map_err(frequency_err)?;
     // The coherence over the lines kept (--fmin, --fmax).
     let kept = est.frf.band(args.fmin, args.fmax);
-    let coherence: Vec<f64> = (0..kept.len())
-        .flat_map(|k| (0..kept.n_outputs()).map(move |o| (k, o)))
-        .filter_map(|(k, o)| kept.coherence(k, o, 0))
-        .collect();
+    let coherence_where = |keep: &dyn Fn(f64) -> bool| -> Vec<f64> {
+        (0..kept.len())
+            .filter(|&k| keep(kept.freqs_hz[k]))
+            .flat_map(|k| (0..kept.n_outputs()).map(move |o| (k, o)))
+            .filter_map(|(k, o)| kept.coherence(k, o, 0))
+            .collect()
+    };
+    let coherence = coherence_where(&|_| true);
     let min_coherence = coherence.iter().copied().fold(f64::INFINITY, f64::min);
     let median_coherence = median(coherence);
     // Outside the band the input excited the coherence is near zero by construction: its median
     // inside is the figure that says how good the estimate is.
     let band = subspace::spectrum::excited_band(&data.experiments, data.dt);
-    let excited: Vec<f64> = match band {
-        Some(b) => (0..kept.len())
-            .filter(|&k| (b.low_hz..=b.high_hz).contains(&kept.freqs_hz[k]))
-            .flat_map(|k| (0..kept.n_outputs()).map(move |o| (k, o)))
-            .filter_map(|(k, o)| kept.coherence(k, o, 0))
-            .collect(),
-        None => Vec::new(),
-    };
+    let excited = band.map_or_else(Vec::new, |b| coherence_where(&|f| (b.low_hz..=b.high_hz).contains(&f)));
     let excited_lines = excited.len();
     let median_excited = median(excited);
     let _ = writeln!(
