@@ -945,9 +945,11 @@ impl Identification {
             let n_limit = (l * (future - 1)).min(proj.singular_values.len());
             let cap = max.unwrap_or(n_limit).min(n_limit);
             let samples: usize = estimation.iter().map(|e| e.n_samples()).sum();
-            let candidates = (1..=cap)
-                .map(|n| self.score_candidate(&rf, blocks, &proj, n, samples, dt, &estimation, &held_out))
-                .collect();
+            let score = |n| self.score_candidate(&rf, blocks, &proj, n, samples, dt, &estimation, &held_out);
+            let candidates = match max {
+                Some(_) => (1..=cap).map(score).collect(),
+                None => order::scan_until_settled(cap, score, |c| c.held_out_fit_percent),
+            };
             Ok((candidates, cap))
         })();
         let (mut candidates, cap) = scored.map_err(|e| {
@@ -996,10 +998,22 @@ impl Identification {
             };
         }
         let chosen_fit = candidates[chosen - 1].held_out_fit_percent.unwrap_or(best_fit);
+        let scored = candidates.len();
+        let stopped = if scored < cap {
+            format!(
+                "; orders {}..={cap} were not scored: the scan stops at twice the order it would choose, and at least \
+                 {} orders beyond it, once the choice has not changed (--order-max N scores every order up to N)",
+                scored + 1,
+                order::PLATEAU_ORDERS
+            )
+        } else {
+            String::new()
+        };
         let reason = format!(
-            "order {chosen}: by held-out validation among orders 1..={cap} (identified on the first two thirds of each \
+            "order {chosen}: by held-out validation among orders 1..={scored} (identified on the first two thirds of each \
              experiment, simulated on the last third): the smallest stable order whose fit ({chosen_fit:.2} %) is within \
-             {tol} point of the best ({best_fit:.2} %, order {best_order}); the model was then identified from all the data"
+             {tol} point of the best ({best_fit:.2} %, order {best_order}); the model was then identified from all the \
+             data{stopped}"
         );
         Ok(OrderChoice { order: chosen, reason, candidates })
     }
