@@ -60,7 +60,15 @@ impl StateSpace {
         if let Some(eig) = self.eigenvalue_cache().get() {
             return Ok(eig.clone());
         }
-        let eig = eigenvalues(self.a())?;
+        let eig = if self.order() >= crate::schur::BLOCKED_HESSENBERG_MIN {
+            // At large orders the Hessenberg reduction is most of the work, and a frequency
+            // response needs the same form: reduce once, keep it, and iterate on a copy.
+            let hm = crate::freq::hessenberg_model(self);
+            let n = hm.n;
+            crate::schur::hessenberg_eigenvalues(Mat::from_fn(n, n, |i, j| hm.h[i * n + j]))?
+        } else {
+            eigenvalues(self.a())?
+        };
         Ok(self.eigenvalue_cache().get_or_init(|| eig).clone())
     }
 
@@ -186,5 +194,30 @@ mod tests {
             .unwrap();
         assert!(integ.dc_gain().unwrap_err().to_string().contains("integrator"));
         assert!(!integ.is_stable().unwrap());
+    }
+
+    #[test]
+    fn large_models_take_their_eigenvalues_from_the_kept_hessenberg_form() {
+        use crate::schur::tests::{eigen_mismatch, random_matrix};
+        use rand::SeedableRng;
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        for n in [crate::schur::BLOCKED_HESSENBERG_MIN - 1, crate::schur::BLOCKED_HESSENBERG_MIN, 300] {
+            let a = random_matrix(&mut rng, n, n);
+            let sys = StateSpace::discrete(
+                faer::Scale(0.5 / (n as f64).sqrt()) * &a,
+                random_matrix(&mut rng, n, 2),
+                random_matrix(&mut rng, 3, n),
+                Mat::zeros(3, 2),
+                0.01,
+            )
+            .unwrap();
+            let ours = sys.eigenvalues().unwrap();
+            let faer_eig = eigenvalues(sys.a()).unwrap();
+            assert_eq!(ours.len(), n);
+            let mismatch = eigen_mismatch(&ours, &faer_eig);
+            assert!(mismatch < 1e-12, "n = {n}: eigenvalues differ from faer's by {mismatch:e}");
+            // The frequency response then reuses the form instead of reducing A again.
+            assert_eq!(sys.hessenberg_cache().get().is_some(), n >= crate::schur::BLOCKED_HESSENBERG_MIN);
+        }
     }
 }

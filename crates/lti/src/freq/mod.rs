@@ -208,7 +208,7 @@ struct HessenbergLu {
 
 /// The model's Hessenberg form, computed on first use and kept with the model
 /// ([`StateSpace::hessenberg_cache`]).
-fn hessenberg_model(sys: &StateSpace) -> std::sync::Arc<HessenbergModel> {
+pub(crate) fn hessenberg_model(sys: &StateSpace) -> std::sync::Arc<HessenbergModel> {
     sys.hessenberg_cache().get_or_init(|| std::sync::Arc::new(HessenbergModel::new(sys))).clone()
 }
 

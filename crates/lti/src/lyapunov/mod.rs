@@ -204,12 +204,20 @@ pub(crate) fn schur_gramian_factors(
     discrete: bool,
 ) -> Result<(Mat<f64>, Mat<f64>)> {
     let n = t.nrows();
-    let s = hammarling::factor_quasi_triangular(t, b, discrete)?;
-    let t_rev = Mat::from_fn(n, n, |i, j| t[(n - 1 - j, n - 1 - i)]);
-    let ct_rev = Mat::from_fn(n, c.nrows(), |i, j| c[(j, n - 1 - i)]);
-    let u_rev = hammarling::factor_quasi_triangular(&t_rev, &ct_rev, discrete)?;
-    let r = Mat::from_fn(n, n, |i, j| u_rev[(n - 1 - i, n - 1 - j)]);
-    Ok((s, r))
+    // The two factors are independent: on two threads when there are (the same bits either way).
+    let mut factors = crate::parallel::map_indexed(2, |which| {
+        if which == 0 {
+            hammarling::factor_quasi_triangular(t, b, discrete)
+        } else {
+            let t_rev = Mat::from_fn(n, n, |i, j| t[(n - 1 - j, n - 1 - i)]);
+            let ct_rev = Mat::from_fn(n, c.nrows(), |i, j| c[(j, n - 1 - i)]);
+            let u_rev = hammarling::factor_quasi_triangular(&t_rev, &ct_rev, discrete)?;
+            Ok(Mat::from_fn(n, n, |i, j| u_rev[(n - 1 - i, n - 1 - j)]))
+        }
+    });
+    let r = factors.pop().expect("two factors");
+    let s = factors.pop().expect("two factors");
+    Ok((s?, r?))
 }
 
 pub(crate) fn require_stable(sys: &StateSpace, what: &str) -> Result<()> {
@@ -744,5 +752,23 @@ mod tests {
         }
         assert!((&p - &series).norm_max() < 1e-12 * series.norm_max());
         assert_spd(&p);
+    }
+
+    #[test]
+    fn the_two_gramian_factors_are_the_same_on_one_thread_and_on_two() {
+        let mut rng = StdRng::seed_from_u64(11);
+        let n = 40;
+        let t =
+            crate::schur::real_schur(&(faer::Scale(0.4 / (n as f64).sqrt()) * random_matrix(&mut rng, n, n)))
+                .unwrap()
+                .t;
+        let (b, c) = (random_matrix(&mut rng, n, 2), random_matrix(&mut rng, 3, n));
+        let mut results = Vec::new();
+        for threads in [1, 2] {
+            crate::parallel::set_threads(threads);
+            results.push(schur_gramian_factors(&t, &b, &c, true).unwrap());
+        }
+        crate::parallel::set_threads(0);
+        assert_eq!(results[0], results[1]);
     }
 }

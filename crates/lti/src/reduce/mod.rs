@@ -76,9 +76,10 @@ mod svd;
 use crate::error::{Error, Result};
 use crate::lyapunov::{require_stable, schur_gramian_factors, solve_quasi_triangular_sylvester};
 use crate::schur::{quasi_triangular_eigenvalues, real_schur, real_schur_applied, reorder_stable_first};
-use crate::statespace::StateSpace;
+use crate::statespace::{SchurCoordinates, StateSpace};
 use faer::Mat;
 use faer::linalg::solvers::Solve;
+use std::sync::Arc;
 use svd::svd_leading;
 
 /// How the truncating projection is built (see the module documentation).
@@ -113,19 +114,12 @@ const NEGLIGIBLE_HSV: f64 = 1e-12;
 /// Errors with [`Error::Unstable`] for an unstable model (reduce it with [`balanced_truncation`],
 /// which splits off the unstable part).
 pub fn hankel_singular_values(sys: &StateSpace) -> Result<Vec<f64>> {
-    let schur = SchurCoordinates::new(sys)?;
-    if quasi_triangular_eigenvalues(&schur.t).into_iter().any(|z| !is_stable_pole(sys, z)) {
+    let schur = SchurCoordinates::of(sys)?;
+    if !schur.all_stable(sys) {
         require_stable(sys, "controllability Gramian")?;
         return Err(Error::Unstable("the Hankel singular values exist only for a stable model".into()));
     }
     Ok(BalancingFactors::new(&schur, sys.dt().is_some(), 0)?.sigma)
-}
-
-/// A model's `(T, B̃, C̃) = (Qᵀ A Q, Qᵀ B, C Q)` in the coordinates of a real Schur form of `A`.
-struct SchurCoordinates {
-    t: Mat<f64>,
-    b: Mat<f64>,
-    c: Mat<f64>,
 }
 
 impl SchurCoordinates {
@@ -136,6 +130,21 @@ impl SchurCoordinates {
         let x = Mat::from_fn(n, m + p, |i, j| if j < m { b[(i, j)] } else { c[(j - m, i)] });
         let (t, xt) = real_schur_applied(sys.a(), &x)?;
         Ok(Self { t, b: Mat::from_fn(n, m, |i, j| xt[(i, j)]), c: Mat::from_fn(p, n, |i, j| xt[(j, m + i)]) })
+    }
+
+    /// The model's Schur coordinates, computed on first use and kept with the model
+    /// ([`StateSpace::schur_cache`]).
+    fn of(sys: &StateSpace) -> Result<Arc<Self>> {
+        if let Some(coords) = sys.schur_cache().get() {
+            return Ok(coords.clone());
+        }
+        let coords = Arc::new(Self::new(sys)?);
+        Ok(sys.schur_cache().get_or_init(|| coords).clone())
+    }
+
+    /// Whether every eigenvalue of `T` is a stable pole of `sys`.
+    fn all_stable(&self, sys: &StateSpace) -> bool {
+        quasi_triangular_eigenvalues(&self.t).into_iter().all(|z| is_stable_pole(sys, z))
     }
 }
 
@@ -230,7 +239,7 @@ fn reduce(sys: &StateSpace, order: usize, kind: Kind) -> Result<Reduction> {
         )));
     }
     let stable = |z: faer::c64| is_stable_pole(sys, z);
-    let coords = SchurCoordinates::new(sys)?;
+    let coords = SchurCoordinates::of(sys)?;
     let n_unstable = quasi_triangular_eigenvalues(&coords.t).into_iter().filter(|z| !stable(*z)).count();
     if n_unstable == 0 {
         let (a, b, c, d, hsv, bound) = reduce_stable(&coords, sys.d(), sys.dt().is_some(), order, kind)?;
@@ -300,6 +309,11 @@ fn split(sys: &StateSpace, stable: impl Fn(faer::c64) -> bool) -> Result<Split> 
 /// unstable poles left out; a model without unstable poles comes back as it is. For identified
 /// models whose unstable poles are noise modes, which reduction would otherwise keep whole.
 pub fn stable_part(sys: &StateSpace) -> Result<(StateSpace, usize)> {
+    // The common case, a stable model, needs no Schur vectors: the Schur coordinates answer it, and
+    // the reduction that usually follows reuses them (they are kept with the model and its clone).
+    if SchurCoordinates::of(sys)?.all_stable(sys) {
+        return Ok((sys.clone(), 0));
+    }
     let Split { stable, t22, .. } = split(sys, |z| is_stable_pole(sys, z))?;
     if t22.nrows() == 0 {
         return Ok((sys.clone(), 0));
@@ -979,5 +993,22 @@ mod tests {
             assert!((a.value(k, 0, 0) - b.value(k, 0, 0)).norm() < 1e-12);
         }
         assert_eq!(stable_part(&want).unwrap().1, 0);
+    }
+
+    #[test]
+    fn the_stable_part_of_a_stable_model_shares_its_schur_form_with_the_reduction() {
+        let mut rng = StdRng::seed_from_u64(41);
+        let sys = random_stable(&mut rng, 14, 2, 1, true);
+        let (part, dropped) = stable_part(&sys).unwrap();
+        assert_eq!(dropped, 0);
+        assert!(part.schur_cache().get().is_some(), "the clone carries the Schur coordinates");
+        // The same reduction, to the bit, as from a model built afresh (no cache).
+        let fresh =
+            StateSpace::new(sys.a().clone(), sys.b().clone(), sys.c().clone(), sys.d().clone(), sys.dt())
+                .unwrap();
+        let shared = balanced_truncation(&part, 5, TruncationMethod::SquareRoot).unwrap();
+        let alone = balanced_truncation(&fresh, 5, TruncationMethod::SquareRoot).unwrap();
+        assert_eq!(shared.system, alone.system);
+        assert_eq!(shared.hankel_singular_values, alone.hankel_singular_values);
     }
 }

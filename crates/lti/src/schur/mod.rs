@@ -117,6 +117,18 @@ pub(crate) fn real_schur_applied(a: &Mat<f64>, x: &Mat<f64>) -> Result<(Mat<f64>
     Ok((h, Mat::from_fn(n, m, |i, j| xt[i + n * j])))
 }
 
+/// The eigenvalues of an upper Hessenberg matrix (column-major `h`, order `n`; entries below the
+/// subdiagonal are ignored) by the QR iteration of [`real_schur`] without its transformations:
+/// for a model whose Hessenberg form is already at hand ([`StateSpace::eigenvalues`] at large
+/// orders), which saves the reduction a general eigenvalue routine would repeat.
+///
+/// [`StateSpace::eigenvalues`]: crate::StateSpace::eigenvalues
+pub(crate) fn hessenberg_eigenvalues(h: Mat<f64>) -> Result<Vec<c64>> {
+    let mut h = h;
+    francis_qr(&mut h, &mut Transforms::Applied(Vec::new()))?;
+    Ok(quasi_triangular_eigenvalues(&h))
+}
+
 /// Where the orthogonal transformations of the Schur decomposition go: the columns of the Schur
 /// vectors `Q` (`Vectors`, n×n), or the rows of `Qᵀ X` for a given `X` (`Applied`, n×m), both
 /// column-major with `n` rows.

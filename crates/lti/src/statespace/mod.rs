@@ -30,6 +30,19 @@ pub struct StateSpace {
     /// on first use: a Bode plot evaluates the grid and then refines each peak, and at a few
     /// thousand states each reduction takes seconds. Shared by clones; immutable like the model.
     hessenberg: std::sync::OnceLock<std::sync::Arc<HessenbergModel>>,
+    /// The model in the coordinates of a real Schur form of `A`, computed once on first use
+    /// (`reduce`): the stable/unstable test of `stable_part` and the balanced truncation after it
+    /// share one Schur decomposition, which at a few thousand states takes tens of seconds.
+    schur: std::sync::OnceLock<std::sync::Arc<SchurCoordinates>>,
+}
+
+/// A model's `(T, B̃, C̃) = (Qᵀ A Q, Qᵀ B, C Q)` in the coordinates of a real Schur form of `A`
+/// (computed in `reduce`; kept here, beside the model it belongs to).
+#[derive(Debug)]
+pub(crate) struct SchurCoordinates {
+    pub(crate) t: Mat<f64>,
+    pub(crate) b: Mat<f64>,
+    pub(crate) c: Mat<f64>,
 }
 
 /// The model with `A` in upper Hessenberg form, `H = QᵀAQ`, `B̃ = QᵀB`, `C̃ = CQ` (row-major), on
@@ -103,6 +116,7 @@ impl StateSpace {
             dt,
             eigenvalues: std::sync::OnceLock::new(),
             hessenberg: std::sync::OnceLock::new(),
+            schur: std::sync::OnceLock::new(),
         })
     }
 
@@ -127,6 +141,10 @@ impl StateSpace {
     /// The cache of the Hessenberg form `(QᵀAQ, QᵀB, CQ, D)` that `freq` fills on first use.
     pub(crate) fn hessenberg_cache(&self) -> &std::sync::OnceLock<std::sync::Arc<HessenbergModel>> {
         &self.hessenberg
+    }
+    /// The cache of the Schur coordinates `(QᵀAQ, QᵀB, CQ)` that `reduce` fills on first use.
+    pub(crate) fn schur_cache(&self) -> &std::sync::OnceLock<std::sync::Arc<SchurCoordinates>> {
+        &self.schur
     }
     /// The input matrix `B` (n×m).
     pub fn b(&self) -> &Mat<f64> {
