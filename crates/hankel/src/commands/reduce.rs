@@ -408,14 +408,10 @@ fn json_summary(
     }
 }
 
-/// The reduced model's covariance, by first-order propagation of the original's through the same
-/// reduction ([`lti::uncertainty::ParameterCovariance::mapped`]); or why it is not carried.
-///
-/// A balanced realisation (also over a band, and its singular perturbation) is unique up to the
-/// sign of each state when the Hankel singular values are distinct, so the reduction of a perturbed
-/// model, signs aligned to the nominal one, changes smoothly with the parameters. A balancing-free
-/// reduction has no such unique coordinates, and an unstable part kept whole is carried by another
-/// route; for those the covariance is dropped and the note says so.
+/// The reduced model's covariance, carried through the same reduction by first-order propagation
+/// ([`lti::reduce::covariance`]), or why it is not: `--covariance never`, the time it would take
+/// (2 reductions per direction of the factor) beyond [`CARRY_SECONDS_LIMIT`] with `auto`, or the
+/// library's reason.
 fn carry_covariance(
     cov: &lti::ParameterCovariance,
     full: &StateSpace,
@@ -424,11 +420,11 @@ fn carry_covariance(
     reduce_s: f64,
 ) -> (Option<lti::ParameterCovariance>, Option<String>) {
     use super::identify::CovarianceArg;
+    use lti::reduce::covariance::{NotCarried, Reducer, ReductionDone, carry_cost, reduced_covariance};
     if args.covariance == CovarianceArg::Never {
         return (None, Some("--covariance never".into()));
     }
-    // Central differences: two reductions per direction of the factor.
-    let reductions = 2 * cov.rank();
+    let reductions = carry_cost(cov);
     let estimate_s = reductions as f64 * reduce_s;
     if args.covariance == CovarianceArg::Auto && estimate_s > CARRY_SECONDS_LIMIT {
         return (
@@ -442,45 +438,31 @@ fn carry_covariance(
             )),
         );
     }
-    if args.method == Method::BalancingFree {
-        return (None, Some("a balancing-free reduction has no unique coordinates to carry it in".into()));
-    }
-    if outcome.unstable_states_kept > 0 {
-        return (None, Some("the model keeps an unstable part (--keep-unstable)".into()));
-    }
-    let sv = &outcome.singular_values;
-    let order = args.order;
-    let close =
-        (0..order.min(sv.len().saturating_sub(1))).find(|&i| (sv[i] - sv[i + 1]).abs() <= 1e-6 * sv[i]);
-    if let Some(i) = close {
-        return (
-            None,
-            Some(format!(
-                "Hankel singular values {} and {} are equal to 1e-6, so the balanced coordinates are not unique",
-                i + 1,
-                i + 2
-            )),
-        );
-    }
-    let reduce = |s: &StateSpace| -> lti::Result<StateSpace> {
-        let part = if args.keep_unstable { s.clone() } else { stable_part(s)?.0 };
-        let reduced = match &outcome.band {
-            Some((low, high, _)) => frequency_limited_truncation(&part, order, *low, *high)?.system,
-            None => match args.method {
-                Method::SingularPerturbation => singular_perturbation(&part, order)?.system,
-                _ => balanced_truncation(&part, order, TruncationMethod::SquareRoot)?.system,
-            },
-        };
-        lti::uncertainty::align_state_signs(&reduced, &outcome.system)
+    let reducer = match (&outcome.band, args.method) {
+        (Some((low, high, _)), _) => Reducer::FrequencyLimited { low_hz: *low, high_hz: *high },
+        (None, Method::Truncation) => Reducer::Truncation,
+        (None, Method::BalancingFree) => Reducer::BalancingFree,
+        (None, Method::SingularPerturbation) => Reducer::SingularPerturbation,
     };
-    match cov.carried_through(full, &format!("the reduction to order {order}"), reduce) {
+    let done = ReductionDone {
+        reducer,
+        order: args.order,
+        drop_unstable: !args.keep_unstable,
+        reduced: &outcome.system,
+        singular_values: &outcome.singular_values,
+        unstable_states_kept: outcome.unstable_states_kept,
+    };
+    match reduced_covariance(cov, full, &done) {
         Ok(c) => (Some(c), None),
-        Err(e) => (None, Some(format!("propagating it through the reduction failed: {e}"))),
+        Err(NotCarried::UnstablePartKept) => {
+            (None, Some("the model keeps an unstable part (--keep-unstable)".into()))
+        }
+        Err(e) => (None, Some(e.to_string())),
     }
 }
 
-/// The longest `--covariance auto` spends carrying the covariance through the reduction.
-const CARRY_SECONDS_LIMIT: f64 = 5.0;
+/// `--covariance auto` carries the covariance when it takes at most this many seconds.
+const CARRY_SECONDS_LIMIT: f64 = lti::reduce::covariance::AUTO_CARRY_SECONDS;
 
 /// A reduction by either route: ordinary balancing (with Glover's bound) or over a band.
 struct Outcome {

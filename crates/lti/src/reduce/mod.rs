@@ -70,6 +70,7 @@
 //! counts both, the Hankel singular values and the error bound are those of the stable part (the
 //! error `G − G_r = G_s − G_{s,r}` is stable). Poles on the stability boundary count as unstable.
 
+pub mod covariance;
 pub mod frequency_limited;
 mod svd;
 
