@@ -10,6 +10,7 @@ use arrays::{Signal, signal};
 use errors::{HankelError, OrHankel, hankel_error};
 use faer::Mat;
 use lti::Model;
+use lti::reduce::covariance::{AUTO_CARRY_SECONDS, Reducer, ReductionDone, carry_cost, reduced_covariance};
 use lti::reduce::frequency_limited::frequency_limited_truncation;
 use lti::reduce::{TruncationMethod, balanced_truncation, singular_perturbation, stable_part};
 use model::{PyModel, json_to_py, provenance};
@@ -495,8 +496,11 @@ fn chosen_band(band: &Bound<'_, PyAny>, model: &Model, top: f64) -> PyResult<Opt
 /// model that records the band its identification data excited is balanced over that band
 /// (frequency-limited truncation) with band="auto"; band="all" uses the ordinary Gramians, and
 /// (low, high) in Hz any band. The result's `hankel_singular_values` are those reduced over.
+/// A model that carries a parameter covariance passes it on, propagated to first order through
+/// the same reduction (covariance="auto": when that takes at most 5 s; "always"; "never"); why it
+/// was not carried is said in the result's warnings.
 #[pyfunction]
-#[pyo3(signature = (model, order, *, method="truncation", band=None, keep_unstable=false))]
+#[pyo3(signature = (model, order, *, method="truncation", band=None, keep_unstable=false, covariance="auto"))]
 fn reduce<'py>(
     py: Python<'py>,
     model: &PyModel,
@@ -504,7 +508,13 @@ fn reduce<'py>(
     method: &str,
     band: Option<&Bound<'py, PyAny>>,
     keep_unstable: bool,
+    covariance: &str,
 ) -> PyResult<PyModel> {
+    if !matches!(covariance, "auto" | "always" | "never") {
+        return Err(hankel_error(format!(
+            "covariance: expected \"auto\", \"always\" or \"never\", got {covariance:?}"
+        )));
+    }
     let full = &model.model;
     let sys0 = &full.system;
     let method_name = method.trim().to_ascii_lowercase();
@@ -559,7 +569,8 @@ fn reduce<'py>(
         ));
     }
     let sys = &stable;
-    let extra = match band {
+    let started = std::time::Instant::now();
+    let (system, mut extra, singular_values, unstable_states_kept, reducer) = match band {
         Some((low, high, why)) => {
             let r = py.detach(|| frequency_limited_truncation(sys, order, low, high)).or_hankel("reduce")?;
             let extra = json!({
@@ -571,9 +582,8 @@ fn reduce<'py>(
                 "original_order": sys0.order(),
                 "band_hankel_singular_values": r.singular_values,
                 "unstable_states_dropped": dropped,
-                "warnings": warnings,
             });
-            return Ok(model.derived(r.system, extra));
+            (r.system, extra, r.singular_values, 0, Reducer::FrequencyLimited { low_hz: low, high_hz: high })
         }
         None => {
             let r = py
@@ -582,24 +592,63 @@ fn reduce<'py>(
                     None => singular_perturbation(sys, order),
                 })
                 .or_hankel("reduce")?;
-            (
-                r.system,
-                json!({
-                    "command": "hankel.reduce (Python)",
-                    "operation": "reduce",
-                    "method": method_name,
-                    "order": order,
-                    "original_order": sys0.order(),
-                    "hankel_singular_values": r.hankel_singular_values,
-                    "error_bound": r.error_bound,
-                    "unstable_states_kept": r.unstable_states_kept,
-                    "unstable_states_dropped": dropped,
-                    "warnings": warnings,
-                }),
-            )
+            let extra = json!({
+                "command": "hankel.reduce (Python)",
+                "operation": "reduce",
+                "method": method_name,
+                "order": order,
+                "original_order": sys0.order(),
+                "hankel_singular_values": r.hankel_singular_values,
+                "error_bound": r.error_bound,
+                "unstable_states_kept": r.unstable_states_kept,
+                "unstable_states_dropped": dropped,
+            });
+            let reducer = match truncation {
+                Some(TruncationMethod::SquareRoot) => Reducer::Truncation,
+                Some(_) => Reducer::BalancingFree,
+                None => Reducer::SingularPerturbation,
+            };
+            (r.system, extra, r.hankel_singular_values, r.unstable_states_kept, reducer)
         }
     };
-    Ok(model.derived(extra.0, extra.1))
+    let reduce_s = started.elapsed().as_secs_f64();
+    let carried = match &full.covariance {
+        None => None,
+        Some(_) if covariance == "never" => None,
+        Some(cov) => {
+            let estimate_s = carry_cost(cov) as f64 * reduce_s;
+            if covariance == "auto" && estimate_s > AUTO_CARRY_SECONDS {
+                warnings.push(format!(
+                    "no covariance: carrying it would take about {estimate_s:.0} s ({} reductions), more than the \
+                     {AUTO_CARRY_SECONDS:.0} s spent automatically; covariance=\"always\" carries it anyway",
+                    carry_cost(cov)
+                ));
+                None
+            } else {
+                let done = ReductionDone {
+                    reducer,
+                    order,
+                    drop_unstable: !keep_unstable,
+                    reduced: &system,
+                    singular_values: &singular_values,
+                    unstable_states_kept,
+                };
+                match py.detach(|| reduced_covariance(cov, sys0, &done)) {
+                    Ok(c) => Some(c),
+                    Err(e) => {
+                        warnings.push(format!("no covariance: {e}"));
+                        None
+                    }
+                }
+            }
+        }
+    };
+    if let Some(obj) = extra.as_object_mut() {
+        obj.insert("warnings".into(), json!(warnings));
+    }
+    let mut out = model.derived(system, extra);
+    out.model.covariance = carried;
+    Ok(out)
 }
 
 /// load(path) -> Model

@@ -294,6 +294,35 @@ def test_the_covariance_is_the_clis_and_its_deviations_shrink_with_the_data(tmp_
         hankel.identify(rng.standard_normal(500), rng.standard_normal(500), 1e-3, order=2, covariance="sometimes")
 
 
+def test_reduce_carries_the_covariance_as_the_command_line_does(tmp_path, cli):
+    rng = np.random.default_rng(3)
+    # two well separated modes: reduced to one, the slow mode's uncertainty must survive
+    truth = hankel.Model(
+        a=[[0.95, 0.2, 0, 0], [-0.2, 0.95, 0, 0], [0, 0, 0.3, 0.4], [0, 0, -0.4, 0.3]],
+        b=[[1], [0], [1], [0]], c=[[1, 0, 0.5, 0]], d=[[0]], dt=1e-3)
+    u = rng.standard_normal(4000)
+    y = truth.simulate(u)
+    m = hankel.identify(u, y + 0.05 * np.std(y) * rng.standard_normal(y.shape), 1e-3, order=4, refine=True)
+    assert m.covariance is not None
+    r = hankel.reduce(m, 2, band="all")
+    assert r.covariance is not None and "carried through the reduction to order 2" in r.covariance_method
+    assert all(p["f_n_hz_std"] > 0 for p in r.pole_std())
+    # the same standard deviations as `hankel reduce` gives
+    m.save(tmp_path / "m.json")
+    cli("reduce", tmp_path / "m.json", "--order", "2", "--band", "all", "--out", tmp_path / "r.json")
+    shown = json.loads(cli("show", tmp_path / "r.json", "--json").stdout)
+    by_f = lambda poles: sorted(poles, key=lambda p: p["f_n_hz"])  # noqa: E731
+    for a, b in zip(by_f(r.pole_std()), by_f(shown["poles"])):
+        assert a["f_n_hz_std"] == pytest.approx(b["f_n_hz_std"], rel=1e-9)
+    # never: none, and a balancing-free reduction says why it carries none
+    assert hankel.reduce(m, 2, band="all", covariance="never").covariance is None
+    free = hankel.reduce(m, 2, band="all", method="balancing-free")
+    assert free.covariance is None
+    assert any("no unique coordinates" in w for w in free.warnings)
+    with pytest.raises(hankel.HankelError, match="covariance"):
+        hankel.reduce(m, 2, covariance="sometimes")
+
+
 def test_to_continuous_and_to_discrete_carry_the_covariance_as_convert_does(tmp_path, cli):
     rng = np.random.default_rng(2)
     truth = hankel.Model(a=[[0.9, 0.3], [-0.3, 0.9]], b=[[1], [0]], c=[[1, 0]], d=[[0]], dt=1e-3)
