@@ -68,8 +68,23 @@
 //!
 //! `C` is the first block row of `Γ_f`. Deleting the last block row (`Γ_↑`, `l(f−1) × n`) or the
 //! first (`Γ_↓`) gives `Γ_↑ A = Γ_↓`, solved by least squares, `A = Γ_↑⁺ Γ_↓` (needs
-//! `n ≤ l(f−1)`; the condition number of `Γ_↑` is reported). With `stable(true)` an unstable
-//! solution is replaced by that of `Γ_f A = [Γ_↓; 0]` (Maciejowski), which is always stable.
+//! `n ≤ l(f−1)`; the condition number of `Γ_↑` is reported).
+//!
+//! Nothing in the least squares keeps `A`'s eigenvalues inside the unit circle: with noise, or an
+//! order above what the data show, some come out with `|z| ≥ 1`, and such a model's simulation
+//! diverges. With `stable(true)` (the CLI's default) an unstable `A` is mended, and a warning says
+//! which poles moved:
+//! - with the data in memory, only the unstable poles are reflected, `z → 1/z̄`
+//!   (`system::reflect_unstable_poles`: the Schur form reordered
+//!   stable-first, the small unstable block `V Λ V⁻¹` replaced by `V Λ̄⁻¹ V⁻¹`). A reflected pole
+//!   keeps its frequency and damping magnitude, so the resonances stay where the data put them.
+//!   `B, D` and `x0` are then fitted by simulation error (step 5): the state regression of step 5
+//!   belongs to the unreflected `A`;
+//! - for a streamed record (only its correlations are at hand), or when the unstable block's
+//!   eigenvectors are too ill-conditioned to reflect, `A` solves `Γ_f A = [Γ_↓; 0]` instead
+//!   (Maciejowski's stable shift equation): padding the shifted matrix with a zero block row makes
+//!   the least-squares `A` a contraction in the norm `Γ_fᵀ Γ_f`, so it is always stable, at the
+//!   price of moving every pole a little.
 //!
 //! # Step 5: B, D, the noise covariances, x0
 //!
