@@ -676,10 +676,9 @@ mod tests {
         let freqs = log_space(0.1, 400.0, 2001);
         assert!(freqs.len() * 60 * 60 >= PARALLEL_WORK_MIN);
         let at = |t: usize| {
-            crate::parallel::set_threads(t);
-            let r = sys.freq_response(&freqs).unwrap();
-            let peaks = resonant_peaks(&sys, 1, 0, &freqs).unwrap();
-            crate::parallel::set_threads(0);
+            let (r, peaks) = crate::parallel::with_threads(t, || {
+                (sys.freq_response(&freqs).unwrap(), resonant_peaks(&sys, 1, 0, &freqs).unwrap())
+            });
             let mut bits: Vec<u64> = r.values.iter().flat_map(|z| [z.re.to_bits(), z.im.to_bits()]).collect();
             bits.extend(peaks.iter().flat_map(|p| [p.freq_hz.to_bits(), p.magnitude_db.to_bits()]));
             (bits, peaks.len())

@@ -845,11 +845,11 @@ fn the_thread_count_changes_no_bit_of_the_identification() {
             .collect()
     };
     let run = |threads: usize| {
-        lti::parallel::set_threads(threads);
-        let mut acc = CorrelationAccumulator::new(2, 2, 8, 8).unwrap();
-        acc.push_experiment(&e).unwrap();
-        let id = identify(Method::Moesp, std::slice::from_ref(&e), 8, Order::Fixed(4));
-        lti::parallel::set_threads(0);
+        let (acc, id) = lti::parallel::with_threads(threads, || {
+            let mut acc = CorrelationAccumulator::new(2, 2, 8, 8).unwrap();
+            acc.push_experiment(&e).unwrap();
+            (acc, identify(Method::Moesp, std::slice::from_ref(&e), 8, Order::Fixed(4)))
+        });
         let s = &id.system;
         (bits(&acc.gram()), [bits(s.a()), bits(s.b()), bits(s.c()), bits(s.d())])
     };
