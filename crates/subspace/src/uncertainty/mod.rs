@@ -609,11 +609,12 @@ pub fn fit_interval(model: &lti::Model, experiments: &[Experiment]) -> Result<Fi
         .ok_or_else(|| UncertaintyError::Data("the model carries no covariance".into()))?;
     cov.check_fits(&model.system).map_err(|e| UncertaintyError::Data(e.to_string()))?;
     let theta = lti::uncertainty::parameters(&model.system);
+    // All the deviates are drawn first, in one serial stream, so a draw's model does not depend on
+    // which thread validates it.
     let z = lti::random::input_signal(lti::random::InputSignal::White, FIT_DRAWS, cov.rank().max(1), 0x0f17);
     let p = model.system.n_outputs();
-    let mut fits: Vec<Vec<f64>> = vec![Vec::with_capacity(FIT_DRAWS); experiments.len() * p];
-    let mut unstable_draws = 0;
-    for d in 0..FIT_DRAWS {
+    // Draw `d`'s fits `[experiment * p + output]`, `None` when it is unstable.
+    let draw_fits = |d: usize| -> Result<Option<Vec<f64>>, UncertaintyError> {
         let drawn: Vec<f64> = (0..theta.len())
             .map(|i| theta[i] + (0..cov.rank()).map(|k| cov.factor[(i, k)] * z[(d, k)]).sum::<f64>())
             .collect();
@@ -623,15 +624,24 @@ pub fn fit_interval(model: &lti::Model, experiments: &[Experiment]) -> Result<Fi
         perturbed.covariance = None;
         let stable = perturbed.system.poles().is_ok_and(|poles| poles.iter().all(|q| q.value.norm() < 1.0));
         if !stable {
-            unstable_draws += 1;
-            continue;
+            return Ok(None);
         }
         let report = crate::validate::validate(&perturbed, experiments)
             .map_err(|e| UncertaintyError::Numerical(e.to_string()))?;
-        for (e, ev) in report.experiments.iter().enumerate() {
-            for (j, o) in ev.outputs.iter().enumerate() {
-                fits[e * p + j].push(o.simulation_fit_percent);
-            }
+        Ok(Some(
+            report
+                .experiments
+                .iter()
+                .flat_map(|ev| ev.outputs.iter().map(|o| o.simulation_fit_percent))
+                .collect(),
+        ))
+    };
+    let mut fits: Vec<Vec<f64>> = vec![Vec::with_capacity(FIT_DRAWS); experiments.len() * p];
+    let mut unstable_draws = 0;
+    for draw in lti::parallel::map_indexed(FIT_DRAWS, draw_fits) {
+        match draw? {
+            Some(f) => fits.iter_mut().zip(f).for_each(|(v, x)| v.push(x)),
+            None => unstable_draws += 1,
         }
     }
     if 2 * unstable_draws > FIT_DRAWS {

@@ -372,3 +372,27 @@ fn the_fit_interval_leaves_out_unstable_draws_and_refuses_when_most_are() {
         other => panic!("expected UnstableDraws, got {other:?}"),
     }
 }
+
+/// The draws are validated on any thread but made from one serial stream and gathered in draw
+/// order: 1, 2 and 3 threads give the same bits of every interval and the same unstable count.
+#[test]
+fn the_thread_count_changes_no_bit_of_the_fit_interval() {
+    let truth = RandomStable::new(4, 2, 2).seed(21).radius(0.6, 0.95).build().unwrap().system;
+    let exps = [record(&truth, 1500, 0.1, 4), record(&truth, 1000, 0.1, 5)];
+    let mut cov = covariance_in(&truth, &exps[0], JacobianCoordinates::Full);
+    // Wide enough that some draws are unstable and are counted, not used.
+    cov.factor = &cov.factor * faer::Scale(60.0);
+    let mut model = lti::Model::new(truth);
+    model.covariance = Some(cov);
+    let at = |threads: usize| {
+        let interval = lti::parallel::with_threads(threads, || fit_interval(&model, &exps).unwrap());
+        let bits: Vec<u64> =
+            interval.bounds.iter().flatten().flat_map(|(lo, hi)| [lo.to_bits(), hi.to_bits()]).collect();
+        (bits, interval.unstable_draws)
+    };
+    let one = at(1);
+    assert!(one.1 > 0, "some draws should be unstable");
+    assert_eq!(one.0.len(), 2 * 2 * 2);
+    assert_eq!(one, at(2));
+    assert_eq!(one, at(3));
+}
