@@ -153,25 +153,31 @@ impl ParameterCovariance {
     /// `G = (∂g/∂θ) F` of a function `g` of the model by central differences along the factor's
     /// columns (module documentation). Row `i` of the result belongs to `g_i`; its norm is `g_i`'s
     /// standard deviation and `G Gᵀ` their covariance. `g` must return as many values each call.
-    pub fn propagate<G>(&self, sys: &StateSpace, mut g: G) -> Result<Mat<f64>>
+    /// The columns are computed on [`crate::parallel`] threads, each alone, and gathered in order.
+    pub fn propagate<G>(&self, sys: &StateSpace, g: G) -> Result<Mat<f64>>
     where
-        G: FnMut(&StateSpace) -> Result<Vec<f64>>,
+        G: Fn(&StateSpace) -> Result<Vec<f64>> + Sync,
     {
         self.check_fits(sys)?;
         let theta = parameters(sys);
         let theta_norm = theta.iter().map(|t| t * t).sum::<f64>().sqrt();
-        let mut out: Option<Mat<f64>> = None;
-        for k in 0..self.rank() {
+        // Column `k`'s step and its values at `θ ± eps F_k`; `None` for a zero column.
+        let column = |k: usize| -> Result<Option<(f64, Vec<f64>, Vec<f64>)>> {
             let col: Vec<f64> = (0..theta.len()).map(|i| self.factor[(i, k)]).collect();
             let col_norm = col.iter().map(|t| t * t).sum::<f64>().sqrt();
             if col_norm == 0.0 {
-                continue;
+                return Ok(None);
             }
             let eps = STEP.max(STEP_FLOOR * theta_norm / col_norm);
             let shifted =
                 |sign: f64| -> Vec<f64> { theta.iter().zip(&col).map(|(t, c)| t + sign * eps * c).collect() };
             let plus = g(&from_parameters(sys, &shifted(1.0))?)?;
             let minus = g(&from_parameters(sys, &shifted(-1.0))?)?;
+            Ok(Some((eps, plus, minus)))
+        };
+        let mut out: Option<Mat<f64>> = None;
+        for (k, differences) in crate::parallel::map_indexed(self.rank(), column).into_iter().enumerate() {
+            let Some((eps, plus, minus)) = differences? else { continue };
             if plus.len() != minus.len() {
                 return Err(Error::Numerical(
                     "a propagated quantity changed its length between evaluations".into(),
@@ -197,9 +203,9 @@ impl ParameterCovariance {
     /// The covariance of a model derived from `sys` by `map` (a conversion, a reduction), to first
     /// order: the factor of the derived model's parameters, with `map(sys)` its nominal value.
     /// `map` must give coordinates that vary smoothly with the parameters (module documentation).
-    pub fn mapped<M>(&self, sys: &StateSpace, method: &str, mut map: M) -> Result<ParameterCovariance>
+    pub fn mapped<M>(&self, sys: &StateSpace, method: &str, map: M) -> Result<ParameterCovariance>
     where
-        M: FnMut(&StateSpace) -> Result<StateSpace>,
+        M: Fn(&StateSpace) -> Result<StateSpace> + Sync,
     {
         let factor = self.propagate(sys, |s| Ok(parameters(&map(s)?)))?;
         Ok(ParameterCovariance {
@@ -215,7 +221,7 @@ impl ParameterCovariance {
     /// names the map (`"zoh"`, `"the reduction to order 4"`).
     pub fn carried_through<M>(&self, sys: &StateSpace, through: &str, map: M) -> Result<ParameterCovariance>
     where
-        M: FnMut(&StateSpace) -> Result<StateSpace>,
+        M: Fn(&StateSpace) -> Result<StateSpace> + Sync,
     {
         self.mapped(
             sys,
@@ -433,17 +439,19 @@ pub fn peak_frequency_std(
     peak_hz: f64,
 ) -> Result<Option<f64>> {
     let grid = crate::freq::log_space(peak_hz * 0.95, peak_hz * 1.05, 41);
-    let mut lost = false;
+    let lost = std::sync::atomic::AtomicBool::new(false);
     let g = cov.propagate(sys, |s| {
         let peaks = crate::freq::resonant_peaks(s, out, inp, &grid)?;
         let nearest = peaks
             .iter()
             .map(|p| p.freq_hz)
             .min_by(|a, b| (a - peak_hz).abs().total_cmp(&(b - peak_hz).abs()));
-        lost |= nearest.is_none();
+        if nearest.is_none() {
+            lost.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
         Ok(vec![nearest.unwrap_or(peak_hz)])
     })?;
-    Ok((!lost).then(|| row_std(&g)[0]))
+    Ok((!lost.into_inner()).then(|| row_std(&g)[0]))
 }
 
 /// `sys` with each state's sign chosen to agree with `reference` (same sizes): state `i` is
@@ -542,6 +550,42 @@ mod tests {
         let got = peak_frequency_std(&sys, &only_stiffness(sd), 0, 0, peaks[0].freq_hz).unwrap().unwrap();
         let expected = sd / (2.0 * PI * 2.0 * (k - c * c / 2.0).sqrt());
         assert!((got / expected - 1.0).abs() < 1e-4, "{got} vs {expected}");
+    }
+
+    /// The factor's columns are differenced on any thread and gathered in column order: 1, 2 and
+    /// 3 threads give the same bits of the response's, the poles' and a peak's deviations.
+    #[test]
+    fn the_thread_count_changes_no_bit_of_a_propagation() {
+        let sys = crate::random::RandomStable::new(8, 2, 2).seed(3).build().unwrap().system;
+        let rows = parameter_count(8, 2, 2);
+        // Column 3 zero: it is skipped, whichever thread has it.
+        let factor =
+            Mat::from_fn(rows, 9, |i, k| if k == 3 { 0.0 } else { 1e-3 * ((i * 7 + k * 13) as f64).sin() });
+        let cov =
+            ParameterCovariance { factor, method: "test".into(), samples: 0, residual_variance: vec![] };
+        let freqs = crate::freq::log_space(1.0, 400.0, 300);
+        let peak_hz = crate::freq::resonant_peaks(&sys, 0, 0, &freqs).unwrap()[0].freq_hz;
+        let at = |threads: usize| {
+            crate::parallel::with_threads(threads, || {
+                let response = frequency_response_uncertainty(&sys, &cov, &freqs).unwrap();
+                let poles = pole_uncertainty(&sys, &cov).unwrap();
+                let peak = peak_frequency_std(&sys, &cov, 0, 0, peak_hz).unwrap();
+                let mut bits: Vec<u64> = response
+                    .mag_db_std
+                    .iter()
+                    .chain(&response.phase_deg_std)
+                    .flatten()
+                    .map(|x| x.to_bits())
+                    .collect();
+                bits.extend(poles.iter().flat_map(|p| [p.re_std.to_bits(), p.im_std.to_bits()]));
+                bits.extend(peak.map(f64::to_bits));
+                bits
+            })
+        };
+        let one = at(1);
+        assert_eq!(one.len(), 2 * 300 * 4 + 2 * 8 + 1);
+        assert_eq!(one, at(2));
+        assert_eq!(one, at(3));
     }
 
     #[test]
