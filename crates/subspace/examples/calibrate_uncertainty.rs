@@ -9,8 +9,9 @@
 //! covariance at the optimum. Prints a Markdown table (`scripts/calibrate-uncertainty` writes it
 //! to `scripts/results/uncertainty.md`).
 //!
-//! `cargo run --release -p subspace --example calibrate_uncertainty -- [RUNS]` (default 200; the
-//! test suite runs a 50-run version of each system with wider tolerances).
+//! `cargo run --release -p subspace --example calibrate_uncertainty -- [RUNS] [THREADS]` (default
+//! 200 runs on all cores; the table is the same for any thread count; the test suite runs a
+//! 50-run version of each system with wider tolerances).
 
 use lti::StateSpace;
 use lti::random::{InputSignal, RandomStable, add_output_noise, input_signal};
@@ -25,6 +26,9 @@ type Estimate = Vec<(f64, f64)>;
 
 fn main() {
     let runs: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(200);
+    if let Some(threads) = std::env::args().nth(2).and_then(|a| a.parse().ok()) {
+        lti::parallel::set_threads(threads);
+    }
     let systems = [
         ("SISO, order 4", RandomStable::new(4, 1, 1).seed(7).radius(0.6, 0.95).build().unwrap().system),
         ("2×2, order 6", RandomStable::new(6, 2, 2).seed(21).radius(0.6, 0.95).build().unwrap().system),
@@ -77,15 +81,11 @@ fn study(truth: &StateSpace, runs: usize, samples: usize) -> (Vec<String>, Vec<f
         names.push(format!("gain of G₁₁ at {f:.1} Hz (dB)"));
         truths.push(*g);
     }
-    let mut estimates = Vec::new();
-    let mut failed = 0;
-    for run in 0..runs {
-        match one_run(truth, samples, 1000 + run as u64, &poles, &probe) {
-            Some(e) => estimates.push(e),
-            None => failed += 1,
-        }
-    }
-    (names, truths, estimates, failed)
+    // Each run is seeded by its index alone, so the runs can go to any thread; gathered in order.
+    let outcomes =
+        lti::parallel::map_indexed(runs, |run| one_run(truth, samples, 1000 + run as u64, &poles, &probe));
+    let failed = outcomes.iter().filter(|e| e.is_none()).count();
+    (names, truths, outcomes.into_iter().flatten().collect(), failed)
 }
 
 fn one_run(
