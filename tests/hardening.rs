@@ -1338,3 +1338,54 @@ fn the_thread_count_changes_no_byte_of_identify_or_bode() {
         }
     }
 }
+
+/// `--threads` changes no byte of the Monte Carlo and perturbation sweeps: `validate`'s fit
+/// interval (100 models drawn from the covariance), `bode --confidence` (the covariance's columns
+/// differenced) and a design sweep, on 1 and 2 threads.
+#[test]
+fn the_thread_count_changes_no_byte_of_the_fit_interval_the_band_or_a_design_sweep() {
+    let s = Scratch::new("threads-sweeps");
+    let setup: [&[&str]; 3] = [
+        &[
+            "random-model",
+            "--states",
+            "6",
+            "--inputs",
+            "1",
+            "--outputs",
+            "2",
+            "--seed",
+            "9",
+            "--out",
+            "m.json",
+        ],
+        &["simulate", "--model", "m.json", "--samples", "3000", "--noise", "0.1", "--out", "d.csv"],
+        &["identify", "d.csv", "--input", "u1", "--output", "y1,y2", "--order", "6", "--out", "id.json"],
+    ];
+    for args in setup {
+        let out = run(s.path(), args);
+        assert!(out.status.success(), "{}", stderr(&out));
+    }
+    let mut first: Option<Vec<String>> = None;
+    for t in ["1", "2"] {
+        // One CSV name, so that bode's report names the same file.
+        let band = "band.csv";
+        let runs: [&[&str]; 3] = [
+            &["--threads", t, "validate", "id.json", "d.csv", "--input", "u1", "--output", "y1,y2", "--json"],
+            &["--threads", t, "bode", "id.json", "--confidence", "--points", "400", "--csv", band],
+            &["--threads", t, "design", "l3-sweep", "--points", "2000", "--json"],
+        ];
+        let mut got = Vec::new();
+        for args in runs {
+            let out = run(s.path(), args);
+            assert!(out.status.success(), "{}", stderr(&out));
+            got.push(String::from_utf8(out.stdout).unwrap());
+        }
+        assert!(got[0].contains("simulation_fit_percent_interval_95"), "{}", got[0]);
+        got.push(std::fs::read_to_string(s.file(band)).unwrap());
+        match &first {
+            None => first = Some(got),
+            Some(one) => assert!(*one == got, "--threads {t} gave other bytes than --threads 1"),
+        }
+    }
+}
