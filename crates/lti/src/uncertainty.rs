@@ -161,8 +161,14 @@ impl ParameterCovariance {
         self.check_fits(sys)?;
         let theta = parameters(sys);
         let theta_norm = theta.iter().map(|t| t * t).sum::<f64>().sqrt();
-        // Column `k`'s step and its values at `θ ± eps F_k`; `None` for a zero column.
-        let column = |k: usize| -> Result<Option<(f64, Vec<f64>, Vec<f64>)>> {
+        /// A column's step and `g` at `θ ± eps F_k`.
+        struct Differences {
+            eps: f64,
+            plus: Vec<f64>,
+            minus: Vec<f64>,
+        }
+        // `None` for a zero column.
+        let column = |k: usize| -> Result<Option<Differences>> {
             let col: Vec<f64> = (0..theta.len()).map(|i| self.factor[(i, k)]).collect();
             let col_norm = col.iter().map(|t| t * t).sum::<f64>().sqrt();
             if col_norm == 0.0 {
@@ -173,11 +179,11 @@ impl ParameterCovariance {
                 |sign: f64| -> Vec<f64> { theta.iter().zip(&col).map(|(t, c)| t + sign * eps * c).collect() };
             let plus = g(&from_parameters(sys, &shifted(1.0))?)?;
             let minus = g(&from_parameters(sys, &shifted(-1.0))?)?;
-            Ok(Some((eps, plus, minus)))
+            Ok(Some(Differences { eps, plus, minus }))
         };
         let mut out: Option<Mat<f64>> = None;
         for (k, differences) in crate::parallel::map_indexed(self.rank(), column).into_iter().enumerate() {
-            let Some((eps, plus, minus)) = differences? else { continue };
+            let Some(Differences { eps, plus, minus }) = differences? else { continue };
             if plus.len() != minus.len() {
                 return Err(Error::Numerical(
                     "a propagated quantity changed its length between evaluations".into(),
