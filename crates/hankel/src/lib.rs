@@ -30,8 +30,9 @@ pub struct Cli {
     /// The subcommand to run.
     #[command(subcommand)]
     pub command: Command,
-    /// Threads for the parallel parts (identification's correlation pass, frequency grids), 1 to
-    /// 256 (default: all the machine's cores); every count gives the same result bits.
+    /// Threads for the parallel parts (identification's correlation pass, frequency grids,
+    /// validate's fit-interval draws, the covariance's propagation in bode --confidence), 1 to 256
+    /// (default: all the machine's cores); every count gives the same result bits.
     #[arg(long, global = true, value_name = "N")]
     pub threads: Option<usize>,
 }
