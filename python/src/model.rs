@@ -56,7 +56,7 @@ impl PyModel {
         map: M,
     ) -> PyResult<Option<lti::ParameterCovariance>>
     where
-        M: FnMut(&StateSpace) -> lti::Result<StateSpace> + Send,
+        M: Fn(&StateSpace) -> lti::Result<StateSpace> + Send + Sync,
     {
         let Some(cov) = &self.model.covariance else { return Ok(None) };
         let name = method.trim().to_ascii_lowercase();
