@@ -763,12 +763,9 @@ mod tests {
                 .unwrap()
                 .t;
         let (b, c) = (random_matrix(&mut rng, n, 2), random_matrix(&mut rng, 3, n));
-        let mut results = Vec::new();
-        for threads in [1, 2] {
-            crate::parallel::set_threads(threads);
-            results.push(schur_gramian_factors(&t, &b, &c, true).unwrap());
-        }
-        crate::parallel::set_threads(0);
-        assert_eq!(results[0], results[1]);
+        let at = |threads| {
+            crate::parallel::with_threads(threads, || schur_gramian_factors(&t, &b, &c, true).unwrap())
+        };
+        assert_eq!(at(1), at(2));
     }
 }

@@ -164,12 +164,10 @@ mod tests {
     #[test]
     fn the_scan_stops_at_twice_the_settled_order_whatever_the_thread_count() {
         for threads in [1, 2, 3] {
-            lti::parallel::set_threads(threads);
-            let scored = scan_until_settled(180, plateau, |f| *f);
+            let scored = lti::parallel::with_threads(threads, || scan_until_settled(180, plateau, |f| *f));
             assert_eq!(scored.len(), 40, "{threads} threads");
             assert_eq!(smallest_within_tolerance(&scored), Some(20));
         }
-        lti::parallel::set_threads(0);
         // A small order is scanned at least PLATEAU_ORDERS beyond; the cap bounds every scan.
         let low = |n: usize| Some(if n >= 3 { 80.0 } else { 10.0 });
         assert_eq!(scan_until_settled(100, low, |f| *f).len(), 3 + PLATEAU_ORDERS);
