@@ -426,12 +426,12 @@ impl PyModel {
             (Some(_), Some(_)) => {
                 return Err(hankel_error("dt: the model is discrete-time and steps once a sample; dt applies to a continuous-time model"));
             }
-            (Some(_), None) => py.detach(|| sys.simulate(&u.mat, x0.as_deref())),
+            (Some(_), None) => py.detach(|| sys.simulate(u.mat.as_ref(), x0.as_deref())),
             (None, Some(dt)) => {
                 if !(dt.is_finite() && dt > 0.0) {
                     return Err(hankel_error(format!("dt: expected a positive number of seconds, got {dt}")));
                 }
-                py.detach(|| sys.simulate_zoh(&u.mat, dt, x0.as_deref()))
+                py.detach(|| sys.simulate_zoh(u.mat.as_ref(), dt, x0.as_deref()))
             }
             (None, None) => {
                 return Err(hankel_error(

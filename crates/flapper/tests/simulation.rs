@@ -60,7 +60,7 @@ fn linear_preset_matches_the_exact_zoh_simulation_of_linear_model() {
             let y = log.column("y_clean").unwrap();
             let sys = linear_model(&preset).unwrap();
             let um = Mat::from_fn(u.len(), 1, |i, _| u[i]);
-            let yl = sys.simulate_zoh(&um, 1.0 / cfg.fs_hz, None).unwrap();
+            let yl = sys.simulate_zoh(um.as_ref(), 1.0 / cfg.fs_hz, None).unwrap();
             let diff = (0..u.len()).map(|i| (y[i] - yl[(i, 0)]).abs()).fold(0.0, f64::max);
             let scale = rms(y);
             eprintln!(

@@ -42,7 +42,7 @@ fn recorded_poles(model: &Path) -> Vec<c64> {
 
 fn eigenvalues(model: &Path) -> Vec<c64> {
     let m = lti::Model::from_json_str(&std::fs::read_to_string(model).unwrap()).unwrap();
-    lti::poles::eigenvalues(m.system.a()).unwrap()
+    lti::poles::eigenvalues(m.system.a().as_ref()).unwrap()
 }
 
 /// The largest distance from a pole of either set to the nearest pole of the other.

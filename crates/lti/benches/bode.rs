@@ -102,5 +102,5 @@ fn d2c_zoh_order_48() -> StateSpace {
 #[divan::bench]
 fn simulate_order_48_100k_samples() -> f64 {
     let u = Mat::from_fn(100_000, 1, |k, _| ((k * 7919) % 101) as f64 / 50.0 - 1.0);
-    divan::black_box(&*DISCRETE).simulate(&u, None).unwrap()[(99_999, 0)]
+    divan::black_box(&*DISCRETE).simulate(u.as_ref(), None).unwrap()[(99_999, 0)]
 }

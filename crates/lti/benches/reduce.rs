@@ -29,7 +29,7 @@ fn random_discrete(n: usize, radius: f64) -> StateSpace {
 #[divan::bench]
 fn real_schur_48(bencher: divan::Bencher) {
     let sys = random_discrete(48, 0.99);
-    bencher.bench(|| schur::real_schur(divan::black_box(sys.a())).unwrap());
+    bencher.bench(|| schur::real_schur(divan::black_box(sys.a().as_ref())).unwrap());
 }
 
 #[divan::bench(args = [TruncationMethod::SquareRoot, TruncationMethod::BalancingFreeSquareRoot])]
@@ -49,7 +49,10 @@ fn dare_48(bencher: divan::Bencher) {
     let sys = random_discrete(48, 0.99);
     let q = sys.c().transpose() * sys.c() + Mat::<f64>::identity(48, 48) * lti::faer::Scale(0.01);
     let r = Mat::<f64>::identity(1, 1);
-    bencher.bench(|| solve_dare(divan::black_box(sys.a()), sys.b(), &q, &r, None).unwrap());
+    bencher.bench(|| {
+        solve_dare(divan::black_box(sys.a().as_ref()), sys.b().as_ref(), q.as_ref(), r.as_ref(), None)
+            .unwrap()
+    });
 }
 
 #[divan::bench]
@@ -58,7 +61,10 @@ fn kalman_gain_48(bencher: divan::Bencher) {
     let q = sys.b() * sys.b().transpose() + Mat::<f64>::identity(48, 48) * lti::faer::Scale(0.01);
     let r = Mat::<f64>::identity(1, 1);
     let s = Mat::<f64>::zeros(48, 1);
-    bencher.bench(|| kalman_gain(divan::black_box(sys.a()), sys.c(), &q, &r, &s).unwrap());
+    bencher.bench(|| {
+        kalman_gain(divan::black_box(sys.a().as_ref()), sys.c().as_ref(), q.as_ref(), r.as_ref(), s.as_ref())
+            .unwrap()
+    });
 }
 
 #[divan::bench]

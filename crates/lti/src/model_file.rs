@@ -28,7 +28,7 @@ use crate::model_numbers::{check_magnitude, excerpt, number_array};
 use crate::offsets::Offsets;
 use crate::statespace::{StateSpace, mat_to_rows};
 use crate::uncertainty::{PARAMETRISATION, ParameterCovariance, parameter_count};
-use faer::Mat;
+use faer::{Mat, MatRef};
 use serde_json::{Map, Value, json};
 
 /// The format tag written into every model file.
@@ -112,15 +112,15 @@ impl Model {
     /// `None`): the operating point's input trend is removed first and the output trend added
     /// to the result ([`crate::offsets`]), so the output is in the units of the logged outputs.
     /// Without offsets this is [`StateSpace::simulate`].
-    pub fn simulate_logged(&self, u: &Mat<f64>, x0: Option<&[f64]>) -> Result<Mat<f64>> {
+    pub fn simulate_logged(&self, u: MatRef<'_, f64>, x0: Option<&[f64]>) -> Result<Mat<f64>> {
         let Some(off) = &self.offsets else {
             return self.system.simulate(u, x0);
         };
         let dt = self.system.dt().unwrap_or(1.0);
-        let mut deviation = u.clone();
+        let mut deviation = u.to_owned();
         let mut none = Mat::zeros(0, 0);
         off.remove(&mut deviation, &mut none, dt);
-        let mut y = self.system.simulate(&deviation, x0)?;
+        let mut y = self.system.simulate(deviation.as_ref(), x0)?;
         off.add_to_outputs(&mut y, dt);
         Ok(y)
     }
@@ -309,17 +309,17 @@ impl Model {
         if let Some(label) = &self.label {
             obj.insert("label".into(), json!(label));
         }
-        obj.insert("a".into(), json!(mat_to_rows(s.a())));
-        obj.insert("b".into(), json!(mat_to_rows(s.b())));
-        obj.insert("c".into(), json!(mat_to_rows(s.c())));
-        obj.insert("d".into(), json!(mat_to_rows(s.d())));
+        obj.insert("a".into(), json!(mat_to_rows(s.a().as_ref())));
+        obj.insert("b".into(), json!(mat_to_rows(s.b().as_ref())));
+        obj.insert("c".into(), json!(mat_to_rows(s.c().as_ref())));
+        obj.insert("d".into(), json!(mat_to_rows(s.d().as_ref())));
         if let Some(k) = &self.kalman_gain {
-            obj.insert("k".into(), json!(mat_to_rows(k)));
+            obj.insert("k".into(), json!(mat_to_rows(k.as_ref())));
         }
         if let Some(nc) = &self.noise_covariance {
             obj.insert(
                 "noise_covariance".into(),
-                json!({"q": mat_to_rows(&nc.q), "r": mat_to_rows(&nc.r), "s": mat_to_rows(&nc.s)}),
+                json!({"q": mat_to_rows(nc.q.as_ref()), "r": mat_to_rows(nc.r.as_ref()), "s": mat_to_rows(nc.s.as_ref())}),
             );
         }
         if let Some(x0) = &self.x0 {
@@ -336,7 +336,7 @@ impl Model {
                     "method": cov.method,
                     "samples": cov.samples,
                     "residual_variance": cov.residual_variance,
-                    "factor": mat_to_rows(&cov.factor),
+                    "factor": mat_to_rows(cov.factor.as_ref()),
                 }),
             );
         }
@@ -645,9 +645,9 @@ mod tests {
         let mut m = Model::new(sys);
         m.offsets = Some(Offsets::constant(vec![1.0], vec![10.0]));
         let u = Mat::from_fn(2, 1, |k, _| [1.0, 2.0][k]);
-        let y = m.simulate_logged(&u, None).unwrap();
+        let y = m.simulate_logged(u.as_ref(), None).unwrap();
         assert_eq!((y[(0, 0)], y[(1, 0)]), (10.0, 12.0));
         m.offsets = None;
-        assert_eq!(m.simulate_logged(&u, None).unwrap()[(1, 0)], 4.0);
+        assert_eq!(m.simulate_logged(u.as_ref(), None).unwrap()[(1, 0)], 4.0);
     }
 }

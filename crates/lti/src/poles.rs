@@ -12,7 +12,7 @@
 use crate::error::{Error, Result};
 use crate::statespace::StateSpace;
 use faer::linalg::solvers::Solve;
-use faer::{Mat, c64};
+use faer::{Mat, MatRef, c64};
 use std::f64::consts::PI;
 
 /// One pole of a model with its continuous-time equivalent characteristics.
@@ -46,7 +46,7 @@ impl Pole {
 }
 
 /// The eigenvalues of `A`, unsorted.
-pub fn eigenvalues(a: &Mat<f64>) -> Result<Vec<c64>> {
+pub fn eigenvalues(a: MatRef<'_, f64>) -> Result<Vec<c64>> {
     if a.nrows() == 0 {
         return Ok(Vec::new());
     }
@@ -60,7 +60,7 @@ impl StateSpace {
         if let Some(eig) = self.eigenvalue_cache().get() {
             return Ok(eig.clone());
         }
-        let eig = eigenvalues(self.a())?;
+        let eig = eigenvalues(self.a().as_ref())?;
         Ok(self.eigenvalue_cache().get_or_init(|| eig).clone())
     }
 

@@ -52,7 +52,7 @@
 use crate::error::{Error, Result};
 use crate::poles::Pole;
 use crate::statespace::StateSpace;
-use faer::{Mat, c64};
+use faer::{Mat, MatRef, c64};
 
 /// The name of the parametrisation [`ParameterCovariance`] refers to, as stored in model files.
 pub const PARAMETRISATION: &str = "full";
@@ -204,7 +204,7 @@ impl ParameterCovariance {
         let factor = self.propagate(sys, |s| Ok(parameters(&map(s)?)))?;
         Ok(ParameterCovariance {
             // a smaller model has fewer parameters than the factor has columns
-            factor: compress(&factor)?,
+            factor: compress(factor.as_ref())?,
             method: method.to_string(),
             samples: self.samples,
             residual_variance: self.residual_variance.clone(),
@@ -227,7 +227,7 @@ impl ParameterCovariance {
 
 /// `F` with as few columns as its rank: `U Σ` of its thin SVD, singular values below `10⁻¹²` of
 /// the largest dropped. `F Fᵀ` is unchanged to rounding, and the columns never outnumber the rows.
-pub fn compress(f: &Mat<f64>) -> Result<Mat<f64>> {
+pub fn compress(f: MatRef<'_, f64>) -> Result<Mat<f64>> {
     if f.ncols() == 0 || f.nrows() == 0 {
         return Ok(Mat::zeros(f.nrows(), 0));
     }
@@ -241,7 +241,7 @@ pub fn compress(f: &Mat<f64>) -> Result<Mat<f64>> {
 }
 
 /// Row norms of `G`: the standard deviations of the propagated quantities.
-pub fn row_std(g: &Mat<f64>) -> Vec<f64> {
+pub fn row_std(g: MatRef<'_, f64>) -> Vec<f64> {
     (0..g.nrows()).map(|i| (0..g.ncols()).map(|k| g[(i, k)].powi(2)).sum::<f64>().sqrt()).collect()
 }
 
@@ -277,7 +277,7 @@ pub fn pole_uncertainty(sys: &StateSpace, cov: &ParameterCovariance) -> Result<V
         }
         Ok(out)
     })?;
-    let std = row_std(&g);
+    let std = row_std(g.as_ref());
     Ok(nominal
         .iter()
         .enumerate()
@@ -391,7 +391,7 @@ fn response_uncertainty(
     let (m, p) = (sys.n_inputs(), sys.n_outputs());
     let response = |s: &StateSpace| -> Result<crate::freq::FrequencyResponse> {
         let fr = s.freq_response(freqs_hz)?;
-        if normalize_dc { fr.normalized_by(&s.dc_gain()?) } else { Ok(fr) }
+        if normalize_dc { fr.normalized_by(s.dc_gain()?.as_ref()) } else { Ok(fr) }
     };
     let nominal = response(sys)?;
     let channels = m * p;
@@ -411,7 +411,7 @@ fn response_uncertainty(
         }
         Ok(out)
     })?;
-    let std = row_std(&g);
+    let std = row_std(g.as_ref());
     let mut mag_db_std = Vec::with_capacity(freqs_hz.len());
     let mut phase_deg_std = Vec::with_capacity(freqs_hz.len());
     for k in 0..freqs_hz.len() {
@@ -443,7 +443,7 @@ pub fn peak_frequency_std(
         lost |= nearest.is_none();
         Ok(vec![nearest.unwrap_or(peak_hz)])
     })?;
-    Ok((!lost).then(|| row_std(&g)[0]))
+    Ok((!lost).then(|| row_std(g.as_ref())[0]))
 }
 
 /// `sys` with each state's sign chosen to agree with `reference` (same sizes): state `i` is

@@ -96,7 +96,7 @@ fn one_run(
     probe: &[f64],
 ) -> Option<Estimate> {
     let u = input_signal(InputSignal::White, samples, truth.n_inputs(), seed);
-    let mut y = truth.simulate(&u, None).ok()?;
+    let mut y = truth.simulate(u.as_ref(), None).ok()?;
     add_output_noise(&mut y, 0.1, seed ^ 0x5eed).ok()?;
     let exp = [Experiment::new(u, y, format!("run {seed}"))];
     let id = Identification::builder()

@@ -25,7 +25,7 @@ fn main() {
 
     let record = |seed: u64| {
         let u = input_signal(InputSignal::White, 4000, 1, seed);
-        let mut y = plant.simulate(&u, None).expect("simulation");
+        let mut y = plant.simulate(u.as_ref(), None).expect("simulation");
         add_output_noise(&mut y, 0.05, seed + 100).expect("noise");
         Experiment::new(u, y, format!("record {seed}"))
     };

@@ -701,7 +701,7 @@ impl HermiteStep {
                 0.0
             }
         });
-        match lti::matfun::expm(&f) {
+        match lti::matfun::expm(f.as_ref()) {
             Ok(e) => {
                 let factorial = [1.0, 1.0, 2.0, 6.0];
                 (

@@ -326,8 +326,9 @@ fn model_response(
     }
     let dc = if args.normalize_dc {
         let dc = sys.dc_gain().map_err(|e| CliError::input(format!("{file}: --normalize-dc: {e}")))?;
-        resp =
-            resp.normalized_by(&dc).map_err(|e| CliError::input(format!("{file}: --normalize-dc: {e}")))?;
+        resp = resp
+            .normalized_by(dc.as_ref())
+            .map_err(|e| CliError::input(format!("{file}: --normalize-dc: {e}")))?;
         Some(dc)
     } else {
         None

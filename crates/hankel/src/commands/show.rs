@@ -55,7 +55,7 @@ pub fn run(args: &Args) -> CliResult<()> {
             "stable": stable,
             "spectral_abscissa": finite_or_null(abscissa),
             "poles": poles_json,
-            "dc_gain": dc.as_ref().ok().map(mat_to_rows),
+            "dc_gain": dc.as_ref().ok().map(|g| mat_to_rows(g.as_ref())),
             "has_kalman_gain": model.kalman_gain.is_some(),
             "covariance": model.covariance.as_ref().map(|c| json!({
                 "method": c.method, "samples": c.samples, "rank": c.rank(),
@@ -100,7 +100,7 @@ pub fn run(args: &Args) -> CliResult<()> {
     match &dc {
         Ok(g) => {
             out.push_str("  DC gain:\n");
-            for (i, row) in mat_to_rows(g).iter().enumerate() {
+            for (i, row) in mat_to_rows(g.as_ref()).iter().enumerate() {
                 let cells: Vec<String> = row.iter().map(|v| format!("{:>14}", fmt_e(*v, 6))).collect();
                 out.push_str(&format!("    {:<8} {}\n", model.outputs[i], cells.join(" ")));
             }

@@ -142,8 +142,8 @@ pub fn run(args: &Args, model_path: &Path, argv: &[String]) -> CliResult<()> {
         InputArg::Prbs => InputSignal::Binary,
     };
     let mut u = input_signal(kind, samples, m, seed);
-    let mut y = sys.simulate(&u, None).map_err(|e| lti_err(&file, e))?;
-    let clean_std = column_std(&y);
+    let mut y = sys.simulate(u.as_ref(), None).map_err(|e| lti_err(&file, e))?;
+    let clean_std = column_std(y.as_ref());
     let noise_std = add_output_noise(&mut y, noise, seed ^ NOISE_SEED_MIX)
         .map_err(|e| CliError::input(format!("--noise: {e}")))?;
     // A model identified from detrended data relates deviations: the record is written about the

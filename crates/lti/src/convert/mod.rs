@@ -122,7 +122,7 @@ impl StateSpace {
                         aug[(i, n + j)] = self.b()[(i, j)] * dt;
                     }
                 }
-                let e = expm(&aug)?;
+                let e = expm(aug.as_ref())?;
                 let ad = Mat::from_fn(n, n, |i, j| e[(i, j)]);
                 let bd = Mat::from_fn(n, m, |i, j| e[(i, n + j)]);
                 StateSpace::discrete(ad, bd, self.c().clone(), self.d().clone(), dt)
@@ -159,7 +159,7 @@ impl StateSpace {
         match method {
             Discretization::Zoh => {
                 let scale = self.a().norm_max().max(1.0);
-                for z in eigenvalues(self.a())? {
+                for z in eigenvalues(self.a().as_ref())? {
                     if z.norm() <= 1e-13 * scale || (z.re < 0.0 && z.im.abs() <= 1e-13 * z.norm()) {
                         return Err(Error::Numerical(format!(
                             "the discrete pole z = {:.6e}{:+.6e}j (at zero or on the negative real axis) \
@@ -180,7 +180,7 @@ impl StateSpace {
                     }
                     aug[(n + j, n + j)] = 1.0;
                 }
-                let l = logm(&aug).map_err(|e| {
+                let l = logm(aug.as_ref()).map_err(|e| {
                     Error::Numerical(format!(
                         "ZOH d2c failed ({e}); the model has no real ZOH equivalent; use --method tustin"
                     ))

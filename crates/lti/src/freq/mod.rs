@@ -45,7 +45,7 @@
 
 use crate::error::{Error, Result};
 use crate::statespace::{HessenbergModel, StateSpace};
-use faer::{Mat, c64};
+use faer::{Mat, MatRef, c64};
 use std::f64::consts::PI;
 
 /// The frequency response of a `p × m` model on a grid of frequencies.
@@ -117,7 +117,7 @@ impl FrequencyResponse {
     }
 
     /// Each channel divided by the matching entry of `gain` (`p × m`), e.g. the DC gain.
-    pub fn normalized_by(&self, gain: &Mat<f64>) -> Result<FrequencyResponse> {
+    pub fn normalized_by(&self, gain: MatRef<'_, f64>) -> Result<FrequencyResponse> {
         let (p, m) = (self.n_outputs, self.n_inputs);
         if gain.nrows() != p || gain.ncols() != m {
             return Err(Error::Dimension(format!(
@@ -151,7 +151,7 @@ impl FrequencyResponse {
     /// Each channel divided by its DC gain ([`StateSpace::dc_gain`]), so its magnitude is 0 dB and
     /// phase 0° at DC. Fails when the model has an integrator or a channel has zero DC gain.
     pub fn normalized_to_dc(&self, sys: &StateSpace) -> Result<FrequencyResponse> {
-        self.normalized_by(&sys.dc_gain()?)
+        self.normalized_by(sys.dc_gain()?.as_ref())
     }
 }
 
@@ -221,7 +221,7 @@ impl HessenbergModel {
         if n >= crate::schur::BLOCKED_HESSENBERG_MIN {
             // blocked (matrix-product) reflections, carrying [B Cᵀ] along: Q₀ᵀ B and (C Q₀)ᵀ
             let x = Mat::from_fn(n, m + p, |i, j| if j < m { sys.b()[(i, j)] } else { sys.c()[(j - m, i)] });
-            let (h, qx) = crate::schur::hessenberg_blocked(sys.a(), Some(&x));
+            let (h, qx) = crate::schur::hessenberg_blocked(sys.a().as_ref(), Some(&x));
             return HessenbergModel {
                 n,
                 m,

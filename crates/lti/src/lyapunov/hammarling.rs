@@ -72,7 +72,7 @@ use faer::Mat;
 pub(crate) fn factor_quasi_triangular(t: &Mat<f64>, f: &Mat<f64>, discrete: bool) -> Result<Mat<f64>> {
     let n = t.nrows();
     let what = if discrete { "Stein" } else { "Lyapunov" };
-    let bl = blocks(t);
+    let bl = blocks(t.as_ref());
     for &(start, size) in &bl {
         for z in block_eigenvalues(t, start, size) {
             let stable = if discrete { z.norm() < 1.0 } else { z.re < 0.0 };
@@ -445,9 +445,9 @@ mod tests {
     #[test]
     fn scalar_closed_forms() {
         // a x + x a + b² = 0 ⇒ s = |b|/√(−2a);   a² x − x + b² = 0 ⇒ s = |b|/√(1 − a²)
-        let s = solve_continuous_lyapunov_factor(&mat(&[&[-0.5]]), &mat(&[&[-3.0]])).unwrap();
+        let s = solve_continuous_lyapunov_factor(mat(&[&[-0.5]]).as_ref(), mat(&[&[-3.0]]).as_ref()).unwrap();
         assert!((s[(0, 0)] - 3.0).abs() < 1e-15);
-        let s = solve_stein_factor(&mat(&[&[0.6]]), &mat(&[&[0.8, 0.0]])).unwrap();
+        let s = solve_stein_factor(mat(&[&[0.6]]).as_ref(), mat(&[&[0.8, 0.0]]).as_ref()).unwrap();
         assert!((s[(0, 0)] - 1.0).abs() < 1e-15);
     }
 
@@ -469,14 +469,17 @@ mod tests {
                 let b = random_matrix(&mut rng, n, m);
                 let bbt = &b * b.transpose();
                 let (s, x) = if discrete {
-                    (solve_stein_factor(&a, &b).unwrap(), solve_stein(&a, &bbt).unwrap())
+                    (
+                        solve_stein_factor(a.as_ref(), b.as_ref()).unwrap(),
+                        solve_stein(a.as_ref(), bbt.as_ref()).unwrap(),
+                    )
                 } else {
                     (
-                        solve_continuous_lyapunov_factor(&a, &b).unwrap(),
-                        solve_continuous_lyapunov(&a, &bbt).unwrap(),
+                        solve_continuous_lyapunov_factor(a.as_ref(), b.as_ref()).unwrap(),
+                        solve_continuous_lyapunov(a.as_ref(), bbt.as_ref()).unwrap(),
                     )
                 };
-                let schur = crate::schur::real_schur(&a).unwrap();
+                let schur = crate::schur::real_schur(a.as_ref()).unwrap();
                 assert!(
                     n < 6 || schur.blocks().iter().any(|b| b.1 == 2),
                     "the test wants complex pairs (n = {n})"
@@ -523,9 +526,9 @@ mod tests {
             let b = random_matrix(&mut rng, 12, 1);
             let solve = |b: &Mat<f64>| {
                 if discrete {
-                    solve_stein_factor(&a, b).unwrap()
+                    solve_stein_factor(a.as_ref(), b.as_ref()).unwrap()
                 } else {
-                    solve_continuous_lyapunov_factor(&a, b).unwrap()
+                    solve_continuous_lyapunov_factor(a.as_ref(), b.as_ref()).unwrap()
                 }
             };
             let s = solve(&b);
@@ -551,7 +554,7 @@ mod tests {
         let sys = crate::random::RandomStable::new(600, 1, 1).seed(1).build().unwrap().system;
         let (a, at) = (sys.a(), sys.a().transpose().to_owned());
         for (a, b) in [(a, sys.b().clone()), (&at, sys.c().transpose().to_owned())] {
-            let s = solve_stein_factor(a, &b).unwrap();
+            let s = solve_stein_factor(a.as_ref(), b.as_ref()).unwrap();
             assert_upper_triangular(&s);
             let x = &s * s.transpose();
             let res = (a * &x * a.transpose() - &x + &b * b.transpose()).norm_max();
@@ -564,9 +567,9 @@ mod tests {
     fn a_rank_deficient_right_hand_side() {
         // B = 0 gives S = 0; a B that reaches only the first of two decoupled modes gives a singular P
         let a = mat(&[&[-1.0, 0.0], &[0.0, -2.0]]);
-        let s = solve_continuous_lyapunov_factor(&a, &Mat::zeros(2, 1)).unwrap();
+        let s = solve_continuous_lyapunov_factor(a.as_ref(), Mat::zeros(2, 1).as_ref()).unwrap();
         assert_eq!(s, Mat::<f64>::zeros(2, 2));
-        let s = solve_continuous_lyapunov_factor(&a, &mat(&[&[1.0], &[0.0]])).unwrap();
+        let s = solve_continuous_lyapunov_factor(a.as_ref(), mat(&[&[1.0], &[0.0]]).as_ref()).unwrap();
         let x = &s * s.transpose();
         assert!((x[(0, 0)] - 0.5).abs() < 1e-15 && x[(1, 1)].abs() < 1e-15 && x[(0, 1)].abs() < 1e-15);
     }
@@ -575,20 +578,25 @@ mod tests {
     fn unstable_and_misshapen_inputs_are_errors() {
         let b = mat(&[&[1.0], &[1.0]]);
         // a complex pair 0.1 ± 2j in continuous time, a real pole 1.2 in discrete time
-        let err = solve_continuous_lyapunov_factor(&mat(&[&[0.1, 2.0], &[-2.0, 0.1]]), &b).unwrap_err();
+        let err = solve_continuous_lyapunov_factor(mat(&[&[0.1, 2.0], &[-2.0, 0.1]]).as_ref(), b.as_ref())
+            .unwrap_err();
         assert!(matches!(err, Error::Unstable(_)) && err.to_string().contains("real part"), "{err}");
-        let err = solve_stein_factor(&mat(&[&[1.2, 0.0], &[0.3, 0.5]]), &b).unwrap_err();
+        let err = solve_stein_factor(mat(&[&[1.2, 0.0], &[0.3, 0.5]]).as_ref(), b.as_ref()).unwrap_err();
         assert!(matches!(err, Error::Unstable(_)) && err.to_string().contains("modulus 1.2"), "{err}");
         // on the boundary: a pole at z = −1
-        let err = solve_stein_factor(&mat(&[&[-1.0]]), &mat(&[&[1.0]])).unwrap_err();
+        let err = solve_stein_factor(mat(&[&[-1.0]]).as_ref(), mat(&[&[1.0]]).as_ref()).unwrap_err();
         assert!(matches!(err, Error::Unstable(_)), "{err}");
-        assert_eq!(solve_stein_factor(&Mat::zeros(0, 0), &Mat::zeros(0, 1)).unwrap().nrows(), 0);
-        let err = solve_stein_factor(&Mat::identity(3, 3), &b).unwrap_err();
+        assert_eq!(
+            solve_stein_factor(Mat::zeros(0, 0).as_ref(), Mat::zeros(0, 1).as_ref()).unwrap().nrows(),
+            0
+        );
+        let err = solve_stein_factor(Mat::identity(3, 3).as_ref(), b.as_ref()).unwrap_err();
         assert!(matches!(err, Error::Dimension(_)), "{err}");
         let mut bad = b.clone();
         bad[(1, 0)] = f64::NAN;
         assert_eq!(
-            solve_continuous_lyapunov_factor(&mat(&[&[-1.0, 0.0], &[0.0, -2.0]]), &bad).unwrap_err(),
+            solve_continuous_lyapunov_factor(mat(&[&[-1.0, 0.0], &[0.0, -2.0]]).as_ref(), bad.as_ref())
+                .unwrap_err(),
             Error::NotFinite("B", 1, 0)
         );
     }

@@ -74,14 +74,14 @@ mod hammarling;
 use crate::error::{Error, Result};
 use crate::schur::{block_eigenvalues, blocks, real_schur, solve_complete_pivoting};
 use crate::statespace::StateSpace;
-use faer::Mat;
+use faer::{Mat, MatRef};
 
 /// Solves the continuous Lyapunov equation `A X + X Aᵀ + Q = 0` (Bartels–Stewart).
 ///
 /// `X` is returned exactly symmetric when `Q` is symmetric. Errors: sizes that do not fit
 /// ([`Error::Dimension`]); `A` with two eigenvalues summing to (nearly) zero, for which the solution
 /// is not unique ([`Error::Numerical`]).
-pub fn solve_continuous_lyapunov(a: &Mat<f64>, q: &Mat<f64>) -> Result<Mat<f64>> {
+pub fn solve_continuous_lyapunov(a: MatRef<'_, f64>, q: MatRef<'_, f64>) -> Result<Mat<f64>> {
     check_square_pair(a, q, "Lyapunov")?;
     let schur = real_schur(a)?;
     let u = &schur.q;
@@ -94,7 +94,7 @@ pub fn solve_continuous_lyapunov(a: &Mat<f64>, q: &Mat<f64>) -> Result<Mat<f64>>
 ///
 /// Errors: sizes that do not fit ([`Error::Dimension`]); `A` with two eigenvalues whose product is
 /// (nearly) one, for which the solution is not unique ([`Error::Numerical`]).
-pub fn solve_stein(a: &Mat<f64>, q: &Mat<f64>) -> Result<Mat<f64>> {
+pub fn solve_stein(a: MatRef<'_, f64>, q: MatRef<'_, f64>) -> Result<Mat<f64>> {
     check_square_pair(a, q, "Stein")?;
     let schur = real_schur(a)?;
     let u = &schur.q;
@@ -109,8 +109,8 @@ pub fn controllability_gramian(sys: &StateSpace) -> Result<Mat<f64>> {
     require_stable(sys, "controllability Gramian")?;
     let bbt = sys.b() * sys.b().transpose();
     match sys.dt() {
-        None => solve_continuous_lyapunov(sys.a(), &bbt),
-        Some(_) => solve_stein(sys.a(), &bbt),
+        None => solve_continuous_lyapunov(sys.a().as_ref(), bbt.as_ref()),
+        Some(_) => solve_stein(sys.a().as_ref(), bbt.as_ref()),
     }
 }
 
@@ -121,8 +121,8 @@ pub fn observability_gramian(sys: &StateSpace) -> Result<Mat<f64>> {
     let ctc = sys.c().transpose() * sys.c();
     let at = sys.a().transpose().to_owned();
     match sys.dt() {
-        None => solve_continuous_lyapunov(&at, &ctc),
-        Some(_) => solve_stein(&at, &ctc),
+        None => solve_continuous_lyapunov(at.as_ref(), ctc.as_ref()),
+        Some(_) => solve_stein(at.as_ref(), ctc.as_ref()),
     }
 }
 
@@ -131,29 +131,30 @@ pub fn observability_gramian(sys: &StateSpace) -> Result<Mat<f64>> {
 ///
 /// Errors: sizes that do not fit ([`Error::Dimension`]), a non-finite entry ([`Error::NotFinite`]), an
 /// unstable `A` ([`Error::Unstable`]).
-pub fn solve_continuous_lyapunov_factor(a: &Mat<f64>, b: &Mat<f64>) -> Result<Mat<f64>> {
+pub fn solve_continuous_lyapunov_factor(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Result<Mat<f64>> {
     solve_factor(a, b, false)
 }
 
 /// Hammarling's method for the Stein equation `A X Aᵀ − X + B Bᵀ = 0` with a stable `A` (`|λ| < 1`): the
 /// upper-triangular `S` with `X = S Sᵀ`. Errors as [`solve_continuous_lyapunov_factor`].
-pub fn solve_stein_factor(a: &Mat<f64>, b: &Mat<f64>) -> Result<Mat<f64>> {
+pub fn solve_stein_factor(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Result<Mat<f64>> {
     solve_factor(a, b, true)
 }
 
 /// The upper-triangular Cholesky factor `S` of the controllability Gramian, `P = S Sᵀ`, by
 /// Hammarling's method. Errors with [`Error::Unstable`] for an unstable model.
 pub fn controllability_gramian_factor(sys: &StateSpace) -> Result<Mat<f64>> {
-    solve_factor(sys.a(), sys.b(), sys.dt().is_some())
+    solve_factor(sys.a().as_ref(), sys.b().as_ref(), sys.dt().is_some())
 }
 
 /// The upper-triangular Cholesky factor `R` of the observability Gramian, `Q = R Rᵀ`, by
 /// Hammarling's method on `Aᵀ` and `Cᵀ`. Errors with [`Error::Unstable`] for an unstable model.
 pub fn observability_gramian_factor(sys: &StateSpace) -> Result<Mat<f64>> {
-    solve_factor(&sys.a().transpose().to_owned(), &sys.c().transpose().to_owned(), sys.dt().is_some())
+    let (at, ct) = (sys.a().transpose().to_owned(), sys.c().transpose().to_owned());
+    solve_factor(at.as_ref(), ct.as_ref(), sys.dt().is_some())
 }
 
-fn solve_factor(a: &Mat<f64>, b: &Mat<f64>, discrete: bool) -> Result<Mat<f64>> {
+fn solve_factor(a: MatRef<'_, f64>, b: MatRef<'_, f64>, discrete: bool) -> Result<Mat<f64>> {
     let n = a.nrows();
     let name = if discrete { "Stein" } else { "Lyapunov" };
     if a.ncols() != n || b.nrows() != n {
@@ -224,7 +225,7 @@ pub(crate) fn require_stable(sys: &StateSpace, what: &str) -> Result<()> {
     Err(Error::Unstable(format!("the {what} exists only for a stable model; {detail}")))
 }
 
-fn check_square_pair(a: &Mat<f64>, q: &Mat<f64>, name: &str) -> Result<()> {
+fn check_square_pair(a: MatRef<'_, f64>, q: MatRef<'_, f64>, name: &str) -> Result<()> {
     let n = a.nrows();
     if a.ncols() != n || q.nrows() != n || q.ncols() != n {
         return Err(Error::Dimension(format!(
@@ -246,7 +247,7 @@ fn check_square_pair(a: &Mat<f64>, q: &Mat<f64>, name: &str) -> Result<()> {
 }
 
 /// Symmetrises `x` when `q` is symmetric (the rounding errors of the back-transformation are not).
-fn finish(x: Mat<f64>, q: &Mat<f64>) -> Mat<f64> {
+fn finish(x: Mat<f64>, q: MatRef<'_, f64>) -> Mat<f64> {
     let n = q.nrows();
     let symmetric = (0..n).all(|j| (0..j).all(|i| q[(i, j)] == q[(j, i)]));
     if symmetric { Mat::from_fn(n, n, |i, j| 0.5 * (x[(i, j)] + x[(j, i)])) } else { x }
@@ -273,7 +274,7 @@ fn singular(what: &str) -> Error {
     ))
 }
 
-fn block(m: &Mat<f64>, (r0, nr): (usize, usize), (c0, nc): (usize, usize)) -> Mat<f64> {
+fn block(m: MatRef<'_, f64>, (r0, nr): (usize, usize), (c0, nc): (usize, usize)) -> Mat<f64> {
     Mat::from_fn(nr, nc, |i, j| m[(r0 + i, c0 + j)])
 }
 
@@ -317,7 +318,7 @@ enum Equation {
 /// reached `W_IJ` already holds `C_IJ − Σ_{K>I} T_IK Z_KJ`.
 fn solve_quasi_triangular(t: &Mat<f64>, c: &Mat<f64>, eq: Equation) -> Result<Mat<f64>> {
     let n = t.nrows();
-    let bl = blocks(t);
+    let bl = blocks(t.as_ref());
     let tv: Vec<f64> = (0..n * n).map(|p| t[(p % n, p / n)]).collect();
     let mut y = vec![0.0; n * n];
     let mut v = vec![0.0; 2 * n];
@@ -535,7 +536,11 @@ fn block_pair_singular(li: &[faer::c64], lj: &[faer::c64], eq: Equation) -> bool
 
 /// Solves `S X + X T = C` with `S` (m×m) and `T` (n×n) both upper quasi-triangular (e.g. Schur
 /// forms). Errors with [`Error::Numerical`] when `S` and `−T` share an eigenvalue.
-pub fn solve_quasi_triangular_sylvester(s: &Mat<f64>, t: &Mat<f64>, c: &Mat<f64>) -> Result<Mat<f64>> {
+pub fn solve_quasi_triangular_sylvester(
+    s: MatRef<'_, f64>,
+    t: MatRef<'_, f64>,
+    c: MatRef<'_, f64>,
+) -> Result<Mat<f64>> {
     let (m, n) = (s.nrows(), t.nrows());
     let bs = blocks(s);
     let bt = blocks(t);
@@ -605,9 +610,9 @@ mod tests {
     #[test]
     fn scalar_closed_forms() {
         // a x + x a + q = 0  ⇒  x = −q / (2a);   a x a − x + q = 0  ⇒  x = q / (1 − a²)
-        let x = solve_continuous_lyapunov(&mat(&[&[-0.5]]), &mat(&[&[3.0]])).unwrap();
+        let x = solve_continuous_lyapunov(mat(&[&[-0.5]]).as_ref(), mat(&[&[3.0]]).as_ref()).unwrap();
         assert!((x[(0, 0)] - 3.0).abs() < 1e-15);
-        let x = solve_stein(&mat(&[&[0.9]]), &mat(&[&[0.19]])).unwrap();
+        let x = solve_stein(mat(&[&[0.9]]).as_ref(), mat(&[&[0.19]]).as_ref()).unwrap();
         assert!((x[(0, 0)] - 1.0).abs() < 1e-14);
     }
 
@@ -620,7 +625,7 @@ mod tests {
             let abscissa = a0.eigenvalues().unwrap().iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
             let a = shifted(&a0, -abscissa - 0.1);
             let q = spd(&mut rng, n, n);
-            let x = solve_continuous_lyapunov(&a, &q).unwrap();
+            let x = solve_continuous_lyapunov(a.as_ref(), q.as_ref()).unwrap();
             let res = (&a * &x + &x * a.transpose() + &q).norm_max();
             let scale = a.norm_max() * x.norm_max() + q.norm_max();
             assert!(res < 1e-12 * scale * n as f64, "residual {res:e} (n = {n})");
@@ -636,7 +641,7 @@ mod tests {
             let rho = a0.eigenvalues().unwrap().iter().map(|z| z.norm()).fold(0.0, f64::max);
             let a = Mat::from_fn(n, n, |i, j| a0[(i, j)] * radius / rho);
             let q = spd(&mut rng, n, 1.max(n / 3));
-            let x = solve_stein(&a, &q).unwrap();
+            let x = solve_stein(a.as_ref(), q.as_ref()).unwrap();
             let res = (&a * &x * a.transpose() - &x + &q).norm_max();
             let scale = x.norm_max() * a.norm_max().powi(2) + q.norm_max();
             assert!(res < 1e-12 * scale * n as f64, "residual {res:e} (n = {n}, ρ = {radius})");
@@ -650,7 +655,7 @@ mod tests {
         let sys = crate::random::RandomStable::new(600, 1, 1).seed(1).build().unwrap().system;
         let a = sys.a();
         let q = sys.b() * sys.b().transpose();
-        let x = solve_stein(a, &q).unwrap();
+        let x = solve_stein(a.as_ref(), q.as_ref()).unwrap();
         let res = (a * &x * a.transpose() - &x + &q).norm_max();
         let scale = a.norm_max().powi(2) * x.norm_max() * 600.0 + q.norm_max();
         assert!(res < 1e-14 * scale, "‖A X Aᵀ − X + Q‖ = {res:e}, scale {scale:e}");
@@ -670,20 +675,20 @@ mod tests {
         let mut rng = StdRng::seed_from_u64(23);
         let a = shifted(&random_matrix(&mut rng, 7, 7), -3.0);
         let q = random_matrix(&mut rng, 7, 7);
-        let x = solve_continuous_lyapunov(&a, &q).unwrap();
+        let x = solve_continuous_lyapunov(a.as_ref(), q.as_ref()).unwrap();
         assert!((&a * &x + &x * a.transpose() + &q).norm_max() < 1e-12);
         let a = Mat::from_fn(7, 7, |i, j| a[(i, j)] * 0.1);
-        let x = solve_stein(&a, &q).unwrap();
+        let x = solve_stein(a.as_ref(), q.as_ref()).unwrap();
         assert!((&a * &x * a.transpose() - &x + &q).norm_max() < 1e-12);
     }
 
     #[test]
     fn sylvester_on_quasi_triangular_factors() {
         let mut rng = StdRng::seed_from_u64(24);
-        let s = real_schur(&shifted(&random_matrix(&mut rng, 6, 6), -2.0)).unwrap().t;
-        let t = real_schur(&shifted(&random_matrix(&mut rng, 5, 5), 2.0)).unwrap().t;
+        let s = real_schur(shifted(&random_matrix(&mut rng, 6, 6), -2.0).as_ref()).unwrap().t;
+        let t = real_schur(shifted(&random_matrix(&mut rng, 5, 5), 2.0).as_ref()).unwrap().t;
         let c = random_matrix(&mut rng, 6, 5);
-        let x = solve_quasi_triangular_sylvester(&s, &t, &c).unwrap();
+        let x = solve_quasi_triangular_sylvester(s.as_ref(), t.as_ref(), c.as_ref()).unwrap();
         assert!((&s * &x + &x * &t - &c).norm_max() < 1e-12);
     }
 
@@ -691,11 +696,11 @@ mod tests {
     fn singular_equations_are_reported() {
         // eigenvalues ±1 sum to zero
         let a = mat(&[&[1.0, 0.0], &[0.0, -1.0]]);
-        let err = solve_continuous_lyapunov(&a, &Mat::identity(2, 2)).unwrap_err();
+        let err = solve_continuous_lyapunov(a.as_ref(), Mat::identity(2, 2).as_ref()).unwrap_err();
         assert!(matches!(err, Error::Numerical(_)), "{err}");
-        let err = solve_stein(&mat(&[&[1.0]]), &mat(&[&[1.0]])).unwrap_err();
+        let err = solve_stein(mat(&[&[1.0]]).as_ref(), mat(&[&[1.0]]).as_ref()).unwrap_err();
         assert!(err.to_string().contains("product one"), "{err}");
-        assert!(matches!(solve_stein(&a, &Mat::zeros(3, 3)), Err(Error::Dimension(_))));
+        assert!(matches!(solve_stein(a.as_ref(), Mat::zeros(3, 3).as_ref()), Err(Error::Dimension(_))));
     }
 
     #[test]

@@ -52,8 +52,8 @@
 //! convergence. The iteration is the Newton iteration for `X² = A` rewritten to be numerically stable.
 
 use crate::error::{Error, Result};
-use faer::Mat;
 use faer::linalg::solvers::{DenseSolveCore, Solve};
+use faer::{Mat, MatRef};
 
 /// Padé degrees and the 1-norm thresholds `θ_m` of Higham (2005), Table 2.3.
 const EXPM_THETA: [(usize, f64); 5] = [
@@ -102,11 +102,11 @@ fn expm_pade_coefficients(m: usize) -> &'static [f64] {
 }
 
 /// The operator 1-norm: the largest absolute column sum.
-pub fn norm_1(a: &Mat<f64>) -> f64 {
+pub fn norm_1(a: MatRef<'_, f64>) -> f64 {
     (0..a.ncols()).map(|j| (0..a.nrows()).map(|i| a[(i, j)].abs()).sum::<f64>()).fold(0.0, f64::max)
 }
 
-fn check_square_finite(name: &str, a: &Mat<f64>) -> Result<()> {
+fn check_square_finite(name: &str, a: MatRef<'_, f64>) -> Result<()> {
     if a.nrows() != a.ncols() {
         return Err(Error::Dimension(format!(
             "{name} needs a square matrix, got {}×{}",
@@ -126,16 +126,16 @@ fn check_square_finite(name: &str, a: &Mat<f64>) -> Result<()> {
     Ok(())
 }
 
-fn all_finite(a: &Mat<f64>) -> bool {
+fn all_finite(a: MatRef<'_, f64>) -> bool {
     (0..a.ncols()).all(|j| (0..a.nrows()).all(|i| a[(i, j)].is_finite()))
 }
 
 /// Diagonal balancing by powers of two (Parlett–Reinsch, as in LAPACK's `gebal` without permutation):
 /// returns `(D⁻¹ A D, d)` with `D = diag(d)`, which makes row and column norms comparable. Powers of
 /// two make the similarity exact in floating point.
-pub fn balance(a: &Mat<f64>) -> (Mat<f64>, Vec<f64>) {
+pub fn balance(a: MatRef<'_, f64>) -> (Mat<f64>, Vec<f64>) {
     let n = a.nrows();
-    let mut b = a.clone();
+    let mut b = a.to_owned();
     let mut d = vec![1.0; n];
     const RADIX: f64 = 2.0;
     for _sweep in 0..100 {
@@ -179,20 +179,20 @@ fn unbalance(x: &Mat<f64>, d: &[f64]) -> Mat<f64> {
 
 /// The matrix exponential `e^A` by scaling and squaring with a Padé approximant (Higham 2005),
 /// applied to the balanced matrix when balancing lowers the 1-norm (`e^{D⁻¹AD} = D⁻¹ e^A D`).
-pub fn expm(a: &Mat<f64>) -> Result<Mat<f64>> {
+pub fn expm(a: MatRef<'_, f64>) -> Result<Mat<f64>> {
     check_square_finite("expm", a)?;
     let n = a.nrows();
     if n == 0 {
         return Ok(Mat::zeros(0, 0));
     }
     let (balanced, d) = balance(a);
-    if norm_1(&balanced) < norm_1(a) {
-        return Ok(unbalance(&expm_unbalanced(&balanced)?, &d));
+    if norm_1(balanced.as_ref()) < norm_1(a) {
+        return Ok(unbalance(&expm_unbalanced(balanced.as_ref())?, &d));
     }
     expm_unbalanced(a)
 }
 
-fn expm_unbalanced(a: &Mat<f64>) -> Result<Mat<f64>> {
+fn expm_unbalanced(a: MatRef<'_, f64>) -> Result<Mat<f64>> {
     let n = a.nrows();
     let eye = Mat::<f64>::identity(n, n);
     let norm = norm_1(a);
@@ -231,7 +231,7 @@ fn expm_unbalanced(a: &Mat<f64>) -> Result<Mat<f64>> {
     for _ in 0..s {
         r = &r * &r;
     }
-    if !all_finite(&r) {
+    if !all_finite(r.as_ref()) {
         return Err(Error::Numerical("expm overflowed: the matrix norm is too large".into()));
     }
     Ok(r)
@@ -242,7 +242,7 @@ fn pade_ratio(u: &Mat<f64>, v: &Mat<f64>) -> Result<Mat<f64>> {
     let q = v - u;
     let p = v + u;
     let r = q.partial_piv_lu().solve(&p);
-    if !all_finite(&r) {
+    if !all_finite(r.as_ref()) {
         return Err(Error::Numerical("expm: the Padé denominator is singular".into()));
     }
     Ok(r)
@@ -250,7 +250,7 @@ fn pade_ratio(u: &Mat<f64>, v: &Mat<f64>) -> Result<Mat<f64>> {
 
 /// Checks that no eigenvalue of `a` lies on the closed negative real axis `(−∞, 0]`, where neither the
 /// principal logarithm nor the principal square root exists. `what` names the function for the message.
-fn check_principal_branch(a: &Mat<f64>, what: &str) -> Result<()> {
+fn check_principal_branch(a: MatRef<'_, f64>, what: &str) -> Result<()> {
     let eig = crate::poles::eigenvalues(a)?;
     let scale = norm_1(a).max(f64::MIN_POSITIVE);
     for z in eig {
@@ -273,16 +273,16 @@ fn check_principal_branch(a: &Mat<f64>, what: &str) -> Result<()> {
 
 /// The principal square root by the scaled product-form Denman–Beavers iteration, without the
 /// eigenvalue check (the caller has done it).
-fn sqrtm_unchecked(a: &Mat<f64>) -> Result<Mat<f64>> {
+fn sqrtm_unchecked(a: MatRef<'_, f64>) -> Result<Mat<f64>> {
     let n = a.nrows();
     let eye = Mat::<f64>::identity(n, n);
-    let mut m = a.clone();
-    let mut y = a.clone();
+    let mut m = a.to_owned();
+    let mut y = a.to_owned();
     let mut scaling = true;
     let tol = 1e-15 * (n as f64).sqrt().max(1.0);
     for _ in 0..100 {
         let m_inv = m.partial_piv_lu().inverse();
-        if !all_finite(&m_inv) {
+        if !all_finite(m_inv.as_ref()) {
             return Err(Error::Numerical("sqrtm: the Denman–Beavers iterate became singular".into()));
         }
         let mu = if scaling {
@@ -294,8 +294,8 @@ fn sqrtm_unchecked(a: &Mat<f64>) -> Result<Mat<f64>> {
         let mu2 = mu * mu;
         let y_next = &y * (&eye + &m_inv * (1.0 / mu2)) * (0.5 * mu);
         let m_next = (&eye + (&m * mu2 + &m_inv * (1.0 / mu2)) * 0.5) * 0.5;
-        let change = norm_1(&(&y_next - &y)) / norm_1(&y_next).max(f64::MIN_POSITIVE);
-        let residual = norm_1(&(&m_next - &eye));
+        let change = norm_1((&y_next - &y).as_ref()) / norm_1(y_next.as_ref()).max(f64::MIN_POSITIVE);
+        let residual = norm_1((&m_next - &eye).as_ref());
         y = y_next;
         m = m_next;
         if residual < 1e-2 {
@@ -310,7 +310,7 @@ fn sqrtm_unchecked(a: &Mat<f64>) -> Result<Mat<f64>> {
 
 /// The principal square root `A^{1/2}`: the unique real square root whose eigenvalues have positive
 /// real parts. Fails when an eigenvalue lies on the closed negative real axis.
-pub fn sqrtm(a: &Mat<f64>) -> Result<Mat<f64>> {
+pub fn sqrtm(a: MatRef<'_, f64>) -> Result<Mat<f64>> {
     check_square_finite("sqrtm", a)?;
     if a.nrows() == 0 {
         return Ok(Mat::zeros(0, 0));
@@ -354,7 +354,7 @@ fn gauss_legendre_01(m: usize) -> Vec<(f64, f64)> {
 /// matrix when balancing lowers the 1-norm.
 ///
 /// Fails with a clear message when an eigenvalue is zero or real negative.
-pub fn logm(a: &Mat<f64>) -> Result<Mat<f64>> {
+pub fn logm(a: MatRef<'_, f64>) -> Result<Mat<f64>> {
     check_square_finite("logm", a)?;
     let n = a.nrows();
     if n == 0 {
@@ -363,22 +363,22 @@ pub fn logm(a: &Mat<f64>) -> Result<Mat<f64>> {
     check_principal_branch(a, "logarithm")?;
     // log(D⁻¹AD) = D⁻¹ log(A) D; the balanced matrix needs fewer square roots.
     let (balanced, d) = balance(a);
-    if norm_1(&balanced) < norm_1(a) {
-        return Ok(unbalance(&logm_unbalanced(&balanced)?, &d));
+    if norm_1(balanced.as_ref()) < norm_1(a) {
+        return Ok(unbalance(&logm_unbalanced(balanced.as_ref())?, &d));
     }
     logm_unbalanced(a)
 }
 
-fn logm_unbalanced(a: &Mat<f64>) -> Result<Mat<f64>> {
+fn logm_unbalanced(a: MatRef<'_, f64>) -> Result<Mat<f64>> {
     let n = a.nrows();
     let eye = Mat::<f64>::identity(n, n);
-    let mut root = a.clone();
+    let mut root = a.to_owned();
     let mut s = 0;
-    while norm_1(&(&root - &eye)) > 0.25 {
+    while norm_1((&root - &eye).as_ref()) > 0.25 {
         if s >= 64 {
             return Err(Error::Numerical("logm: the square roots did not approach I".into()));
         }
-        root = sqrtm_unchecked(&root)?;
+        root = sqrtm_unchecked(root.as_ref())?;
         s += 1;
     }
     let x = &root - &eye;
@@ -388,7 +388,7 @@ fn logm_unbalanced(a: &Mat<f64>) -> Result<Mat<f64>> {
         log += denom.partial_piv_lu().solve(&x) * weight;
     }
     let log = log * 2f64.powi(s);
-    if !all_finite(&log) {
+    if !all_finite(log.as_ref()) {
         return Err(Error::Numerical("logm: a Padé denominator was singular".into()));
     }
     Ok(log)
@@ -408,7 +408,7 @@ mod tests {
     fn exp_of_a_rotation_generator_is_a_rotation() {
         for theta in [0.001f64, 0.3, 1.0, 2.5, 10.0, 100.0] {
             let g = mat(&[&[0.0, -theta], &[theta, 0.0]]);
-            let r = expm(&g).unwrap();
+            let r = expm(g.as_ref()).unwrap();
             let expect = mat(&[&[theta.cos(), -theta.sin()], &[theta.sin(), theta.cos()]]);
             assert!(max_abs_diff(&r, &expect) < 1e-13 * theta.max(1.0), "θ = {theta}");
         }
@@ -421,11 +421,11 @@ mod tests {
             let a = mat(&[&[lambda * t, t], &[0.0, lambda * t]]);
             let e = (lambda * t).exp();
             let expect = mat(&[&[e, e * t], &[0.0, e]]);
-            let r = expm(&a).unwrap();
+            let r = expm(a.as_ref()).unwrap();
             assert!(max_abs_diff(&r, &expect) < 1e-14 * e.max(1.0) * (1.0 + t), "λ={lambda}");
         }
         let d = mat(&[&[1e-9, 0.0, 0.0], &[0.0, -20.0, 0.0], &[0.0, 0.0, 3.0]]);
-        let r = expm(&d).unwrap();
+        let r = expm(d.as_ref()).unwrap();
         for (i, v) in [1e-9f64, -20.0, 3.0].into_iter().enumerate() {
             assert!((r[(i, i)] - v.exp()).abs() <= 2e-15 * v.exp().max(1.0));
         }
@@ -435,37 +435,37 @@ mod tests {
     fn exp_of_a_nilpotent_matrix_is_the_finite_series() {
         let n = mat(&[&[0.0, 2.0, 3.0], &[0.0, 0.0, 5.0], &[0.0, 0.0, 0.0]]);
         let expect = Mat::<f64>::identity(3, 3) + &n + (&n * &n) * 0.5;
-        assert!(max_abs_diff(&expm(&n).unwrap(), &expect) < 1e-14);
+        assert!(max_abs_diff(&expm(n.as_ref()).unwrap(), &expect) < 1e-14);
     }
 
     #[test]
     fn square_root_and_log_of_known_matrices() {
         let a = mat(&[&[4.0, 0.0], &[0.0, 9.0]]);
-        assert!(max_abs_diff(&sqrtm(&a).unwrap(), &mat(&[&[2.0, 0.0], &[0.0, 3.0]])) < 1e-14);
+        assert!(max_abs_diff(&sqrtm(a.as_ref()).unwrap(), &mat(&[&[2.0, 0.0], &[0.0, 3.0]])) < 1e-14);
         // sqrt([[1, 1], [0, 1]]) = [[1, 1/2], [0, 1]]; log of it is [[0, 1], [0, 0]].
         let j = mat(&[&[1.0, 1.0], &[0.0, 1.0]]);
-        assert!(max_abs_diff(&sqrtm(&j).unwrap(), &mat(&[&[1.0, 0.5], &[0.0, 1.0]])) < 1e-14);
-        assert!(max_abs_diff(&logm(&j).unwrap(), &mat(&[&[0.0, 1.0], &[0.0, 0.0]])) < 1e-14);
+        assert!(max_abs_diff(&sqrtm(j.as_ref()).unwrap(), &mat(&[&[1.0, 0.5], &[0.0, 1.0]])) < 1e-14);
+        assert!(max_abs_diff(&logm(j.as_ref()).unwrap(), &mat(&[&[0.0, 1.0], &[0.0, 0.0]])) < 1e-14);
         // log of a rotation by θ < π is the generator.
         let theta: f64 = 2.9;
         let r = mat(&[&[theta.cos(), -theta.sin()], &[theta.sin(), theta.cos()]]);
-        let l = logm(&r).unwrap();
+        let l = logm(r.as_ref()).unwrap();
         assert!(max_abs_diff(&l, &mat(&[&[0.0, -theta], &[theta, 0.0]])) < 1e-13);
         let big = mat(&[&[1e6, 0.0], &[0.0, 1e-6]]);
-        let l = logm(&big).unwrap();
+        let l = logm(big.as_ref()).unwrap();
         assert!((l[(0, 0)] - 1e6f64.ln()).abs() < 1e-12 && (l[(1, 1)] - 1e-6f64.ln()).abs() < 1e-12);
     }
 
     #[test]
     fn no_real_principal_log_for_zero_or_negative_eigenvalues() {
         let neg = mat(&[&[-2.0, 0.0], &[1.0, 3.0]]);
-        let err = logm(&neg).unwrap_err().to_string();
+        let err = logm(neg.as_ref()).unwrap_err().to_string();
         assert!(err.contains("negative real eigenvalue"), "{err}");
         let sing = mat(&[&[1.0, 2.0], &[2.0, 4.0]]);
-        let err = logm(&sing).unwrap_err().to_string();
+        let err = logm(sing.as_ref()).unwrap_err().to_string();
         assert!(err.contains("eigenvalue at 0"), "{err}");
-        assert!(sqrtm(&neg).is_err());
-        assert!(expm(&mat(&[&[1.0, 2.0]])).is_err());
+        assert!(sqrtm(neg.as_ref()).is_err());
+        assert!(expm(mat(&[&[1.0, 2.0]]).as_ref()).is_err());
     }
 
     #[test]
@@ -487,7 +487,7 @@ mod tests {
         #[test]
         fn log_inverts_exp_for_small_norm(a in (1usize..9).prop_flat_map(|n| matrix(n, 2.0))) {
             let n = a.nrows();
-            let l = logm(&expm(&a).unwrap()).unwrap();
+            let l = logm(expm(a.as_ref()).unwrap().as_ref()).unwrap();
             prop_assert!(max_abs_diff(&l, &a) < 1e-13 * (n as f64), "error {}", max_abs_diff(&l, &a));
         }
 
@@ -496,9 +496,9 @@ mod tests {
             // I + A with ‖A‖ < 1 has no eigenvalue on the negative real axis.
             let n = a.nrows();
             let m = &a + Mat::<f64>::identity(n, n);
-            let back = expm(&logm(&m).unwrap()).unwrap();
+            let back = expm(logm(m.as_ref()).unwrap().as_ref()).unwrap();
             prop_assert!(max_abs_diff(&back, &m) < 1e-13);
-            let r = sqrtm(&m).unwrap();
+            let r = sqrtm(m.as_ref()).unwrap();
             prop_assert!(max_abs_diff(&(&r * &r), &m) < 1e-13);
         }
     }

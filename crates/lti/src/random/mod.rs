@@ -46,7 +46,7 @@
 //! standard deviations (`ρ = 0.1` is a signal-to-noise ratio of 20 dB).
 
 use crate::statespace::StateSpace;
-use faer::{Mat, c64};
+use faer::{Mat, MatRef, c64};
 use rand::SeedableRng;
 use rand::distr::Open01;
 use rand::rngs::Xoshiro256PlusPlus;
@@ -409,7 +409,7 @@ pub fn input_signal(kind: InputSignal, samples: usize, inputs: usize, seed: u64)
 }
 
 /// The population standard deviation of each column of `y`.
-pub fn column_std(y: &Mat<f64>) -> Vec<f64> {
+pub fn column_std(y: MatRef<'_, f64>) -> Vec<f64> {
     let n = y.nrows() as f64;
     (0..y.ncols())
         .map(|j| {
@@ -433,7 +433,7 @@ pub fn add_output_noise(y: &mut Mat<f64>, relative: f64, seed: u64) -> Result<Ve
     if y.nrows() == 0 {
         return Err(RandomError::EmptyRecord(0));
     }
-    let scale: Vec<f64> = column_std(y).into_iter().map(|s| relative * s).collect();
+    let scale: Vec<f64> = column_std(y.as_ref()).into_iter().map(|s| relative * s).collect();
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     for i in 0..y.nrows() {
         for (j, s) in scale.iter().enumerate() {
@@ -558,7 +558,7 @@ mod tests {
     fn the_eigenvalues_of_a_are_the_recorded_poles() {
         for (n, m, p, seed) in [(1, 1, 1, 1), (4, 1, 1, 2), (7, 2, 3, 3), (48, 1, 1, 4)] {
             let drawn = RandomStable::new(n, m, p).seed(seed).build().unwrap();
-            let eig = eigenvalues(drawn.system.a()).unwrap();
+            let eig = eigenvalues(drawn.system.a().as_ref()).unwrap();
             assert_eq!(drawn.poles.len(), n);
             let err = pole_distance(&eig, &drawn.poles);
             assert!(err < 1e-12, "n = {n}: {err}");
@@ -659,7 +659,7 @@ mod tests {
     fn white_input_has_unit_variance_and_binary_input_is_plus_minus_one() {
         let u = input_signal(InputSignal::White, 100_000, 2, 1);
         assert_eq!((u.nrows(), u.ncols()), (100_000, 2));
-        for (j, s) in column_std(&u).iter().enumerate() {
+        for (j, s) in column_std(u.as_ref()).iter().enumerate() {
             let mean = u.col(j).iter().sum::<f64>() / 1e5;
             // Standard errors: 1/√N = 0.003 for the mean, 1/√(2N) = 0.0022 for the std.
             assert!(mean.abs() < 0.015 && (s - 1.0).abs() < 0.012, "{mean} {s}");
@@ -680,11 +680,11 @@ mod tests {
             Mat::from_fn(50_000, 2, |i, j| ((i as f64) * 0.01).sin() * if j == 0 { 1.0 } else { 5.0 });
         let clean = y.clone();
         let sd = add_output_noise(&mut y, 0.1, 3).unwrap();
-        let clean_sd = column_std(&clean);
+        let clean_sd = column_std(clean.as_ref());
         for j in 0..2 {
             assert!((sd[j] - 0.1 * clean_sd[j]).abs() < 1e-15 * clean_sd[j].max(1.0));
             let diff = Mat::from_fn(y.nrows(), 1, |i, _| y[(i, j)] - clean[(i, j)]);
-            let ratio = column_std(&diff)[0] / clean_sd[j];
+            let ratio = column_std(diff.as_ref())[0] / clean_sd[j];
             assert!((ratio - 0.1).abs() < 0.002, "output {j}: {ratio}");
         }
         let mut untouched = clean.clone();
@@ -704,7 +704,7 @@ mod tests {
             width in 0.0f64..0.09,
         ) {
             let drawn = RandomStable::new(n, 1, 2).seed(seed).radius(lo, lo + width).build().unwrap();
-            let eig = eigenvalues(drawn.system.a()).unwrap();
+            let eig = eigenvalues(drawn.system.a().as_ref()).unwrap();
             proptest::prop_assert!(pole_distance(&eig, &drawn.poles) < 1e-11);
             proptest::prop_assert!(drawn.poles.iter().all(|z| z.norm() >= lo - 1e-15 && z.norm() <= lo + width + 1e-15));
             proptest::prop_assert!(drawn.system.is_stable().unwrap());

@@ -104,7 +104,7 @@ fn panel_edges(sys: &StateSpace, low: f64, high: f64) -> Result<Vec<f64>> {
         let count = (16.0 * decades).ceil() as usize;
         edges.extend((0..=count).map(|i| first * 10f64.powf(decades * i as f64 / count as f64)));
     }
-    for z in crate::poles::eigenvalues(sys.a())? {
+    for z in crate::poles::eigenvalues(sys.a().as_ref())? {
         let (f, width) = match sys.dt() {
             Some(dt) => {
                 let tau = 2.0 * std::f64::consts::PI * dt;
@@ -293,7 +293,7 @@ mod tests {
             super::super::balanced_truncation(&sys, 2, super::super::TruncationMethod::SquareRoot).unwrap();
         let low = frequency_limited_truncation(&sys, 2, 0.0, 1000.0).unwrap();
         let freq_of = |s: &StateSpace| {
-            let z = crate::poles::eigenvalues(s.a()).unwrap()[0];
+            let z = crate::poles::eigenvalues(s.a().as_ref()).unwrap()[0];
             z.im.atan2(z.re).abs() / (2.0 * std::f64::consts::PI * 1e-4)
         };
         assert!((freq_of(&whole.system) - 3000.0).abs() < 30.0, "{}", freq_of(&whole.system));

@@ -275,14 +275,14 @@ struct Split {
 
 fn split(sys: &StateSpace, stable: impl Fn(faer::c64) -> bool) -> Result<Split> {
     // The split needs the Schur vectors themselves.
-    let (schur, ns) = reorder_stable_first(real_schur(sys.a())?, stable)?;
+    let (schur, ns) = reorder_stable_first(real_schur(sys.a().as_ref())?, stable)?;
     let nu = sys.order() - ns;
     let (t, u) = (&schur.t, &schur.q);
     let t11 = Mat::from_fn(ns, ns, |i, j| t[(i, j)]);
     let t12 = Mat::from_fn(ns, nu, |i, j| t[(i, ns + j)]);
     let t22 = Mat::from_fn(nu, nu, |i, j| t[(ns + i, ns + j)]);
     // T11 X − X T22 + T12 = 0  ⇔  T11 X + X (−T22) = −T12
-    let x = solve_quasi_triangular_sylvester(&t11, &(-&t22), &(-&t12))?;
+    let x = solve_quasi_triangular_sylvester(t11.as_ref(), (-&t22).as_ref(), (-&t12).as_ref())?;
     let bt = u.transpose() * sys.b();
     let ct = sys.c() * u;
     let (m, p) = (sys.n_inputs(), sys.n_outputs());
@@ -468,7 +468,7 @@ mod tests {
 
     impl SchurModel {
         fn new(sys: &StateSpace) -> Self {
-            let schur = real_schur(sys.a()).unwrap();
+            let schur = real_schur(sys.a().as_ref()).unwrap();
             let blocks = schur.blocks();
             let b = schur.q.transpose() * sys.b();
             let c = sys.c() * &schur.q;
@@ -519,7 +519,7 @@ mod tests {
         let discrete = systems[0].is_discrete();
         let mut marks: Vec<f64> = Vec::new();
         for sys in systems {
-            for z in crate::poles::eigenvalues(sys.a()).unwrap() {
+            for z in crate::poles::eigenvalues(sys.a().as_ref()).unwrap() {
                 marks.push(if discrete { z.arg().abs() } else { z.norm() });
                 marks.push(z.im.abs());
             }
@@ -646,8 +646,8 @@ mod tests {
             assert!((red.error_bound - bound).abs() < 2e-4, "bound {} vs {bound}", red.error_bound);
             // poles: SLICOT's printed Ar has 4 decimals
             let mismatch = eigen_mismatch(
-                &crate::poles::eigenvalues(ours.a()).unwrap(),
-                &crate::poles::eigenvalues(slicot.a()).unwrap(),
+                &crate::poles::eigenvalues(ours.a().as_ref()).unwrap(),
+                &crate::poles::eigenvalues(slicot.a().as_ref()).unwrap(),
             );
             assert!(mismatch < 2e-3, "{method:?}: poles differ by {mismatch:e}");
             // Markov parameters C Aᵏ B, k = 0..3 (basis independent)
@@ -829,8 +829,8 @@ mod tests {
             ] {
                 assert_eq!(red.unstable_states_kept, 2);
                 assert_eq!(red.hankel_singular_values.len(), 8);
-                let poles = crate::poles::eigenvalues(red.system.a()).unwrap();
-                for z in crate::poles::eigenvalues(&unstable_a).unwrap() {
+                let poles = crate::poles::eigenvalues(red.system.a().as_ref()).unwrap();
+                for z in crate::poles::eigenvalues(unstable_a.as_ref()).unwrap() {
                     let closest = poles.iter().map(|p| (p - z).norm()).fold(f64::INFINITY, f64::min);
                     assert!(closest < 1e-9, "unstable pole {z} lost ({closest:e})");
                 }

@@ -53,7 +53,7 @@
 
 use crate::error::{Error, Result};
 use faer::linalg::solvers::Solve;
-use faer::{Mat, Side};
+use faer::{Mat, MatRef, Side};
 
 /// The steady-state Kalman predictor of [`kalman_gain`].
 #[derive(Clone, Debug, PartialEq)]
@@ -74,11 +74,11 @@ const MAX_DOUBLING_STEPS: usize = 100;
 /// symmetric positive definite ([`Error::InvalidArgument`]); no stabilising solution, or a
 /// solution that fails the residual or closed-loop check ([`Error::Numerical`]).
 pub fn solve_dare(
-    a: &Mat<f64>,
-    b: &Mat<f64>,
-    q: &Mat<f64>,
-    r: &Mat<f64>,
-    s: Option<&Mat<f64>>,
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    q: MatRef<'_, f64>,
+    r: MatRef<'_, f64>,
+    s: Option<MatRef<'_, f64>>,
 ) -> Result<Mat<f64>> {
     let n = a.nrows();
     let m = b.ncols();
@@ -87,7 +87,7 @@ pub fn solve_dare(
         Some(s) => s,
         None => {
             zero_s = Mat::<f64>::zeros(n, m);
-            &zero_s
+            zero_s.as_ref()
         }
     };
     check_size("A", a, n, n)?;
@@ -109,8 +109,8 @@ pub fn solve_dare(
     let r_inv_st = r_llt.solve(s.transpose());
     let r_inv_bt = r_llt.solve(b.transpose());
     let mut ak = a - b * &r_inv_st;
-    let mut hk = symmetrise(&(&q - s * &r_inv_st));
-    let mut gk = symmetrise(&(b * &r_inv_bt));
+    let mut hk = symmetrise((&q - s * &r_inv_st).as_ref());
+    let mut gk = symmetrise((b * &r_inv_bt).as_ref());
     let identity = Mat::<f64>::identity(n, n);
     let mut converged = false;
     for _ in 0..MAX_DOUBLING_STEPS {
@@ -121,8 +121,8 @@ pub fn solve_dare(
         if !(w_inv_a.norm_max().is_finite() && w_inv_g.norm_max().is_finite()) {
             return Err(no_stabilising("I + G H became singular in the doubling iteration"));
         }
-        let h_next = symmetrise(&(&hk + ak.transpose() * &hk * &w_inv_a));
-        let g_next = symmetrise(&(&gk + &ak * &w_inv_g * ak.transpose()));
+        let h_next = symmetrise((&hk + ak.transpose() * &hk * &w_inv_a).as_ref());
+        let g_next = symmetrise((&gk + &ak * &w_inv_g * ak.transpose()).as_ref());
         let a_next = &ak * &w_inv_a;
         let change = (&h_next - &hk).norm_max();
         let size = h_next.norm_max();
@@ -143,7 +143,7 @@ pub fn solve_dare(
         )));
     }
     let x = hk;
-    check_solution(a, b, &q, &r, s, &x)?;
+    check_solution(a, b, q.as_ref(), r.as_ref(), s, x.as_ref())?;
     Ok(x)
 }
 
@@ -155,11 +155,11 @@ pub fn solve_dare(
 /// Errors as [`solve_dare`]: `R` not positive definite, no stabilising solution (`A − K C` must
 /// have all eigenvalues inside the unit circle).
 pub fn kalman_gain(
-    a: &Mat<f64>,
-    c: &Mat<f64>,
-    q: &Mat<f64>,
-    r: &Mat<f64>,
-    s: &Mat<f64>,
+    a: MatRef<'_, f64>,
+    c: MatRef<'_, f64>,
+    q: MatRef<'_, f64>,
+    r: MatRef<'_, f64>,
+    s: MatRef<'_, f64>,
 ) -> Result<KalmanFilter> {
     let n = a.nrows();
     let p = c.nrows();
@@ -167,8 +167,8 @@ pub fn kalman_gain(
     check_size("C", c, p, n)?;
     let at = a.transpose().to_owned();
     let ct = c.transpose().to_owned();
-    let pcov = solve_dare(&at, &ct, q, r, Some(s))?;
-    let innovation = symmetrise(&(c * &pcov * &ct + r));
+    let pcov = solve_dare(at.as_ref(), ct.as_ref(), q, r, Some(s))?;
+    let innovation = symmetrise((c * &pcov * &ct + r).as_ref());
     let llt = innovation.llt(Side::Lower).map_err(|_| {
         Error::Numerical("the innovation covariance C P Cᵀ + R is not positive definite".into())
     })?;
@@ -185,7 +185,7 @@ fn no_stabilising(why: &str) -> Error {
     ))
 }
 
-fn check_size(name: &str, m: &Mat<f64>, rows: usize, cols: usize) -> Result<()> {
+fn check_size(name: &str, m: MatRef<'_, f64>, rows: usize, cols: usize) -> Result<()> {
     if m.nrows() != rows || m.ncols() != cols {
         return Err(Error::Dimension(format!(
             "Riccati equation: {name} must be {rows}×{cols}, got {}×{}",
@@ -205,19 +205,19 @@ fn check_size(name: &str, m: &Mat<f64>, rows: usize, cols: usize) -> Result<()> 
     Ok(())
 }
 
-fn symmetrise(m: &Mat<f64>) -> Mat<f64> {
+fn symmetrise(m: MatRef<'_, f64>) -> Mat<f64> {
     let n = m.nrows();
     Mat::from_fn(n, n, |i, j| 0.5 * (m[(i, j)] + m[(j, i)]))
 }
 
 /// Checks the residual of the original equation and that the closed loop `A − B F` is stable.
 fn check_solution(
-    a: &Mat<f64>,
-    b: &Mat<f64>,
-    q: &Mat<f64>,
-    r: &Mat<f64>,
-    s: &Mat<f64>,
-    x: &Mat<f64>,
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    q: MatRef<'_, f64>,
+    r: MatRef<'_, f64>,
+    s: MatRef<'_, f64>,
+    x: MatRef<'_, f64>,
 ) -> Result<()> {
     let btxb_r = b.transpose() * x * b + r;
     let btxa_st = b.transpose() * x * a + s.transpose();
@@ -234,7 +234,7 @@ fn check_solution(
         )));
     }
     let closed_loop = a - b * &f;
-    let rho = crate::poles::eigenvalues(&closed_loop)?.iter().map(|z| z.norm()).fold(0.0, f64::max);
+    let rho = crate::poles::eigenvalues(closed_loop.as_ref())?.iter().map(|z| z.norm()).fold(0.0, f64::max);
     if rho >= 1.0 {
         return Err(no_stabilising(&format!("the closed loop has spectral radius {rho:.6} ≥ 1")));
     }
@@ -267,13 +267,20 @@ mod tests {
     fn scalar_closed_form() {
         // a = b = q = r = 1: x = x − x²/(x + 1) + 1  ⇔  x² − x − 1 = 0, x = golden ratio
         let one = mat(&[&[1.0]]);
-        let x = solve_dare(&one, &one, &one, &one, None).unwrap();
+        let x = solve_dare(one.as_ref(), one.as_ref(), one.as_ref(), one.as_ref(), None).unwrap();
         assert!((x[(0, 0)] - (1.0 + 5f64.sqrt()) / 2.0).abs() < 1e-14, "{}", x[(0, 0)]);
         // general scalar: b²x² + (r − a²r − qb²) x − qr = 0, positive root
         let (a, b, q, r) = (1.3f64, 0.7f64, 2.0f64, 0.5f64);
         let (qa, qb, qc) = (b * b, r - a * a * r - q * b * b, -q * r);
         let root = (-qb + (qb * qb - 4.0 * qa * qc).sqrt()) / (2.0 * qa);
-        let x = solve_dare(&mat(&[&[a]]), &mat(&[&[b]]), &mat(&[&[q]]), &mat(&[&[r]]), None).unwrap();
+        let x = solve_dare(
+            mat(&[&[a]]).as_ref(),
+            mat(&[&[b]]).as_ref(),
+            mat(&[&[q]]).as_ref(),
+            mat(&[&[r]]).as_ref(),
+            None,
+        )
+        .unwrap();
         assert!((x[(0, 0)] - root).abs() < 1e-13 * root);
     }
 
@@ -288,7 +295,7 @@ mod tests {
             let r = Mat::<f64>::identity(m, m);
             let s0 = random_matrix(&mut rng, n, m);
             let s = Mat::from_fn(n, m, |i, j| 0.1 * s0[(i, j)]);
-            let x = solve_dare(&a, &b, &q, &r, Some(&s)).unwrap();
+            let x = solve_dare(a.as_ref(), b.as_ref(), q.as_ref(), r.as_ref(), Some(s.as_ref())).unwrap();
             let res = dare_residual(&a, &b, &q, &r, &s, &x);
             assert!(res < 1e-9 * x.norm_max(), "residual {res:e} (n = {n})");
             // the Riccati difference equation from X₀ = 0 converges to the stabilising solution
@@ -337,7 +344,7 @@ mod tests {
         // filter equation or gain formula, is that SLICOT's K lies inside the set of gains reachable by
         // that rounding (sampled), and that the nominal gain is close to it.
         let (a, c, q, ry, s, k_slicot) = ib01bd();
-        let nominal = kalman_gain(&a, &c, &q, &ry, &s).unwrap();
+        let nominal = kalman_gain(a.as_ref(), c.as_ref(), q.as_ref(), ry.as_ref(), s.as_ref()).unwrap();
         let mut rng = StdRng::seed_from_u64(41);
         let mut lo = [f64::INFINITY; 4];
         let mut hi = [f64::NEG_INFINITY; 4];
@@ -355,7 +362,7 @@ mod tests {
             }
             let rp = mat(&[&[ry[(0, 0)] + rng.random_range(-h..h)]]);
             let sp = Mat::from_fn(4, 1, |i, _| s[(i, 0)] + rng.random_range(-h..h));
-            let kf = kalman_gain(&a, &c, &qp, &rp, &sp).unwrap();
+            let kf = kalman_gain(a.as_ref(), c.as_ref(), qp.as_ref(), rp.as_ref(), sp.as_ref()).unwrap();
             for i in 0..4 {
                 lo[i] = lo[i].min(kf.gain[(i, 0)]);
                 hi[i] = hi[i].max(kf.gain[(i, 0)]);
@@ -376,7 +383,8 @@ mod tests {
         }
         // the predictor is stable and the innovation variance is at least Ry
         let acl = &a - &nominal.gain * &c;
-        let rho = crate::poles::eigenvalues(&acl).unwrap().iter().map(|z| z.norm()).fold(0.0, f64::max);
+        let rho =
+            crate::poles::eigenvalues(acl.as_ref()).unwrap().iter().map(|z| z.norm()).fold(0.0, f64::max);
         assert!(rho < 1.0);
         assert!(nominal.innovation_covariance[(0, 0)] >= 0.0012);
     }
@@ -389,7 +397,7 @@ mod tests {
         let k = Mat::from_fn(4, 1, |i, _| k_slicot[i]);
         let q = &k * &ry * k.transpose();
         let s = &k * &ry;
-        let kf = kalman_gain(&a, &c, &q, &ry, &s).unwrap();
+        let kf = kalman_gain(a.as_ref(), c.as_ref(), q.as_ref(), ry.as_ref(), s.as_ref()).unwrap();
         assert!((&kf.gain - &k).norm_max() < 1e-10, "{:?}", kf.gain);
         assert!(kf.state_covariance.norm_max() < 1e-14);
         assert!((kf.innovation_covariance[(0, 0)] - 0.0012).abs() < 1e-15);
@@ -400,8 +408,14 @@ mod tests {
         // x[k+1] = x[k] + w, y = x + v, Q = q, R = r, S = 0: P² − qP − qr = 0, K = P/(P + r)
         let (q, r) = (0.04f64, 1.0f64);
         let p = (q + (q * q + 4.0 * q * r).sqrt()) / 2.0;
-        let kf = kalman_gain(&mat(&[&[1.0]]), &mat(&[&[1.0]]), &mat(&[&[q]]), &mat(&[&[r]]), &mat(&[&[0.0]]))
-            .unwrap();
+        let kf = kalman_gain(
+            mat(&[&[1.0]]).as_ref(),
+            mat(&[&[1.0]]).as_ref(),
+            mat(&[&[q]]).as_ref(),
+            mat(&[&[r]]).as_ref(),
+            mat(&[&[0.0]]).as_ref(),
+        )
+        .unwrap();
         assert!((kf.state_covariance[(0, 0)] - p).abs() < 1e-14);
         assert!((kf.gain[(0, 0)] - p / (p + r)).abs() < 1e-14);
         assert!((kf.innovation_covariance[(0, 0)] - (p + r)).abs() < 1e-14);
@@ -410,13 +424,18 @@ mod tests {
     #[test]
     fn bad_inputs_are_rejected() {
         let one = mat(&[&[1.0]]);
-        let err = solve_dare(&one, &one, &one, &mat(&[&[-1.0]]), None).unwrap_err();
+        let err =
+            solve_dare(one.as_ref(), one.as_ref(), one.as_ref(), mat(&[&[-1.0]]).as_ref(), None).unwrap_err();
         assert!(matches!(err, Error::InvalidArgument(_)), "{err}");
         // an unstable mode that B cannot reach: no stabilising solution
         let a = mat(&[&[2.0, 0.0], &[0.0, 0.5]]);
         let b = mat(&[&[0.0], &[1.0]]);
-        let err = solve_dare(&a, &b, &Mat::identity(2, 2), &one, None).unwrap_err();
+        let err =
+            solve_dare(a.as_ref(), b.as_ref(), Mat::identity(2, 2).as_ref(), one.as_ref(), None).unwrap_err();
         assert!(err.to_string().contains("no stabilising solution"), "{err}");
-        assert!(matches!(solve_dare(&a, &one, &one, &one, None), Err(Error::Dimension(_))));
+        assert!(matches!(
+            solve_dare(a.as_ref(), one.as_ref(), one.as_ref(), one.as_ref(), None),
+            Err(Error::Dimension(_))
+        ));
     }
 }

@@ -53,7 +53,7 @@
 mod multishift;
 
 use crate::error::{Error, Result};
-use faer::{Mat, c64};
+use faer::{Mat, MatRef, c64};
 
 /// A real Schur decomposition `A = Q T Qᵀ`.
 #[derive(Clone, Debug, PartialEq)]
@@ -72,7 +72,7 @@ impl RealSchur {
 
     /// The diagonal blocks as `(first index, size)` with size 1 or 2.
     pub fn blocks(&self) -> Vec<(usize, usize)> {
-        blocks(&self.t)
+        blocks(self.t.as_ref())
     }
 }
 
@@ -80,7 +80,7 @@ impl RealSchur {
 ///
 /// Errors: `A` not square ([`Error::Dimension`]), a non-finite entry ([`Error::NotFinite`]), or the
 /// QR iteration not converging within `30·max(n,10)` iterations ([`Error::Numerical`]).
-pub fn real_schur(a: &Mat<f64>) -> Result<RealSchur> {
+pub fn real_schur(a: MatRef<'_, f64>) -> Result<RealSchur> {
     let n = a.nrows();
     if a.ncols() != n {
         return Err(Error::Dimension(format!(
@@ -111,7 +111,7 @@ pub(crate) fn real_schur_applied(a: &Mat<f64>, x: &Mat<f64>) -> Result<(Mat<f64>
     let n = a.nrows();
     let m = x.ncols();
     let mut tr = Transforms::Applied((0..n * m).map(|p| x[(p % n, p / n)]).collect());
-    let mut h = hessenberg(a, &mut tr);
+    let mut h = hessenberg(a.as_ref(), &mut tr);
     francis_qr(&mut h, &mut tr)?;
     let Transforms::Applied(xt) = tr else { unreachable!("the transforms stay applied to X") };
     Ok((h, Mat::from_fn(n, m, |i, j| xt[i + n * j])))
@@ -257,7 +257,7 @@ pub fn reorder_stable_first(schur: RealSchur, is_stable: impl Fn(c64) -> bool) -
     let max_swaps = n * n + 10;
     let mut swaps = 0;
     loop {
-        let bl = blocks(&t);
+        let bl = blocks(t.as_ref());
         let mut k = 0;
         let mut idx = 0;
         while idx < bl.len() && stable_block(&t, bl[idx].0, bl[idx].1) {
@@ -281,14 +281,14 @@ pub fn reorder_stable_first(schur: RealSchur, is_stable: impl Fn(c64) -> bool) -
 /// then `−`).
 pub(crate) fn quasi_triangular_eigenvalues(t: &Mat<f64>) -> Vec<c64> {
     let mut out = Vec::with_capacity(t.nrows());
-    for (start, size) in blocks(t) {
+    for (start, size) in blocks(t.as_ref()) {
         out.extend(block_eigenvalues(t, start, size));
     }
     out
 }
 
 /// The diagonal blocks of a quasi-triangular matrix as `(start, size)`.
-pub(crate) fn blocks(t: &Mat<f64>) -> Vec<(usize, usize)> {
+pub(crate) fn blocks(t: MatRef<'_, f64>) -> Vec<(usize, usize)> {
     let n = t.nrows();
     let mut out = Vec::new();
     let mut i = 0;
@@ -381,10 +381,10 @@ pub(crate) const BLOCKED_HESSENBERG_MIN: usize = 128;
 /// trailing matrix twice, so at a few thousand states (72 MB at n = 3000) the reduction is bound by
 /// memory traffic; from that order on the reflections are accumulated in blocks and applied as
 /// matrix products (faer's `hessenberg_in_place`, the compact WY form of LAPACK's `dgehrd`).
-fn hessenberg(a: &Mat<f64>, tr: &mut Transforms) -> Mat<f64> {
+fn hessenberg(a: MatRef<'_, f64>, tr: &mut Transforms) -> Mat<f64> {
     let n = a.nrows();
     if n < 3 {
-        return a.clone();
+        return a.to_owned();
     }
     if n >= BLOCKED_HESSENBERG_MIN {
         return match tr {
@@ -455,7 +455,7 @@ fn hessenberg(a: &Mat<f64>, tr: &mut Transforms) -> Mat<f64> {
 
 /// The blocked Hessenberg reduction `A = Q₀ H Q₀ᵀ` (faer, sequential): returns `H` (zero below the
 /// subdiagonal) and `Q₀ᵀ X` when `x` is given, `Q₀` itself otherwise. `A` square, `n ≥ 3`.
-pub(crate) fn hessenberg_blocked(a: &Mat<f64>, x: Option<&Mat<f64>>) -> (Mat<f64>, Mat<f64>) {
+pub(crate) fn hessenberg_blocked(a: MatRef<'_, f64>, x: Option<&Mat<f64>>) -> (Mat<f64>, Mat<f64>) {
     use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
     use faer::linalg::{evd::hessenberg, householder};
     use faer::{Conj, Par};
@@ -472,7 +472,7 @@ pub(crate) fn hessenberg_blocked(a: &Mat<f64>, x: Option<&Mat<f64>>) -> (Mat<f64
         householder::apply_block_householder_sequence_on_the_right_in_place_scratch::<f64>(n - 1, bs, n - 1),
     ]));
     let stack = MemStack::new(&mut buffer);
-    let mut h = a.clone();
+    let mut h = a.to_owned();
     let mut factor = Mat::<f64>::zeros(bs, n - 1);
     hessenberg::hessenberg_in_place(h.as_mut(), factor.as_mut(), Par::Seq, stack, Default::default());
     // the reflectors are stored below the subdiagonal and act on rows/columns 1..n
@@ -1123,7 +1123,7 @@ pub(crate) mod tests {
         for n in [0, 1, 2, 3, 4, 5, 7, 10, 16, 25, 40, 60] {
             for _ in 0..3 {
                 let a = random_matrix(&mut rng, n, n);
-                let s = real_schur(&a).unwrap();
+                let s = real_schur(a.as_ref()).unwrap();
                 check_decomposition(&a, &s);
                 if n > 0 {
                     let reference = a.eigenvalues().unwrap();
@@ -1141,7 +1141,7 @@ pub(crate) mod tests {
         let mut rng = StdRng::seed_from_u64(11);
         for n in [200, 333, 500] {
             let a = random_matrix(&mut rng, n, n);
-            let s = real_schur(&a).unwrap();
+            let s = real_schur(a.as_ref()).unwrap();
             let scale = a.norm_max();
             let err = (&s.q * &s.t * s.q.transpose() - &a).norm_max();
             assert!(err < 1e-12 * scale, "‖A − QTQᵀ‖ = {err:e} (n = {n})");
@@ -1173,7 +1173,7 @@ pub(crate) mod tests {
             _ => 0.0,
         });
         for (name, a) in [("stable", &stable), ("cyclic", &cyclic), ("repeated", &repeated)] {
-            let s = real_schur(a).unwrap_or_else(|e| panic!("{name}: {e}"));
+            let s = real_schur(a.as_ref()).unwrap_or_else(|e| panic!("{name}: {e}"));
             let err = (&s.q * &s.t * s.q.transpose() - a).norm_max();
             assert!(err < 1e-12 * a.norm_max() * 10.0, "{name}: ‖A − QTQᵀ‖ = {err:e}");
             check_decomposition(a, &s);
@@ -1186,7 +1186,7 @@ pub(crate) mod tests {
         for n in [1, 2, 3, 8, 25, 48] {
             let a = random_matrix(&mut rng, n, n);
             let x = random_matrix(&mut rng, n, 3);
-            let s = real_schur(&a).unwrap();
+            let s = real_schur(a.as_ref()).unwrap();
             let (t, qtx) = real_schur_applied(&a, &x).unwrap();
             // the same reflections in the same order: the same T to the last bit
             assert_eq!(t, s.t, "n = {n}");
@@ -1201,7 +1201,7 @@ pub(crate) mod tests {
         // repeated eigenvalues test deflation; a diagonal matrix is already in Schur form
         for n in [2, 3, 6, 12] {
             let perm = Mat::from_fn(n, n, |i, j| if (i + 1) % n == j { 1.0 } else { 0.0 });
-            let s = real_schur(&perm).unwrap();
+            let s = real_schur(perm.as_ref()).unwrap();
             check_decomposition(&perm, &s);
             for z in s.eigenvalues() {
                 assert!((z.norm() - 1.0).abs() < 1e-12);
@@ -1215,9 +1215,9 @@ pub(crate) mod tests {
                     0.0
                 }
             });
-            check_decomposition(&jordan, &real_schur(&jordan).unwrap());
+            check_decomposition(&jordan, &real_schur(jordan.as_ref()).unwrap());
             let diag = Mat::from_fn(n, n, |i, j| if i == j { i as f64 } else { 0.0 });
-            check_decomposition(&diag, &real_schur(&diag).unwrap());
+            check_decomposition(&diag, &real_schur(diag.as_ref()).unwrap());
         }
     }
 
@@ -1248,7 +1248,7 @@ pub(crate) mod tests {
     fn a_known_rotation_block() {
         // [[0, 1], [−4, 0]] has eigenvalues ±2j
         let a = crate::statespace::mat(&[&[0.0, 1.0], &[-4.0, 0.0]]);
-        let s = real_schur(&a).unwrap();
+        let s = real_schur(a.as_ref()).unwrap();
         check_decomposition(&a, &s);
         let eig = s.eigenvalues();
         assert!((eig[0] - c64::new(0.0, 2.0)).norm() < 1e-14);
@@ -1257,10 +1257,10 @@ pub(crate) mod tests {
 
     #[test]
     fn non_square_and_non_finite_are_rejected() {
-        assert!(matches!(real_schur(&Mat::zeros(2, 3)), Err(Error::Dimension(_))));
+        assert!(matches!(real_schur(Mat::zeros(2, 3).as_ref()), Err(Error::Dimension(_))));
         let mut a = Mat::<f64>::zeros(2, 2);
         a[(1, 0)] = f64::NAN;
-        assert_eq!(real_schur(&a).unwrap_err(), Error::NotFinite("A", 1, 0));
+        assert_eq!(real_schur(a.as_ref()).unwrap_err(), Error::NotFinite("A", 1, 0));
     }
 
     #[test]
@@ -1269,7 +1269,7 @@ pub(crate) mod tests {
         for n in [1, 2, 3, 5, 8, 13, 20, 30] {
             for _ in 0..4 {
                 let a = random_matrix(&mut rng, n, n);
-                let s = real_schur(&a).unwrap();
+                let s = real_schur(a.as_ref()).unwrap();
                 let before = s.eigenvalues();
                 // "stable" = left half plane; random matrices mix both kinds
                 let (r, k) = reorder_stable_first(s, |z| z.re < 0.0).unwrap();
@@ -1290,7 +1290,7 @@ pub(crate) mod tests {
         let mut rng = StdRng::seed_from_u64(3);
         let r0 = random_matrix(&mut rng, 15, 15);
         let a = Mat::from_fn(15, 15, |i, j| 0.5 * r0[(i, j)]); // some |z| > 1, some < 1
-        let (r, k) = reorder_stable_first(real_schur(&a).unwrap(), |z| z.norm() < 1.0).unwrap();
+        let (r, k) = reorder_stable_first(real_schur(a.as_ref()).unwrap(), |z| z.norm() < 1.0).unwrap();
         check_decomposition(&a, &r);
         let eig = r.eigenvalues();
         assert!(k > 0 && k < 15, "expected a mix, got k = {k}");

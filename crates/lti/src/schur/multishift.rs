@@ -448,7 +448,7 @@ pub(super) fn aggressive_early_deflation(
             // back to Hessenberg form; its reflections act on 1..ns and keep the spike's shape
             let lead = Mat::from_fn(ns, ns, |i, j| t[(i, j)]);
             let mut q2 = Transforms::identity(ns);
-            let hess = super::hessenberg(&lead, &mut q2);
+            let hess = super::hessenberg(lead.as_ref(), &mut q2);
             let Transforms::Vectors(q2) = q2 else { unreachable!("the transforms stay Schur vectors") };
             let q2 = Mat::from_fn(ns, ns, |i, j| q2[i + ns * j]);
             let right = Mat::from_fn(ns, nw - ns, |i, j| t[(i, ns + j)]);

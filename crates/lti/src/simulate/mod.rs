@@ -21,9 +21,9 @@
 use crate::convert::Discretization;
 use crate::error::{Error, Result};
 use crate::statespace::StateSpace;
-use faer::Mat;
+use faer::{Mat, MatRef};
 
-fn row_major(x: &Mat<f64>) -> Vec<f64> {
+fn row_major(x: MatRef<'_, f64>) -> Vec<f64> {
     let mut v = Vec::with_capacity(x.nrows() * x.ncols());
     for i in 0..x.nrows() {
         for j in 0..x.ncols() {
@@ -48,12 +48,12 @@ fn mat_vec_add(out: &mut [f64], m: &[f64], x: &[f64]) {
 impl StateSpace {
     /// Simulates a discrete model: `u` is `N × m` (one row per sample), the result `y` is `N × p`.
     /// `x0` is the initial state (zero when `None`).
-    pub fn simulate(&self, u: &Mat<f64>, x0: Option<&[f64]>) -> Result<Mat<f64>> {
+    pub fn simulate(&self, u: MatRef<'_, f64>, x0: Option<&[f64]>) -> Result<Mat<f64>> {
         self.simulate_states(u, x0).map(|(y, _)| y)
     }
 
     /// Like [`StateSpace::simulate`], also returning the state after the last sample, `x[N]`.
-    pub fn simulate_states(&self, u: &Mat<f64>, x0: Option<&[f64]>) -> Result<(Mat<f64>, Vec<f64>)> {
+    pub fn simulate_states(&self, u: MatRef<'_, f64>, x0: Option<&[f64]>) -> Result<(Mat<f64>, Vec<f64>)> {
         if !self.is_discrete() {
             return Err(Error::WrongTimeDomain(
                 "simulate needs a discrete-time model; for a continuous one use simulate_zoh with a sample time"
@@ -85,8 +85,12 @@ impl StateSpace {
         if let Some(idx) = u_rows.iter().position(|v| !v.is_finite()) {
             return Err(Error::NotFinite("u", idx / m.max(1), idx % m.max(1)));
         }
-        let (a, b, c, d) =
-            (row_major(self.a()), row_major(self.b()), row_major(self.c()), row_major(self.d()));
+        let (a, b, c, d) = (
+            row_major(self.a().as_ref()),
+            row_major(self.b().as_ref()),
+            row_major(self.c().as_ref()),
+            row_major(self.d().as_ref()),
+        );
         let mut x_next = vec![0.0; n];
         let mut y_rows = vec![0.0; samples * p];
         for k in 0..samples {
@@ -110,7 +114,7 @@ impl StateSpace {
 
     /// Simulates a continuous model with the input held constant over each interval of `dt` seconds
     /// (exact ZOH discretisation); `u` is `N × m`, `y` is `N × p` at `t = 0, dt, …, (N−1)·dt`.
-    pub fn simulate_zoh(&self, u: &Mat<f64>, dt: f64, x0: Option<&[f64]>) -> Result<Mat<f64>> {
+    pub fn simulate_zoh(&self, u: MatRef<'_, f64>, dt: f64, x0: Option<&[f64]>) -> Result<Mat<f64>> {
         if self.is_discrete() {
             return Err(Error::WrongTimeDomain(
                 "simulate_zoh needs a continuous-time model; for a discrete one use simulate".into(),
@@ -133,7 +137,7 @@ mod tests {
         let samples = 40;
         for inp in 0..2 {
             let u = Mat::from_fn(samples, 2, |k, j| if k == 0 && j == inp { 1.0 } else { 0.0 });
-            let y = sys.simulate(&u, None).unwrap();
+            let y = sys.simulate(u.as_ref(), None).unwrap();
             assert_eq!((y.nrows(), y.ncols()), (samples, 3));
             let mut a_power_b = sys.b().clone(); // A^{k−1} B
             for k in 0..samples {
@@ -161,7 +165,7 @@ mod tests {
         )
         .unwrap();
         let samples = 200;
-        let y = sys.simulate_zoh(&Mat::from_fn(samples, 1, |_, _| 1.0), dt, None).unwrap();
+        let y = sys.simulate_zoh(Mat::from_fn(samples, 1, |_, _| 1.0).as_ref(), dt, None).unwrap();
         for k in 0..samples {
             let expect = 1.0 - (-(k as f64) * dt / tau).exp();
             assert!((y[(k, 0)] - expect).abs() < 1e-14, "k={k}: {} vs {expect}", y[(k, 0)]);
@@ -173,7 +177,7 @@ mod tests {
         // x[k+1] = 0.5 x[k]: free response 0.5^k x0, final state 0.5^N x0.
         let sys = StateSpace::discrete(mat(&[&[0.5]]), mat(&[&[1.0]]), mat(&[&[2.0]]), mat(&[&[0.0]]), 0.1)
             .unwrap();
-        let (y, xf) = sys.simulate_states(&Mat::zeros(5, 1), Some(&[4.0])).unwrap();
+        let (y, xf) = sys.simulate_states(Mat::zeros(5, 1).as_ref(), Some(&[4.0])).unwrap();
         for k in 0..5 {
             assert_eq!(y[(k, 0)], 8.0 * 0.5f64.powi(k as i32));
         }
@@ -184,14 +188,17 @@ mod tests {
     fn bad_arguments_are_reported() {
         let sys = StateSpace::discrete(mat(&[&[0.5]]), mat(&[&[1.0]]), mat(&[&[2.0]]), mat(&[&[0.0]]), 0.1)
             .unwrap();
-        let err = sys.simulate(&Mat::zeros(3, 2), None).unwrap_err().to_string();
+        let err = sys.simulate(Mat::zeros(3, 2).as_ref(), None).unwrap_err().to_string();
         assert!(err.contains("2 columns") && err.contains("1 inputs"), "{err}");
-        assert!(sys.simulate(&Mat::zeros(3, 1), Some(&[1.0, 2.0])).is_err());
+        assert!(sys.simulate(Mat::zeros(3, 1).as_ref(), Some(&[1.0, 2.0])).is_err());
         let mut u = Mat::zeros(3, 1);
         u[(2, 0)] = f64::NAN;
-        assert_eq!(sys.simulate(&u, None).unwrap_err(), Error::NotFinite("u", 2, 0));
-        assert!(matches!(sys.simulate_zoh(&Mat::zeros(3, 1), 0.1, None), Err(Error::WrongTimeDomain(_))));
+        assert_eq!(sys.simulate(u.as_ref(), None).unwrap_err(), Error::NotFinite("u", 2, 0));
+        assert!(matches!(
+            sys.simulate_zoh(Mat::zeros(3, 1).as_ref(), 0.1, None),
+            Err(Error::WrongTimeDomain(_))
+        ));
         let cont = sys.d2c(Discretization::Zoh).unwrap();
-        assert!(matches!(cont.simulate(&Mat::zeros(3, 1), None), Err(Error::WrongTimeDomain(_))));
+        assert!(matches!(cont.simulate(Mat::zeros(3, 1).as_ref(), None), Err(Error::WrongTimeDomain(_))));
     }
 }

@@ -12,7 +12,7 @@
 //! well-formed model.
 
 use crate::error::{Error, Result};
-use faer::Mat;
+use faer::{Mat, MatRef};
 
 /// A continuous- or discrete-time state-space model `(A, B, C, D, dt)`.
 #[derive(Clone, Debug)]
@@ -189,7 +189,7 @@ pub fn mat_from_rows(rows: &[Vec<f64>], ncols: usize) -> Result<Mat<f64>> {
 }
 
 /// The rows of a matrix as nested vectors (row-major), the model file's layout.
-pub fn mat_to_rows(m: &Mat<f64>) -> Vec<Vec<f64>> {
+pub fn mat_to_rows(m: MatRef<'_, f64>) -> Vec<Vec<f64>> {
     (0..m.nrows()).map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect()).collect()
 }
 

@@ -492,7 +492,8 @@ impl Lines<'_> {
                 let (a, c) = a_c_from_basis(&basis, n, q, p);
                 let Ok((b, d)) = self.estimate_bd(&even, &a, &c) else { continue };
                 let Some(fit) = self.weighted_fit(&odd, &a, &b, &c, &d) else { continue };
-                let stable = lti::poles::eigenvalues(&a).is_ok_and(|e| e.iter().all(|z| z.norm() < 1.0));
+                let stable =
+                    lti::poles::eigenvalues(a.as_ref()).is_ok_and(|e| e.iter().all(|z| z.norm() < 1.0));
                 if fit.is_finite() {
                     scored.push((q, n, fit, stable));
                 }

@@ -268,7 +268,7 @@ impl Problem<'_> {
 
     /// Whether `a` is inside the stability region, or `None` if its eigenvalues fail.
     fn is_stable(&self, a: &[f64]) -> Option<bool> {
-        let eig = lti::poles::eigenvalues(&matrix(a, self.n, self.n)).ok()?;
+        let eig = lti::poles::eigenvalues(matrix(a, self.n, self.n).as_ref()).ok()?;
         Some(if self.discrete { eig.iter().all(|z| z.norm() < 1.0) } else { eig.iter().all(|s| s.re < 0.0) })
     }
 }
@@ -376,7 +376,8 @@ pub fn refine_frf(
         && let Some(a) = reflected(start, frf)?
     {
         let before = start.eigenvalues().map_err(|e| FrequencyError::Numerical(e.to_string()))?;
-        let after = lti::poles::eigenvalues(&a).map_err(|e| FrequencyError::Numerical(e.to_string()))?;
+        let after =
+            lti::poles::eigenvalues(a.as_ref()).map_err(|e| FrequencyError::Numerical(e.to_string()))?;
         let moved = crate::identify::system::match_poles(&before, &after)
             .into_iter()
             .filter(|(z, w)| (z - w).norm() > 1e-9 * z.norm().max(1.0))

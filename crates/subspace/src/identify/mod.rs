@@ -1156,7 +1156,7 @@ fn held_out_fit(sys: &StateSpace, held_out: &[Experiment]) -> Result<f64, Identi
     let (mut sum, mut count) = (0.0, 0usize);
     for v in held_out {
         let x0 = crate::validate::estimate_initial_state(sys, v).map_err(|e| numerical(&e))?;
-        let simulated = sys.simulate(&v.u, Some(&x0)).map_err(|e| numerical(&e))?;
+        let simulated = sys.simulate(v.u.as_ref(), Some(&x0)).map_err(|e| numerical(&e))?;
         for i in 0..v.y.ncols() {
             let fit = lti::metrics::fit_percent(v.y.col_as_slice(i), simulated.col_as_slice(i))
                 .map_err(|e| numerical(&e))?;

@@ -342,7 +342,13 @@ fn noise_model(
     let q = linalg::block(cov.as_ref(), 0, 0, n, n);
     let s = linalg::block(cov.as_ref(), 0, n, n, l);
     let r = linalg::block(cov.as_ref(), n, n, l, l);
-    let (kalman_gain, description) = match lti::riccati::kalman_gain(a, c, &q, &r, &s) {
+    let (kalman_gain, description) = match lti::riccati::kalman_gain(
+        a.as_ref(),
+        c.as_ref(),
+        q.as_ref(),
+        r.as_ref(),
+        s.as_ref(),
+    ) {
         Ok(kf) => {
             let text = format!(
                 "covariances Q ({n}×{n}), R ({l}×{l}), S ({n}×{l}) = ρρᵀ/N from the residuals ρ of the state equations; \

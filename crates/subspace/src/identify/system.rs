@@ -669,7 +669,7 @@ pub struct SimulationFit {
 
 /// Eigenvalues of `A`.
 pub fn eigenvalues(a: &Mat<f64>) -> Result<Vec<c64>, IdentifyError> {
-    lti::poles::eigenvalues(a).map_err(|e| IdentifyError::Numerical(e.to_string()))
+    lti::poles::eigenvalues(a.as_ref()).map_err(|e| IdentifyError::Numerical(e.to_string()))
 }
 
 /// `A` with its unstable poles reflected into the unit circle, `z → 1/z̄`, and the stable ones
@@ -682,7 +682,7 @@ pub fn eigenvalues(a: &Mat<f64>) -> Result<Vec<c64>, IdentifyError> {
 pub fn reflect_unstable_poles(a: &Mat<f64>) -> Result<Option<Mat<f64>>, IdentifyError> {
     use faer::linalg::solvers::Solve;
     let err = |e: lti::Error| IdentifyError::Numerical(format!("reflecting the unstable poles: {e}"));
-    let schur = lti::schur::real_schur(a).map_err(err)?;
+    let schur = lti::schur::real_schur(a.as_ref()).map_err(err)?;
     let (schur, ns) = lti::schur::reorder_stable_first(schur, |z| z.norm() < 1.0).map_err(err)?;
     let n = a.nrows();
     let k = n - ns;

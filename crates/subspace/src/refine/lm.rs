@@ -64,7 +64,7 @@
 //! singular values below `10⁻¹²` of the largest; [`linear_step`] takes it when it lowers `V`.
 
 use super::sensitivity::scale_to_unit_columns;
-use faer::Mat;
+use faer::{Mat, MatRef};
 use thiserror::Error;
 
 /// Initial damping relative to the largest `s_q²` (Nielsen's τ).
@@ -297,7 +297,7 @@ pub fn linear_step(
     cols: &[usize],
 ) -> Option<(Vec<f64>, f64)> {
     let aug = problem.jacobian_and_residual(theta)?;
-    let delta = linear_least_squares(&aug, cols)?;
+    let delta = linear_least_squares(aug.as_ref(), cols)?;
     let mut trial = theta.to_vec();
     for (&q, d) in cols.iter().zip(&delta) {
         trial[q] += d;
@@ -309,7 +309,7 @@ pub fn linear_step(
 /// The least-squares `δ` of `r ≈ J_S δ` for the columns `S` of `[J | r]` (minimum norm; singular
 /// values below `10⁻¹²` of the largest of the column-scaled `J_S` dropped); `None` if there are
 /// fewer rows than columns or the SVD fails.
-pub fn linear_least_squares(aug: &Mat<f64>, cols: &[usize]) -> Option<Vec<f64>> {
+pub fn linear_least_squares(aug: MatRef<'_, f64>, cols: &[usize]) -> Option<Vec<f64>> {
     let k = cols.len();
     let rhs = aug.ncols() - 1;
     let mut sub = Mat::from_fn(aug.nrows(), k + 1, |i, j| aug[(i, if j < k { cols[j] } else { rhs })]);

@@ -282,9 +282,10 @@ pub fn refine_output_error(
         let reflected = crate::identify::system::reflect_unstable_poles(&a_start)
             .map_err(|e| RefineError::Numerical(e.to_string()))?;
         if let Some(a) = reflected {
-            let before =
-                lti::poles::eigenvalues(&a_start).map_err(|e| RefineError::Numerical(e.to_string()))?;
-            let after = lti::poles::eigenvalues(&a).map_err(|e| RefineError::Numerical(e.to_string()))?;
+            let before = lti::poles::eigenvalues(a_start.as_ref())
+                .map_err(|e| RefineError::Numerical(e.to_string()))?;
+            let after =
+                lti::poles::eigenvalues(a.as_ref()).map_err(|e| RefineError::Numerical(e.to_string()))?;
             let moved = crate::identify::system::match_poles(&before, &after)
                 .into_iter()
                 .filter(|(z, w)| (z - w).norm() > 1e-9 * z.norm().max(1.0))
@@ -506,6 +507,7 @@ fn check_finite(exps: &[Experiment]) -> Result<(), RefineError> {
 
 /// The spectral radius of row-major `a` (`n × n`).
 fn spectral_radius(a: &[f64], n: usize) -> Result<f64, RefineError> {
-    let eig = lti::poles::eigenvalues(&matrix(a, n, n)).map_err(|e| RefineError::Numerical(e.to_string()))?;
+    let eig = lti::poles::eigenvalues(matrix(a, n, n).as_ref())
+        .map_err(|e| RefineError::Numerical(e.to_string()))?;
     Ok(eig.iter().map(|z| z.norm()).fold(0.0, f64::max))
 }

@@ -33,7 +33,7 @@ fn modal_a(pairs: &[(f64, f64)], t: &Mat<f64>) -> Mat<f64> {
 }
 
 fn sorted_poles(a: &Mat<f64>) -> Vec<c64> {
-    let mut p = lti::poles::eigenvalues(a).unwrap();
+    let mut p = lti::poles::eigenvalues(a.as_ref()).unwrap();
     p.sort_by(|x, y| x.re.total_cmp(&y.re).then(x.im.total_cmp(&y.im)));
     p
 }
@@ -74,13 +74,13 @@ fn noise_free_data_recover_the_true_output_and_poles() {
         let mut rng = StdRng::seed_from_u64(100 + seed);
         let u = gaussian(&mut rng, 400, 2, 1.0);
         let x0 = [1.0, -0.5, 0.3, 0.8];
-        let y = truth.simulate(&u, Some(&x0)).unwrap();
+        let y = truth.simulate(u.as_ref(), Some(&x0)).unwrap();
         let exp = Experiment { u, y: y.clone(), source: format!("synthetic seed {seed}") };
         let before =
             refine_output_error(&start, std::slice::from_ref(&exp), &RefineOptions::default()).unwrap();
-        let start_fit = fit(&y, &start.simulate(&exp.u, Some(&before_x0(&start, &exp))).unwrap());
+        let start_fit = fit(&y, &start.simulate(exp.u.as_ref(), Some(&before_x0(&start, &exp))).unwrap());
         let out = &before;
-        let yhat = out.system.simulate(&exp.u, Some(&out.x0[0])).unwrap();
+        let yhat = out.system.simulate(exp.u.as_ref(), Some(&out.x0[0])).unwrap();
         let f = fit(&y, &yhat);
         for (r, fr) in f.iter().enumerate() {
             assert!(
@@ -111,7 +111,7 @@ fn the_cost_never_increases() {
         let exps: Vec<Experiment> = (0..2)
             .map(|e| {
                 let u = gaussian(&mut rng, 300, 2, 1.0);
-                let y = truth.simulate(&u, None).unwrap() + gaussian(&mut rng, 300, 2, 0.1);
+                let y = truth.simulate(u.as_ref(), None).unwrap() + gaussian(&mut rng, 300, 2, 0.1);
                 Experiment { u, y, source: format!("noisy {e}") }
             })
             .collect();
@@ -171,7 +171,7 @@ fn without_feedthrough_d_stays_as_given() {
     let (truth, start) = true_and_perturbed(2);
     let mut rng = StdRng::seed_from_u64(3);
     let u = gaussian(&mut rng, 300, 2, 1.0);
-    let y = truth.simulate(&u, None).unwrap();
+    let y = truth.simulate(u.as_ref(), None).unwrap();
     let exp = Experiment { u, y, source: "d fixed".into() };
     let opts = RefineOptions { feedthrough: false, ..RefineOptions::default() };
     let out = refine_output_error(&start, &[exp], &opts).unwrap();
@@ -404,7 +404,7 @@ proptest::proptest! {
         let (truth, start) = true_and_perturbed(seed);
         let mut rng = StdRng::seed_from_u64(seed + 1);
         let u = gaussian(&mut rng, 200, 2, 1.0);
-        let y = truth.simulate(&u, None).unwrap() + gaussian(&mut rng, 200, 2, noise);
+        let y = truth.simulate(u.as_ref(), None).unwrap() + gaussian(&mut rng, 200, 2, noise);
         let exp = Experiment { u, y, source: "random".into() };
         let opts = RefineOptions { max_iterations, scale_outputs, ..RefineOptions::default() };
         let out = refine_output_error(&start, &[exp], &opts).unwrap();

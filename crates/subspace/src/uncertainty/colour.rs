@@ -89,7 +89,8 @@ pub(crate) fn residual_noise(
     let max_order = max_order.min(samples / 20);
     let mut autocov = vec![vec![0.0; max_order + 1]; p];
     for (exp, x) in experiments.iter().zip(x0) {
-        let yhat = sys.simulate(&exp.u, Some(x)).map_err(|e| UncertaintyError::Numerical(e.to_string()))?;
+        let yhat =
+            sys.simulate(exp.u.as_ref(), Some(x)).map_err(|e| UncertaintyError::Numerical(e.to_string()))?;
         for (r, c) in autocov.iter_mut().enumerate() {
             let residual: Vec<f64> =
                 (0..exp.n_samples()).map(|k| (exp.y[(k, r)] - yhat[(k, r)]) / scale[r]).collect();

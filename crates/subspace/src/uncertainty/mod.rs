@@ -363,8 +363,8 @@ pub fn output_error_covariance(
         }
     };
     method.push_str(&noise_sentence(&noise, options.residuals));
-    let compact =
-        lti::uncertainty::compress(&factor).map_err(|e| UncertaintyError::Numerical(e.to_string()))?;
+    let compact = lti::uncertainty::compress(factor.as_ref())
+        .map_err(|e| UncertaintyError::Numerical(e.to_string()))?;
     Ok(ParameterCovariance {
         factor: compact,
         method,

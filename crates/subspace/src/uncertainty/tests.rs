@@ -7,7 +7,7 @@ use lti::uncertainty::{frequency_response_uncertainty, pole_uncertainty};
 /// One noisy record of `truth` (white input, output noise `noise` of each output's std).
 fn record(truth: &StateSpace, samples: usize, noise: f64, seed: u64) -> Experiment {
     let u = input_signal(InputSignal::White, samples, truth.n_inputs(), seed);
-    let mut y = truth.simulate(&u, None).unwrap();
+    let mut y = truth.simulate(u.as_ref(), None).unwrap();
     add_output_noise(&mut y, noise, seed ^ 0x5eed).unwrap();
     Experiment::new(u, y, format!("record {seed}"))
 }
@@ -16,7 +16,7 @@ fn record(truth: &StateSpace, samples: usize, noise: f64, seed: u64) -> Experime
 /// `1/(1 − 2ρ cos ω q⁻¹ + ρ² q⁻²)` at `f_hz`, scaled to `noise` of each output's std.
 fn coloured_record(truth: &StateSpace, samples: usize, noise: f64, f_hz: f64, seed: u64) -> Experiment {
     let u = input_signal(InputSignal::White, samples, truth.n_inputs(), seed);
-    let y = truth.simulate(&u, None).unwrap();
+    let y = truth.simulate(u.as_ref(), None).unwrap();
     let white = input_signal(InputSignal::White, samples, truth.n_outputs(), seed ^ 0x5eed);
     let (rho, w) = (0.97, 2.0 * std::f64::consts::PI * f_hz * truth.dt().unwrap());
     let (a1, a2) = (-2.0 * rho * w.cos(), rho * rho);

@@ -35,7 +35,7 @@ pub fn estimate_initial_state(sys: &StateSpace, exp: &Experiment) -> Result<Vec<
     if n == 0 {
         return Ok(Vec::new());
     }
-    let zero_state = sys.simulate(&exp.u, None)?;
+    let zero_state = sys.simulate(exp.u.as_ref(), None)?;
     let residual = &exp.y - &zero_state;
     Ok(least_squares_free_response(sys, &residual))
 }

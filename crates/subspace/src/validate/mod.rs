@@ -285,7 +285,7 @@ pub fn validate(model: &lti::Model, exps: &[Experiment]) -> Result<ValidationRep
             None => logged,
         };
         let x0 = estimate_initial_state(sys, exp)?;
-        let simulated = sys.simulate(&exp.u, Some(&x0))?;
+        let simulated = sys.simulate(exp.u.as_ref(), Some(&x0))?;
         let (predicted, predictor_x0) = match &pred_sys {
             Some(ps) => {
                 let uy = Mat::from_fn(exp.u.nrows(), exp.u.ncols() + p, |k, j| {
@@ -293,7 +293,7 @@ pub fn validate(model: &lti::Model, exps: &[Experiment]) -> Result<ValidationRep
                 });
                 let pexp = Experiment { u: uy, y: exp.y.clone(), source: exp.source.clone() };
                 let px0 = estimate_initial_state(ps, &pexp)?;
-                (Some(ps.simulate(&pexp.u, Some(&px0))?), Some(px0))
+                (Some(ps.simulate(pexp.u.as_ref(), Some(&px0))?), Some(px0))
             }
             None => (None, None),
         };

@@ -44,7 +44,7 @@ fn innovation_data(sys: &StateSpace, k: &Mat<f64>, u: &Mat<f64>, e: &Mat<f64>, x
     });
     let ext = StateSpace::discrete(sys.a().clone(), be, sys.c().clone(), de, DT).unwrap();
     let ue = Mat::from_fn(u.nrows(), m + p, |t, j| if j < m { u[(t, j)] } else { e[(t, j - m)] });
-    ext.simulate(&ue, Some(x0)).unwrap()
+    ext.simulate(ue.as_ref(), Some(x0)).unwrap()
 }
 
 fn experiment(u: Mat<f64>, y: Mat<f64>) -> Experiment {
@@ -57,7 +57,7 @@ fn own_noise_free_data_fit_100_percent_and_recover_x0() {
     let mut rng = StdRng::seed_from_u64(7);
     let u = gaussian(&mut rng, 2000, 2, 1.0);
     let x0 = [1.0, -2.0, 0.5];
-    let y = sys.simulate(&u, Some(&x0)).unwrap();
+    let y = sys.simulate(u.as_ref(), Some(&x0)).unwrap();
     let exp = experiment(u, y);
     let est = estimate_initial_state(&sys, &exp).unwrap();
     for (a, b) in est.iter().zip(&x0) {
@@ -128,7 +128,7 @@ fn a_wrong_model_scores_less_and_fails_the_residual_tests() {
     let n = 3000;
     let u = gaussian(&mut rng, n, 2, 1.0);
     let v = gaussian(&mut rng, n, 2, 0.05);
-    let y = &sys.simulate(&u, None).unwrap() + &v;
+    let y = &sys.simulate(u.as_ref(), None).unwrap() + &v;
     let exps = [experiment(u, y)];
     let good = validate(&lti::Model::new(sys.clone()), &exps).unwrap();
     assert!(good.residual_tests_pass(), "{:?}", good.experiments[0].outputs);
@@ -181,9 +181,9 @@ fn initial_state_matches_a_dense_least_squares_solve() {
     let mut rng = StdRng::seed_from_u64(21);
     let n = 300;
     let u = gaussian(&mut rng, n, 2, 1.0);
-    let y = &sys.simulate(&u, Some(&[2.0, 1.0, -1.0])).unwrap() + &gaussian(&mut rng, n, 2, 0.5);
+    let y = &sys.simulate(u.as_ref(), Some(&[2.0, 1.0, -1.0])).unwrap() + &gaussian(&mut rng, n, 2, 0.5);
     let est = estimate_initial_state(&sys, &experiment(u.clone(), y.clone())).unwrap();
-    let r = &y - &sys.simulate(&u, None).unwrap();
+    let r = &y - &sys.simulate(u.as_ref(), None).unwrap();
     let p = 2;
     let mut gamma = Mat::<f64>::zeros(n * p, 3);
     let mut rhs = Mat::<f64>::zeros(n * p, 1);
@@ -213,7 +213,7 @@ fn initial_state_over_a_long_record_with_a_marginally_stable_mode() {
         StateSpace::discrete(a, mat(&[&[0.01], &[1.0]]), mat(&[&[1.0, 1.0]]), mat(&[&[0.0]]), DT).unwrap();
     let mut rng = StdRng::seed_from_u64(2);
     let u = gaussian(&mut rng, 50_000, 1, 1.0);
-    let y = sys.simulate(&u, Some(&[-3.0, 4.0])).unwrap();
+    let y = sys.simulate(u.as_ref(), Some(&[-3.0, 4.0])).unwrap();
     let est = estimate_initial_state(&sys, &experiment(u, y)).unwrap();
     assert!((est[0] + 3.0).abs() < 1e-8 && (est[1] - 4.0).abs() < 1e-8, "{est:?}");
 }
@@ -225,7 +225,7 @@ fn unobservable_state_gets_the_minimum_norm_estimate() {
     let sys =
         StateSpace::discrete(a, mat(&[&[1.0], &[1.0]]), mat(&[&[2.0, 0.0]]), mat(&[&[0.0]]), DT).unwrap();
     let u = Mat::from_fn(100, 1, |k, _| (0.3 * k as f64).sin());
-    let y = sys.simulate(&u, Some(&[1.5, 7.0])).unwrap();
+    let y = sys.simulate(u.as_ref(), Some(&[1.5, 7.0])).unwrap();
     let est = estimate_initial_state(&sys, &experiment(u, y)).unwrap();
     assert!((est[0] - 1.5).abs() < 1e-10 && est[1].abs() < 1e-10, "{est:?}");
 }
