@@ -74,6 +74,9 @@ pub use error::{Error, Result};
 pub use excitation::{Excitation, ExcitationKind, Sweep};
 pub use linear::{equivalent_damping, linear_model, linear_model_with_damping};
 pub use log::{CsvRows, Log};
+/// The linear-algebra crate of the matrices of [`linear_model`]'s state-space model (the version
+/// `lti` builds on), so a caller needs no matching `faer` dependency of its own.
+pub use lti::faer;
 pub use preset::Preset;
 pub use simulate::{
     AccuracyReport, COLUMNS, RowSink, SimulationConfig, simulate, simulate_reference, simulate_to,

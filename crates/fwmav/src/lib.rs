@@ -22,5 +22,9 @@ pub mod theory;
 pub use actuator::Actuator;
 pub use error::{Error, Result};
 pub use fourbar::Fourbar;
+/// The linear-algebra crate of the matrices of [`TheoreticalModel::state_space_force`] and
+/// [`TheoreticalModel::state_space_voltage`] (the version `lti` builds on), so a caller needs no
+/// matching `faer` dependency of its own.
+pub use lti::faer;
 pub use params::PhysicalParams;
 pub use theory::{OperatingPoint, TheoreticalModel};

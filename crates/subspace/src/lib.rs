@@ -17,3 +17,7 @@ pub mod refine;
 pub mod spectrum;
 pub mod uncertainty;
 pub mod validate;
+
+/// The linear-algebra crate of the matrices in this API (the version `lti` builds on), so a
+/// caller needs no matching `faer` dependency of its own.
+pub use faer;
