@@ -16,9 +16,10 @@
 //!   [`simulate_reference()`]: the definition of a run, one plain loop, giving the same bits;
 //! - [`linear`]: the exact linear model of a preset ([`linear_model`]) for tests and comparison.
 //!
-//! ```no_run
+//! ```
 //! let preset = flapper::Preset::load("hmf-2011")?;
-//! let config = flapper::SimulationConfig::from_preset(&preset);
+//! let mut config = flapper::SimulationConfig::from_preset(&preset);
+//! config.duration_s = 0.1; // a short run: 1000 samples at the preset's 10 kHz
 //! let log = flapper::simulate(&preset, &config, &mut |_| {})?;
 //! log.to_csv(&mut std::io::stdout()).unwrap();
 //! // The same bytes without holding the log:

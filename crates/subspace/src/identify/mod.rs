@@ -91,18 +91,34 @@
 //!
 //! # Use
 //!
-//! ```no_run
-//! # use subspace::identify::*; use subspace::data::Experiment;
-//! # fn f(experiments: &[Experiment]) -> Result<(), IdentifyError> {
+//! ```
+//! use lti::random::{InputSignal, input_signal};
+//! use lti::{StateSpace, mat};
+//! use subspace::data::Experiment;
+//! use subspace::identify::{Identification, Method, Order};
+//!
+//! // A record of a known second-order model (poles 0.75 ± 0.58j) driven by white noise.
+//! let truth = StateSpace::discrete(
+//!     mat(&[&[1.5, -0.9], &[1.0, 0.0]]),
+//!     mat(&[&[1.0], &[0.0]]),
+//!     mat(&[&[0.2, 0.1]]),
+//!     mat(&[&[0.5]]),
+//!     0.08,
+//! )?;
+//! let u = input_signal(InputSignal::White, 1000, 1, 7);
+//! let y = truth.simulate(u.as_ref(), None)?;
+//! let experiments = [Experiment::new(u, y, "record")];
+//!
 //! let id = Identification::builder()
 //!     .method(Method::Moesp)
 //!     .horizon(15)
 //!     .order(Order::Auto { max: None })
 //!     .feedthrough(true)
 //!     .build()?
-//!     .run(experiments, 0.08)?;
+//!     .run(&experiments, 0.08)?;
 //! println!("{}", id.explanation);
-//! # Ok(()) }
+//! assert_eq!(id.system.order(), 2);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
 pub(crate) mod hankel;
