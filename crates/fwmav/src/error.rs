@@ -48,5 +48,5 @@ pub enum Error {
     Lti(#[from] lti::Error),
 }
 
-/// `Result` with the crate's [`Error`].
+/// `Result` with the crate's [`enum@Error`].
 pub type Result<T> = std::result::Result<T, Error>;

@@ -31,5 +31,5 @@ pub enum Error {
     ModelFile(String),
 }
 
-/// `Result` with the crate's [`Error`].
+/// `Result` with the crate's [`enum@Error`].
 pub type Result<T> = std::result::Result<T, Error>;

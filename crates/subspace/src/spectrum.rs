@@ -47,7 +47,7 @@ impl ExcitedBand {
 }
 
 /// The Welch segment length for records of `shortest` samples: the largest power of two up to
-/// [`MAX_SEGMENT`] that fits at least four half-overlapping segments (at least 8 samples).
+/// `MAX_SEGMENT` (2048) that fits at least four half-overlapping segments (at least 8 samples).
 pub fn segment_length(shortest: usize) -> usize {
     let mut l = 8;
     while l * 2 <= MAX_SEGMENT && (l * 2) * 5 / 2 <= shortest {

@@ -514,7 +514,7 @@ impl Drive<'_> {
 /// The sensor's linear low-pass filter, advanced exactly over a step `h` for an input that is
 /// the cubic Hermite interpolant of the measured quantity `m` and its rate `ṁ` at both ends:
 /// `s(h) = Φ s(0) + Σ_j Γ_j c_j` with `c = [m₀, h ṁ₀, m₁, h ṁ₁]`. `Φ` and `Γ_j` are computed
-/// once, from one matrix exponential (see [`HermiteStep`]). This keeps a filter far faster than
+/// once, from one matrix exponential (see `HermiteStep`). This keeps a filter far faster than
 /// the mechanics out of the RK4 step (whose stability would otherwise bound the step).
 #[derive(Debug, Clone)]
 pub struct SensorFilter {

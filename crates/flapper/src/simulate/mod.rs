@@ -22,7 +22,7 @@
 //!
 //! ## Design
 //!
-//! - [`reference`] is the definition: one loop on one thread, in the order above, with the
+//! - [`mod@reference`] is the definition: one loop on one thread, in the order above, with the
 //!   plant's functions and [`crate::integrator`]'s RK4. A change to the physics is made there
 //!   (and in `plant`) first.
 //! - `engine` computes the same numbers faster (see its docs): [`simulate`] and [`simulate_to`]

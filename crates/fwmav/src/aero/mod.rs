@@ -1,6 +1,6 @@
 //! Quasi-steady aerodynamics of a flapping wing (paper §III-C-2, eq. 10–12).
 //!
-//! The force coefficients are the fits of Dickinson, Lehmann & Sane (1999, the paper's ref. [7])
+//! The force coefficients are the fits of Dickinson, Lehmann & Sane (1999, the paper's ref. \[7\])
 //! to a robotic fly wing, with the angle of attack `α` **in degrees inside the formulas**:
 //!
 //! ```text

@@ -1,12 +1,12 @@
 //! Design studies with the linear model `P_T` (paper §III-B, §III-C, §V):
 //!
-//! * [`l3_sweep`]: resonance (Fig. 17) and characteristic wing velocity (Fig. 18) against `L3`,
+//! * [`l3_sweep()`]: resonance (Fig. 17) and characteristic wing velocity (Fig. 18) against `L3`,
 //!   and the velocity-optimal `L3`;
 //! * [`transmission`]: the fourbar's curve against the lever (Fig. 11) and a numerical
 //!   optimisation of its linearity;
 //! * [`drag`]: nonlinear against linearised drag over a period (Fig. 13);
 //! * [`damping_study`]: `P_T` linearised at α = 30°, 45°, 60° (Fig. 16);
-//! * [`sensitivity`]: the resonance's sensitivity to every parameter (±10 %).
+//! * [`sensitivity()`]: the resonance's sensitivity to every parameter (±10 %).
 
 pub mod drag;
 pub mod l3_sweep;

@@ -4,7 +4,7 @@
 //! frequencies, each line with its uncertainty. It is what a lab's analyser exports, and what
 //! frequency-domain identification ([`mckelvey`]) fits a state-space model to.
 //!
-//! # Welch's H1 estimate ([`welch`]): any persistently exciting input
+//! # Welch's H1 estimate ([`welch()`]): any persistently exciting input
 //!
 //! Each record (inputs `u`, `m` channels; outputs `y`, `p` channels; the record's mean removed) is
 //! cut into `K` segments of `L` samples that overlap by a fraction `r`; each segment is multiplied
@@ -34,7 +34,7 @@
 //! ((K − 1) γ²)` (Bendat & Piersol). Overlapping segments share noise samples, so with overlap the
 //! variance is slightly optimistic (about 5 % for Hann at one half).
 //!
-//! # Periodic excitation ([`periodic`]): no leakage, and noise separated from nonlinearity
+//! # Periodic excitation ([`periodic()`]): no leakage, and noise separated from nonlinearity
 //!
 //! When the input is periodic with period `M` samples (a multisine) and the record holds `P` whole
 //! periods after the transient, the DFT of each period `U^{[p]}(q)`, `Y^{[p]}(q)` at the lines

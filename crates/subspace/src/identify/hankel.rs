@@ -81,9 +81,9 @@ impl std::fmt::Display for RFactorPath {
 /// Feed samples with [`push_sample`](Self::push_sample) and close each experiment with
 /// [`end_experiment`](Self::end_experiment), or give whole experiments to
 /// [`push_experiment`](Self::push_experiment). Memory is `O(W (m+l)²)` plus a chunk of
-/// [`CHUNK`] samples per thread, independent of `N`.
+/// `CHUNK` (16384) samples per thread, independent of `N`.
 ///
-/// The lagged sums are accumulated a chunk of [`CHUNK`] samples (counted from the experiment's
+/// The lagged sums are accumulated a chunk of `CHUNK` samples (counted from the experiment's
 /// start) at a time: each chunk's contribution is summed block by block from zero, and the chunks'
 /// sums are added in chunk order. With more than one thread ([`lti::parallel::threads`]) the
 /// chunks are computed on worker threads while the caller keeps reading; the sums and their order
