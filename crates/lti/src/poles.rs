@@ -12,7 +12,7 @@
 use crate::error::{Error, Result};
 use crate::statespace::StateSpace;
 use faer::linalg::solvers::Solve;
-use faer::{Mat, c64};
+use faer::{Mat, MatRef, c64};
 use std::f64::consts::PI;
 
 /// One pole of a model with its continuous-time equivalent characteristics.
@@ -46,7 +46,7 @@ impl Pole {
 }
 
 /// The eigenvalues of `A`, unsorted.
-pub fn eigenvalues(a: &Mat<f64>) -> Result<Vec<c64>> {
+pub fn eigenvalues(a: MatRef<'_, f64>) -> Result<Vec<c64>> {
     if a.nrows() == 0 {
         return Ok(Vec::new());
     }
@@ -67,7 +67,7 @@ impl StateSpace {
             let n = hm.n;
             crate::schur::hessenberg_eigenvalues(Mat::from_fn(n, n, |i, j| hm.h[i * n + j]))?
         } else {
-            eigenvalues(self.a())?
+            eigenvalues(self.a().as_ref())?
         };
         Ok(self.eigenvalue_cache().get_or_init(|| eig).clone())
     }
@@ -212,7 +212,7 @@ mod tests {
             )
             .unwrap();
             let ours = sys.eigenvalues().unwrap();
-            let faer_eig = eigenvalues(sys.a()).unwrap();
+            let faer_eig = eigenvalues(sys.a().as_ref()).unwrap();
             assert_eq!(ours.len(), n);
             let mismatch = eigen_mismatch(&ours, &faer_eig);
             assert!(mismatch < 1e-12, "n = {n}: eigenvalues differ from faer's by {mismatch:e}");
