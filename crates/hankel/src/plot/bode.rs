@@ -111,57 +111,10 @@ fn draw_bode(
     if styles.len() != curves.len() || bands.len() != curves.len() {
         return Err(format!("{} curves but {} styles and {} bands", curves.len(), styles.len(), bands.len()));
     }
-    let freqs = curves.iter().flat_map(|c| c.freq_hz.iter()).filter(|f| f.is_finite() && **f > 0.0);
-    let (fmin, fmax) = freqs.fold((f64::INFINITY, 0.0f64), |(lo, hi), &f| (lo.min(f), hi.max(f)));
-    if !(fmin.is_finite() && fmax > fmin) {
-        return Err("a Bode plot needs at least two distinct positive frequencies".into());
-    }
-    let band_mags = bands.iter().flatten().flat_map(|b| b.mag_db_lo.iter().chain(&b.mag_db_hi));
-    let (mlo, mhi) = finite_range(curves.iter().flat_map(|c| c.mag_db.iter()).chain(band_mags), 0.05)
-        .ok_or("the magnitude has no finite value to draw")?;
-    // The phase as drawn: each curve up to its band's end.
-    let phases: Vec<Vec<f64>> = curves
-        .iter()
-        .zip(styles)
-        .map(|(c, s)| {
-            c.freq_hz
-                .iter()
-                .zip(&c.phase_deg)
-                .map(|(&f, &p)| if s.phase_up_to_hz.is_some_and(|top| f > top) { f64::NAN } else { p })
-                .collect()
-        })
-        .collect();
-    let band_phases = bands
-        .iter()
-        .zip(curves)
-        .zip(styles)
-        .filter_map(|((b, c), s)| b.as_ref().map(|b| (b, c, s)))
-        .flat_map(|(b, c, s)| {
-            c.freq_hz
-                .iter()
-                .zip(b.phase_deg_lo.iter().zip(&b.phase_deg_hi))
-                .filter(move |(f, _)| !s.phase_up_to_hz.is_some_and(|top| **f > top))
-                .flat_map(|(_, (lo, hi))| [*lo, *hi])
-        })
-        .collect::<Vec<f64>>();
-    let (plo, phi) = finite_range(phases.iter().flatten().chain(&band_phases), 0.05).unwrap_or((-180.0, 0.0));
-    let mut entries: Vec<LegendEntry> = curves
-        .iter()
-        .zip(styles)
-        .map(|(c, s)| LegendEntry { style: Some(s.line), text: c.label.clone() })
-        .collect();
-    if styles.iter().any(|s| s.phase_up_to_hz.is_some()) {
-        let cut: Vec<String> = curves
-            .iter()
-            .zip(styles)
-            .filter_map(|(c, s)| s.phase_up_to_hz.map(|f| format!("{} above {} Hz", c.label, format_hz(f))))
-            .collect();
-        entries.push(LegendEntry { style: None, text: format!("phase not drawn: {}", cut.join(", ")) });
-    }
-
+    let figure = Figure { title, curves, styles, bands, size, axes: Axes::of(curves, styles, bands)? };
+    let entries = legend_entries(curves, styles);
     // A label that fits nowhere moves into its curve's legend entry, which may make the legend
     // taller and move the panels: the figure is drawn again until every label has a place.
-    let width = f64::from(size.0);
     let mut moved: Vec<Vec<f64>> = curves
         .iter()
         .zip(styles)
@@ -179,138 +132,7 @@ fn draw_bode(
                 legend_entries[i].text = format!("{}: peak {} Hz", entries[i].text, list.join(", "));
             }
         }
-        let legend_h = legend_height(&legend_entries, width - 20.0);
-        let mut unplaced: Vec<Vec<f64>> = vec![Vec::new(); curves.len()];
-        {
-            let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
-            root.fill(&WHITE).map_err(plot_err)?;
-            let header = 34.0 + legend_h;
-            let (top, body) = root.split_vertically(header as u32);
-            top.draw(&Text::new(
-                title.to_string(),
-                ((width / 2.0) as i32, 6),
-                TextStyle::from(("sans-serif", 22).into_font()).pos(Pos::new(HPos::Center, VPos::Top)),
-            ))
-            .map_err(plot_err)?;
-            let legend_box = draw_legend_strip(&root, &legend_entries, 10.0, 32.0, width - 20.0)?;
-            let panels = body.split_evenly((2, 1));
-
-            let mut mag = ChartBuilder::on(&panels[0])
-                .margin(10)
-                .x_label_area_size(35)
-                .y_label_area_size(70)
-                .build_cartesian_2d((fmin..fmax).log_scale(), mlo..mhi)
-                .map_err(plot_err)?;
-            mag.configure_mesh()
-                .label_style(("sans-serif", 14))
-                .axis_desc_style(("sans-serif", 16))
-                .x_desc("frequency [Hz]")
-                .y_desc("magnitude [dB]")
-                .x_label_formatter(&|_| String::new())
-                .draw()
-                .map_err(plot_err)?;
-            let ticks: Vec<(f64, i32)> = frequency_ticks(fmin, fmax)
-                .into_iter()
-                .map(|f| (f, mag.backend_coord(&(f, mlo)).0))
-                .collect();
-            draw_frequency_labels(&root, &ticks, plot_rect(mag.plotting_area().get_pixel_range()).y1)?;
-            let area = plot_rect(mag.plotting_area().get_pixel_range());
-            let mut obstacles = Obstacles::default();
-            obstacles.add_box(legend_box);
-            let mut mag_pixels = Vec::new();
-            for c in curves {
-                let segs: Vec<Vec<(i32, i32)>> = finite_segments(&c.freq_hz, &c.mag_db)
-                    .into_iter()
-                    .map(|seg| seg.iter().map(|p| mag.backend_coord(p)).collect())
-                    .collect();
-                for s in &segs {
-                    obstacles.add_polyline(s);
-                }
-                mag_pixels.push(segs);
-            }
-            let mut markers = Vec::new();
-            for (i, c) in curves.iter().enumerate() {
-                for &fp in &c.peaks_hz {
-                    if let Some(m) = interpolate(&c.freq_hz, &c.mag_db, fp) {
-                        let px = mag.backend_coord(&(fp, m));
-                        obstacles.add_marker(px, f64::from(MARKER_R));
-                        markers.push((i, fp, px));
-                    }
-                }
-            }
-            let plot_area = root.clone();
-            for (i, (c, b)) in curves.iter().zip(bands).enumerate() {
-                if let Some(b) = b {
-                    for px in
-                        band_polygons(&c.freq_hz, &b.mag_db_lo, &b.mag_db_hi, None, |p| mag.backend_coord(p))
-                    {
-                        plot_area
-                            .draw(&Polygon::new(px, styles[i].line.color.mix(0.18).filled()))
-                            .map_err(plot_err)?;
-                    }
-                }
-            }
-            for (i, segs) in mag_pixels.iter().enumerate() {
-                for s in segs {
-                    styles[i].line.draw_pixels(&plot_area, s)?;
-                }
-            }
-            for &(i, _, px) in &markers {
-                plot_area
-                    .draw(&Circle::new(px, MARKER_R, styles[i].line.color.filled()))
-                    .map_err(plot_err)?;
-            }
-            for &(i, fp, px) in &markers {
-                if moved[i].contains(&fp) {
-                    continue;
-                }
-                let text = format!("{}{fp:.1} Hz", styles[i].peak_prefix);
-                let (w, h) = (text_width(&text, PEAK_FONT), text_height(PEAK_FONT));
-                match place_near(&obstacles, &area, (f64::from(px.0), f64::from(px.1)), w, h) {
-                    Some(r) => {
-                        draw_text_at(&plot_area, &text, &r, PEAK_FONT, styles[i].line.color)?;
-                        obstacles.add_box(r);
-                    }
-                    None => unplaced[i].push(fp),
-                }
-            }
-
-            let mut phase = ChartBuilder::on(&panels[1])
-                .margin(10)
-                .x_label_area_size(35)
-                .y_label_area_size(70)
-                .build_cartesian_2d((fmin..fmax).log_scale(), plo..phi)
-                .map_err(plot_err)?;
-            phase
-                .configure_mesh()
-                .label_style(("sans-serif", 14))
-                .axis_desc_style(("sans-serif", 16))
-                .x_desc("frequency [Hz]")
-                .y_desc("phase [deg]")
-                .x_label_formatter(&|_| String::new())
-                .draw()
-                .map_err(plot_err)?;
-            draw_frequency_labels(&root, &ticks, plot_rect(phase.plotting_area().get_pixel_range()).y1)?;
-            for (i, (c, b)) in curves.iter().zip(bands).enumerate() {
-                if let Some(b) = b {
-                    let top = styles[i].phase_up_to_hz;
-                    for px in band_polygons(&c.freq_hz, &b.phase_deg_lo, &b.phase_deg_hi, top, |p| {
-                        phase.backend_coord(p)
-                    }) {
-                        plot_area
-                            .draw(&Polygon::new(px, styles[i].line.color.mix(0.18).filled()))
-                            .map_err(plot_err)?;
-                    }
-                }
-            }
-            for (i, c) in curves.iter().enumerate() {
-                for seg in finite_segments(&c.freq_hz, &phases[i]) {
-                    let px: Vec<(i32, i32)> = seg.iter().map(|p| phase.backend_coord(p)).collect();
-                    styles[i].line.draw_pixels(&plot_area, &px)?;
-                }
-            }
-            root.present().map_err(plot_err)?;
-        }
+        let unplaced = figure.draw(&mut svg, &legend_entries, &moved)?;
         if unplaced.iter().all(Vec::is_empty) {
             break;
         }
@@ -319,6 +141,253 @@ fn draw_bode(
         }
     }
     Ok(svg)
+}
+
+/// The axes' ranges of a Bode plot, and each curve's phase as drawn.
+struct Axes {
+    /// The frequency range (Hz).
+    freq: (f64, f64),
+    /// The magnitude range (dB), bands included.
+    mag: (f64, f64),
+    /// The phase range (degrees), bands included.
+    phase: (f64, f64),
+    /// Each curve's phase, `NaN` beyond its style's `phase_up_to_hz`.
+    phases: Vec<Vec<f64>>,
+}
+
+impl Axes {
+    fn of(
+        curves: &[BodeCurve],
+        styles: &[BodeStyle],
+        bands: &[Option<ConfidenceBand>],
+    ) -> Result<Axes, String> {
+        let freqs = curves.iter().flat_map(|c| c.freq_hz.iter()).filter(|f| f.is_finite() && **f > 0.0);
+        let (fmin, fmax) = freqs.fold((f64::INFINITY, 0.0f64), |(lo, hi), &f| (lo.min(f), hi.max(f)));
+        if !(fmin.is_finite() && fmax > fmin) {
+            return Err("a Bode plot needs at least two distinct positive frequencies".into());
+        }
+        let band_mags = bands.iter().flatten().flat_map(|b| b.mag_db_lo.iter().chain(&b.mag_db_hi));
+        let mag = finite_range(curves.iter().flat_map(|c| c.mag_db.iter()).chain(band_mags), 0.05)
+            .ok_or("the magnitude has no finite value to draw")?;
+        // The phase as drawn: each curve up to its band's end.
+        let phases: Vec<Vec<f64>> = curves
+            .iter()
+            .zip(styles)
+            .map(|(c, s)| {
+                c.freq_hz
+                    .iter()
+                    .zip(&c.phase_deg)
+                    .map(|(&f, &p)| if s.phase_up_to_hz.is_some_and(|top| f > top) { f64::NAN } else { p })
+                    .collect()
+            })
+            .collect();
+        let band_phases = bands
+            .iter()
+            .zip(curves)
+            .zip(styles)
+            .filter_map(|((b, c), s)| b.as_ref().map(|b| (b, c, s)))
+            .flat_map(|(b, c, s)| {
+                c.freq_hz
+                    .iter()
+                    .zip(b.phase_deg_lo.iter().zip(&b.phase_deg_hi))
+                    .filter(move |(f, _)| !s.phase_up_to_hz.is_some_and(|top| **f > top))
+                    .flat_map(|(_, (lo, hi))| [*lo, *hi])
+            })
+            .collect::<Vec<f64>>();
+        let phase = finite_range(phases.iter().flatten().chain(&band_phases), 0.05).unwrap_or((-180.0, 0.0));
+        Ok(Axes { freq: (fmin, fmax), mag, phase, phases })
+    }
+}
+
+/// One legend entry per curve, and a last one naming the curves whose phase stops early.
+fn legend_entries(curves: &[BodeCurve], styles: &[BodeStyle]) -> Vec<LegendEntry> {
+    let mut entries: Vec<LegendEntry> = curves
+        .iter()
+        .zip(styles)
+        .map(|(c, s)| LegendEntry { style: Some(s.line), text: c.label.clone() })
+        .collect();
+    if styles.iter().any(|s| s.phase_up_to_hz.is_some()) {
+        let cut: Vec<String> = curves
+            .iter()
+            .zip(styles)
+            .filter_map(|(c, s)| s.phase_up_to_hz.map(|f| format!("{} above {} Hz", c.label, format_hz(f))))
+            .collect();
+        entries.push(LegendEntry { style: None, text: format!("phase not drawn: {}", cut.join(", ")) });
+    }
+    entries
+}
+
+/// What a Bode figure draws, and how.
+struct Figure<'a> {
+    title: &'a str,
+    curves: &'a [BodeCurve],
+    styles: &'a [BodeStyle],
+    bands: &'a [Option<ConfidenceBand>],
+    size: (u32, u32),
+    axes: Axes,
+}
+
+/// The SVG backend's drawing area.
+type Area<'s> = DrawingArea<SVGBackend<'s>, plotters::coord::Shift>;
+
+impl Figure<'_> {
+    /// Draws the whole figure into `svg` with this legend, the peaks of `moved` labelled only
+    /// there; returns, per curve, the peaks whose label found no place.
+    fn draw(
+        &self,
+        svg: &mut String,
+        legend: &[LegendEntry],
+        moved: &[Vec<f64>],
+    ) -> Result<Vec<Vec<f64>>, String> {
+        let width = f64::from(self.size.0);
+        let legend_h = legend_height(legend, width - 20.0);
+        let root = SVGBackend::with_string(svg, self.size).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let header = 34.0 + legend_h;
+        let (top, body) = root.split_vertically(header as u32);
+        top.draw(&Text::new(
+            self.title.to_string(),
+            ((width / 2.0) as i32, 6),
+            TextStyle::from(("sans-serif", 22).into_font()).pos(Pos::new(HPos::Center, VPos::Top)),
+        ))
+        .map_err(plot_err)?;
+        let legend_box = draw_legend_strip(&root, legend, 10.0, 32.0, width - 20.0)?;
+        let panels = body.split_evenly((2, 1));
+        let (ticks, unplaced) = self.draw_magnitude(&root, &panels[0], legend_box, moved)?;
+        self.draw_phase(&root, &panels[1], &ticks)?;
+        root.present().map_err(plot_err)?;
+        Ok(unplaced)
+    }
+
+    /// The magnitude panel: bands, curves, peak markers and the labels that find a place
+    /// (crossing no curve, marker, legend or other label). Returns the frequency ticks (value,
+    /// pixel column) for the phase panel and the peaks left without a label.
+    #[allow(clippy::type_complexity)]
+    fn draw_magnitude(
+        &self,
+        root: &Area<'_>,
+        panel: &Area<'_>,
+        legend_box: super::layout::Rect,
+        moved: &[Vec<f64>],
+    ) -> Result<(Vec<(f64, i32)>, Vec<Vec<f64>>), String> {
+        let ((fmin, fmax), (mlo, mhi)) = (self.axes.freq, self.axes.mag);
+        let (curves, styles) = (self.curves, self.styles);
+        let mut mag = ChartBuilder::on(panel)
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(70)
+            .build_cartesian_2d((fmin..fmax).log_scale(), mlo..mhi)
+            .map_err(plot_err)?;
+        mag.configure_mesh()
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 16))
+            .x_desc("frequency [Hz]")
+            .y_desc("magnitude [dB]")
+            .x_label_formatter(&|_| String::new())
+            .draw()
+            .map_err(plot_err)?;
+        let ticks: Vec<(f64, i32)> =
+            frequency_ticks(fmin, fmax).into_iter().map(|f| (f, mag.backend_coord(&(f, mlo)).0)).collect();
+        draw_frequency_labels(root, &ticks, plot_rect(mag.plotting_area().get_pixel_range()).y1)?;
+        let area = plot_rect(mag.plotting_area().get_pixel_range());
+        let mut obstacles = Obstacles::default();
+        obstacles.add_box(legend_box);
+        let mut mag_pixels = Vec::new();
+        for c in curves {
+            let segs: Vec<Vec<(i32, i32)>> = finite_segments(&c.freq_hz, &c.mag_db)
+                .into_iter()
+                .map(|seg| seg.iter().map(|p| mag.backend_coord(p)).collect())
+                .collect();
+            for s in &segs {
+                obstacles.add_polyline(s);
+            }
+            mag_pixels.push(segs);
+        }
+        let mut markers = Vec::new();
+        for (i, c) in curves.iter().enumerate() {
+            for &fp in &c.peaks_hz {
+                if let Some(m) = interpolate(&c.freq_hz, &c.mag_db, fp) {
+                    let px = mag.backend_coord(&(fp, m));
+                    obstacles.add_marker(px, f64::from(MARKER_R));
+                    markers.push((i, fp, px));
+                }
+            }
+        }
+        for (i, (c, b)) in curves.iter().zip(self.bands).enumerate() {
+            if let Some(b) = b {
+                for px in
+                    band_polygons(&c.freq_hz, &b.mag_db_lo, &b.mag_db_hi, None, |p| mag.backend_coord(p))
+                {
+                    root.draw(&Polygon::new(px, styles[i].line.color.mix(0.18).filled()))
+                        .map_err(plot_err)?;
+                }
+            }
+        }
+        for (i, segs) in mag_pixels.iter().enumerate() {
+            for s in segs {
+                styles[i].line.draw_pixels(root, s)?;
+            }
+        }
+        for &(i, _, px) in &markers {
+            root.draw(&Circle::new(px, MARKER_R, styles[i].line.color.filled())).map_err(plot_err)?;
+        }
+        let mut unplaced: Vec<Vec<f64>> = vec![Vec::new(); curves.len()];
+        for &(i, fp, px) in &markers {
+            if moved[i].contains(&fp) {
+                continue;
+            }
+            let text = format!("{}{fp:.1} Hz", styles[i].peak_prefix);
+            let (w, h) = (text_width(&text, PEAK_FONT), text_height(PEAK_FONT));
+            match place_near(&obstacles, &area, (f64::from(px.0), f64::from(px.1)), w, h) {
+                Some(r) => {
+                    draw_text_at(root, &text, &r, PEAK_FONT, styles[i].line.color)?;
+                    obstacles.add_box(r);
+                }
+                None => unplaced[i].push(fp),
+            }
+        }
+        Ok((ticks, unplaced))
+    }
+
+    /// The phase panel: bands and curves, each up to its style's `phase_up_to_hz`.
+    fn draw_phase(&self, root: &Area<'_>, panel: &Area<'_>, ticks: &[(f64, i32)]) -> Result<(), String> {
+        let ((fmin, fmax), (plo, phi)) = (self.axes.freq, self.axes.phase);
+        let (curves, styles) = (self.curves, self.styles);
+        let mut phase = ChartBuilder::on(panel)
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(70)
+            .build_cartesian_2d((fmin..fmax).log_scale(), plo..phi)
+            .map_err(plot_err)?;
+        phase
+            .configure_mesh()
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 16))
+            .x_desc("frequency [Hz]")
+            .y_desc("phase [deg]")
+            .x_label_formatter(&|_| String::new())
+            .draw()
+            .map_err(plot_err)?;
+        draw_frequency_labels(root, ticks, plot_rect(phase.plotting_area().get_pixel_range()).y1)?;
+        for (i, (c, b)) in curves.iter().zip(self.bands).enumerate() {
+            if let Some(b) = b {
+                let top = styles[i].phase_up_to_hz;
+                for px in band_polygons(&c.freq_hz, &b.phase_deg_lo, &b.phase_deg_hi, top, |p| {
+                    phase.backend_coord(p)
+                }) {
+                    root.draw(&Polygon::new(px, styles[i].line.color.mix(0.18).filled()))
+                        .map_err(plot_err)?;
+                }
+            }
+        }
+        for (i, c) in curves.iter().enumerate() {
+            for seg in finite_segments(&c.freq_hz, &self.axes.phases[i]) {
+                let px: Vec<(i32, i32)> = seg.iter().map(|p| phase.backend_coord(p)).collect();
+                styles[i].line.draw_pixels(root, &px)?;
+            }
+        }
+        Ok(())
+    }
 }
 
 /// The band between `lo` and `hi` as pixel polygons, one per run of finite values (up to `top`
