@@ -1,6 +1,5 @@
 //! End-to-end: the basic contract of every command (help, exit codes, one-line errors).
-mod common;
-use common::*;
+use crate::common::*;
 
 #[test]
 fn help_lists_the_commands() {

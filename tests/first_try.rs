@@ -1,7 +1,6 @@
 //! The first try works: the flows a newcomer types, with the defaults only (issue "First try
 //! works"). Each test runs the `hankel` binary as a user would.
-mod common;
-use common::*;
+use crate::common::*;
 use serde_json::Value;
 
 fn ok(o: &std::process::Output, what: &str) {

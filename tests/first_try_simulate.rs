@@ -1,8 +1,7 @@
 //! Issue 17, first item: `hankel simulate` works at every preset's defaults, and an amplitude
 //! that drives the actuator tip out of the fourbar's range is refused (exit 2) with the amplitude
 //! used and the largest one that stays inside, which really does (and 5 % more really does not).
-mod common;
-use common::*;
+use crate::common::*;
 
 const PRESETS: [&str; 3] = ["hmf-2011", "linear", "actuator-bench"];
 const EXCITATIONS: [&str; 5] = ["chirp", "multisine", "prbs", "noise", "sine"];

@@ -2,8 +2,7 @@
 //! by `hankel identify`, gives the poles of its exact linear model (`flapper::linear_model`,
 //! sampled by ZOH) within 0.5 % in natural frequency (and 2 % in damping) — the flapper, the data path and the
 //! identification checked against each other.
-mod common;
-use common::*;
+use crate::common::*;
 
 /// The lightly damped modes (upper half plane, ζ < 0.5, below 0.4·fs) of a model file.
 fn modes_of_file(path: &std::path::Path) -> Vec<(f64, f64)> {

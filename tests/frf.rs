@@ -2,9 +2,7 @@
 //! `validate --frf`, against responses nobody on the project wrote: models' own frequency
 //! responses (lti), and the virtual flapper's exact linearisation (flapper::linear).
 
-mod common;
-
-use common::{Scratch, run, stderr, stdout};
+use crate::common::{Scratch, run, stderr, stdout};
 use lti::Model;
 use lti::faer::c64;
 use std::path::Path;

@@ -3,8 +3,7 @@
 //! file appears or changes. Also: interrupts (SIGINT, SIGTERM) leave the old file and no
 //! temporary, streamed identification equals the in-memory one, `subspace::identify` never
 //! panics on arbitrary finite data (proptest), and the crashes the fuzzers found stay fixed.
-mod common;
-use common::*;
+use crate::common::*;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -665,7 +664,7 @@ fn constant_input_advice_names_no_impossible_horizon() {
 
 /// The bounded-memory figure: `hankel identify` (order 4, s = 10) on a 10⁷-sample SISO CSV
 /// (about 280 MB, written under target/hardening/) must peak below 200 MB resident. Long and
-/// large, so not in CI: `cargo test --release --test hardening -- --ignored ten_million`.
+/// large, so not in CI: `cargo test --release --test e2e -- --ignored ten_million`.
 #[test]
 #[ignore = "writes a 280 MB file and reads it three times; run by hand"]
 fn ten_million_rows_are_identified_in_bounded_memory() {

@@ -3,8 +3,7 @@
 //! The best of SLICOT (IB01AD + IB01BD/IB01CD) and SIPPY on this set, order 4, s = 15, whole
 //! record, x0 by least squares, is 89.16 % (scripts/results/daisy_peers.md); the unrefined MOESP
 //! estimate gives 88.97 %.
-mod common;
-use common::*;
+use crate::common::*;
 
 fn fit_of(s: &Scratch, model: &str) -> f64 {
     let data = repo_root().join("data/daisy/dryer.dat");

@@ -1,8 +1,7 @@
 //! End-to-end: `hankel reproduce --quick` produces every file of the paper's reproduction, the
 //! report inlines every figure, and the summary's numbers agree with Table I's P_T (132.7 Hz,
 //! the |P_T| peak) and with a resonance of the identified P_I near the paper's 127 Hz.
-mod common;
-use common::*;
+use crate::common::*;
 use serde_json::Value;
 
 const FIGURES: [&str; 15] = [

@@ -6,8 +6,7 @@
 //! markers as `<circle>`; legend frames as `<rect fill="none" stroke=...>`. A text box is
 //! estimated from the font size and the character count (0.6 em a character, 1 em high).
 //! `SVG_CHECK_DIR=folder` checks the SVG files of another folder too (e.g. older figures).
-mod common;
-use common::*;
+use crate::common::*;
 
 #[derive(Clone, Copy, Debug)]
 struct Box2 {

@@ -1,8 +1,7 @@
 //! One number for each fact: the README's numbers about the full reproduction (read by pattern)
 //! are summary.json's, rounded as printed; `hankel theory --json` gives the same P_T and the same
 //! errata; the report states the same misprint count.
-mod common;
-use common::*;
+use crate::common::*;
 use serde_json::Value;
 
 /// The text after the first occurrence of `prefix` (README lines are rewrapped: whitespace runs

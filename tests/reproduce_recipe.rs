@@ -4,8 +4,7 @@
 //! grid reproduce searches) as summary.json, and in its FRF section the same FRFs (line counts),
 //! refinements (fits and iterations) and peaks of the models from them; and the report shows
 //! exactly that text.
-mod common;
-use common::*;
+use crate::common::*;
 use serde_json::Value;
 use std::path::Path;
 use std::process::Command;

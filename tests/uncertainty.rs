@@ -1,7 +1,6 @@
 //! Models carry their uncertainty (issue "Uncertainty"): identify stores the covariance, and show,
 //! bode --confidence, convert, reduce and validate use it. Each test runs the `hankel` binary.
-mod common;
-use common::*;
+use crate::common::*;
 use serde_json::Value;
 
 fn ok(o: &std::process::Output, what: &str) {
