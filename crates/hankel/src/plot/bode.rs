@@ -6,6 +6,7 @@ use super::layout::{
     text_height, text_width,
 };
 use super::{finite_range, finite_segments, plot_err};
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
@@ -272,20 +273,7 @@ impl Figure<'_> {
     ) -> Result<(Vec<(f64, i32)>, Vec<Vec<f64>>), String> {
         let ((fmin, fmax), (mlo, mhi)) = (self.axes.freq, self.axes.mag);
         let (curves, styles) = (self.curves, self.styles);
-        let mut mag = ChartBuilder::on(panel)
-            .margin(10)
-            .x_label_area_size(35)
-            .y_label_area_size(70)
-            .build_cartesian_2d((fmin..fmax).log_scale(), mlo..mhi)
-            .map_err(plot_err)?;
-        mag.configure_mesh()
-            .label_style(("sans-serif", 14))
-            .axis_desc_style(("sans-serif", 16))
-            .x_desc("frequency [Hz]")
-            .y_desc("magnitude [dB]")
-            .x_label_formatter(&|_| String::new())
-            .draw()
-            .map_err(plot_err)?;
+        let mag = frequency_chart(panel, (fmin, fmax), (mlo, mhi), "magnitude [dB]")?;
         let ticks: Vec<(f64, i32)> =
             frequency_ticks(fmin, fmax).into_iter().map(|f| (f, mag.backend_coord(&(f, mlo)).0)).collect();
         draw_frequency_labels(root, &ticks, plot_rect(mag.plotting_area().get_pixel_range()).y1)?;
@@ -353,21 +341,7 @@ impl Figure<'_> {
     fn draw_phase(&self, root: &Area<'_>, panel: &Area<'_>, ticks: &[(f64, i32)]) -> Result<(), String> {
         let ((fmin, fmax), (plo, phi)) = (self.axes.freq, self.axes.phase);
         let (curves, styles) = (self.curves, self.styles);
-        let mut phase = ChartBuilder::on(panel)
-            .margin(10)
-            .x_label_area_size(35)
-            .y_label_area_size(70)
-            .build_cartesian_2d((fmin..fmax).log_scale(), plo..phi)
-            .map_err(plot_err)?;
-        phase
-            .configure_mesh()
-            .label_style(("sans-serif", 14))
-            .axis_desc_style(("sans-serif", 16))
-            .x_desc("frequency [Hz]")
-            .y_desc("phase [deg]")
-            .x_label_formatter(&|_| String::new())
-            .draw()
-            .map_err(plot_err)?;
+        let phase = frequency_chart(panel, (fmin, fmax), (plo, phi), "phase [deg]")?;
         draw_frequency_labels(root, ticks, plot_rect(phase.plotting_area().get_pixel_range()).y1)?;
         for (i, (c, b)) in curves.iter().zip(self.bands).enumerate() {
             if let Some(b) = b {
@@ -388,6 +362,32 @@ impl Figure<'_> {
         }
         Ok(())
     }
+}
+
+/// A panel's chart: a logarithmic frequency axis (its labels drawn apart, by
+/// [`draw_frequency_labels`]) against `y` in a linear range, with its mesh.
+fn frequency_chart<'a, 's>(
+    panel: &'a Area<'s>,
+    (fmin, fmax): (f64, f64),
+    (ylo, yhi): (f64, f64),
+    y_desc: &str,
+) -> Result<ChartContext<'a, SVGBackend<'s>, Cartesian2d<LogCoord<f64>, RangedCoordf64>>, String> {
+    let mut chart = ChartBuilder::on(panel)
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(70)
+        .build_cartesian_2d((fmin..fmax).log_scale(), ylo..yhi)
+        .map_err(plot_err)?;
+    chart
+        .configure_mesh()
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 16))
+        .x_desc("frequency [Hz]")
+        .y_desc(y_desc)
+        .x_label_formatter(&|_| String::new())
+        .draw()
+        .map_err(plot_err)?;
+    Ok(chart)
 }
 
 /// The band between `lo` and `hi` as pixel polygons, one per run of finite values (up to `top`
