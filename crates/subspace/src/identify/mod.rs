@@ -1002,11 +1002,9 @@ impl Identification {
             ));
         };
         let tol = order::FIT_TOLERANCE_POINTS;
-        let chosen = candidates
-            .iter()
-            .find(|c| c.held_out_fit_percent.is_some_and(|f| f >= best_fit - tol))
-            .map(|c| c.order)
-            .unwrap_or(best_order);
+        // Candidate k is order k + 1: the rule the scan stopped by chooses here too.
+        let fits: Vec<Option<f64>> = candidates.iter().map(|c| c.held_out_fit_percent).collect();
+        let chosen = order::smallest_within_tolerance(&fits).unwrap_or(best_order);
         for c in &mut candidates {
             let mended = match c.largest_pole_modulus {
                 Some(r) if r >= 1.0 => format!("unstable (largest |z| = {r:.4}), its poles reflected; "),
@@ -1029,19 +1027,19 @@ impl Identification {
             };
         }
         let chosen_fit = candidates[chosen - 1].held_out_fit_percent.unwrap_or(best_fit);
-        let scored = candidates.len();
-        let stopped = if scored < cap {
+        let scored_orders = candidates.len();
+        let stopped = if scored_orders < cap {
             format!(
                 "; orders {}..={cap} were not scored: the scan stops at twice the order it would choose, and at least \
                  {} orders beyond it, once the choice has not changed (--order-max N scores every order up to N)",
-                scored + 1,
+                scored_orders + 1,
                 order::PLATEAU_ORDERS
             )
         } else {
             String::new()
         };
         let reason = format!(
-            "order {chosen}: by held-out validation among orders 1..={scored} (identified on the first two thirds of each \
+            "order {chosen}: by held-out validation among orders 1..={scored_orders} (identified on the first two thirds of each \
              experiment, simulated on the last third): the smallest stable order whose fit ({chosen_fit:.2} %) is within \
              {tol} point of the best ({best_fit:.2} %, order {best_order}); the model was then identified from all the \
              data{stopped}"
