@@ -112,8 +112,10 @@ pub fn reduced_covariance(
                 frequency_limited_truncation(&part, order, low_hz, high_hz)?.system
             }
             Reducer::SingularPerturbation => singular_perturbation(&part, order)?.system,
-            Reducer::Truncation | Reducer::BalancingFree => {
-                balanced_truncation(&part, order, TruncationMethod::SquareRoot)?.system
+            Reducer::Truncation => balanced_truncation(&part, order, TruncationMethod::SquareRoot)?.system,
+            // Refused above; the arm repeats the reduction it names.
+            Reducer::BalancingFree => {
+                balanced_truncation(&part, order, TruncationMethod::BalancingFreeSquareRoot)?.system
             }
         };
         align_state_signs(&reduced, done.reduced)
